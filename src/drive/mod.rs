@@ -1,0 +1,277 @@
+//! The drive (MODEL.md §2): generator voltage `u(t)`, RC charging of the
+//! stack `tau * V' = u - V`, and free elongation `xp = n * d33 * V`.
+//!
+//! Time is cut into pieces at every corner and jump of `u`. On a piece
+//! `u = a + b*s` (`s` = time since the piece began) and `V`, `V'`, `V''` are
+//! exact closed forms; nothing here is integrated numerically.
+
+mod waveform;
+
+pub use waveform::{Segment, Waveform};
+
+use crate::scenario::Scenario;
+
+/// Free elongation and its first two time derivatives at one instant.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Kinematics {
+    /// `xp`, m.
+    pub xp: f64,
+    /// `xp'`, m/s.
+    pub xp_dot: f64,
+    /// `xp''`, m/s^2.
+    pub xp_ddot: f64,
+}
+
+/// What changes, instantaneously, at a breakpoint between two pieces.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Jump {
+    /// Jump of `xp` (only with `tau = 0` at a jump of `u`), m.
+    pub xp: f64,
+    /// Jump of `xp'` (a jump of `u`; with `tau = 0` also a corner), m/s.
+    pub xp_dot: f64,
+}
+
+impl Jump {
+    /// True when the jump moves anything (an `impulse` event).
+    pub fn is_impulse(&self) -> bool {
+        self.xp != 0.0 || self.xp_dot != 0.0
+    }
+}
+
+/// One piece of the drive: `u = a + b*(t - t0)` on `[t0, t1]`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Piece {
+    /// Period index.
+    pub period: u64,
+    /// Segment index within the period.
+    pub segment: usize,
+    /// Start time, s.
+    pub t0: f64,
+    /// End time, s.
+    pub t1: f64,
+    /// `u` at `t0`, V.
+    pub a: f64,
+    /// Slope of `u`, V/s.
+    pub b: f64,
+    /// `u` at `t1` from the waveform's points (exact, for jumps), V.
+    pub u_end: f64,
+    /// Stack voltage `V` at `t0`, V.
+    pub v0: f64,
+    /// RC time constant, s.
+    pub tau: f64,
+    /// `n * d33`, m/V.
+    pub gain: f64,
+}
+
+impl Piece {
+    /// Stack voltage `V` and its first two derivatives at `t`.
+    #[inline]
+    pub fn voltage(&self, t: f64) -> (f64, f64, f64) {
+        let s = t - self.t0;
+        if self.tau == 0.0 {
+            return (self.a + self.b * s, self.b, 0.0);
+        }
+        // V(s) = alpha + b*s + (v0 - alpha)*exp(-s/tau), alpha = a - b*tau,
+        // written so that V(0) is v0 to the bit.
+        let e = (-s / self.tau).exp();
+        let d = self.a - self.b * self.tau - self.v0;
+        let v = self.v0 + d * (1.0 - e) + self.b * s;
+        let v_dot = self.b + d / self.tau * e;
+        let v_ddot = -d / (self.tau * self.tau) * e;
+        (v, v_dot, v_ddot)
+    }
+
+    /// Generator voltage `u(t)` on this piece.
+    pub fn generator(&self, t: f64) -> f64 {
+        self.a + self.b * (t - self.t0)
+    }
+
+    /// Free elongation and its derivatives at `t`.
+    #[inline]
+    pub fn kinematics(&self, t: f64) -> Kinematics {
+        let (v, v_dot, v_ddot) = self.voltage(t);
+        Kinematics { xp: self.gain * v, xp_dot: self.gain * v_dot, xp_ddot: self.gain * v_ddot }
+    }
+
+    /// Time over which the piece's exponential transient matters: beyond
+    /// `40 tau` it is below 1e-17 of its start value. Zero when `tau = 0`.
+    pub fn transient_end(&self) -> f64 {
+        self.t0 + 40.0 * self.tau
+    }
+}
+
+/// The whole drive of a run: waveform, RC and elongation gain, and the
+/// schedule of pieces over `cycles` periods.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Drive {
+    waveform: Waveform,
+    frequency: f64,
+    cycles: u64,
+    tau: f64,
+    gain: f64,
+}
+
+impl Drive {
+    /// The drive of a validated scenario.
+    pub fn new(s: &Scenario) -> Self {
+        Self {
+            waveform: Waveform::from_params(&s.drive),
+            frequency: s.drive.frequency,
+            cycles: s.drive.cycles,
+            tau: s.tau(),
+            gain: s.gain(),
+        }
+    }
+
+    /// Start of cycle `i`, `t_i = i*T`; the run ends at `t_cycles`.
+    pub fn cycle_start(&self, i: u64) -> f64 {
+        self.time_at(i, 0.0)
+    }
+
+    /// Number of cycles.
+    pub fn cycles(&self) -> u64 {
+        self.cycles
+    }
+
+    /// Drive period, s.
+    pub fn period(&self) -> f64 {
+        1.0 / self.frequency
+    }
+
+    /// RC time constant, s.
+    pub fn tau(&self) -> f64 {
+        self.tau
+    }
+
+    /// The run's end time.
+    pub fn end_time(&self) -> f64 {
+        self.cycle_start(self.cycles)
+    }
+
+    // Every breakpoint time comes from this one expression, so the end of a
+    // piece and the start of the next are the same float.
+    fn time_at(&self, period: u64, phase: f64) -> f64 {
+        (period as f64 + phase) / self.frequency
+    }
+
+    fn piece_at(&self, period: u64, segment: usize, v0: f64) -> Piece {
+        let seg = self.waveform.segments()[segment];
+        let t0 = self.time_at(period, seg.phase0);
+        let t1 = self.time_at(period, seg.phase1);
+        let duration = (seg.phase1 - seg.phase0) / self.frequency;
+        Piece {
+            period,
+            segment,
+            t0,
+            t1,
+            a: seg.u0,
+            b: (seg.u1 - seg.u0) / duration,
+            u_end: seg.u1,
+            v0,
+            tau: self.tau,
+            gain: self.gain,
+        }
+    }
+
+    /// The first piece, starting from rest (`V = 0`).
+    pub fn first_piece(&self) -> Piece {
+        self.piece_at(0, 0, 0.0)
+    }
+
+    /// The piece after `p`, with `V` carried over continuously; `None` at the run's end.
+    pub fn next_piece(&self, p: &Piece) -> Option<Piece> {
+        let (period, segment) = if p.segment + 1 < self.waveform.segments().len() {
+            (p.period, p.segment + 1)
+        } else {
+            (p.period + 1, 0)
+        };
+        if period >= self.cycles {
+            return None;
+        }
+        let v_end = if self.tau == 0.0 { p.u_end } else { p.voltage(p.t1).0 };
+        Some(self.piece_at(period, segment, v_end))
+    }
+
+    /// The jump of `xp` and `xp'` entering `next` from `prev` (`None`: from rest).
+    pub fn jump(&self, prev: Option<&Piece>, next: &Piece) -> Jump {
+        let (u_before, slope_before) = prev.map_or((0.0, 0.0), |p| (p.u_end, p.b));
+        let du = next.a - u_before;
+        if self.tau == 0.0 {
+            Jump { xp: self.gain * du, xp_dot: self.gain * (next.b - slope_before) }
+        } else {
+            // V is continuous; tau*V' = u - V makes V' jump by du/tau.
+            Jump { xp: 0.0, xp_dot: self.gain * du / self.tau }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::Scenario;
+
+    fn table1() -> Scenario {
+        Scenario::table1()
+    }
+
+    #[test]
+    fn table1_elongation_and_edge() {
+        // MODEL.md §8: xp at 150 V is n*d33*U = 50 * 720e-12 * 150 = 5.4 um.
+        let s = table1();
+        let d = Drive::new(&s);
+        assert!((s.gain() * 150.0 - 5.4e-6).abs() < 1e-18);
+        // The ideal forward edge makes xp' jump by n*d33*U/tau = 5.4e-6/10.8e-6 = 0.5 m/s.
+        let j = d.jump(None, &d.first_piece());
+        assert_eq!(j.xp, 0.0);
+        assert!((j.xp_dot - 0.5).abs() < 1e-12, "{}", j.xp_dot);
+    }
+
+    #[test]
+    fn rc_closed_form_satisfies_the_ode() {
+        // tau*V' = u - V must hold to rounding at any time on any piece.
+        let mut s = table1();
+        s.drive.rise_fraction = 0.3;
+        let d = Drive::new(&s);
+        let mut p = d.first_piece();
+        for _ in 0..6 {
+            for k in 0..=10 {
+                let t = p.t0 + (p.t1 - p.t0) * f64::from(k) / 10.0;
+                let (v, v_dot, v_ddot) = p.voltage(t);
+                let resid = s.tau() * v_dot - (p.generator(t) - v);
+                assert!(resid.abs() < 1e-9, "residual {resid} at t={t}");
+                // Differentiating the ODE: tau*V'' = b - V'.
+                assert!((s.tau() * v_ddot - (p.b - v_dot)).abs() < 1e-3);
+            }
+            p = d.next_piece(&p).unwrap();
+        }
+    }
+
+    #[test]
+    fn pieces_tile_the_run() {
+        let mut s = table1();
+        s.drive.rise_fraction = 0.25;
+        s.drive.cycles = 3;
+        let d = Drive::new(&s);
+        let mut p = d.first_piece();
+        let mut count = 1;
+        while let Some(q) = d.next_piece(&p) {
+            assert_eq!(q.t0, p.t1, "pieces must share their boundary bit for bit");
+            p = q;
+            count += 1;
+        }
+        assert_eq!(count, 6);
+        assert_eq!(p.t1, d.end_time());
+    }
+
+    #[test]
+    fn backward_ideal_edge_comes_at_t_equals_period() {
+        let mut s = table1();
+        s.drive.direction = crate::scenario::DriveDirection::Backward;
+        let d = Drive::new(&s);
+        let first = d.first_piece();
+        assert!(!d.jump(None, &first).is_impulse(), "no jump at t = 0");
+        let second = d.next_piece(&first).unwrap();
+        assert_eq!(second.t0, 1e-3);
+        assert!(d.jump(Some(&first), &second).xp_dot < 0.0, "fast fall at t = T");
+    }
+}

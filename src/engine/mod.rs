@@ -1,0 +1,447 @@
+//! The hybrid loop: integrate the current mode's ODE piece by piece, watch
+//! its guards on the dense output, locate crossings, switch modes, and
+//! apply the drive's jumps at breakpoints.
+
+mod zeno;
+
+use std::time::Instant;
+
+use nalgebra::SVector;
+use serde::{Deserialize, Serialize};
+
+use crate::drive::{Drive, Piece};
+use crate::error::SimError;
+use crate::events::{Event, EventKind, Guard, locate};
+use crate::friction::StickTest;
+use crate::integrators::{Integrator, OdeSystem, StepOutcome, Tolerance};
+use crate::model::{HybridModel, Mode, PhysState};
+
+use zeno::ZenoGuard;
+
+/// Guard samples per step, besides the step's end. The samples, not the
+/// step size, decide which crossings are seen, so that two crossings
+/// inside one step are found unless they lie within one sample spacing.
+pub const GUARD_SAMPLES_PER_STEP: usize = 4;
+
+/// Inside a piece's RC transient (the first `40 tau`), guards move on the
+/// time scale `tau`: steps are at most `2 tau` long and sampled every `tau/4`.
+const TRANSIENT_STEP_TAUS: f64 = 2.0;
+const TRANSIENT_SAMPLE_TAUS: f64 = 0.25;
+
+/// Settings of the adaptive engine.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EngineConfig {
+    /// Relative tolerance.
+    pub rtol: f64,
+    /// Absolute tolerance on positions (m) and velocities (m/s).
+    pub atol: f64,
+    /// Cap on attempted steps.
+    pub max_steps: u64,
+}
+
+/// Counters of a run; part of every result.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Stats {
+    /// Accepted integrator steps.
+    pub steps_accepted: u64,
+    /// Rejected integrator steps.
+    pub steps_rejected: u64,
+    /// Right-hand-side evaluations.
+    pub rhs_evaluations: u64,
+    /// Guard evaluations (sampling and location).
+    pub guard_evaluations: u64,
+    /// Events logged.
+    pub events: u64,
+    /// Wall-clock time of the run, s (the one field that varies between runs).
+    pub wall_time_s: f64,
+}
+
+/// Receives the trajectory as the engine produces it.
+pub trait Observer {
+    /// How many evenly spaced dense-output points to record inside each step.
+    fn interior_points(&self) -> usize {
+        0
+    }
+    /// One point of the trajectory.
+    fn record(&mut self, t: f64, piece: &Piece, mode: Mode, x: &PhysState);
+}
+
+/// An observer that records nothing.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct NoTrajectory;
+
+impl Observer for NoTrajectory {
+    #[inline]
+    fn record(&mut self, _: f64, _: &Piece, _: Mode, _: &PhysState) {}
+}
+
+/// What a run produces besides its trajectory.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunOutput {
+    /// Every event in time order.
+    pub events: Vec<Event>,
+    /// `x2` just before each `t_i = i*T`, for `i = 0..=cycles`.
+    pub cycle_x2: Vec<f64>,
+    /// Cycle start times `t_i`, for `i = 0..=cycles`.
+    pub cycle_t: Vec<f64>,
+    /// Mode at the end.
+    pub final_mode: Mode,
+    /// State at the end.
+    pub final_state: PhysState,
+    /// Counters.
+    pub stats: Stats,
+}
+
+/// The ODE of one (mode, piece), as the integrator sees it.
+struct ModeOde<'a, M> {
+    model: &'a M,
+    mode: Mode,
+    piece: &'a Piece,
+}
+
+impl<M: HybridModel<N>, const N: usize> OdeSystem<N> for ModeOde<'_, M> {
+    #[inline]
+    fn rhs(&self, t: f64, y: &SVector<f64, N>) -> SVector<f64, N> {
+        self.model.rhs(self.mode, self.piece, t, y)
+    }
+}
+
+/// The value of `guard` in `mode` at `(t, y)`.
+#[inline]
+fn guard_value<M: HybridModel<N>, const N: usize>(
+    model: &M,
+    guard: Guard,
+    mode: Mode,
+    piece: &Piece,
+    t: f64,
+    y: &SVector<f64, N>,
+) -> f64 {
+    match guard {
+        Guard::VelocityZero(dir) => dir.sign() * model.slider_velocity(mode, piece, t, y),
+        Guard::StaticLimit(dir) => {
+            model.friction().static_limit(dir) - dir.sign() * model.nonfriction_force(mode, piece, t, y)
+        }
+    }
+}
+
+/// Where a mode goes with the slider at rest: Eq. 13 decides.
+fn mode_at_rest<M: HybridModel<N>, const N: usize>(model: &M, piece: &Piece, t: f64, x: &PhysState) -> Mode {
+    let y = model.coords(Mode::Stick, piece, t, x);
+    match model.friction().stick_test(model.nonfriction_force(Mode::Stick, piece, t, &y)) {
+        StickTest::Holds => Mode::Stick,
+        StickTest::Slips(dir) => Mode::slip(dir),
+    }
+}
+
+/// The mode a velocity implies; at rest, the stick test decides.
+fn mode_of_state<M: HybridModel<N>, const N: usize>(model: &M, piece: &Piece, t: f64, x: &PhysState) -> Mode {
+    if x.v2 > 0.0 {
+        Mode::SlipForward
+    } else if x.v2 < 0.0 {
+        Mode::SlipBackward
+    } else {
+        mode_at_rest(model, piece, t, x)
+    }
+}
+
+/// Runs the hybrid system over the whole drive.
+pub fn simulate<M, I, O, const N: usize>(
+    model: &M,
+    drive: &Drive,
+    integrator: &mut I,
+    config: &EngineConfig,
+    observer: &mut O,
+) -> Result<RunOutput, SimError>
+where
+    M: HybridModel<N>,
+    I: Integrator<N>,
+    O: Observer,
+{
+    Engine::<M, I, O, N> { model, drive, integrator, config, observer, stats: Stats::default(), events: Vec::new() }
+        .run()
+}
+
+struct Engine<'a, M, I, O, const N: usize> {
+    model: &'a M,
+    drive: &'a Drive,
+    integrator: &'a mut I,
+    config: &'a EngineConfig,
+    observer: &'a mut O,
+    stats: Stats,
+    events: Vec<Event>,
+}
+
+/// Where the integration of a piece ended.
+struct PieceEnd {
+    mode: Mode,
+    state: PhysState,
+    /// The mode before a guard transition that fell on the piece's end: it
+    /// is resolved together with the breakpoint as one event.
+    pending_from: Option<Mode>,
+}
+
+impl<M, I, O, const N: usize> Engine<'_, M, I, O, N>
+where
+    M: HybridModel<N>,
+    I: Integrator<N>,
+    O: Observer,
+{
+    fn run(mut self) -> Result<RunOutput, SimError> {
+        let started = Instant::now();
+        let drive = self.drive;
+        let period = drive.period();
+        let mut zeno = ZenoGuard::new(period);
+        let mut state = self.model.initial_state();
+        let mut mode = if state.v2 > 0.0 {
+            Mode::SlipForward
+        } else if state.v2 < 0.0 {
+            Mode::SlipBackward
+        } else {
+            Mode::Stick
+        };
+        let mut pending_from = None;
+        let mut prev: Option<Piece> = None;
+        let mut piece = drive.first_piece();
+        let mut cycle_x2 = Vec::with_capacity(drive.cycles() as usize + 1);
+        let mut cycle_t = Vec::with_capacity(drive.cycles() as usize + 1);
+
+        loop {
+            let t = piece.t0;
+            if piece.segment == 0 {
+                cycle_x2.push(state.x2);
+                cycle_t.push(t);
+            }
+            // The breakpoint: drive jump, then the mode the state implies.
+            let before = pending_from.take().unwrap_or(mode);
+            let jump = drive.jump(prev.as_ref(), &piece);
+            let impulse = jump.is_impulse();
+            if impulse {
+                self.observer.record(t, prev.as_ref().unwrap_or(&piece), mode, &state);
+                state = self.model.apply_jump(&state, &jump);
+                mode = mode_of_state(self.model, &piece, t, &state);
+            } else if mode == Mode::Stick {
+                mode = mode_at_rest(self.model, &piece, t, &state);
+            }
+            self.log(&mut zeno, t, before, mode, impulse, &state)?;
+            self.observer.record(t, &piece, mode, &state);
+
+            let end = self.integrate_piece(&piece, mode, state, &mut zeno)?;
+            mode = end.mode;
+            state = end.state;
+            pending_from = end.pending_from;
+
+            match drive.next_piece(&piece) {
+                Some(next) => {
+                    prev = Some(piece);
+                    piece = next;
+                }
+                None => break,
+            }
+        }
+        let t_end = piece.t1;
+        if let Some(before) = pending_from {
+            self.log(&mut zeno, t_end, before, mode, false, &state)?;
+        }
+        cycle_x2.push(state.x2);
+        cycle_t.push(t_end);
+
+        self.stats.rhs_evaluations = self.integrator.rhs_evaluations();
+        self.stats.events = self.events.len() as u64;
+        self.stats.wall_time_s = started.elapsed().as_secs_f64();
+        Ok(RunOutput { events: self.events, cycle_x2, cycle_t, final_mode: mode, final_state: state, stats: self.stats })
+    }
+
+    /// Logs what happened at one instant (if anything) and watches for chattering.
+    fn log(
+        &mut self,
+        zeno: &mut ZenoGuard,
+        t: f64,
+        before: Mode,
+        after: Mode,
+        impulse: bool,
+        state: &PhysState,
+    ) -> Result<(), SimError> {
+        if before != after || impulse {
+            zeno.switch(t, after, state)?;
+        }
+        if let Some(kind) = EventKind::of_transition(before, after, impulse) {
+            self.events.push(Event::new(t, kind, after, state));
+        }
+        Ok(())
+    }
+
+    fn tolerance(&self, mode: Mode) -> Tolerance<N> {
+        Tolerance { rtol: self.config.rtol, atol: self.model.error_scale(mode) * self.config.atol }
+    }
+
+    fn event_tolerance(&self, t: f64) -> f64 {
+        4.0 * f64::EPSILON * t.abs().max(self.drive.period())
+    }
+
+    /// Integrates from the start of `piece` to its end, switching modes at
+    /// every guard crossing on the way.
+    fn integrate_piece(
+        &mut self,
+        piece: &Piece,
+        mut mode: Mode,
+        mut state: PhysState,
+        zeno: &mut ZenoGuard,
+    ) -> Result<PieceEnd, SimError> {
+        let model = self.model;
+        let mut t = piece.t0;
+        let mut y = model.coords(mode, piece, t, &state);
+        let mut mode_start = t;
+        let mut tol = self.tolerance(mode);
+        self.integrator.reset();
+        let mut h = f64::NAN;
+
+        while t < piece.t1 {
+            let in_transient = piece.tau > 0.0 && t < piece.transient_end();
+            let stop = if in_transient { piece.transient_end().min(piece.t1) } else { piece.t1 };
+            let h_max = if in_transient { TRANSIENT_STEP_TAUS * piece.tau } else { stop - t };
+            if !(h > 0.0) {
+                let ode = ModeOde { model, mode, piece };
+                h = self.integrator.initial_step(&ode, t, &y, h_max.min(stop - t), &tol);
+            }
+            h = h.min(h_max);
+            // Land on the stop exactly rather than leave a sliver behind it.
+            let t1 = if t + 1.01 * h >= stop { stop } else { t + h };
+            let min_step = 16.0 * f64::EPSILON * t.abs().max(self.drive.period() * 1e-6);
+            if t1 - t < min_step && t1 < stop {
+                return Err(SimError::StepSizeUnderflow {
+                    t,
+                    h: t1 - t,
+                    mode,
+                    state: model.physical(mode, piece, t, &y),
+                });
+            }
+            if self.stats.steps_accepted + self.stats.steps_rejected >= self.config.max_steps {
+                return Err(SimError::TooManySteps {
+                    steps: self.config.max_steps,
+                    t,
+                    mode,
+                    state: model.physical(mode, piece, t, &y),
+                });
+            }
+            let ode = ModeOde { model, mode, piece };
+            let (y1, h_next) = match self.integrator.try_step(&ode, t, &y, t1, &tol) {
+                StepOutcome::Rejected { h_next } => {
+                    self.stats.steps_rejected += 1;
+                    h = h_next;
+                    continue;
+                }
+                StepOutcome::Accepted { y, h_next } => (y, h_next),
+            };
+            self.stats.steps_accepted += 1;
+            if !y1.iter().all(|v| v.is_finite()) {
+                return Err(SimError::NonFinite { t: t1, mode, state: model.physical(mode, piece, t1, &y1) });
+            }
+
+            let samples = if in_transient {
+                (((t1 - t) / (TRANSIENT_SAMPLE_TAUS * piece.tau)).ceil() as usize).max(GUARD_SAMPLES_PER_STEP)
+            } else {
+                GUARD_SAMPLES_PER_STEP
+            };
+            let Some((guard, lo, hi)) = self.scan(piece, mode, mode_start, t, t1, &y1, samples) else {
+                self.record_step(piece, mode, t, t1, &y1);
+                t = t1;
+                y = y1;
+                h = h_next;
+                continue;
+            };
+
+            // A crossing: locate it, switch at the far side of its bracket.
+            let bracket = {
+                let integrator = &*self.integrator;
+                let g = |s: f64| guard_value(model, guard, mode, piece, s, &integrator.dense(s));
+                locate(lo, hi, self.event_tolerance(hi), g, |s, v| guard.is_triggered(v, s == mode_start))
+            };
+            self.stats.guard_evaluations += bracket.evaluations;
+            // Within the event tolerance of the piece's end, the crossing and
+            // the breakpoint are one instant.
+            let at_end = piece.t1 - bracket.hi <= self.event_tolerance(piece.t1);
+            let te = if at_end { piece.t1 } else { bracket.hi };
+            let ye = if te == t1 { y1 } else { self.integrator.dense(te) };
+            self.record_step(piece, mode, t, te, &ye);
+            let before = mode;
+            state = model.physical(mode, piece, te, &ye);
+            mode = match guard {
+                Guard::StaticLimit(dir) => Mode::slip(dir),
+                Guard::VelocityZero(_) => {
+                    state = model.hold(piece, te, &state);
+                    mode_at_rest(model, piece, te, &state)
+                }
+            };
+            if !state.is_finite() {
+                return Err(SimError::NonFinite { t: te, mode, state });
+            }
+            if at_end {
+                if before != mode {
+                    zeno.switch(te, mode, &state)?;
+                }
+                return Ok(PieceEnd { mode, state, pending_from: Some(before) });
+            }
+            self.log(zeno, te, before, mode, false, &state)?;
+            // A transition that changes nothing (a velocity touch with the
+            // force still pushing the same way) still counts for chattering.
+            if before == mode {
+                zeno.switch(te, mode, &state)?;
+            }
+            self.observer.record(te, piece, mode, &state);
+            t = te;
+            y = model.coords(mode, piece, t, &state);
+            mode_start = t;
+            tol = self.tolerance(mode);
+            self.integrator.reset();
+            // Restart with a fresh estimate: the new mode's scales differ.
+            h = f64::NAN;
+        }
+        let state = model.physical(mode, piece, piece.t1, &y);
+        Ok(PieceEnd { mode, state, pending_from: None })
+    }
+
+    /// Samples the mode's guards on `(t0, t1]`; returns the first guard
+    /// triggered and the sample interval that brackets it.
+    #[allow(clippy::too_many_arguments)]
+    fn scan(
+        &mut self,
+        piece: &Piece,
+        mode: Mode,
+        mode_start: f64,
+        t0: f64,
+        t1: f64,
+        y1: &SVector<f64, N>,
+        samples: usize,
+    ) -> Option<(Guard, f64, f64)> {
+        let mut prev = t0;
+        for i in 1..=samples {
+            let (t, y) = if i == samples {
+                (t1, *y1)
+            } else {
+                let t = t0 + (t1 - t0) * (i as f64 / samples as f64);
+                (t, self.integrator.dense(t))
+            };
+            for &guard in Guard::of_mode(mode) {
+                self.stats.guard_evaluations += 1;
+                let g = guard_value(self.model, guard, mode, piece, t, &y);
+                if guard.is_triggered(g, t == mode_start) {
+                    return Some((guard, prev, t));
+                }
+            }
+            prev = t;
+        }
+        None
+    }
+
+    /// Hands the observer the interior points and the end of a step.
+    fn record_step(&mut self, piece: &Piece, mode: Mode, t0: f64, t1: f64, y1: &SVector<f64, N>) {
+        let k = self.observer.interior_points();
+        for i in 1..=k {
+            let t = t0 + (t1 - t0) * (i as f64 / (k + 1) as f64);
+            let x = self.model.physical(mode, piece, t, &self.integrator.dense(t));
+            self.observer.record(t, piece, mode, &x);
+        }
+        let x = self.model.physical(mode, piece, t1, y1);
+        self.observer.record(t1, piece, mode, &x);
+    }
+}

@@ -1,0 +1,112 @@
+//! Error types of the library: bad input, and simulations that fail.
+
+use thiserror::Error;
+
+use crate::model::{Mode, PhysState};
+
+/// A scenario that cannot be run: malformed JSON, an unknown or mistyped
+/// field, or a value out of range. Every variant names the field.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum ScenarioError {
+    /// The text is not JSON.
+    #[error("malformed JSON at line {line}, column {column}: {message}")]
+    Json {
+        /// What the parser said.
+        message: String,
+        /// 1-based line.
+        line: usize,
+        /// 1-based column.
+        column: usize,
+    },
+    /// A field is unknown, missing or of the wrong type.
+    #[error("{field}: {message}")]
+    Field {
+        /// Dotted path of the field (`.` for the top level).
+        field: String,
+        /// What is wrong with it.
+        message: String,
+    },
+    /// A value is out of range.
+    #[error("{field} {rule} (got {got})")]
+    Invalid {
+        /// Dotted path of the field.
+        field: String,
+        /// The rule it breaks, e.g. `must be > 0`.
+        rule: String,
+        /// The value it has.
+        got: String,
+    },
+    /// A `--set PATH=VALUE` override cannot be applied.
+    #[error("--set {path}: {message}")]
+    Override {
+        /// The dotted path given.
+        path: String,
+        /// Why it cannot be applied.
+        message: String,
+    },
+}
+
+impl ScenarioError {
+    /// Wraps a `serde_json` syntax error with its position.
+    pub fn json(e: serde_json::Error) -> Self {
+        Self::Json { message: e.to_string(), line: e.line(), column: e.column() }
+    }
+}
+
+/// A simulation that started but could not finish to its tolerance.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum SimError {
+    /// The scenario does not validate.
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    /// Mode switches without end: too many events in too short a window.
+    #[error(
+        "chattering (Zeno) run: {count} mode switches within {window:e} s at t = {t:e} s, mode {mode}, state {state}"
+    )]
+    Zeno {
+        /// Time of the last switch.
+        t: f64,
+        /// Switches counted in the window.
+        count: usize,
+        /// Length of the window in s.
+        window: f64,
+        /// Mode at the last switch.
+        mode: Mode,
+        /// State at the last switch.
+        state: PhysState,
+    },
+    /// The step size fell below what the time resolution allows.
+    #[error("step size underflow (h = {h:e} s) at t = {t:e} s, mode {mode}, state {state}")]
+    StepSizeUnderflow {
+        /// Time reached.
+        t: f64,
+        /// The step size that was too small.
+        h: f64,
+        /// Mode there.
+        mode: Mode,
+        /// State there.
+        state: PhysState,
+    },
+    /// The run used up `solver.max_steps`.
+    #[error("too many steps ({steps}) at t = {t:e} s, mode {mode}, state {state}")]
+    TooManySteps {
+        /// Steps taken.
+        steps: u64,
+        /// Time reached.
+        t: f64,
+        /// Mode there.
+        mode: Mode,
+        /// State there.
+        state: PhysState,
+    },
+    /// The state or a guard became NaN or infinite.
+    #[error("non-finite state at t = {t:e} s, mode {mode}, state {state}")]
+    NonFinite {
+        /// Time reached.
+        t: f64,
+        /// Mode there.
+        mode: Mode,
+        /// State there.
+        state: PhysState,
+    },
+}

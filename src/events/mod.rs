@@ -1,0 +1,106 @@
+//! Events of the hybrid system: their kinds, the guards that raise them,
+//! and bracketed location of a guard's crossing.
+
+mod locate;
+
+pub use locate::{Bracket, locate};
+
+use serde::{Deserialize, Serialize};
+
+use crate::friction::Direction;
+use crate::model::{Mode, PhysState};
+
+/// What happened at an event (MODEL.md §10). Drive breakpoints are not events.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EventKind {
+    /// A jump of `xp'` (or `xp`) changed the slider's velocity.
+    Impulse,
+    /// The non-friction force reached the static limit.
+    StickToSlip,
+    /// `v2` reached 0 with the force within the static limit.
+    SlipToStick,
+    /// `v2` reached 0 with the force beyond the limit the other way.
+    Reversal,
+}
+
+impl EventKind {
+    /// The kind of a mode change at one instant; `None` when nothing changed.
+    /// Everything that happens at one instant is one event, so event times
+    /// strictly increase.
+    pub fn of_transition(before: Mode, after: Mode, impulse: bool) -> Option<Self> {
+        if impulse {
+            return Some(EventKind::Impulse);
+        }
+        match (before, after) {
+            (b, a) if b == a => None,
+            (Mode::Stick, _) => Some(EventKind::StickToSlip),
+            (_, Mode::Stick) => Some(EventKind::SlipToStick),
+            _ => Some(EventKind::Reversal),
+        }
+    }
+}
+
+/// One entry of the event log: time, kind, mode after, state after.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Event {
+    /// Time, s.
+    pub t: f64,
+    /// Kind.
+    pub kind: EventKind,
+    /// Mode after the event.
+    pub mode: Mode,
+    /// Inertial mass position after the event.
+    pub x1: f64,
+    /// Inertial mass velocity after the event.
+    pub v1: f64,
+    /// Slider position after the event.
+    pub x2: f64,
+    /// Slider velocity after the event.
+    pub v2: f64,
+}
+
+impl Event {
+    /// An event with the state after it.
+    pub fn new(t: f64, kind: EventKind, mode: Mode, x: &PhysState) -> Self {
+        Self { t, kind, mode, x1: x.x1, v1: x.v1, x2: x.x2, v2: x.v2 }
+    }
+}
+
+/// A condition watched while the system stays in a mode. Each guard has a
+/// value `g`; the mode ends where `g` becomes "triggered".
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Guard {
+    /// Slip in this direction ends where `s*v2 <= 0`.
+    VelocityZero(Direction),
+    /// Stick ends where the non-friction force passes the static limit in
+    /// this direction: `g = Fs - s*F < 0`.
+    StaticLimit(Direction),
+}
+
+impl Guard {
+    /// The guards of a mode.
+    pub fn of_mode(mode: Mode) -> &'static [Guard] {
+        const STICK: [Guard; 2] =
+            [Guard::StaticLimit(Direction::Forward), Guard::StaticLimit(Direction::Backward)];
+        const FORWARD: [Guard; 1] = [Guard::VelocityZero(Direction::Forward)];
+        const BACKWARD: [Guard; 1] = [Guard::VelocityZero(Direction::Backward)];
+        match mode {
+            Mode::Stick => &STICK,
+            Mode::SlipForward => &FORWARD,
+            Mode::SlipBackward => &BACKWARD,
+        }
+    }
+
+    /// Whether value `g` ends the mode. A slip that starts from rest has
+    /// `g = 0` at its first instant; that instant is exempt, or the slip
+    /// would end where it began.
+    #[inline]
+    pub fn is_triggered(self, g: f64, at_mode_start: bool) -> bool {
+        match self {
+            // NaN counts as triggered so that location closes in on where it began.
+            Guard::VelocityZero(_) => !at_mode_start && !(g > 0.0),
+            Guard::StaticLimit(_) => !(g >= 0.0),
+        }
+    }
+}

@@ -1,0 +1,99 @@
+//! Friction between slider and guide (MODEL.md §3, Eq. 12-13).
+
+use crate::scenario::Scenario;
+
+/// Direction of (attempted) slider motion.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Direction {
+    /// Towards `+`.
+    Forward,
+    /// Towards `-`.
+    Backward,
+}
+
+impl Direction {
+    /// `+1` forward, `-1` backward.
+    #[inline]
+    pub fn sign(self) -> f64 {
+        match self {
+            Direction::Forward => 1.0,
+            Direction::Backward => -1.0,
+        }
+    }
+
+    /// The other direction.
+    pub fn opposite(self) -> Self {
+        match self {
+            Direction::Forward => Direction::Backward,
+            Direction::Backward => Direction::Forward,
+        }
+    }
+}
+
+/// Static limits and kinetic forces per direction, in N.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Friction {
+    /// Normal force `N` on the contact.
+    pub normal_force: f64,
+    static_fwd: f64,
+    kinetic_fwd: f64,
+    static_bwd: f64,
+    kinetic_bwd: f64,
+}
+
+/// What friction does to a slider at rest under a non-friction force.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StickTest {
+    /// Friction can hold it.
+    Holds,
+    /// It breaks loose in this direction.
+    Slips(Direction),
+}
+
+impl Friction {
+    /// `N = (m1 + m2) g cos(incline) + k_spring * compression`; `Fs = mu_s N`, `Fk = mu_k N`.
+    pub fn new(s: &Scenario) -> Self {
+        let f = &s.friction;
+        let m = s.masses.m1 + s.masses.m2;
+        let normal_force =
+            m * s.environment.g * s.environment.incline.cos() + f.spring_stiffness * f.spring_compression;
+        Self {
+            normal_force,
+            static_fwd: f.mu_static * normal_force,
+            kinetic_fwd: f.mu_kinetic * normal_force,
+            static_bwd: f.mu_static_backward.unwrap_or(f.mu_static) * normal_force,
+            kinetic_bwd: f.mu_kinetic_backward.unwrap_or(f.mu_kinetic) * normal_force,
+        }
+    }
+
+    /// Static limit `Fs` for motion in `dir`.
+    #[inline]
+    pub fn static_limit(&self, dir: Direction) -> f64 {
+        match dir {
+            Direction::Forward => self.static_fwd,
+            Direction::Backward => self.static_bwd,
+        }
+    }
+
+    /// Kinetic force magnitude `Fk` while slipping in `dir`.
+    #[inline]
+    pub fn kinetic(&self, dir: Direction) -> f64 {
+        match dir {
+            Direction::Forward => self.kinetic_fwd,
+            Direction::Backward => self.kinetic_bwd,
+        }
+    }
+
+    /// Eq. 13: stick holds while the non-friction force `f` is within the
+    /// static limit of the direction it pushes in (equality holds).
+    #[inline]
+    pub fn stick_test(&self, f: f64) -> StickTest {
+        if f > self.static_fwd {
+            StickTest::Slips(Direction::Forward)
+        } else if -f > self.static_bwd {
+            StickTest::Slips(Direction::Backward)
+        } else {
+            StickTest::Holds
+        }
+    }
+}

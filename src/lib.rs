@@ -1,0 +1,56 @@
+#![doc = include_str!("../README.md")]
+#![deny(missing_docs)]
+
+pub mod drive;
+pub mod engine;
+pub mod error;
+pub mod events;
+pub mod friction;
+pub mod integrators;
+pub mod model;
+pub mod report;
+pub mod scenario;
+
+pub use error::{ScenarioError, SimError};
+pub use report::{Report, Trajectory};
+pub use scenario::Scenario;
+
+use drive::Drive;
+use engine::{EngineConfig, NoTrajectory, Observer, simulate};
+use integrators::{Dopri5, Integrator};
+use model::Rigid;
+use scenario::{Method, ModelKind};
+
+/// Simulates a validated scenario and returns its report.
+pub fn run(scenario: &Scenario) -> Result<Report, SimError> {
+    run_observed(scenario, &mut NoTrajectory)
+}
+
+/// Simulates a validated scenario and also returns its trajectory.
+pub fn run_with_trajectory(scenario: &Scenario) -> Result<(Report, Trajectory), SimError> {
+    let mut trajectory = Trajectory::default();
+    let report = run_observed(scenario, &mut trajectory)?;
+    Ok((report, trajectory))
+}
+
+/// Simulates a validated scenario, handing every trajectory point to `observer`.
+/// The scenario is validated again first, so a scenario built in code gets
+/// the same checks as one read from a file.
+pub fn run_observed<O: Observer>(scenario: &Scenario, observer: &mut O) -> Result<Report, SimError> {
+    scenario.validate()?;
+    let drive = Drive::new(scenario);
+    let config = EngineConfig {
+        rtol: scenario.solver.rtol,
+        atol: scenario.solver.atol,
+        max_steps: scenario.solver.max_steps,
+    };
+    let mut integrator = match scenario.solver.method {
+        Method::Dopri5 => Dopri5::<2>::new(),
+    };
+    let output = match scenario.model {
+        ModelKind::Rigid => simulate(&Rigid::new(scenario), &drive, &mut integrator, &config, observer)?,
+        // Validation rejects the compliant model until it is built.
+        ModelKind::Compliant => unreachable!("validated above"),
+    };
+    Ok(Report::new(scenario.model, scenario.solver.engine, integrator.name(), drive.period(), output))
+}

@@ -1,0 +1,128 @@
+//! What is simulated: the device's modes, its physical state, and the
+//! [`HybridModel`] trait that gives each mode its own ODE.
+
+mod rigid;
+
+pub use rigid::Rigid;
+
+use std::fmt;
+
+use nalgebra::SVector;
+use serde::{Deserialize, Serialize};
+
+use crate::drive::{Jump, Piece};
+use crate::friction::{Direction, Friction};
+
+/// The slider's mode (MODEL.md §6). Each is its own ODE; the friction
+/// direction is frozen by the mode, never read off the velocity.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Mode {
+    /// `v2 = 0`, friction holds the slider.
+    Stick,
+    /// `v2 > 0`, kinetic friction `-Fk`.
+    SlipForward,
+    /// `v2 < 0`, kinetic friction `+Fk`.
+    SlipBackward,
+}
+
+impl Mode {
+    /// The slip mode of a direction.
+    pub fn slip(dir: Direction) -> Self {
+        match dir {
+            Direction::Forward => Mode::SlipForward,
+            Direction::Backward => Mode::SlipBackward,
+        }
+    }
+
+    /// The slip direction, `None` in stick.
+    pub fn direction(self) -> Option<Direction> {
+        match self {
+            Mode::Stick => None,
+            Mode::SlipForward => Some(Direction::Forward),
+            Mode::SlipBackward => Some(Direction::Backward),
+        }
+    }
+
+    /// The name used in reports and trajectories.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Mode::Stick => "stick",
+            Mode::SlipForward => "slip_forward",
+            Mode::SlipBackward => "slip_backward",
+        }
+    }
+}
+
+impl fmt::Display for Mode {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// Positions (m) and velocities (m/s) of inertial mass and slider.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct PhysState {
+    /// Inertial mass position.
+    pub x1: f64,
+    /// Inertial mass velocity.
+    pub v1: f64,
+    /// Slider position.
+    pub x2: f64,
+    /// Slider velocity.
+    pub v2: f64,
+}
+
+impl PhysState {
+    /// True when every component is finite.
+    pub fn is_finite(&self) -> bool {
+        self.x1.is_finite() && self.v1.is_finite() && self.x2.is_finite() && self.v2.is_finite()
+    }
+}
+
+impl fmt::Display for PhysState {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "(x1 = {:e} m, v1 = {:e} m/s, x2 = {:e} m, v2 = {:e} m/s)", self.x1, self.v1, self.x2, self.v2)
+    }
+}
+
+/// A device model as a hybrid system: per mode, an ODE in mode coordinates
+/// `y` (N of them), the slider's velocity and non-friction force as guard
+/// inputs, and the instantaneous jumps at drive breakpoints.
+///
+/// Mode coordinates are the model's choice (the rigid model integrates
+/// momentum, not velocity); [`HybridModel::physical`] maps them back.
+pub trait HybridModel<const N: usize> {
+    /// Friction limits of the contact.
+    fn friction(&self) -> &Friction;
+
+    /// The state just before t = 0 (before the drive's first jump).
+    fn initial_state(&self) -> PhysState;
+
+    /// Mode coordinates of a physical state at `t` on `piece`.
+    fn coords(&self, mode: Mode, piece: &Piece, t: f64, x: &PhysState) -> SVector<f64, N>;
+
+    /// Physical state of mode coordinates at `t` on `piece`.
+    fn physical(&self, mode: Mode, piece: &Piece, t: f64, y: &SVector<f64, N>) -> PhysState;
+
+    /// Right-hand side of the mode's ODE.
+    fn rhs(&self, mode: Mode, piece: &Piece, t: f64, y: &SVector<f64, N>) -> SVector<f64, N>;
+
+    /// The slider's velocity `v2`.
+    fn slider_velocity(&self, mode: Mode, piece: &Piece, t: f64, y: &SVector<f64, N>) -> f64;
+
+    /// The force on the slider other than friction, with the slider held
+    /// (`v2 = 0`): `-F_req` (rigid) or `F2` (compliant). Stick holds while
+    /// it is within the static limit.
+    fn nonfriction_force(&self, mode: Mode, piece: &Piece, t: f64, y: &SVector<f64, N>) -> f64;
+
+    /// The state after a drive jump (momentum kept; MODEL.md §4).
+    fn apply_jump(&self, x: &PhysState, jump: &Jump) -> PhysState;
+
+    /// The state with the slider brought to rest at `t` (at a `v2 = 0` crossing).
+    fn hold(&self, piece: &Piece, t: f64, x: &PhysState) -> PhysState;
+
+    /// Per coordinate, the factor from SI position/velocity to mode
+    /// coordinates, so that `atol` keeps its SI meaning.
+    fn error_scale(&self, mode: Mode) -> SVector<f64, N>;
+}

@@ -1,0 +1,160 @@
+//! The rigid model (MODEL.md §4, the paper's Eq. 10-11): the PZT is rigid,
+//! `x1 = x2 - xp(t)`.
+//!
+//! In slip it integrates `q = M*x2 - m1*xp` and `p = M*v2 - m1*xp'` (the
+//! system's momentum) instead of `(x2, v2)`. Then `q' = p` and
+//! `p' = -(supports) - F_ext - s*Fk`: the stiff RC forcing `m1*xp''` drops
+//! out and enters only through the exact closed forms of `xp`, `xp'`, and
+//! `q`, `p` are continuous across every drive jump, as momentum must be.
+//! In stick the coordinates are `(x2, 0)` and do not change.
+
+use nalgebra::{SVector, Vector2};
+
+use super::{HybridModel, Mode, PhysState};
+use crate::drive::{Jump, Piece};
+use crate::friction::Friction;
+use crate::scenario::Scenario;
+
+/// Rigid-stack model, two mode coordinates.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Rigid {
+    m1: f64,
+    total_mass: f64,
+    k1: f64,
+    c1: f64,
+    k3: f64,
+    c3: f64,
+    /// `load + M g sin(incline)`, N, pushing towards `-`.
+    external_force: f64,
+    friction: Friction,
+    initial: PhysState,
+}
+
+impl Rigid {
+    /// The rigid model of a validated scenario.
+    pub fn new(s: &Scenario) -> Self {
+        let total_mass = s.masses.m1 + s.masses.m2;
+        let env = &s.environment;
+        let (x2, v2) = s.initial.as_ref().map_or((0.0, 0.0), |i| (i.x2, i.v2));
+        Self {
+            m1: s.masses.m1,
+            total_mass,
+            k1: s.supports.k1,
+            c1: s.supports.c1,
+            k3: s.supports.k3,
+            c3: s.supports.c3,
+            external_force: env.load + total_mass * env.g * env.incline.sin(),
+            friction: Friction::new(s),
+            // Before t = 0, xp = xp' = 0, so x1 = x2 and v1 = v2.
+            initial: PhysState { x1: x2, v1: v2, x2, v2 },
+        }
+    }
+
+    /// Total mass `M = m1 + m2`.
+    pub fn total_mass(&self) -> f64 {
+        self.total_mass
+    }
+
+    /// `load + M g sin(incline)`.
+    pub fn external_force(&self) -> f64 {
+        self.external_force
+    }
+
+    /// The non-friction force on the slider at `(t, x2, v2)`:
+    /// `m1*xp'' - k1*(x2 - xp) - c1*(v2 - xp') - k3*x2 - c3*v2 - F_ext`.
+    #[inline]
+    fn drive_force(&self, piece: &Piece, t: f64, x2: f64, v2: f64) -> f64 {
+        let k = piece.kinematics(t);
+        self.m1 * k.xp_ddot - self.k1 * (x2 - k.xp) - self.c1 * (v2 - k.xp_dot) - self.k3 * x2 - self.c3 * v2
+            - self.external_force
+    }
+}
+
+impl HybridModel<2> for Rigid {
+    fn friction(&self) -> &Friction {
+        &self.friction
+    }
+
+    fn initial_state(&self) -> PhysState {
+        self.initial
+    }
+
+    fn coords(&self, mode: Mode, piece: &Piece, t: f64, x: &PhysState) -> SVector<f64, 2> {
+        match mode {
+            Mode::Stick => Vector2::new(x.x2, 0.0),
+            Mode::SlipForward | Mode::SlipBackward => {
+                let k = piece.kinematics(t);
+                Vector2::new(self.total_mass * x.x2 - self.m1 * k.xp, self.total_mass * x.v2 - self.m1 * k.xp_dot)
+            }
+        }
+    }
+
+    fn physical(&self, mode: Mode, piece: &Piece, t: f64, y: &SVector<f64, 2>) -> PhysState {
+        let k = piece.kinematics(t);
+        let (x2, v2) = match mode {
+            Mode::Stick => (y[0], 0.0),
+            Mode::SlipForward | Mode::SlipBackward => {
+                ((y[0] + self.m1 * k.xp) / self.total_mass, (y[1] + self.m1 * k.xp_dot) / self.total_mass)
+            }
+        };
+        PhysState { x1: x2 - k.xp, v1: v2 - k.xp_dot, x2, v2 }
+    }
+
+    #[inline]
+    fn rhs(&self, mode: Mode, piece: &Piece, t: f64, y: &SVector<f64, 2>) -> SVector<f64, 2> {
+        let Some(dir) = mode.direction() else {
+            return Vector2::zeros();
+        };
+        let m = self.total_mass;
+        let mut dp = -dir.sign() * self.friction.kinetic(dir) - self.external_force;
+        // The supports need the physical state; without them p' is constant.
+        if self.k1 != 0.0 || self.c1 != 0.0 || self.k3 != 0.0 || self.c3 != 0.0 {
+            let k = piece.kinematics(t);
+            let x2 = (y[0] + self.m1 * k.xp) / m;
+            let v2 = (y[1] + self.m1 * k.xp_dot) / m;
+            dp += -self.k1 * (x2 - k.xp) - self.c1 * (v2 - k.xp_dot) - self.k3 * x2 - self.c3 * v2;
+        }
+        Vector2::new(y[1], dp)
+    }
+
+    #[inline]
+    fn slider_velocity(&self, mode: Mode, piece: &Piece, t: f64, y: &SVector<f64, 2>) -> f64 {
+        match mode {
+            Mode::Stick => 0.0,
+            Mode::SlipForward | Mode::SlipBackward => {
+                let (_, v_dot, _) = piece.voltage(t);
+                (y[1] + self.m1 * piece.gain * v_dot) / self.total_mass
+            }
+        }
+    }
+
+    #[inline]
+    fn nonfriction_force(&self, mode: Mode, piece: &Piece, t: f64, y: &SVector<f64, 2>) -> f64 {
+        let x2 = match mode {
+            Mode::Stick => y[0],
+            Mode::SlipForward | Mode::SlipBackward => self.physical(mode, piece, t, y).x2,
+        };
+        self.drive_force(piece, t, x2, 0.0)
+    }
+
+    fn apply_jump(&self, x: &PhysState, jump: &Jump) -> PhysState {
+        // Momentum m1*v1 + m2*v2 and the centre of mass are kept, and the
+        // rigid stack imposes x2 - x1 = xp: the slider takes m1/M of the jump.
+        let share = self.m1 / self.total_mass;
+        let x2 = x.x2 + share * jump.xp;
+        let v2 = x.v2 + share * jump.xp_dot;
+        PhysState { x1: x2 - (x.x2 - x.x1) - jump.xp, v1: v2 - (x.v2 - x.v1) - jump.xp_dot, x2, v2 }
+    }
+
+    fn hold(&self, piece: &Piece, t: f64, x: &PhysState) -> PhysState {
+        let k = piece.kinematics(t);
+        PhysState { x1: x.x2 - k.xp, v1: -k.xp_dot, x2: x.x2, v2: 0.0 }
+    }
+
+    fn error_scale(&self, mode: Mode) -> SVector<f64, 2> {
+        match mode {
+            Mode::Stick => Vector2::new(1.0, 1.0),
+            Mode::SlipForward | Mode::SlipBackward => Vector2::new(self.total_mass, self.total_mass),
+        }
+    }
+}

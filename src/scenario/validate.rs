@@ -1,0 +1,164 @@
+//! Range checks on every scenario value; each error names the field and value.
+
+use super::{EngineKind, ModelKind, Scenario, Shape};
+use crate::error::ScenarioError;
+
+/// The tightest relative tolerance accepted: below about 100 ulp an
+/// embedded error estimate is rounding noise and the step size collapses.
+pub const MIN_RTOL: f64 = 1e-14;
+
+/// Most cycles one run may ask for; a guard against a typo that would run for days.
+pub const MAX_CYCLES: u64 = 100_000_000;
+
+fn invalid(field: &str, rule: &str, got: impl std::fmt::Display) -> ScenarioError {
+    ScenarioError::Invalid { field: field.to_string(), rule: rule.to_string(), got: got.to_string() }
+}
+
+fn finite(field: &str, x: f64) -> Result<f64, ScenarioError> {
+    if x.is_finite() { Ok(x) } else { Err(invalid(field, "must be finite", x)) }
+}
+
+fn positive(field: &str, x: f64) -> Result<(), ScenarioError> {
+    if finite(field, x)? > 0.0 { Ok(()) } else { Err(invalid(field, "must be > 0", x)) }
+}
+
+fn non_negative(field: &str, x: f64) -> Result<(), ScenarioError> {
+    if finite(field, x)? >= 0.0 { Ok(()) } else { Err(invalid(field, "must be >= 0", x)) }
+}
+
+fn within(field: &str, x: f64, lo: f64, hi: f64) -> Result<(), ScenarioError> {
+    let x = finite(field, x)?;
+    if (lo..=hi).contains(&x) {
+        Ok(())
+    } else {
+        Err(invalid(field, &format!("must be within [{lo}, {hi}]"), x))
+    }
+}
+
+impl Scenario {
+    /// Checks every value: finite, in range, and consistent.
+    pub fn validate(&self) -> Result<(), ScenarioError> {
+        if self.model == ModelKind::Compliant {
+            return Err(invalid("model", "must be \"rigid\" (the compliant model is not built yet)", "\"compliant\""));
+        }
+        positive("masses.m1", self.masses.m1)?;
+        positive("masses.m2", self.masses.m2)?;
+
+        let p = &self.piezo;
+        positive("piezo.d33", p.d33)?;
+        if p.layers == 0 {
+            return Err(invalid("piezo.layers", "must be >= 1", p.layers));
+        }
+        non_negative("piezo.capacitance", p.capacitance)?;
+        non_negative("piezo.resistance", p.resistance)?;
+        finite("piezo.resistance * piezo.capacitance", p.resistance * p.capacitance)?;
+        positive("piezo.stiffness", p.stiffness)?;
+        non_negative("piezo.damping", p.damping)?;
+
+        let f = &self.friction;
+        non_negative("friction.mu_static", f.mu_static)?;
+        non_negative("friction.mu_kinetic", f.mu_kinetic)?;
+        if f.mu_static < f.mu_kinetic {
+            return Err(invalid(
+                "friction.mu_static",
+                &format!("must be >= friction.mu_kinetic ({})", f.mu_kinetic),
+                f.mu_static,
+            ));
+        }
+        let mu_sb = f.mu_static_backward.unwrap_or(f.mu_static);
+        let mu_kb = f.mu_kinetic_backward.unwrap_or(f.mu_kinetic);
+        non_negative("friction.mu_static_backward", mu_sb)?;
+        non_negative("friction.mu_kinetic_backward", mu_kb)?;
+        if mu_sb < mu_kb {
+            return Err(invalid(
+                "friction.mu_static_backward",
+                &format!("must be >= the backward kinetic coefficient ({mu_kb})"),
+                mu_sb,
+            ));
+        }
+        non_negative("friction.spring_stiffness", f.spring_stiffness)?;
+        non_negative("friction.spring_compression", f.spring_compression)?;
+
+        let e = &self.environment;
+        non_negative("environment.g", e.g)?;
+        within("environment.incline", e.incline, -std::f64::consts::FRAC_PI_2, std::f64::consts::FRAC_PI_2)?;
+        finite("environment.load", e.load)?;
+
+        let s = &self.supports;
+        non_negative("supports.k1", s.k1)?;
+        non_negative("supports.c1", s.c1)?;
+        non_negative("supports.k3", s.k3)?;
+        non_negative("supports.c3", s.c3)?;
+
+        self.validate_drive()?;
+
+        if let Some(init) = &self.initial {
+            finite("initial.x1", init.x1)?;
+            finite("initial.v1", init.v1)?;
+            finite("initial.x2", init.x2)?;
+            finite("initial.v2", init.v2)?;
+        }
+
+        let sv = &self.solver;
+        if sv.engine == EngineKind::Exact {
+            return Err(invalid("solver.engine", "must be \"adaptive\" (the exact engine is not built yet)", "\"exact\""));
+        }
+        within("solver.rtol", sv.rtol, MIN_RTOL, 0.1)?;
+        within("solver.atol", sv.atol, 0.0, 1.0)?;
+        if sv.max_steps == 0 {
+            return Err(invalid("solver.max_steps", "must be >= 1", sv.max_steps));
+        }
+        Ok(())
+    }
+
+    fn validate_drive(&self) -> Result<(), ScenarioError> {
+        let d = &self.drive;
+        finite("drive.amplitude", d.amplitude)?;
+        positive("drive.frequency", d.frequency)?;
+        within("drive.rise_fraction", d.rise_fraction, 0.0, 1.0)?;
+        if d.cycles == 0 || d.cycles > MAX_CYCLES {
+            return Err(invalid("drive.cycles", &format!("must be within [1, {MAX_CYCLES}]"), d.cycles));
+        }
+        match (&d.points, d.shape) {
+            (None, Shape::Pwl) => {
+                Err(invalid("drive.points", "is required with shape \"pwl\"", "nothing"))
+            }
+            (Some(_), Shape::Sawtooth | Shape::Step) => Err(invalid(
+                "drive.points",
+                "goes with shape \"pwl\" only",
+                format!("{:?} with shape {:?}", "points", d.shape),
+            )),
+            (Some(points), Shape::Pwl) => validate_points(points),
+            (None, _) => Ok(()),
+        }
+    }
+}
+
+fn validate_points(points: &[[f64; 2]]) -> Result<(), ScenarioError> {
+    if points.len() < 2 {
+        return Err(invalid("drive.points", "must hold at least 2 points", points.len()));
+    }
+    for (i, &[phase, value]) in points.iter().enumerate() {
+        within(&format!("drive.points[{i}][0]"), phase, 0.0, 1.0)?;
+        finite(&format!("drive.points[{i}][1]"), value)?;
+        if i > 0 && phase < points[i - 1][0] {
+            return Err(invalid(
+                &format!("drive.points[{i}][0]"),
+                &format!("must not decrease (previous phase {})", points[i - 1][0]),
+                phase,
+            ));
+        }
+        // A phase repeated three times would be two jumps at one instant: ambiguous.
+        if i > 1 && phase == points[i - 2][0] {
+            return Err(invalid(&format!("drive.points[{i}][0]"), "may appear at most twice", phase));
+        }
+    }
+    if points[0][0] != 0.0 {
+        return Err(invalid("drive.points[0][0]", "must be 0", points[0][0]));
+    }
+    let last = points.len() - 1;
+    if points[last][0] != 1.0 {
+        return Err(invalid(&format!("drive.points[{last}][0]"), "must be 1", points[last][0]));
+    }
+    Ok(())
+}
