@@ -49,7 +49,11 @@ pub enum ScenarioError {
 impl ScenarioError {
     /// Wraps a `serde_json` syntax error with its position.
     pub fn json(e: serde_json::Error) -> Self {
-        Self::Json { message: e.to_string(), line: e.line(), column: e.column() }
+        Self::Json {
+            message: e.to_string(),
+            line: e.line(),
+            column: e.column(),
+        }
     }
 }
 

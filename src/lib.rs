@@ -36,7 +36,10 @@ pub fn run_with_trajectory(scenario: &Scenario) -> Result<(Report, Trajectory), 
 /// Simulates a validated scenario, handing every trajectory point to `observer`.
 /// The scenario is validated again first, so a scenario built in code gets
 /// the same checks as one read from a file.
-pub fn run_observed<O: Observer>(scenario: &Scenario, observer: &mut O) -> Result<Report, SimError> {
+pub fn run_observed<O: Observer>(
+    scenario: &Scenario,
+    observer: &mut O,
+) -> Result<Report, SimError> {
     scenario.validate()?;
     let drive = Drive::new(scenario);
     let config = EngineConfig {
@@ -48,9 +51,21 @@ pub fn run_observed<O: Observer>(scenario: &Scenario, observer: &mut O) -> Resul
         Method::Dopri5 => Dopri5::<2>::new(),
     };
     let output = match scenario.model {
-        ModelKind::Rigid => simulate(&Rigid::new(scenario), &drive, &mut integrator, &config, observer)?,
+        ModelKind::Rigid => simulate(
+            &Rigid::new(scenario),
+            &drive,
+            &mut integrator,
+            &config,
+            observer,
+        )?,
         // Validation rejects the compliant model until it is built.
         ModelKind::Compliant => unreachable!("validated above"),
     };
-    Ok(Report::new(scenario.model, scenario.solver.engine, integrator.name(), drive.period(), output))
+    Ok(Report::new(
+        scenario.model,
+        scenario.solver.engine,
+        integrator.name(),
+        drive.period(),
+        output,
+    ))
 }

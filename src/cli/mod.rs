@@ -13,7 +13,11 @@ use stickslip::scenario::{TABLE1_JSON, apply_override};
 use stickslip::{Scenario, report::write_atomic};
 
 #[derive(Parser)]
-#[command(name = "stickslip", version, about = "Exact hybrid simulation of piezoelectric stick-slip drives")]
+#[command(
+    name = "stickslip",
+    version,
+    about = "Exact hybrid simulation of piezoelectric stick-slip drives"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -52,11 +56,22 @@ enum Failure {
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Run { scenario, set, out, trajectory, quiet } => {
-            run(scenario.as_deref(), &set, out.as_deref(), trajectory.as_deref(), quiet)
-        }
+        Command::Run {
+            scenario,
+            set,
+            out,
+            trajectory,
+            quiet,
+        } => run(
+            scenario.as_deref(),
+            &set,
+            out.as_deref(),
+            trajectory.as_deref(),
+            quiet,
+        ),
         Command::Scenario => {
-            let text = serde_json::to_string_pretty(&Scenario::table1()).expect("a scenario serialises");
+            let text =
+                serde_json::to_string_pretty(&Scenario::table1()).expect("a scenario serialises");
             println!("{text}");
             Ok(())
         }
@@ -76,13 +91,17 @@ pub fn main() -> ExitCode {
 
 fn load_scenario(path: Option<&Path>, set: &[String]) -> anyhow::Result<Scenario> {
     let text = match path {
-        Some(p) => std::fs::read_to_string(p).with_context(|| format!("cannot read scenario file {}", p.display()))?,
+        Some(p) => std::fs::read_to_string(p)
+            .with_context(|| format!("cannot read scenario file {}", p.display()))?,
         None => TABLE1_JSON.to_string(),
     };
-    let mut value: serde_json::Value =
-        serde_json::from_str(&text).map_err(stickslip::ScenarioError::json).map_err(|e| anyhow!(e))?;
+    let mut value: serde_json::Value = serde_json::from_str(&text)
+        .map_err(stickslip::ScenarioError::json)
+        .map_err(|e| anyhow!(e))?;
     for item in set {
-        let (key, raw) = item.split_once('=').ok_or_else(|| anyhow!("--set {item}: expected PATH=VALUE"))?;
+        let (key, raw) = item
+            .split_once('=')
+            .ok_or_else(|| anyhow!("--set {item}: expected PATH=VALUE"))?;
         apply_override(&mut value, key.trim(), raw.trim())?;
     }
     Ok(Scenario::from_value(value)?)
@@ -97,10 +116,14 @@ fn run(
 ) -> Result<(), Failure> {
     let scenario = load_scenario(path, set).map_err(Failure::BadInput)?;
     let (report, traj) = if trajectory.is_some() {
-        let (r, t) = stickslip::run_with_trajectory(&scenario).map_err(|e| Failure::Failed(e.into()))?;
+        let (r, t) =
+            stickslip::run_with_trajectory(&scenario).map_err(|e| Failure::Failed(e.into()))?;
         (r, Some(t))
     } else {
-        (stickslip::run(&scenario).map_err(|e| Failure::Failed(e.into()))?, None)
+        (
+            stickslip::run(&scenario).map_err(|e| Failure::Failed(e.into()))?,
+            None,
+        )
     };
     let json = serde_json::to_string_pretty(&report).expect("a report serialises");
     if let (Some(p), Some(t)) = (trajectory, traj) {

@@ -90,7 +90,11 @@ impl Piece {
     #[inline]
     pub fn kinematics(&self, t: f64) -> Kinematics {
         let (v, v_dot, v_ddot) = self.voltage(t);
-        Kinematics { xp: self.gain * v, xp_dot: self.gain * v_dot, xp_ddot: self.gain * v_ddot }
+        Kinematics {
+            xp: self.gain * v,
+            xp_dot: self.gain * v_dot,
+            xp_ddot: self.gain * v_ddot,
+        }
     }
 
     /// Time over which the piece's exponential transient matters: beyond
@@ -188,7 +192,11 @@ impl Drive {
         if period >= self.cycles {
             return None;
         }
-        let v_end = if self.tau == 0.0 { p.u_end } else { p.voltage(p.t1).0 };
+        let v_end = if self.tau == 0.0 {
+            p.u_end
+        } else {
+            p.voltage(p.t1).0
+        };
         Some(self.piece_at(period, segment, v_end))
     }
 
@@ -197,10 +205,16 @@ impl Drive {
         let (u_before, slope_before) = prev.map_or((0.0, 0.0), |p| (p.u_end, p.b));
         let du = next.a - u_before;
         if self.tau == 0.0 {
-            Jump { xp: self.gain * du, xp_dot: self.gain * (next.b - slope_before) }
+            Jump {
+                xp: self.gain * du,
+                xp_dot: self.gain * (next.b - slope_before),
+            }
         } else {
             // V is continuous; tau*V' = u - V makes V' jump by du/tau.
-            Jump { xp: 0.0, xp_dot: self.gain * du / self.tau }
+            Jump {
+                xp: 0.0,
+                xp_dot: self.gain * du / self.tau,
+            }
         }
     }
 }
@@ -272,6 +286,9 @@ mod tests {
         assert!(!d.jump(None, &first).is_impulse(), "no jump at t = 0");
         let second = d.next_piece(&first).unwrap();
         assert_eq!(second.t0, 1e-3);
-        assert!(d.jump(Some(&first), &second).xp_dot < 0.0, "fast fall at t = T");
+        assert!(
+            d.jump(Some(&first), &second).xp_dot < 0.0,
+            "fast fall at t = T"
+        );
     }
 }

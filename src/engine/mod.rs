@@ -119,22 +119,36 @@ fn guard_value<M: HybridModel<N>, const N: usize>(
     match guard {
         Guard::VelocityZero(dir) => dir.sign() * model.slider_velocity(mode, piece, t, y),
         Guard::StaticLimit(dir) => {
-            model.friction().static_limit(dir) - dir.sign() * model.nonfriction_force(mode, piece, t, y)
+            model.friction().static_limit(dir)
+                - dir.sign() * model.nonfriction_force(mode, piece, t, y)
         }
     }
 }
 
 /// Where a mode goes with the slider at rest: Eq. 13 decides.
-fn mode_at_rest<M: HybridModel<N>, const N: usize>(model: &M, piece: &Piece, t: f64, x: &PhysState) -> Mode {
+fn mode_at_rest<M: HybridModel<N>, const N: usize>(
+    model: &M,
+    piece: &Piece,
+    t: f64,
+    x: &PhysState,
+) -> Mode {
     let y = model.coords(Mode::Stick, piece, t, x);
-    match model.friction().stick_test(model.nonfriction_force(Mode::Stick, piece, t, &y)) {
+    match model
+        .friction()
+        .stick_test(model.nonfriction_force(Mode::Stick, piece, t, &y))
+    {
         StickTest::Holds => Mode::Stick,
         StickTest::Slips(dir) => Mode::slip(dir),
     }
 }
 
 /// The mode a velocity implies; at rest, the stick test decides.
-fn mode_of_state<M: HybridModel<N>, const N: usize>(model: &M, piece: &Piece, t: f64, x: &PhysState) -> Mode {
+fn mode_of_state<M: HybridModel<N>, const N: usize>(
+    model: &M,
+    piece: &Piece,
+    t: f64,
+    x: &PhysState,
+) -> Mode {
     if x.v2 > 0.0 {
         Mode::SlipForward
     } else if x.v2 < 0.0 {
@@ -157,8 +171,16 @@ where
     I: Integrator<N>,
     O: Observer,
 {
-    Engine::<M, I, O, N> { model, drive, integrator, config, observer, stats: Stats::default(), events: Vec::new() }
-        .run()
+    Engine::<M, I, O, N> {
+        model,
+        drive,
+        integrator,
+        config,
+        observer,
+        stats: Stats::default(),
+        events: Vec::new(),
+    }
+    .run()
 }
 
 struct Engine<'a, M, I, O, const N: usize> {
@@ -216,7 +238,8 @@ where
             let jump = drive.jump(prev.as_ref(), &piece);
             let impulse = jump.is_impulse();
             if impulse {
-                self.observer.record(t, prev.as_ref().unwrap_or(&piece), mode, &state);
+                self.observer
+                    .record(t, prev.as_ref().unwrap_or(&piece), mode, &state);
                 state = self.model.apply_jump(&state, &jump);
                 mode = mode_of_state(self.model, &piece, t, &state);
             } else if mode == Mode::Stick {
@@ -248,7 +271,14 @@ where
         self.stats.rhs_evaluations = self.integrator.rhs_evaluations();
         self.stats.events = self.events.len() as u64;
         self.stats.wall_time_s = started.elapsed().as_secs_f64();
-        Ok(RunOutput { events: self.events, cycle_x2, cycle_t, final_mode: mode, final_state: state, stats: self.stats })
+        Ok(RunOutput {
+            events: self.events,
+            cycle_x2,
+            cycle_t,
+            final_mode: mode,
+            final_state: state,
+            stats: self.stats,
+        })
     }
 
     /// Logs what happened at one instant (if anything) and watches for chattering.
@@ -271,7 +301,10 @@ where
     }
 
     fn tolerance(&self, mode: Mode) -> Tolerance<N> {
-        Tolerance { rtol: self.config.rtol, atol: self.model.error_scale(mode) * self.config.atol }
+        Tolerance {
+            rtol: self.config.rtol,
+            atol: self.model.error_scale(mode) * self.config.atol,
+        }
     }
 
     fn event_tolerance(&self, t: f64) -> f64 {
@@ -297,11 +330,21 @@ where
 
         while t < piece.t1 {
             let in_transient = piece.tau > 0.0 && t < piece.transient_end();
-            let stop = if in_transient { piece.transient_end().min(piece.t1) } else { piece.t1 };
-            let h_max = if in_transient { TRANSIENT_STEP_TAUS * piece.tau } else { stop - t };
+            let stop = if in_transient {
+                piece.transient_end().min(piece.t1)
+            } else {
+                piece.t1
+            };
+            let h_max = if in_transient {
+                TRANSIENT_STEP_TAUS * piece.tau
+            } else {
+                stop - t
+            };
             if !(h > 0.0) {
                 let ode = ModeOde { model, mode, piece };
-                h = self.integrator.initial_step(&ode, t, &y, h_max.min(stop - t), &tol);
+                h = self
+                    .integrator
+                    .initial_step(&ode, t, &y, h_max.min(stop - t), &tol);
             }
             h = h.min(h_max);
             // Land on the stop exactly rather than leave a sliver behind it.
@@ -334,15 +377,21 @@ where
             };
             self.stats.steps_accepted += 1;
             if !y1.iter().all(|v| v.is_finite()) {
-                return Err(SimError::NonFinite { t: t1, mode, state: model.physical(mode, piece, t1, &y1) });
+                return Err(SimError::NonFinite {
+                    t: t1,
+                    mode,
+                    state: model.physical(mode, piece, t1, &y1),
+                });
             }
 
             let samples = if in_transient {
-                (((t1 - t) / (TRANSIENT_SAMPLE_TAUS * piece.tau)).ceil() as usize).max(GUARD_SAMPLES_PER_STEP)
+                (((t1 - t) / (TRANSIENT_SAMPLE_TAUS * piece.tau)).ceil() as usize)
+                    .max(GUARD_SAMPLES_PER_STEP)
             } else {
                 GUARD_SAMPLES_PER_STEP
             };
-            let Some((guard, lo, hi)) = self.scan(piece, mode, mode_start, t, t1, &y1, samples) else {
+            let Some((guard, lo, hi)) = self.scan(piece, mode, mode_start, t, t1, &y1, samples)
+            else {
                 self.record_step(piece, mode, t, t1, &y1);
                 t = t1;
                 y = y1;
@@ -354,14 +403,20 @@ where
             let bracket = {
                 let integrator = &*self.integrator;
                 let g = |s: f64| guard_value(model, guard, mode, piece, s, &integrator.dense(s));
-                locate(lo, hi, self.event_tolerance(hi), g, |s, v| guard.is_triggered(v, s == mode_start))
+                locate(lo, hi, self.event_tolerance(hi), g, |s, v| {
+                    guard.is_triggered(v, s == mode_start)
+                })
             };
             self.stats.guard_evaluations += bracket.evaluations;
             // Within the event tolerance of the piece's end, the crossing and
             // the breakpoint are one instant.
             let at_end = piece.t1 - bracket.hi <= self.event_tolerance(piece.t1);
             let te = if at_end { piece.t1 } else { bracket.hi };
-            let ye = if te == t1 { y1 } else { self.integrator.dense(te) };
+            let ye = if te == t1 {
+                y1
+            } else {
+                self.integrator.dense(te)
+            };
             self.record_step(piece, mode, t, te, &ye);
             let before = mode;
             state = model.physical(mode, piece, te, &ye);
@@ -379,7 +434,11 @@ where
                 if before != mode {
                     zeno.switch(te, mode, &state)?;
                 }
-                return Ok(PieceEnd { mode, state, pending_from: Some(before) });
+                return Ok(PieceEnd {
+                    mode,
+                    state,
+                    pending_from: Some(before),
+                });
             }
             self.log(zeno, te, before, mode, false, &state)?;
             // A transition that changes nothing (a velocity touch with the
@@ -397,7 +456,11 @@ where
             h = f64::NAN;
         }
         let state = model.physical(mode, piece, piece.t1, &y);
-        Ok(PieceEnd { mode, state, pending_from: None })
+        Ok(PieceEnd {
+            mode,
+            state,
+            pending_from: None,
+        })
     }
 
     /// Samples the mode's guards on `(t0, t1]`; returns the first guard
@@ -438,7 +501,9 @@ where
         let k = self.observer.interior_points();
         for i in 1..=k {
             let t = t0 + (t1 - t0) * (i as f64 / (k + 1) as f64);
-            let x = self.model.physical(mode, piece, t, &self.integrator.dense(t));
+            let x = self
+                .model
+                .physical(mode, piece, t, &self.integrator.dense(t));
             self.observer.record(t, piece, mode, &x);
         }
         let x = self.model.physical(mode, piece, t1, y1);

@@ -22,7 +22,10 @@ pub struct ZenoGuard {
 impl ZenoGuard {
     /// A guard for a drive of period `period`.
     pub fn new(period: f64) -> Self {
-        Self { times: VecDeque::with_capacity(MAX_SWITCHES_IN_WINDOW + 1), window: WINDOW_PERIODS * period }
+        Self {
+            times: VecDeque::with_capacity(MAX_SWITCHES_IN_WINDOW + 1),
+            window: WINDOW_PERIODS * period,
+        }
     }
 
     /// Notes a switch at `t`; fails when too many fall within the window.

@@ -2,14 +2,17 @@
 //!
 //! The engine needs a bracket `[lo, hi]`, not a point: it restarts the new
 //! mode at `hi`, on the far side of the crossing, so the old guard's root
-//! can never be found again. `roots::find_root_brent` converges fast to a
-//! point; the bracket around it is then closed here by the guard's own
-//! trigger rule, with bisection as the fallback when the values are not a
-//! clean sign change (exact zeros, NaN, a rule that treats zero specially).
+//! can never be found again. `roots::find_root_regula_falsi` (the Illinois
+//! method: one evaluation per iteration, both ends converge) gives a point;
+//! the bracket around it is then closed here by the guard's own trigger
+//! rule, with bisection as the fallback when the values are not a clean
+//! sign change (exact zeros, NaN, a rule that treats zero specially).
+//! `roots::find_root_brent` is not used: it re-evaluates both ends on every
+//! iteration, doubling the guard evaluations.
 
 use std::cell::Cell;
 
-use roots::{Convergency, find_root_brent};
+use roots::{Convergency, find_root_regula_falsi};
 
 /// A located crossing: not triggered at `lo`, triggered at `hi`, `hi - lo <= tol`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -22,7 +25,7 @@ pub struct Bracket {
     pub evaluations: u64,
 }
 
-/// Stops Brent when the bracket is `tol` wide or the value is an exact
+/// Stops the solver when the bracket is `tol` wide or the value is an exact
 /// zero; guard values have units, so there is no tolerance on them.
 struct TimeTolerance {
     tol: f64,
@@ -56,7 +59,7 @@ pub fn locate(
     };
     let is_hit = |t: f64| triggered(t, eval(t));
 
-    if let Ok(t) = find_root_brent(lo, hi, eval, &mut TimeTolerance { tol }) {
+    if let Ok(t) = find_root_regula_falsi(lo, hi, eval, &mut TimeTolerance { tol }) {
         if t > lo && t < hi {
             if is_hit(t) {
                 hi = t;
@@ -73,7 +76,7 @@ pub fn locate(
             }
         }
     }
-    // Bisection closes whatever Brent left open; it needs no sign change.
+    // Bisection closes whatever the solver left open; it needs no sign change.
     for _ in 0..2100 {
         if hi - lo <= tol {
             break;
@@ -88,7 +91,11 @@ pub fn locate(
             lo = mid;
         }
     }
-    Bracket { lo, hi, evaluations: evaluations.get() }
+    Bracket {
+        lo,
+        hi,
+        evaluations: evaluations.get(),
+    }
 }
 
 #[cfg(test)]
@@ -101,7 +108,11 @@ mod tests {
         let b = locate(1.0, 2.0, 1e-15, f64::cos, |_, g| g < 0.0);
         assert!(b.lo <= std::f64::consts::FRAC_PI_2 && std::f64::consts::FRAC_PI_2 <= b.hi + 1e-15);
         assert!(b.hi - b.lo <= 1e-15);
-        assert!(b.evaluations < 30, "Brent should converge fast, took {}", b.evaluations);
+        assert!(
+            b.evaluations < 30,
+            "Illinois should converge fast, took {}",
+            b.evaluations
+        );
     }
 
     #[test]

@@ -63,7 +63,15 @@ pub struct Event {
 impl Event {
     /// An event with the state after it.
     pub fn new(t: f64, kind: EventKind, mode: Mode, x: &PhysState) -> Self {
-        Self { t, kind, mode, x1: x.x1, v1: x.v1, x2: x.x2, v2: x.v2 }
+        Self {
+            t,
+            kind,
+            mode,
+            x1: x.x1,
+            v1: x.v1,
+            x2: x.x2,
+            v2: x.v2,
+        }
     }
 }
 
@@ -81,8 +89,10 @@ pub enum Guard {
 impl Guard {
     /// The guards of a mode.
     pub fn of_mode(mode: Mode) -> &'static [Guard] {
-        const STICK: [Guard; 2] =
-            [Guard::StaticLimit(Direction::Forward), Guard::StaticLimit(Direction::Backward)];
+        const STICK: [Guard; 2] = [
+            Guard::StaticLimit(Direction::Forward),
+            Guard::StaticLimit(Direction::Backward),
+        ];
         const FORWARD: [Guard; 1] = [Guard::VelocityZero(Direction::Forward)];
         const BACKWARD: [Guard; 1] = [Guard::VelocityZero(Direction::Backward)];
         match mode {

@@ -55,8 +55,8 @@ impl Friction {
     pub fn new(s: &Scenario) -> Self {
         let f = &s.friction;
         let m = s.masses.m1 + s.masses.m2;
-        let normal_force =
-            m * s.environment.g * s.environment.incline.cos() + f.spring_stiffness * f.spring_compression;
+        let normal_force = m * s.environment.g * s.environment.incline.cos()
+            + f.spring_stiffness * f.spring_compression;
         Self {
             normal_force,
             static_fwd: f.mu_static * normal_force,

@@ -123,13 +123,21 @@ impl<const N: usize> Integrator<N> for Dopri5<N> {
         self.k1 = Some(f0);
         let (d0, d1) = (scale(y), scale(&f0));
         let fallback = 1e-3 * h_max;
-        let mut h = if d0 <= 1e-5 || d1 <= 1e-5 { fallback } else { 0.01 * d0 / d1 };
+        let mut h = if d0 <= 1e-5 || d1 <= 1e-5 {
+            fallback
+        } else {
+            0.01 * d0 / d1
+        };
         h = h.min(h_max);
         let y1 = y + f0 * h;
         let f1 = self.eval(sys, t + h, &y1);
         let d2 = scale(&(f1 - f0)) / h;
         let d12 = d1.max(d2);
-        let h1 = if d12 <= 1e-15 { fallback.max(h * 1e-3) } else { (0.01 / d12).powf(1.0 / 5.0) };
+        let h1 = if d12 <= 1e-15 {
+            fallback.max(h * 1e-3)
+        } else {
+            (0.01 / d12).powf(1.0 / 5.0)
+        };
         (100.0 * h).min(h1).min(h_max)
     }
 
@@ -152,9 +160,21 @@ impl<const N: usize> Integrator<N> for Dopri5<N> {
         };
         let k2 = self.eval(sys, t0 + C2 * h, &(y0 + k1 * (h * A21)));
         let k3 = self.eval(sys, t0 + C3 * h, &(y0 + (k1 * A31 + k2 * A32) * h));
-        let k4 = self.eval(sys, t0 + C4 * h, &(y0 + (k1 * A41 + k2 * A42 + k3 * A43) * h));
-        let k5 = self.eval(sys, t0 + C5 * h, &(y0 + (k1 * A51 + k2 * A52 + k3 * A53 + k4 * A54) * h));
-        let k6 = self.eval(sys, t1, &(y0 + (k1 * A61 + k2 * A62 + k3 * A63 + k4 * A64 + k5 * A65) * h));
+        let k4 = self.eval(
+            sys,
+            t0 + C4 * h,
+            &(y0 + (k1 * A41 + k2 * A42 + k3 * A43) * h),
+        );
+        let k5 = self.eval(
+            sys,
+            t0 + C5 * h,
+            &(y0 + (k1 * A51 + k2 * A52 + k3 * A53 + k4 * A54) * h),
+        );
+        let k6 = self.eval(
+            sys,
+            t1,
+            &(y0 + (k1 * A61 + k2 * A62 + k3 * A63 + k4 * A64 + k5 * A65) * h),
+        );
         let y1 = y0 + (k1 * A71 + k3 * A73 + k4 * A74 + k5 * A75 + k6 * A76) * h;
         let k7 = self.eval(sys, t1, &y1);
         let e = (k1 * E1 + k3 * E3 + k4 * E4 + k5 * E5 + k6 * E6 + k7 * E7) * h;
@@ -164,7 +184,8 @@ impl<const N: usize> Integrator<N> for Dopri5<N> {
         let fac11 = err.powf(expo);
         if err <= 1.0 {
             // PI controller: damp growth by the previous error.
-            let fac = (fac11 / self.err_old.powf(BETA) / SAFETY).clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN);
+            let fac =
+                (fac11 / self.err_old.powf(BETA) / SAFETY).clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN);
             let mut h_next = h / fac;
             if self.last_rejected {
                 h_next = h_next.min(h);

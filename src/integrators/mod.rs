@@ -34,11 +34,22 @@ pub struct Tolerance<const N: usize> {
 
 impl<const N: usize> Tolerance<N> {
     /// The weighted RMS norm of an error estimate `e` of a step from `y0` to `y1`.
-    pub fn error_norm(&self, e: &SVector<f64, N>, y0: &SVector<f64, N>, y1: &SVector<f64, N>) -> f64 {
+    pub fn error_norm(
+        &self,
+        e: &SVector<f64, N>,
+        y0: &SVector<f64, N>,
+        y1: &SVector<f64, N>,
+    ) -> f64 {
         let mut sum = 0.0;
         for i in 0..N {
             let sk = self.atol[i] + self.rtol * y0[i].abs().max(y1[i].abs());
-            let r = if sk > 0.0 { e[i] / sk } else if e[i] == 0.0 { 0.0 } else { f64::INFINITY };
+            let r = if sk > 0.0 {
+                e[i] / sk
+            } else if e[i] == 0.0 {
+                0.0
+            } else {
+                f64::INFINITY
+            };
             sum += r * r;
         }
         (sum / N as f64).sqrt()

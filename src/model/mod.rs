@@ -82,7 +82,11 @@ impl PhysState {
 
 impl fmt::Display for PhysState {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "(x1 = {:e} m, v1 = {:e} m/s, x2 = {:e} m, v2 = {:e} m/s)", self.x1, self.v1, self.x2, self.v2)
+        write!(
+            f,
+            "(x1 = {:e} m, v1 = {:e} m/s, x2 = {:e} m, v2 = {:e} m/s)",
+            self.x1, self.v1, self.x2, self.v2
+        )
     }
 }
 

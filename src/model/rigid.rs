@@ -46,7 +46,12 @@ impl Rigid {
             external_force: env.load + total_mass * env.g * env.incline.sin(),
             friction: Friction::new(s),
             // Before t = 0, xp = xp' = 0, so x1 = x2 and v1 = v2.
-            initial: PhysState { x1: x2, v1: v2, x2, v2 },
+            initial: PhysState {
+                x1: x2,
+                v1: v2,
+                x2,
+                v2,
+            },
         }
     }
 
@@ -65,7 +70,11 @@ impl Rigid {
     #[inline]
     fn drive_force(&self, piece: &Piece, t: f64, x2: f64, v2: f64) -> f64 {
         let k = piece.kinematics(t);
-        self.m1 * k.xp_ddot - self.k1 * (x2 - k.xp) - self.c1 * (v2 - k.xp_dot) - self.k3 * x2 - self.c3 * v2
+        self.m1 * k.xp_ddot
+            - self.k1 * (x2 - k.xp)
+            - self.c1 * (v2 - k.xp_dot)
+            - self.k3 * x2
+            - self.c3 * v2
             - self.external_force
     }
 }
@@ -84,7 +93,10 @@ impl HybridModel<2> for Rigid {
             Mode::Stick => Vector2::new(x.x2, 0.0),
             Mode::SlipForward | Mode::SlipBackward => {
                 let k = piece.kinematics(t);
-                Vector2::new(self.total_mass * x.x2 - self.m1 * k.xp, self.total_mass * x.v2 - self.m1 * k.xp_dot)
+                Vector2::new(
+                    self.total_mass * x.x2 - self.m1 * k.xp,
+                    self.total_mass * x.v2 - self.m1 * k.xp_dot,
+                )
             }
         }
     }
@@ -93,11 +105,17 @@ impl HybridModel<2> for Rigid {
         let k = piece.kinematics(t);
         let (x2, v2) = match mode {
             Mode::Stick => (y[0], 0.0),
-            Mode::SlipForward | Mode::SlipBackward => {
-                ((y[0] + self.m1 * k.xp) / self.total_mass, (y[1] + self.m1 * k.xp_dot) / self.total_mass)
-            }
+            Mode::SlipForward | Mode::SlipBackward => (
+                (y[0] + self.m1 * k.xp) / self.total_mass,
+                (y[1] + self.m1 * k.xp_dot) / self.total_mass,
+            ),
         };
-        PhysState { x1: x2 - k.xp, v1: v2 - k.xp_dot, x2, v2 }
+        PhysState {
+            x1: x2 - k.xp,
+            v1: v2 - k.xp_dot,
+            x2,
+            v2,
+        }
     }
 
     #[inline]
@@ -143,18 +161,30 @@ impl HybridModel<2> for Rigid {
         let share = self.m1 / self.total_mass;
         let x2 = x.x2 + share * jump.xp;
         let v2 = x.v2 + share * jump.xp_dot;
-        PhysState { x1: x2 - (x.x2 - x.x1) - jump.xp, v1: v2 - (x.v2 - x.v1) - jump.xp_dot, x2, v2 }
+        PhysState {
+            x1: x2 - (x.x2 - x.x1) - jump.xp,
+            v1: v2 - (x.v2 - x.v1) - jump.xp_dot,
+            x2,
+            v2,
+        }
     }
 
     fn hold(&self, piece: &Piece, t: f64, x: &PhysState) -> PhysState {
         let k = piece.kinematics(t);
-        PhysState { x1: x.x2 - k.xp, v1: -k.xp_dot, x2: x.x2, v2: 0.0 }
+        PhysState {
+            x1: x.x2 - k.xp,
+            v1: -k.xp_dot,
+            x2: x.x2,
+            v2: 0.0,
+        }
     }
 
     fn error_scale(&self, mode: Mode) -> SVector<f64, 2> {
         match mode {
             Mode::Stick => Vector2::new(1.0, 1.0),
-            Mode::SlipForward | Mode::SlipBackward => Vector2::new(self.total_mass, self.total_mass),
+            Mode::SlipForward | Mode::SlipBackward => {
+                Vector2::new(self.total_mass, self.total_mass)
+            }
         }
     }
 }

@@ -70,7 +70,13 @@ pub fn steps_agree(a: f64, b: f64) -> bool {
 
 impl Report {
     /// Builds the report of a finished run.
-    pub fn new(model: ModelKind, engine: EngineKind, method: &str, period: f64, run: RunOutput) -> Self {
+    pub fn new(
+        model: ModelKind,
+        engine: EngineKind,
+        method: &str,
+        period: f64,
+        run: RunOutput,
+    ) -> Self {
         let n = run.cycle_x2.len() - 1;
         let cycles: Vec<Cycle> = (0..n)
             .map(|i| Cycle {
@@ -84,7 +90,10 @@ impl Report {
         let travel = run.cycle_x2[n] - run.cycle_x2[0];
         let last = cycles.last().map_or(0.0, |c| c.step);
         let settled = n >= 2 && steps_agree(cycles[n - 1].step, cycles[n - 2].step);
-        let transient_cycles = cycles.iter().take_while(|c| !steps_agree(c.step, last)).count() as u64;
+        let transient_cycles = cycles
+            .iter()
+            .take_while(|c| !steps_agree(c.step, last))
+            .count() as u64;
         Self {
             model,
             engine,
@@ -117,7 +126,11 @@ impl Report {
             self.steady_step * 1e6,
             self.steady_velocity * 1e3,
             self.mean_velocity * 1e3,
-            if self.settled { "settled" } else { "not settled" },
+            if self.settled {
+                "settled"
+            } else {
+                "not settled"
+            },
             self.transient_cycles,
             self.events_per_cycle(),
             self.stats.steps_accepted,

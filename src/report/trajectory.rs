@@ -42,7 +42,14 @@ impl Observer for Trajectory {
 
     fn record(&mut self, t: f64, piece: &Piece, mode: Mode, x: &PhysState) {
         let (v, _, _) = piece.voltage(t);
-        self.rows.push(TrajectoryRow { t, u: piece.generator(t), v, xp: piece.gain * v, mode, state: *x });
+        self.rows.push(TrajectoryRow {
+            t,
+            u: piece.generator(t),
+            v,
+            xp: piece.gain * v,
+            mode,
+            state: *x,
+        });
     }
 }
 

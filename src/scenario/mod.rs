@@ -70,7 +70,10 @@ pub struct Masses {
 
 impl Default for Masses {
     fn default() -> Self {
-        Self { m1: 3.14e-3, m2: 4.18e-3 }
+        Self {
+            m1: 3.14e-3,
+            m2: 4.18e-3,
+        }
     }
 }
 
@@ -164,7 +167,11 @@ pub struct Environment {
 
 impl Default for Environment {
     fn default() -> Self {
-        Self { g: 9.81, incline: 0.0, load: 0.0 }
+        Self {
+            g: 9.81,
+            incline: 0.0,
+            load: 0.0,
+        }
     }
 }
 

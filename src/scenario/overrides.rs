@@ -11,7 +11,10 @@ use crate::error::ScenarioError;
 /// `initial.x2=1e-3` works on a scenario without `initial`. The result is
 /// validated later with the rest of the scenario.
 pub fn apply_override(root: &mut Value, path: &str, raw: &str) -> Result<(), ScenarioError> {
-    let bad = |message: String| ScenarioError::Override { path: path.to_string(), message };
+    let bad = |message: String| ScenarioError::Override {
+        path: path.to_string(),
+        message,
+    };
     let keys: Vec<&str> = path.split('.').collect();
     if keys.iter().any(|k| k.is_empty()) {
         return Err(bad("empty field name in the path".into()));
@@ -21,9 +24,14 @@ pub fn apply_override(root: &mut Value, path: &str, raw: &str) -> Result<(), Sce
     let mut node = root;
     for (depth, key) in parents.iter().enumerate() {
         let Value::Object(map) = node else {
-            return Err(bad(format!("`{}` is not a section", keys[..depth].join("."))));
+            return Err(bad(format!(
+                "`{}` is not a section",
+                keys[..depth].join(".")
+            )));
         };
-        let child = map.entry(key.to_string()).or_insert_with(|| Value::Object(Map::new()));
+        let child = map
+            .entry(key.to_string())
+            .or_insert_with(|| Value::Object(Map::new()));
         // `initial: null` is an absent section; setting a field inside it creates it.
         if child.is_null() {
             *child = Value::Object(Map::new());

@@ -11,19 +11,35 @@ pub const MIN_RTOL: f64 = 1e-14;
 pub const MAX_CYCLES: u64 = 100_000_000;
 
 fn invalid(field: &str, rule: &str, got: impl std::fmt::Display) -> ScenarioError {
-    ScenarioError::Invalid { field: field.to_string(), rule: rule.to_string(), got: got.to_string() }
+    ScenarioError::Invalid {
+        field: field.to_string(),
+        rule: rule.to_string(),
+        got: got.to_string(),
+    }
 }
 
 fn finite(field: &str, x: f64) -> Result<f64, ScenarioError> {
-    if x.is_finite() { Ok(x) } else { Err(invalid(field, "must be finite", x)) }
+    if x.is_finite() {
+        Ok(x)
+    } else {
+        Err(invalid(field, "must be finite", x))
+    }
 }
 
 fn positive(field: &str, x: f64) -> Result<(), ScenarioError> {
-    if finite(field, x)? > 0.0 { Ok(()) } else { Err(invalid(field, "must be > 0", x)) }
+    if finite(field, x)? > 0.0 {
+        Ok(())
+    } else {
+        Err(invalid(field, "must be > 0", x))
+    }
 }
 
 fn non_negative(field: &str, x: f64) -> Result<(), ScenarioError> {
-    if finite(field, x)? >= 0.0 { Ok(()) } else { Err(invalid(field, "must be >= 0", x)) }
+    if finite(field, x)? >= 0.0 {
+        Ok(())
+    } else {
+        Err(invalid(field, "must be >= 0", x))
+    }
 }
 
 fn within(field: &str, x: f64, lo: f64, hi: f64) -> Result<(), ScenarioError> {
@@ -39,7 +55,11 @@ impl Scenario {
     /// Checks every value: finite, in range, and consistent.
     pub fn validate(&self) -> Result<(), ScenarioError> {
         if self.model == ModelKind::Compliant {
-            return Err(invalid("model", "must be \"rigid\" (the compliant model is not built yet)", "\"compliant\""));
+            return Err(invalid(
+                "model",
+                "must be \"rigid\" (the compliant model is not built yet)",
+                "\"compliant\"",
+            ));
         }
         positive("masses.m1", self.masses.m1)?;
         positive("masses.m2", self.masses.m2)?;
@@ -51,7 +71,10 @@ impl Scenario {
         }
         non_negative("piezo.capacitance", p.capacitance)?;
         non_negative("piezo.resistance", p.resistance)?;
-        finite("piezo.resistance * piezo.capacitance", p.resistance * p.capacitance)?;
+        finite(
+            "piezo.resistance * piezo.capacitance",
+            p.resistance * p.capacitance,
+        )?;
         positive("piezo.stiffness", p.stiffness)?;
         non_negative("piezo.damping", p.damping)?;
 
@@ -81,7 +104,12 @@ impl Scenario {
 
         let e = &self.environment;
         non_negative("environment.g", e.g)?;
-        within("environment.incline", e.incline, -std::f64::consts::FRAC_PI_2, std::f64::consts::FRAC_PI_2)?;
+        within(
+            "environment.incline",
+            e.incline,
+            -std::f64::consts::FRAC_PI_2,
+            std::f64::consts::FRAC_PI_2,
+        )?;
         finite("environment.load", e.load)?;
 
         let s = &self.supports;
@@ -101,7 +129,11 @@ impl Scenario {
 
         let sv = &self.solver;
         if sv.engine == EngineKind::Exact {
-            return Err(invalid("solver.engine", "must be \"adaptive\" (the exact engine is not built yet)", "\"exact\""));
+            return Err(invalid(
+                "solver.engine",
+                "must be \"adaptive\" (the exact engine is not built yet)",
+                "\"exact\"",
+            ));
         }
         within("solver.rtol", sv.rtol, MIN_RTOL, 0.1)?;
         within("solver.atol", sv.atol, 0.0, 1.0)?;
@@ -117,12 +149,18 @@ impl Scenario {
         positive("drive.frequency", d.frequency)?;
         within("drive.rise_fraction", d.rise_fraction, 0.0, 1.0)?;
         if d.cycles == 0 || d.cycles > MAX_CYCLES {
-            return Err(invalid("drive.cycles", &format!("must be within [1, {MAX_CYCLES}]"), d.cycles));
+            return Err(invalid(
+                "drive.cycles",
+                &format!("must be within [1, {MAX_CYCLES}]"),
+                d.cycles,
+            ));
         }
         match (&d.points, d.shape) {
-            (None, Shape::Pwl) => {
-                Err(invalid("drive.points", "is required with shape \"pwl\"", "nothing"))
-            }
+            (None, Shape::Pwl) => Err(invalid(
+                "drive.points",
+                "is required with shape \"pwl\"",
+                "nothing",
+            )),
             (Some(_), Shape::Sawtooth | Shape::Step) => Err(invalid(
                 "drive.points",
                 "goes with shape \"pwl\" only",
@@ -136,7 +174,11 @@ impl Scenario {
 
 fn validate_points(points: &[[f64; 2]]) -> Result<(), ScenarioError> {
     if points.len() < 2 {
-        return Err(invalid("drive.points", "must hold at least 2 points", points.len()));
+        return Err(invalid(
+            "drive.points",
+            "must hold at least 2 points",
+            points.len(),
+        ));
     }
     for (i, &[phase, value]) in points.iter().enumerate() {
         within(&format!("drive.points[{i}][0]"), phase, 0.0, 1.0)?;
@@ -150,7 +192,11 @@ fn validate_points(points: &[[f64; 2]]) -> Result<(), ScenarioError> {
         }
         // A phase repeated three times would be two jumps at one instant: ambiguous.
         if i > 1 && phase == points[i - 2][0] {
-            return Err(invalid(&format!("drive.points[{i}][0]"), "may appear at most twice", phase));
+            return Err(invalid(
+                &format!("drive.points[{i}][0]"),
+                "may appear at most twice",
+                phase,
+            ));
         }
     }
     if points[0][0] != 0.0 {
@@ -158,7 +204,11 @@ fn validate_points(points: &[[f64; 2]]) -> Result<(), ScenarioError> {
     }
     let last = points.len() - 1;
     if points[last][0] != 1.0 {
-        return Err(invalid(&format!("drive.points[{last}][0]"), "must be 1", points[last][0]));
+        return Err(invalid(
+            &format!("drive.points[{last}][0]"),
+            "must be 1",
+            points[last][0],
+        ));
     }
     Ok(())
 }
