@@ -9,9 +9,9 @@ use crate::model::{Mode, PhysState};
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum ScenarioError {
     /// The text is not JSON.
-    #[error("malformed JSON at line {line}, column {column}: {message}")]
+    #[error("malformed JSON: {message}")]
     Json {
-        /// What the parser said.
+        /// What the parser said, with the position.
         message: String,
         /// 1-based line.
         line: usize,

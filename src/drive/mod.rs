@@ -65,19 +65,31 @@ pub struct Piece {
 
 impl Piece {
     /// Stack voltage `V` and its first two derivatives at `t`.
+    ///
+    /// With `x = s/tau`, `e = exp(-x)` and `g = 1 - e`:
+    /// `V = v0 + (a - v0) g + b tau (x - g)`, `V' = (a - v0) e / tau + b g`,
+    /// `V'' = (b - (a - v0)/tau) e / tau`. Written this way no term cancels
+    /// when `s` is tiny or huge against `tau`, and `V(0)` is `v0` to the bit.
     #[inline]
     pub fn voltage(&self, t: f64) -> (f64, f64, f64) {
         let s = t - self.t0;
         if self.tau == 0.0 {
             return (self.a + self.b * s, self.b, 0.0);
         }
-        // V(s) = alpha + b*s + (v0 - alpha)*exp(-s/tau), alpha = a - b*tau,
-        // written so that V(0) is v0 to the bit.
-        let e = (-s / self.tau).exp();
-        let d = self.a - self.b * self.tau - self.v0;
-        let v = self.v0 + d * (1.0 - e) + self.b * s;
-        let v_dot = self.b + d / self.tau * e;
-        let v_ddot = -d / (self.tau * self.tau) * e;
+        let x = s / self.tau;
+        // One transcendental call: each of e and g is taken directly where
+        // it is the smaller of the two, and the other as its complement.
+        let (e, g) = if x < std::f64::consts::LN_2 {
+            let g = -(-x).exp_m1();
+            (1.0 - g, g)
+        } else {
+            let e = (-x).exp();
+            (e, 1.0 - e)
+        };
+        let lead = self.a - self.v0;
+        let v = self.v0 + lead * g + self.b * self.tau * ramp_lag(x, g);
+        let v_dot = lead / self.tau * e + self.b * g;
+        let v_ddot = (self.b - lead / self.tau) * e / self.tau;
         (v, v_dot, v_ddot)
     }
 
@@ -101,6 +113,24 @@ impl Piece {
     /// `40 tau` it is below 1e-17 of its start value. Zero when `tau = 0`.
     pub fn transient_end(&self) -> f64 {
         self.t0 + 40.0 * self.tau
+    }
+}
+
+/// `x - (1 - exp(-x))`, the lag of an RC-filtered ramp in units of `tau`,
+/// without the cancellation of the direct form for small `x`.
+#[inline]
+fn ramp_lag(x: f64, g: f64) -> f64 {
+    if x < 0.1 {
+        // Taylor series x^2/2 - x^3/6 + ...; terms past x^12 are below 1e-22.
+        let mut term = x * x / 2.0;
+        let mut sum = term;
+        for k in 3..=12 {
+            term *= -x / f64::from(k);
+            sum += term;
+        }
+        sum
+    } else {
+        x - g
     }
 }
 
@@ -258,6 +288,44 @@ mod tests {
             }
             p = d.next_piece(&p).unwrap();
         }
+    }
+
+    #[test]
+    fn closed_form_stays_accurate_far_from_tau() {
+        // A ramp u = b s from rest: V = b (s - tau (1 - e^{-s/tau})), V' = b (1 - e^{-s/tau}).
+        // For s << tau (x = s/tau), V = b s x/2 (1 - x/3 + x^2/12) and V' = b x (1 - x/2 + x^2/6);
+        // for s >> tau, V = b (s - tau) and V' = b.
+        let p = Piece {
+            period: 0,
+            segment: 0,
+            t0: 0.0,
+            t1: 1.0,
+            a: 0.0,
+            b: 7.0,
+            u_end: 7.0,
+            v0: 0.0,
+            tau: 1e-3,
+            gain: 1.0,
+        };
+        for s in [1e-22, 1e-15, 1e-9] {
+            let (v, v_dot, v_ddot) = p.voltage(s);
+            let x = s / 1e-3;
+            assert!(
+                (v / (7.0 * s * x / 2.0 * (1.0 - x / 3.0 + x * x / 12.0)) - 1.0).abs() < 1e-14,
+                "V at s = {s}"
+            );
+            assert!(
+                (v_dot / (7.0 * x * (1.0 - x / 2.0 + x * x / 6.0)) - 1.0).abs() < 1e-14,
+                "V' at s = {s}"
+            );
+            assert!(
+                (v_ddot / (7.0 / 1e-3 * (-x).exp()) - 1.0).abs() < 1e-14,
+                "V'' at s = {s}"
+            );
+        }
+        let (v, v_dot, _) = p.voltage(1.0);
+        assert!((v / (7.0 * (1.0 - 1e-3)) - 1.0).abs() < 1e-15);
+        assert!((v_dot / 7.0 - 1.0).abs() < 1e-15);
     }
 
     #[test]

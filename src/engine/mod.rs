@@ -340,7 +340,7 @@ where
             } else {
                 stop - t
             };
-            if !(h > 0.0) {
+            if h.is_nan() {
                 let ode = ModeOde { model, mode, piece };
                 h = self
                     .integrator

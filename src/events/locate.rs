@@ -59,20 +59,21 @@ pub fn locate(
     };
     let is_hit = |t: f64| triggered(t, eval(t));
 
-    if let Ok(t) = find_root_regula_falsi(lo, hi, eval, &mut TimeTolerance { tol }) {
-        if t > lo && t < hi {
-            if is_hit(t) {
-                hi = t;
-                let probe = (t - tol).max(lo);
-                if probe > lo && !is_hit(probe) {
-                    lo = probe;
-                }
-            } else {
-                lo = t;
-                let probe = (t + tol).min(hi);
-                if probe < hi && is_hit(probe) {
-                    hi = probe;
-                }
+    if let Ok(t) = find_root_regula_falsi(lo, hi, eval, &mut TimeTolerance { tol })
+        && t > lo
+        && t < hi
+    {
+        if is_hit(t) {
+            hi = t;
+            let probe = (t - tol).max(lo);
+            if probe > lo && !is_hit(probe) {
+                lo = probe;
+            }
+        } else {
+            lo = t;
+            let probe = (t + tol).min(hi);
+            if probe < hi && is_hit(probe) {
+                hi = probe;
             }
         }
     }
@@ -126,7 +127,7 @@ mod tests {
     fn nan_region_is_treated_as_triggered() {
         // NaN from t = 1.5 on: location closes in on its onset.
         let g = |t: f64| if t >= 1.5 { f64::NAN } else { 1.0 };
-        let b = locate(1.0, 2.0, 1e-12, g, |_, g: f64| !(g > 0.0));
+        let b = locate(1.0, 2.0, 1e-12, g, |_, g: f64| g.is_nan() || g <= 0.0);
         assert!((b.hi - 1.5).abs() <= 1e-12, "{b:?}");
     }
 }

@@ -109,8 +109,8 @@ impl Guard {
     pub fn is_triggered(self, g: f64, at_mode_start: bool) -> bool {
         match self {
             // NaN counts as triggered so that location closes in on where it began.
-            Guard::VelocityZero(_) => !at_mode_start && !(g > 0.0),
-            Guard::StaticLimit(_) => !(g >= 0.0),
+            Guard::VelocityZero(_) => !at_mode_start && (g.is_nan() || g <= 0.0),
+            Guard::StaticLimit(_) => g.is_nan() || g < 0.0,
         }
     }
 }

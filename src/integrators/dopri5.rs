@@ -123,21 +123,30 @@ impl<const N: usize> Integrator<N> for Dopri5<N> {
         self.k1 = Some(f0);
         let (d0, d1) = (scale(y), scale(&f0));
         let fallback = 1e-3 * h_max;
-        let mut h = if d0 <= 1e-5 || d1 <= 1e-5 {
+        // A zero tolerance on a moving component makes the norms infinite
+        // and the estimates zero: fall back rather than return h = 0.
+        let usable = |h: f64| {
+            if h > 0.0 && h.is_finite() {
+                h
+            } else {
+                fallback
+            }
+        };
+        let h = usable(if d0 <= 1e-5 || d1 <= 1e-5 {
             fallback
         } else {
             0.01 * d0 / d1
-        };
-        h = h.min(h_max);
+        })
+        .min(h_max);
         let y1 = y + f0 * h;
         let f1 = self.eval(sys, t + h, &y1);
         let d2 = scale(&(f1 - f0)) / h;
         let d12 = d1.max(d2);
-        let h1 = if d12 <= 1e-15 {
+        let h1 = usable(if d12 <= 1e-15 {
             fallback.max(h * 1e-3)
         } else {
             (0.01 / d12).powf(1.0 / 5.0)
-        };
+        });
         (100.0 * h).min(h1).min(h_max)
     }
 

@@ -7,6 +7,12 @@ use crate::error::ScenarioError;
 /// embedded error estimate is rounding noise and the step size collapses.
 pub const MIN_RTOL: f64 = 1e-14;
 
+/// Lowest drive frequency accepted, Hz.
+pub const MIN_FREQUENCY: f64 = 1e-6;
+
+/// Highest drive frequency accepted, Hz.
+pub const MAX_FREQUENCY: f64 = 1e12;
+
 /// Most cycles one run may ask for; a guard against a typo that would run for days.
 pub const MAX_CYCLES: u64 = 100_000_000;
 
@@ -136,6 +142,8 @@ impl Scenario {
             ));
         }
         within("solver.rtol", sv.rtol, MIN_RTOL, 0.1)?;
+        // atol = 0 would ask for relative accuracy of quantities that start at 0.
+        positive("solver.atol", sv.atol)?;
         within("solver.atol", sv.atol, 0.0, 1.0)?;
         if sv.max_steps == 0 {
             return Err(invalid("solver.max_steps", "must be >= 1", sv.max_steps));
@@ -147,6 +155,9 @@ impl Scenario {
         let d = &self.drive;
         finite("drive.amplitude", d.amplitude)?;
         positive("drive.frequency", d.frequency)?;
+        // Beyond these the period leaves the range where times of one run
+        // (up to 1e8 cycles) are resolved by f64: nothing physical is lost.
+        within("drive.frequency", d.frequency, MIN_FREQUENCY, MAX_FREQUENCY)?;
         within("drive.rise_fraction", d.rise_fraction, 0.0, 1.0)?;
         if d.cycles == 0 || d.cycles > MAX_CYCLES {
             return Err(invalid(
@@ -164,11 +175,19 @@ impl Scenario {
             (Some(_), Shape::Sawtooth | Shape::Step) => Err(invalid(
                 "drive.points",
                 "goes with shape \"pwl\" only",
-                format!("{:?} with shape {:?}", "points", d.shape),
+                format!("points with shape \"{}\"", shape_name(d.shape)),
             )),
             (Some(points), Shape::Pwl) => validate_points(points),
             (None, _) => Ok(()),
         }
+    }
+}
+
+fn shape_name(shape: Shape) -> &'static str {
+    match shape {
+        Shape::Sawtooth => "sawtooth",
+        Shape::Step => "step",
+        Shape::Pwl => "pwl",
     }
 }
 
