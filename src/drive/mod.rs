@@ -207,6 +207,22 @@ impl Drive {
         }
     }
 
+    /// The state of the drive before t = 0: `u = V = 0`, as a piece of zero length.
+    pub fn rest_piece(&self) -> Piece {
+        Piece {
+            period: 0,
+            segment: 0,
+            t0: 0.0,
+            t1: 0.0,
+            a: 0.0,
+            b: 0.0,
+            u_end: 0.0,
+            v0: 0.0,
+            tau: self.tau,
+            gain: self.gain,
+        }
+    }
+
     /// The first piece, starting from rest (`V = 0`).
     pub fn first_piece(&self) -> Piece {
         self.piece_at(0, 0, 0.0)
@@ -230,9 +246,9 @@ impl Drive {
         Some(self.piece_at(period, segment, v_end))
     }
 
-    /// The jump of `xp` and `xp'` entering `next` from `prev` (`None`: from rest).
-    pub fn jump(&self, prev: Option<&Piece>, next: &Piece) -> Jump {
-        let (u_before, slope_before) = prev.map_or((0.0, 0.0), |p| (p.u_end, p.b));
+    /// The jump of `xp` and `xp'` entering `next` from `prev` (from rest: [`Drive::rest_piece`]).
+    pub fn jump(&self, prev: &Piece, next: &Piece) -> Jump {
+        let (u_before, slope_before) = (prev.u_end, prev.b);
         let du = next.a - u_before;
         if self.tau == 0.0 {
             Jump {
@@ -265,7 +281,7 @@ mod tests {
         let d = Drive::new(&s);
         assert!((s.gain() * 150.0 - 5.4e-6).abs() < 1e-18);
         // The ideal forward edge makes xp' jump by n*d33*U/tau = 5.4e-6/10.8e-6 = 0.5 m/s.
-        let j = d.jump(None, &d.first_piece());
+        let j = d.jump(&d.rest_piece(), &d.first_piece());
         assert_eq!(j.xp, 0.0);
         assert!((j.xp_dot - 0.5).abs() < 1e-12, "{}", j.xp_dot);
     }
@@ -351,12 +367,12 @@ mod tests {
         s.drive.direction = crate::scenario::DriveDirection::Backward;
         let d = Drive::new(&s);
         let first = d.first_piece();
-        assert!(!d.jump(None, &first).is_impulse(), "no jump at t = 0");
+        assert!(
+            !d.jump(&d.rest_piece(), &first).is_impulse(),
+            "no jump at t = 0"
+        );
         let second = d.next_piece(&first).unwrap();
         assert_eq!(second.t0, 1e-3);
-        assert!(
-            d.jump(Some(&first), &second).xp_dot < 0.0,
-            "fast fall at t = T"
-        );
+        assert!(d.jump(&first, &second).xp_dot < 0.0, "fast fall at t = T");
     }
 }

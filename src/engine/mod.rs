@@ -222,31 +222,34 @@ where
             Mode::Stick
         };
         let mut pending_from = None;
-        let mut prev: Option<Piece> = None;
+        let mut prev = drive.rest_piece();
         let mut piece = drive.first_piece();
         let mut cycle_x2 = Vec::with_capacity(drive.cycles() as usize + 1);
         let mut cycle_t = Vec::with_capacity(drive.cycles() as usize + 1);
 
         loop {
             let t = piece.t0;
+            let run_start = piece.period == 0 && piece.segment == 0;
             if piece.segment == 0 {
                 cycle_x2.push(state.x2);
                 cycle_t.push(t);
             }
             // The breakpoint: drive jump, then the mode the state implies.
             let before = pending_from.take().unwrap_or(mode);
-            let jump = drive.jump(prev.as_ref(), &piece);
+            let jump = drive.jump(&prev, &piece);
             let impulse = jump.is_impulse();
             if impulse {
-                self.observer
-                    .record(t, prev.as_ref().unwrap_or(&piece), mode, &state);
+                self.observer.record(t, &prev, mode, &state);
                 state = self.model.apply_jump(&state, &jump);
                 mode = mode_of_state(self.model, &piece, t, &state);
             } else if mode == Mode::Stick {
                 mode = mode_at_rest(self.model, &piece, t, &state);
             }
             self.log(&mut zeno, t, before, mode, impulse, &state)?;
-            self.observer.record(t, &piece, mode, &state);
+            // The previous step's end already shows the state unless it jumped or switched.
+            if run_start || impulse || mode != before {
+                self.observer.record(t, &piece, mode, &state);
+            }
 
             let end = self.integrate_piece(&piece, mode, state, &mut zeno)?;
             mode = end.mode;
@@ -255,7 +258,7 @@ where
 
             match drive.next_piece(&piece) {
                 Some(next) => {
-                    prev = Some(piece);
+                    prev = piece;
                     piece = next;
                 }
                 None => break,

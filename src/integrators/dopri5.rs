@@ -132,12 +132,14 @@ impl<const N: usize> Integrator<N> for Dopri5<N> {
                 fallback
             }
         };
+        // Floored at 1e-3 h_max: a state that is zero to rounding (momentum
+        // right after an edge) would otherwise give a step of 1e-20 s.
         let h = usable(if d0 <= 1e-5 || d1 <= 1e-5 {
             fallback
         } else {
             0.01 * d0 / d1
         })
-        .min(h_max);
+        .clamp(fallback.min(h_max), h_max);
         let y1 = y + f0 * h;
         let f1 = self.eval(sys, t + h, &y1);
         let d2 = scale(&(f1 - f0)) / h;

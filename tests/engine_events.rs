@@ -1,0 +1,196 @@
+//! The hybrid loop's event handling, on small models with known guards:
+//! crossings inside one long step, a crossing that coincides with a drive
+//! breakpoint, and a chattering model that must stop, not hang.
+
+use nalgebra::{SVector, Vector2};
+
+use stickslip::SimError;
+use stickslip::drive::{Drive, Jump, Piece};
+use stickslip::engine::{EngineConfig, NoTrajectory, RunOutput, simulate};
+use stickslip::events::EventKind;
+use stickslip::friction::Friction;
+use stickslip::integrators::Dopri5;
+use stickslip::model::{HybridModel, Mode, PhysState};
+use stickslip::scenario::Scenario;
+
+/// A slider of unit mass whose non-friction force is a given function of
+/// time; in slip, `v' = (F(t) - s Fk) + extra`. Coordinates `(x2, v2)`.
+struct Toy {
+    friction: Friction,
+    force: fn(f64, f64) -> f64,
+    /// Added to the slip acceleration (a non-physical push for the Zeno test).
+    extra: f64,
+    period: f64,
+}
+
+impl HybridModel<2> for Toy {
+    fn friction(&self) -> &Friction {
+        &self.friction
+    }
+    fn initial_state(&self) -> PhysState {
+        PhysState::default()
+    }
+    fn coords(&self, _: Mode, _: &Piece, _: f64, x: &PhysState) -> SVector<f64, 2> {
+        Vector2::new(x.x2, x.v2)
+    }
+    fn physical(&self, _: Mode, _: &Piece, _: f64, y: &SVector<f64, 2>) -> PhysState {
+        PhysState {
+            x1: y[0],
+            v1: y[1],
+            x2: y[0],
+            v2: y[1],
+        }
+    }
+    fn rhs(&self, mode: Mode, _: &Piece, t: f64, y: &SVector<f64, 2>) -> SVector<f64, 2> {
+        match mode.direction() {
+            None => Vector2::zeros(),
+            Some(d) => Vector2::new(
+                y[1],
+                (self.force)(t, self.period) - d.sign() * self.friction.kinetic(d) + self.extra,
+            ),
+        }
+    }
+    fn slider_velocity(&self, _: Mode, _: &Piece, _: f64, y: &SVector<f64, 2>) -> f64 {
+        y[1]
+    }
+    fn nonfriction_force(&self, _: Mode, _: &Piece, t: f64, _: &SVector<f64, 2>) -> f64 {
+        (self.force)(t, self.period)
+    }
+    fn apply_jump(&self, x: &PhysState, jump: &Jump) -> PhysState {
+        PhysState {
+            v2: x.v2 + jump.xp_dot,
+            ..*x
+        }
+    }
+    fn hold(&self, _: &Piece, _: f64, x: &PhysState) -> PhysState {
+        PhysState {
+            v2: 0.0,
+            v1: 0.0,
+            ..*x
+        }
+    }
+    fn error_scale(&self, _: Mode) -> SVector<f64, 2> {
+        Vector2::new(1.0, 1.0)
+    }
+}
+
+/// A 1 kHz drive with tau = 0 (no RC transient, so stick steps grow
+/// freely), zero amplitude unless asked, and the static limit Fs = 1 N.
+fn setup(amplitude: f64, cycles: u64) -> (Drive, Friction) {
+    let mut s = Scenario::table1();
+    s.piezo.resistance = 0.0;
+    s.drive.amplitude = amplitude;
+    s.drive.cycles = cycles;
+    // N = M g with M = 7.32 g: mu = 1/N makes Fs = Fk = 1 N.
+    let n = (s.masses.m1 + s.masses.m2) * s.environment.g;
+    s.friction.mu_static = 1.0 / n;
+    s.friction.mu_kinetic = 1.0 / n;
+    let drive = Drive::new(&s);
+    let friction = Friction::new(&s);
+    (drive, friction)
+}
+
+fn simulate_toy(toy: &Toy, drive: &Drive) -> Result<RunOutput, SimError> {
+    let config = EngineConfig {
+        rtol: 1e-10,
+        atol: 1e-16,
+        max_steps: 1_000_000,
+    };
+    simulate(toy, drive, &mut Dopri5::new(), &config, &mut NoTrajectory)
+}
+
+#[test]
+fn two_crossings_inside_one_stick_step_are_found() {
+    // F = Fs (0.5 + sin(pi t/T)) exceeds Fs = 1 N on (T/6, 5T/6) only. In
+    // stick the ODE is zero, so steps grow tenfold from 1e-6 s, and the step
+    // [1.11e-4, 1e-3] s holds both crossings with F < Fs at both its ends.
+    // Sampling inside the step must see the excursion and locate its start,
+    // T/6, to the event tolerance.
+    let (drive, friction) = setup(0.0, 1);
+    assert_eq!(
+        friction.static_limit(stickslip::friction::Direction::Forward),
+        1.0
+    );
+    let toy = Toy {
+        friction,
+        force: |t, period| 0.5 + (std::f64::consts::PI * t / period).sin(),
+        extra: 0.0,
+        period: 1e-3,
+    };
+    let out = simulate_toy(&toy, &drive).unwrap();
+    let first = out
+        .events
+        .first()
+        .expect("the excursion above Fs must be found");
+    assert_eq!(first.kind, EventKind::StickToSlip);
+    assert_eq!(first.mode, Mode::SlipForward);
+    let expected = 1e-3 / 6.0;
+    assert!(
+        (first.t - expected).abs() <= 8.0 * f64::EPSILON * 1e-3,
+        "{} vs {expected}",
+        first.t
+    );
+}
+
+#[test]
+fn a_crossing_at_a_breakpoint_and_its_jump_are_one_event() {
+    // F = Fs (1 + (t - tc)/T) crosses Fs at tc = T (1 - 2 eps), within the
+    // event tolerance (4 ulp of T) of the drive edge at T, where an ideal
+    // sawtooth edge also kicks the slider. Both belong to the instant T:
+    // one event, an impulse, at exactly T, not a stick_to_slip just before it.
+    let (drive, friction) = setup(0.0, 2);
+    let toy = Toy {
+        friction,
+        force: |t, period| 1.0 + (t - period * (1.0 - 2.0 * f64::EPSILON)) / period,
+        extra: 0.0,
+        period: 1e-3,
+    };
+    let out = simulate_toy(&toy, &drive).unwrap();
+    let first = out.events.first().expect("the crossing must be found");
+    assert_eq!(first.t, drive.cycle_start(1), "snapped to the breakpoint");
+    assert_eq!(first.kind, EventKind::StickToSlip);
+    assert_eq!(out.events.iter().filter(|e| e.t == first.t).count(), 1);
+
+    // The same with the drive's edge at T (tau = 0: xp jumps there).
+    let (drive, _) = setup(150.0, 2);
+    let out = simulate_toy(&toy, &drive).unwrap();
+    let at_t: Vec<_> = out
+        .events
+        .iter()
+        .filter(|e| e.t == drive.cycle_start(1))
+        .collect();
+    assert_eq!(at_t.len(), 1, "{:?}", out.events);
+    assert_eq!(at_t[0].kind, EventKind::Impulse);
+    assert!(
+        out.events
+            .iter()
+            .all(|e| e.t <= 0.0 || e.t >= drive.cycle_start(1)),
+        "{:?}",
+        out.events
+    );
+}
+
+#[test]
+fn chattering_stops_with_an_error_naming_time_and_state() {
+    // F = 2 Fs always breaks stick forwards, but the (non-physical) push
+    // makes v2 negative at once, so slip ends where it starts, again and
+    // again at t = 0. The run must stop with a Zeno error, not hang.
+    let (drive, friction) = setup(0.0, 1);
+    let toy = Toy {
+        friction,
+        force: |_, _| 2.0,
+        extra: -10.0,
+        period: 1e-3,
+    };
+    match simulate_toy(&toy, &drive) {
+        Err(e @ SimError::Zeno { t, .. }) => {
+            assert!(t < 1e-9, "chatter is at t = 0, reported {t}");
+            let msg = e.to_string();
+            assert!(
+                msg.contains("t = ") && msg.contains("x2 = ") && msg.contains("slip_forward"),
+                "{msg}"
+            );
+        }
+        other => panic!("expected a Zeno error, got {other:?}"),
+    }
+}
