@@ -1,1 +1,68 @@
-fn main() {}
+//! Speed of the adaptive engine: whole Table 1 cycles (reported as cycles
+//! per second), and one DOPRI5 step of the slip ODE with its guard samples.
+//!
+//! `cargo bench --bench engine`; `cargo test --benches` only checks that it runs.
+
+use std::hint::black_box;
+
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use nalgebra::Vector2;
+
+use stickslip::drive::Drive;
+use stickslip::engine::GUARD_SAMPLES_PER_STEP;
+use stickslip::integrators::{Dopri5, Integrator, Tolerance};
+use stickslip::model::{HybridModel, Mode, PhysState, Rigid};
+use stickslip::scenario::Scenario;
+
+const CYCLES: u64 = 1000;
+
+fn table1_cycles(c: &mut Criterion) {
+    let mut group = c.benchmark_group("table1");
+    group.throughput(Throughput::Elements(CYCLES));
+    for rtol in [1e-10, 1e-12] {
+        let mut s = Scenario::table1();
+        s.drive.cycles = CYCLES;
+        s.solver.rtol = rtol;
+        group.bench_function(format!("rigid_dopri5_rtol_{rtol:e}"), |b| {
+            b.iter(|| stickslip::run(black_box(&s)).expect("Table 1 runs"))
+        });
+    }
+    group.finish();
+}
+
+fn one_step_with_guard_sampling(c: &mut Criterion) {
+    // The first slip step after the edge: the RC transient is at its
+    // steepest, the step 0.2 tau long, as the engine takes it there.
+    let s = Scenario::table1();
+    let model = Rigid::new(&s);
+    let drive = Drive::new(&s);
+    let piece = drive.first_piece();
+    let mode = Mode::SlipForward;
+    let start = model.apply_jump(
+        &PhysState::default(),
+        &drive.jump(&drive.rest_piece(), &piece),
+    );
+    let y0 = model.coords(mode, &piece, 0.0, &start);
+    let tol = Tolerance {
+        rtol: 1e-10,
+        atol: model.error_scale(mode) * 1e-16,
+    };
+    let h = 0.2 * s.tau();
+    let ode = |t: f64, y: &Vector2<f64>| model.rhs(mode, &piece, t, y);
+    c.bench_function("dopri5_step_with_guard_sampling", |b| {
+        let mut integrator = Dopri5::<2>::new();
+        b.iter(|| {
+            integrator.reset();
+            let outcome = integrator.try_step(&ode, 0.0, black_box(&y0), h, &tol);
+            let mut lowest = f64::INFINITY;
+            for i in 1..=GUARD_SAMPLES_PER_STEP {
+                let t = h * i as f64 / GUARD_SAMPLES_PER_STEP as f64;
+                lowest = lowest.min(model.slider_velocity(mode, &piece, t, &integrator.dense(t)));
+            }
+            black_box((outcome, lowest))
+        })
+    });
+}
+
+criterion_group!(benches, table1_cycles, one_step_with_guard_sampling);
+criterion_main!(benches);
