@@ -38,10 +38,12 @@ fn one_step_with_guard_sampling(c: &mut Criterion) {
     let drive = Drive::new(&s);
     let piece = drive.first_piece();
     let mode = Mode::SlipForward;
-    let start = model.apply_jump(
-        &PhysState::default(),
-        &drive.jump(&drive.rest_piece(), &piece),
-    );
+    let start = model
+        .apply_jump(
+            &PhysState::default(),
+            &drive.jump(&drive.rest_piece(), &piece),
+        )
+        .expect("the ideal edge is an impulse");
     let y0 = model.coords(mode, &piece, 0.0, &start);
     let tol = Tolerance {
         rtol: 1e-10,

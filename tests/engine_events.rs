@@ -56,11 +56,11 @@ impl HybridModel<2> for Toy {
     fn nonfriction_force(&self, _: Mode, _: &Piece, t: f64, _: &SVector<f64, 2>) -> f64 {
         (self.force)(t, self.period)
     }
-    fn apply_jump(&self, x: &PhysState, jump: &Jump) -> PhysState {
-        PhysState {
+    fn apply_jump(&self, x: &PhysState, jump: &Jump) -> Option<PhysState> {
+        jump.is_impulse().then_some(PhysState {
             v2: x.v2 + jump.xp_dot,
             ..*x
-        }
+        })
     }
     fn hold(&self, _: &Piece, _: f64, x: &PhysState) -> PhysState {
         PhysState {

@@ -58,12 +58,22 @@ pub struct Stats {
 
 /// Receives the trajectory as the engine produces it.
 pub trait Observer {
-    /// How many evenly spaced dense-output points to record inside each step.
-    fn interior_points(&self) -> usize {
-        0
-    }
-    /// One point of the trajectory.
+    /// One instant: a step's end, or either side of a jump or mode switch.
     fn record(&mut self, t: f64, piece: &Piece, mode: Mode, x: &PhysState);
+
+    /// An accepted step over `[t0, t1]` in one mode on one piece, with its
+    /// dense output (the step's end is then passed to [`Observer::record`]).
+    /// The default ignores it.
+    fn step(
+        &mut self,
+        piece: &Piece,
+        mode: Mode,
+        t0: f64,
+        t1: f64,
+        dense: &dyn Fn(f64) -> PhysState,
+    ) {
+        let _ = (piece, mode, t0, t1, dense);
+    }
 }
 
 /// An observer that records nothing.
@@ -236,11 +246,11 @@ where
             }
             // The breakpoint: drive jump, then the mode the state implies.
             let before = pending_from.take().unwrap_or(mode);
-            let jump = drive.jump(&prev, &piece);
-            let impulse = jump.is_impulse();
-            if impulse {
+            let jumped = self.model.apply_jump(&state, &drive.jump(&prev, &piece));
+            let impulse = jumped.is_some();
+            if let Some(after) = jumped {
                 self.observer.record(t, &prev, mode, &state);
-                state = self.model.apply_jump(&state, &jump);
+                state = after;
                 mode = mode_of_state(self.model, &piece, t, &state);
             } else if mode == Mode::Stick {
                 mode = mode_at_rest(self.model, &piece, t, &state);
@@ -501,14 +511,9 @@ where
 
     /// Hands the observer the interior points and the end of a step.
     fn record_step(&mut self, piece: &Piece, mode: Mode, t0: f64, t1: f64, y1: &SVector<f64, N>) {
-        let k = self.observer.interior_points();
-        for i in 1..=k {
-            let t = t0 + (t1 - t0) * (i as f64 / (k + 1) as f64);
-            let x = self
-                .model
-                .physical(mode, piece, t, &self.integrator.dense(t));
-            self.observer.record(t, piece, mode, &x);
-        }
+        let (model, integrator) = (self.model, &*self.integrator);
+        let dense = |t: f64| model.physical(mode, piece, t, &integrator.dense(t));
+        self.observer.step(piece, mode, t0, t1, &dense);
         let x = self.model.physical(mode, piece, t1, y1);
         self.observer.record(t1, piece, mode, &x);
     }

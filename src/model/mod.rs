@@ -120,8 +120,11 @@ pub trait HybridModel<const N: usize> {
     /// it is within the static limit.
     fn nonfriction_force(&self, mode: Mode, piece: &Piece, t: f64, y: &SVector<f64, N>) -> f64;
 
-    /// The state after a drive jump (momentum kept; MODEL.md §4).
-    fn apply_jump(&self, x: &PhysState, jump: &Jump) -> PhysState;
+    /// The state after a drive jump, or `None` when the jump does not move
+    /// the state (then it is no `impulse` event). The rigid model keeps
+    /// momentum and moves the slider (MODEL.md §4); a compliant stack only
+    /// changes its force.
+    fn apply_jump(&self, x: &PhysState, jump: &Jump) -> Option<PhysState>;
 
     /// The state with the slider brought to rest at `t` (at a `v2 = 0` crossing).
     fn hold(&self, piece: &Piece, t: f64, x: &PhysState) -> PhysState;

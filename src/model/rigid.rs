@@ -155,18 +155,21 @@ impl HybridModel<2> for Rigid {
         self.drive_force(piece, t, x2, 0.0)
     }
 
-    fn apply_jump(&self, x: &PhysState, jump: &Jump) -> PhysState {
+    fn apply_jump(&self, x: &PhysState, jump: &Jump) -> Option<PhysState> {
+        if !jump.is_impulse() {
+            return None;
+        }
         // Momentum m1*v1 + m2*v2 and the centre of mass are kept, and the
         // rigid stack imposes x2 - x1 = xp: the slider takes m1/M of the jump.
         let share = self.m1 / self.total_mass;
         let x2 = x.x2 + share * jump.xp;
         let v2 = x.v2 + share * jump.xp_dot;
-        PhysState {
+        Some(PhysState {
             x1: x2 - (x.x2 - x.x1) - jump.xp,
             v1: v2 - (x.v2 - x.v1) - jump.xp_dot,
             x2,
             v2,
-        }
+        })
     }
 
     fn hold(&self, piece: &Piece, t: f64, x: &PhysState) -> PhysState {

@@ -36,10 +36,6 @@ pub struct Trajectory {
 }
 
 impl Observer for Trajectory {
-    fn interior_points(&self) -> usize {
-        INTERIOR_POINTS
-    }
-
     fn record(&mut self, t: f64, piece: &Piece, mode: Mode, x: &PhysState) {
         let (v, _, _) = piece.voltage(t);
         self.rows.push(TrajectoryRow {
@@ -50,6 +46,20 @@ impl Observer for Trajectory {
             mode,
             state: *x,
         });
+    }
+
+    fn step(
+        &mut self,
+        piece: &Piece,
+        mode: Mode,
+        t0: f64,
+        t1: f64,
+        dense: &dyn Fn(f64) -> PhysState,
+    ) {
+        for i in 1..=INTERIOR_POINTS {
+            let t = t0 + (t1 - t0) * (i as f64 / (INTERIOR_POINTS + 1) as f64);
+            self.record(t, piece, mode, &dense(t));
+        }
     }
 }
 
