@@ -16,9 +16,9 @@ pub use report::{Report, Trajectory};
 pub use scenario::Scenario;
 
 use drive::Drive;
-use engine::{EngineConfig, NoTrajectory, Observer, simulate};
+use engine::{EngineConfig, NoTrajectory, Observer, RunOutput, simulate};
 use integrators::{Dopri5, Integrator};
-use model::Rigid;
+use model::{Compliant, HybridModel, Rigid};
 use scenario::{Method, ModelKind};
 
 /// Simulates a validated scenario and returns its report.
@@ -34,6 +34,7 @@ pub fn run_with_trajectory(scenario: &Scenario) -> Result<(Report, Trajectory), 
 }
 
 /// Simulates a validated scenario, handing every trajectory point to `observer`.
+///
 /// The scenario is validated again first, so a scenario built in code gets
 /// the same checks as one read from a file.
 pub fn run_observed<O: Observer>(
@@ -42,30 +43,42 @@ pub fn run_observed<O: Observer>(
 ) -> Result<Report, SimError> {
     scenario.validate()?;
     let drive = Drive::new(scenario);
+    let (output, method) = match scenario.model {
+        ModelKind::Rigid => with_method(&Rigid::new(scenario), scenario, &drive, observer)?,
+        ModelKind::Compliant => with_method(&Compliant::new(scenario), scenario, &drive, observer)?,
+    };
+    Ok(Report::new(
+        scenario.model,
+        scenario.solver.engine,
+        method,
+        drive.period(),
+        output,
+    ))
+}
+
+/// Runs `model` with the integrator that `solver.method` names.
+fn with_method<M: HybridModel<N>, O: Observer, const N: usize>(
+    model: &M,
+    scenario: &Scenario,
+    drive: &Drive,
+    observer: &mut O,
+) -> Result<(RunOutput, &'static str), SimError> {
     let config = EngineConfig {
         rtol: scenario.solver.rtol,
         atol: scenario.solver.atol,
         max_steps: scenario.solver.max_steps,
     };
-    let mut integrator = match scenario.solver.method {
-        Method::Dopri5 => Dopri5::<2>::new(),
-    };
-    let output = match scenario.model {
-        ModelKind::Rigid => simulate(
-            &Rigid::new(scenario),
-            &drive,
-            &mut integrator,
-            &config,
-            observer,
-        )?,
-        // Validation rejects the compliant model until it is built.
-        ModelKind::Compliant => unreachable!("validated above"),
-    };
-    Ok(Report::new(
-        scenario.model,
-        scenario.solver.engine,
-        integrator.name(),
-        drive.period(),
-        output,
-    ))
+    fn go<M: HybridModel<N>, I: Integrator<N>, O: Observer, const N: usize>(
+        model: &M,
+        drive: &Drive,
+        mut integrator: I,
+        config: &EngineConfig,
+        observer: &mut O,
+    ) -> Result<(RunOutput, &'static str), SimError> {
+        let output = simulate(model, drive, &mut integrator, config, observer)?;
+        Ok((output, integrator.name()))
+    }
+    match scenario.solver.method {
+        Method::Dopri5 => go(model, drive, Dopri5::<N>::new(), &config, observer),
+    }
 }

@@ -465,8 +465,9 @@ where
             mode_start = t;
             tol = self.tolerance(mode);
             self.integrator.reset();
-            // Restart with a fresh estimate: the new mode's scales differ.
-            h = f64::NAN;
+            // The step that found the event is a fair guess for the new mode;
+            // a rejection costs one step, a fresh estimate two evaluations.
+            h = h_next;
         }
         let state = model.physical(mode, piece, piece.t1, &y);
         Ok(PieceEnd {

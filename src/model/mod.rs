@@ -1,8 +1,10 @@
 //! What is simulated: the device's modes, its physical state, and the
 //! [`HybridModel`] trait that gives each mode its own ODE.
 
+mod compliant;
 mod rigid;
 
+pub use compliant::Compliant;
 pub use rigid::Rigid;
 
 use std::fmt;

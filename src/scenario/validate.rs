@@ -1,6 +1,6 @@
 //! Range checks on every scenario value; each error names the field and value.
 
-use super::{EngineKind, ModelKind, Scenario, Shape};
+use super::{EngineKind, Scenario, Shape};
 use crate::error::ScenarioError;
 
 /// The tightest relative tolerance accepted: below about 100 ulp an
@@ -60,13 +60,6 @@ fn within(field: &str, x: f64, lo: f64, hi: f64) -> Result<(), ScenarioError> {
 impl Scenario {
     /// Checks every value: finite, in range, and consistent.
     pub fn validate(&self) -> Result<(), ScenarioError> {
-        if self.model == ModelKind::Compliant {
-            return Err(invalid(
-                "model",
-                "must be \"rigid\" (the compliant model is not built yet)",
-                "\"compliant\"",
-            ));
-        }
         positive("masses.m1", self.masses.m1)?;
         positive("masses.m2", self.masses.m2)?;
 

@@ -1,0 +1,153 @@
+//! The compliant model (MODEL.md §5, the paper's Eq. 8): the stack is a
+//! spring `kp` with a damper `cp` whose free length follows `xp(t)`.
+//! Coordinates are the physical `(x1, v1, x2, v2)` in every mode; in stick
+//! `x2` is held and `v2 = 0`, and only `m1` moves.
+
+use nalgebra::{SVector, Vector4};
+
+use super::{HybridModel, Mode, PhysState};
+use crate::drive::{Jump, Piece};
+use crate::friction::Friction;
+use crate::scenario::{DampingForm, Scenario};
+
+/// Compliant-stack model, four coordinates.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Compliant {
+    m1: f64,
+    m2: f64,
+    kp: f64,
+    cp: f64,
+    damping_form: DampingForm,
+    k1: f64,
+    c1: f64,
+    k3: f64,
+    c3: f64,
+    /// `g sin(incline)`, m/s^2, pulling both masses towards `-`.
+    g_along: f64,
+    load: f64,
+    friction: Friction,
+    initial: PhysState,
+}
+
+impl Compliant {
+    /// The compliant model of a validated scenario.
+    pub fn new(s: &Scenario) -> Self {
+        let g_along = s.environment.g * s.environment.incline.sin();
+        let (m1, kp, k1) = (s.masses.m1, s.piezo.stiffness, s.supports.k1);
+        let initial = match &s.initial {
+            Some(i) => PhysState {
+                x1: i.x1,
+                v1: i.v1,
+                x2: i.x2,
+                v2: i.v2,
+            },
+            // Static equilibrium with xp = 0 and the slider at x2 = 0: m1's
+            // weight along the incline is carried by the stack (compressed
+            // by x2 - x1 = -x1) and the support k1 together:
+            // 0 = -kp*x1 - k1*x1 - m1*g*sin(incline).
+            None => PhysState {
+                x1: -m1 * g_along / (kp + k1),
+                ..PhysState::default()
+            },
+        };
+        Self {
+            m1,
+            m2: s.masses.m2,
+            kp,
+            cp: s.piezo.damping,
+            damping_form: s.piezo.damping_form,
+            k1,
+            c1: s.supports.c1,
+            k3: s.supports.k3,
+            c3: s.supports.c3,
+            g_along,
+            load: s.environment.load,
+            friction: Friction::new(s),
+            initial,
+        }
+    }
+
+    /// The stack force `P` (> 0 pushes the masses apart) at `t` for
+    /// positions and velocities `(x1, v1, x2, v2)`.
+    #[inline]
+    pub fn stack_force(&self, piece: &Piece, t: f64, x1: f64, v1: f64, x2: f64, v2: f64) -> f64 {
+        let k = piece.kinematics(t);
+        let (d, d_dot) = (x2 - x1, v2 - v1);
+        let damper = match self.damping_form {
+            DampingForm::Relative => -self.cp * d_dot,
+            DampingForm::Elastic => self.cp * (k.xp_dot - d_dot),
+        };
+        self.kp * (k.xp - d) + damper
+    }
+
+    /// Non-friction force on the slider: `P - k3*x2 - c3*v2 - load - m2*g*sin(incline)`.
+    #[inline]
+    fn slider_force(&self, p: f64, x2: f64, v2: f64) -> f64 {
+        p - self.k3 * x2 - self.c3 * v2 - self.load - self.m2 * self.g_along
+    }
+}
+
+impl HybridModel<4> for Compliant {
+    fn friction(&self) -> &Friction {
+        &self.friction
+    }
+
+    fn initial_state(&self) -> PhysState {
+        self.initial
+    }
+
+    fn coords(&self, mode: Mode, _: &Piece, _: f64, x: &PhysState) -> SVector<f64, 4> {
+        let v2 = if mode == Mode::Stick { 0.0 } else { x.v2 };
+        Vector4::new(x.x1, x.v1, x.x2, v2)
+    }
+
+    fn physical(&self, _: Mode, _: &Piece, _: f64, y: &SVector<f64, 4>) -> PhysState {
+        PhysState {
+            x1: y[0],
+            v1: y[1],
+            x2: y[2],
+            v2: y[3],
+        }
+    }
+
+    #[inline]
+    fn rhs(&self, mode: Mode, piece: &Piece, t: f64, y: &SVector<f64, 4>) -> SVector<f64, 4> {
+        let (x1, v1, x2, v2) = (y[0], y[1], y[2], y[3]);
+        let p = self.stack_force(piece, t, x1, v1, x2, v2);
+        let a1 = (-p - self.k1 * x1 - self.c1 * v1) / self.m1 - self.g_along;
+        match mode.direction() {
+            None => Vector4::new(v1, a1, 0.0, 0.0),
+            Some(dir) => {
+                let a2 = (self.slider_force(p, x2, v2) - dir.sign() * self.friction.kinetic(dir))
+                    / self.m2;
+                Vector4::new(v1, a1, v2, a2)
+            }
+        }
+    }
+
+    #[inline]
+    fn slider_velocity(&self, mode: Mode, _: &Piece, _: f64, y: &SVector<f64, 4>) -> f64 {
+        if mode == Mode::Stick { 0.0 } else { y[3] }
+    }
+
+    #[inline]
+    fn nonfriction_force(&self, _: Mode, piece: &Piece, t: f64, y: &SVector<f64, 4>) -> f64 {
+        // F2 with the slider held (v2 = 0).
+        let p = self.stack_force(piece, t, y[0], y[1], y[2], 0.0);
+        self.slider_force(p, y[2], 0.0)
+    }
+
+    fn apply_jump(&self, _: &PhysState, _: &Jump) -> Option<PhysState> {
+        // A jump of xp or xp' changes the stack's force, a finite one: the
+        // velocities do not jump.
+        None
+    }
+
+    fn hold(&self, _: &Piece, _: f64, x: &PhysState) -> PhysState {
+        PhysState { v2: 0.0, ..*x }
+    }
+
+    fn error_scale(&self, _: Mode) -> SVector<f64, 4> {
+        Vector4::repeat(1.0)
+    }
+}

@@ -1,0 +1,396 @@
+//! The compliant model (MODEL.md §5, Eq. 8) against closed forms and
+//! balance laws. Expected values are derived here, not read off the engine.
+
+use proptest::prelude::*;
+
+use stickslip::drive::Piece;
+use stickslip::engine::Observer;
+use stickslip::events::EventKind;
+use stickslip::model::{Mode, PhysState};
+use stickslip::scenario::{DampingForm, DriveDirection, Initial, ModelKind};
+use stickslip::{Report, Scenario};
+
+fn compliant() -> Scenario {
+    let mut s = Scenario::table1();
+    s.model = ModelKind::Compliant;
+    s
+}
+
+fn run(s: &Scenario) -> Report {
+    stickslip::run(s).unwrap_or_else(|e| panic!("run failed: {e}"))
+}
+
+/// Collects rows of the dense output: every step's end plus 7 points
+/// inside, and at those, m1's acceleration by a central difference of the
+/// dense output (step 1e-4 of the step length).
+#[derive(Default)]
+struct Dense {
+    rows: Vec<(f64, Mode, PhysState, Piece)>,
+    accelerations: Vec<(f64, PhysState, Piece, f64)>,
+}
+
+impl Observer for Dense {
+    fn record(&mut self, t: f64, piece: &Piece, mode: Mode, x: &PhysState) {
+        self.rows.push((t, mode, *x, *piece));
+    }
+    fn step(
+        &mut self,
+        piece: &Piece,
+        mode: Mode,
+        t0: f64,
+        t1: f64,
+        dense: &dyn Fn(f64) -> PhysState,
+    ) {
+        let delta = 1e-4 * (t1 - t0);
+        for i in 1..8 {
+            let t = t0 + (t1 - t0) * f64::from(i) / 8.0;
+            let x = dense(t);
+            self.rows.push((t, mode, x, *piece));
+            let a1 = (dense(t + delta).v1 - dense(t - delta).v1) / (2.0 * delta);
+            self.accelerations.push((t, x, *piece, a1));
+        }
+    }
+}
+
+#[test]
+fn held_slider_inertial_mass_rings_at_the_stack_frequency() {
+    // Slider held by a large static limit (mu = 10, Fs = 0.72 N, while the
+    // stack force stays below kp*A = 0.021 N), no drive: m1 x1'' = -P with
+    // P = kp x1 + cp v1 in both damping forms (xp = 0, x2 = 0). A damped
+    // oscillator: w0 = sqrt(kp/m1), zeta = cp/(2 sqrt(kp m1)), and from
+    // x1(0) = A, v1(0) = 0:
+    // x1 = A e^{-zeta w0 t} (cos wd t + zeta w0/wd sin wd t), wd = w0 sqrt(1 - zeta^2).
+    for form in [DampingForm::Relative, DampingForm::Elastic] {
+        let a = 1e-10;
+        let mut s = compliant();
+        s.piezo.damping_form = form;
+        s.drive.amplitude = 0.0;
+        s.drive.cycles = 1;
+        s.drive.frequency = 5000.0;
+        s.friction.mu_static = 10.0;
+        s.friction.mu_kinetic = 10.0;
+        s.solver.rtol = 1e-11;
+        s.initial = Some(Initial {
+            x1: a,
+            ..Default::default()
+        });
+        let (kp, cp, m1) = (s.piezo.stiffness, s.piezo.damping, s.masses.m1);
+        let w0 = (kp / m1).sqrt();
+        let zeta = cp / (2.0 * (kp * m1).sqrt());
+        let wd = w0 * (1.0 - zeta * zeta).sqrt();
+        let exact = |t: f64| {
+            a * (-zeta * w0 * t).exp() * ((wd * t).cos() + zeta * w0 / wd * (wd * t).sin())
+        };
+        let mut dense = Dense::default();
+        let r = stickslip::run_observed(&s, &mut dense).unwrap();
+        assert!(r.events.is_empty(), "{:?}", r.events);
+        assert!(dense.rows.len() > 100);
+        let worst = dense
+            .rows
+            .iter()
+            .map(|(t, _, x, _)| (x.x1 - exact(*t)).abs())
+            .fold(0.0, f64::max);
+        // Global error after ~40 periods at rtol 1e-11: allow 1e-7 of the amplitude.
+        assert!(
+            worst < 1e-7 * a,
+            "{form:?}: worst error {worst:e} of amplitude {a:e}"
+        );
+        assert!(
+            dense
+                .rows
+                .iter()
+                .all(|(_, m, x, _)| *m == Mode::Stick && x.x2 == 0.0 && x.v2 == 0.0)
+        );
+    }
+}
+
+/// Mechanical energy of the compliant model: kinetic, stack strain
+/// `kp e^2/2` with `e = xp - (x2 - x1)`, support springs, gravity along the
+/// incline and the load's potential `load * x2`.
+struct EnergyAudit {
+    s: Scenario,
+    /// Integral of drive power minus dissipation (dampers and friction).
+    net_input: f64,
+    /// Integral of |drive power| + dissipation, the scale of the balance.
+    gross: f64,
+    first: Option<f64>,
+    last: f64,
+}
+
+impl EnergyAudit {
+    fn new(s: &Scenario) -> Self {
+        Self {
+            s: s.clone(),
+            net_input: 0.0,
+            gross: 0.0,
+            first: None,
+            last: 0.0,
+        }
+    }
+
+    fn energy(&self, piece: &Piece, t: f64, x: &PhysState) -> f64 {
+        let s = &self.s;
+        let (m1, m2) = (s.masses.m1, s.masses.m2);
+        let e = piece.kinematics(t).xp - (x.x2 - x.x1);
+        let g = s.environment.g * s.environment.incline.sin();
+        0.5 * m1 * x.v1 * x.v1
+            + 0.5 * m2 * x.v2 * x.v2
+            + 0.5 * s.piezo.stiffness * e * e
+            + 0.5 * s.supports.k1 * x.x1 * x.x1
+            + 0.5 * s.supports.k3 * x.x2 * x.x2
+            + g * (m1 * x.x1 + m2 * x.x2)
+            + s.environment.load * x.x2
+    }
+
+    /// (drive power, dissipated power) at one instant. With e' = xp' - d':
+    /// relative damper P = kp e - cp d': input kp e xp', loss cp d'^2;
+    /// elastic damper P = kp e + cp e': input P xp', loss cp e'^2.
+    /// Supports lose c1 v1^2 + c3 v2^2, friction Fk |v2| in slip.
+    fn powers(&self, piece: &Piece, mode: Mode, t: f64, x: &PhysState) -> (f64, f64) {
+        let s = &self.s;
+        let k = piece.kinematics(t);
+        let (kp, cp) = (s.piezo.stiffness, s.piezo.damping);
+        let e = k.xp - (x.x2 - x.x1);
+        let d_dot = x.v2 - x.v1;
+        let e_dot = k.xp_dot - d_dot;
+        let (input, damper) = match s.piezo.damping_form {
+            DampingForm::Relative => (kp * e * k.xp_dot, cp * d_dot * d_dot),
+            DampingForm::Elastic => ((kp * e + cp * e_dot) * k.xp_dot, cp * e_dot * e_dot),
+        };
+        let n = (s.masses.m1 + s.masses.m2) * s.environment.g * s.environment.incline.cos();
+        let friction = match mode {
+            Mode::Stick => 0.0,
+            Mode::SlipForward => s.friction.mu_kinetic * n * x.v2.abs(),
+            Mode::SlipBackward => {
+                s.friction
+                    .mu_kinetic_backward
+                    .unwrap_or(s.friction.mu_kinetic)
+                    * n
+                    * x.v2.abs()
+            }
+        };
+        let supports = s.supports.c1 * x.v1 * x.v1 + s.supports.c3 * x.v2 * x.v2;
+        (input, damper + friction + supports)
+    }
+}
+
+impl Observer for EnergyAudit {
+    fn record(&mut self, t: f64, piece: &Piece, _: Mode, x: &PhysState) {
+        let e = self.energy(piece, t, x);
+        self.first.get_or_insert(e);
+        self.last = e;
+    }
+
+    fn step(
+        &mut self,
+        piece: &Piece,
+        mode: Mode,
+        t0: f64,
+        t1: f64,
+        dense: &dyn Fn(f64) -> PhysState,
+    ) {
+        // 5-point Gauss-Legendre on the step: exact for degree 9, far past
+        // the dense output's own order.
+        const NODES: [f64; 5] = [
+            -0.906_179_845_938_664,
+            -0.538_469_310_105_683,
+            0.0,
+            0.538_469_310_105_683,
+            0.906_179_845_938_664,
+        ];
+        const WEIGHTS: [f64; 5] = [
+            0.236_926_885_056_189,
+            0.478_628_670_499_366,
+            0.568_888_888_888_889,
+            0.478_628_670_499_366,
+            0.236_926_885_056_189,
+        ];
+        let (mid, half) = (0.5 * (t0 + t1), 0.5 * (t1 - t0));
+        for (z, w) in NODES.iter().zip(WEIGHTS) {
+            let t = mid + half * z;
+            let (input, loss) = self.powers(piece, mode, t, &dense(t));
+            self.net_input += w * half * (input - loss);
+            self.gross += w * half * (input.abs() + loss);
+        }
+    }
+}
+
+#[test]
+fn energy_balance_in_every_mode_and_both_damping_forms() {
+    // Work in = change of mechanical energy + losses, over whole runs that
+    // stick, slip both ways and reverse, with supports, incline and load.
+    for form in [DampingForm::Relative, DampingForm::Elastic] {
+        for direction in [DriveDirection::Forward, DriveDirection::Backward] {
+            let mut s = compliant();
+            s.piezo.damping_form = form;
+            s.drive.direction = direction;
+            s.drive.cycles = 3;
+            s.drive.rise_fraction = 0.05;
+            s.environment.incline = 0.05;
+            s.environment.load = 1e-3;
+            s.supports = stickslip::scenario::Supports {
+                k1: 50.0,
+                c1: 0.01,
+                k3: 20.0,
+                c3: 0.02,
+            };
+            s.friction.mu_kinetic_backward = Some(0.25);
+            s.solver.rtol = 1e-11;
+            let mut audit = EnergyAudit::new(&s);
+            let r = stickslip::run_observed(&s, &mut audit).unwrap();
+            let kinds: std::collections::HashSet<_> = r.events.iter().map(|e| e.kind).collect();
+            assert!(
+                kinds.contains(&EventKind::StickToSlip)
+                    && kinds.contains(&EventKind::SlipToStick)
+                    && kinds.contains(&EventKind::Reversal),
+                "{form:?} {direction:?}: {kinds:?}"
+            );
+            let de = audit.last - audit.first.unwrap();
+            let residual = de - audit.net_input;
+            // The balance holds for the exact solution; the numerical one
+            // drifts by its global error, a small multiple of rtol (measured:
+            // 1e-11 of the gross energy flow at rtol 1e-11).
+            assert!(
+                residual.abs() <= 1e2 * s.solver.rtol * audit.gross,
+                "{form:?} {direction:?}: dE = {de:e}, net input = {:e}, residual {residual:e} of gross {:e}",
+                audit.net_input,
+                audit.gross
+            );
+        }
+    }
+}
+
+#[test]
+fn rigid_limit_as_the_stack_stiffens() {
+    // As kp grows with the damping ratio held (cp = 2 zeta sqrt(kp mu),
+    // mu = m1 m2/M), the stack's ringing (period ~ 1/sqrt(kp)) dies faster
+    // and the compliant steady step approaches the rigid one (2.3001 um,
+    // derived in tests/closed_forms.rs). Below kp ~ 1e10 the number of
+    // reversals per cycle changes with kp, so the gap is not monotone there
+    // (measured: 8.9e-4 at 2e8, 4.2e-3 at 2e9); from 2e10 on each cycle reads
+    // impulse-like, reversal, stick, and the gap falls like 1/sqrt(kp).
+    let rigid = run(&Scenario::table1()).steady_step;
+    let base = compliant();
+    let mu = base.masses.m1 * base.masses.m2 / (base.masses.m1 + base.masses.m2);
+    let zeta = base.piezo.damping / (2.0 * (base.piezo.stiffness * mu).sqrt());
+    let mut gaps = Vec::new();
+    for kp in [2.083e10, 2.083e11, 2.083e12] {
+        let mut s = base.clone();
+        s.piezo.stiffness = kp;
+        s.piezo.damping = 2.0 * zeta * (kp * mu).sqrt();
+        s.drive.cycles = 4;
+        let r = run(&s);
+        assert!(r.settled, "kp = {kp:e} not settled");
+        gaps.push((r.steady_step - rigid).abs() / rigid);
+    }
+    for w in gaps.windows(2) {
+        // A decade of kp is sqrt(10) = 3.2 in the ringing time scale.
+        let ratio = w[0] / w[1];
+        assert!(
+            (2.0..6.0).contains(&ratio),
+            "gap ratio per decade {ratio}: {gaps:?}"
+        );
+    }
+    assert!(gaps[2] < 1e-6, "{gaps:?}");
+}
+
+#[test]
+fn static_equilibrium_start_on_an_incline() {
+    // Without `initial`, the stack carries m1's weight: x1 = -m1 g sin(th)/(kp + k1).
+    // Undriven, nothing then moves: no events, every step zero.
+    let mut s = compliant();
+    s.drive.amplitude = 0.0;
+    s.environment.incline = 0.1;
+    s.supports.k1 = 100.0;
+    s.drive.cycles = 2;
+    let mut dense = Dense::default();
+    let r = stickslip::run_observed(&s, &mut dense).unwrap();
+    assert!(r.events.is_empty());
+    let x1 = -s.masses.m1 * 9.81 * 0.1f64.sin() / (s.piezo.stiffness + 100.0);
+    for (_, _, x, _) in &dense.rows {
+        assert!((x.x1 - x1).abs() <= 1e-12 * x1.abs(), "{} vs {x1}", x.x1);
+        assert_eq!(x.x2, 0.0);
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig {
+        cases: std::env::var("PROPTEST_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(24),
+        ..ProptestConfig::default()
+    })]
+
+    /// Stick holds the slider still with |F2| <= Fs; slip keeps the sign of
+    /// v2; events strictly increase; and the solution obeys m1's equation:
+    /// the stack's elastic force kp (xp - d) equals -m1 a1 - k1 x1 - c1 v1
+    /// - m1 g sin(th) minus the damper force, with a1 from the dense output.
+    #[test]
+    fn compliant_invariants(
+        m1 in 2e-3..8e-3f64, m2 in 2e-3..8e-3f64, amplitude in 40.0..150.0f64,
+        kp in 5e7..3e8f64, zeta in 0.03..0.2f64, elastic in any::<bool>(),
+        backward in any::<bool>(), mu in 0.15..0.4f64, incline in -0.1..0.1f64,
+    ) {
+        let mut s = compliant();
+        s.masses.m1 = m1;
+        s.masses.m2 = m2;
+        s.drive.amplitude = amplitude;
+        s.drive.cycles = 2;
+        s.drive.direction = if backward { DriveDirection::Backward } else { DriveDirection::Forward };
+        s.piezo.stiffness = kp;
+        s.piezo.damping = 2.0 * zeta * (kp * m1 * m2 / (m1 + m2)).sqrt();
+        s.piezo.damping_form = if elastic { DampingForm::Elastic } else { DampingForm::Relative };
+        s.friction.mu_static = mu;
+        s.friction.mu_kinetic = mu;
+        s.environment.incline = incline;
+        // Tight, so that the dense output's derivative (for a1) is good to 1e-5.
+        s.solver.rtol = 1e-12;
+        let mut dense = Dense::default();
+        let r = stickslip::run_observed(&s, &mut dense).unwrap();
+        for w in r.events.windows(2) {
+            prop_assert!(w[1].t > w[0].t);
+        }
+        let fs = mu * (m1 + m2) * 9.81 * incline.cos();
+        let g = 9.81 * incline.sin();
+        let cp = s.piezo.damping;
+        let event_times: Vec<f64> = r.events.iter().map(|e| e.t).collect();
+        let mut held: Option<f64> = None;
+        for (t, mode, x, piece) in &dense.rows {
+            let k = piece.kinematics(*t);
+            let d_dot = x.v2 - x.v1;
+            let damper = if elastic { cp * (k.xp_dot - d_dot) } else { -cp * d_dot };
+            let elastic_force = kp * (k.xp - (x.x2 - x.x1));
+            let at_event = event_times.binary_search_by(|e| e.total_cmp(t)).is_ok();
+            match mode {
+                Mode::Stick => {
+                    prop_assert_eq!(x.v2, 0.0);
+                    prop_assert_eq!(x.x2, *held.get_or_insert(x.x2));
+                    // F2 with v2 = 0 (no supports, no load).
+                    let f2 = elastic_force + if elastic { cp * (k.xp_dot + x.v1) } else { cp * x.v1 } - m2 * g;
+                    // At an event instant the row is the bracket's far side, just past Fs.
+                    prop_assert!(at_event || f2.abs() <= fs * (1.0 + 1e-9), "t = {}: |F2| = {} > Fs = {}", t, f2.abs(), fs);
+                }
+                Mode::SlipForward => { held = None; prop_assert!(at_event || x.v2 > 0.0, "v2 = {} at {}", x.v2, t); }
+                Mode::SlipBackward => { held = None; prop_assert!(at_event || x.v2 < 0.0, "v2 = {} at {}", x.v2, t); }
+            }
+            prop_assert!(elastic_force.is_finite() && damper.is_finite());
+        }
+        // m1 a1 = -P - m1 g sin(th) (no supports), so the stack's elastic
+        // force kp e, e = xp - (x2 - x1), is P minus the damper with
+        // P = -m1 (a1 + g). a1 comes from differentiating the dense output,
+        // whose error is relative to the whole solution: compare against the
+        // run's peak stack force (measured at rtol 1e-12: up to 7e-7 of it).
+        let stack = |t: f64, x: &PhysState, piece: &Piece, a1: f64| {
+            let k = piece.kinematics(t);
+            let d_dot = x.v2 - x.v1;
+            let damper = if elastic { cp * (k.xp_dot - d_dot) } else { -cp * d_dot };
+            (kp * (k.xp - (x.x2 - x.x1)), -m1 * (a1 + g) - damper)
+        };
+        let peak = dense.accelerations.iter().map(|(t, x, p, a)| stack(*t, x, p, *a).1.abs()).fold(0.0, f64::max);
+        for (t, x, piece, a1) in &dense.accelerations {
+            let (from_strain, from_motion) = stack(*t, x, piece, *a1);
+            prop_assert!(
+                (from_strain - from_motion).abs() <= 1e-5 * peak,
+                "t = {}: kp e = {}, P - damper = {} (peak {})", t, from_strain, from_motion, peak
+            );
+        }
+    }
+}
