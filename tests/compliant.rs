@@ -394,3 +394,139 @@ proptest! {
         }
     }
 }
+
+/// Records, on a run that never leaves stick, the largest stack force on
+/// the held slider and the first time it exceeds `threshold`, from the
+/// dense output (bisection inside the step where it first does).
+struct HeldForce {
+    kp: f64,
+    cp: f64,
+    threshold: f64,
+    peak: f64,
+    first_above: Option<f64>,
+}
+
+impl HeldForce {
+    fn force(&self, piece: &Piece, t: f64, x: &PhysState) -> f64 {
+        // F2 = P with v2 = 0, relative damper, no supports or load.
+        let k = piece.kinematics(t);
+        self.kp * (k.xp - (x.x2 - x.x1)) - self.cp * (x.v2 - x.v1)
+    }
+}
+
+impl Observer for HeldForce {
+    fn record(&mut self, _: f64, _: &Piece, _: Mode, _: &PhysState) {}
+    fn step(&mut self, piece: &Piece, _: Mode, t0: f64, t1: f64, dense: &dyn Fn(f64) -> PhysState) {
+        let (kp, cp) = (self.kp, self.cp);
+        let f = |t: f64| {
+            HeldForce {
+                kp,
+                cp,
+                threshold: 0.0,
+                peak: 0.0,
+                first_above: None,
+            }
+            .force(piece, t, &dense(t))
+        };
+        let n = 64;
+        let mut prev = t0;
+        for i in 1..=n {
+            let t = t0 + (t1 - t0) * f64::from(i) / f64::from(n);
+            let v = f(t);
+            self.peak = self.peak.max(v.abs());
+            if self.first_above.is_none() && v.abs() > self.threshold {
+                let (mut lo, mut hi) = (prev, t);
+                for _ in 0..100 {
+                    let mid = 0.5 * (lo + hi);
+                    if f(mid).abs() > self.threshold {
+                        hi = mid
+                    } else {
+                        lo = mid
+                    }
+                }
+                self.first_above = Some(hi);
+            }
+            prev = t;
+        }
+    }
+}
+
+#[test]
+fn grazing_touch_near_the_threshold_is_found_at_every_tolerance() {
+    // Held (mu = 10), the slider's stack force is linear in the drive
+    // amplitude, so from one held run at 1 mV the threshold amplitude is
+    // U* = 1 mV * Fs / max|F2(1 mV)|. Just above it |F2| passes Fs for about a
+    // microsecond and moves the slider by ~1e-14 m: a real stick-slip-stick
+    // graze that must be found at every tolerance, and whose start must be
+    // where the held force first reaches Fs.
+    let fs = 0.3 * (3.14e-3 + 4.18e-3) * 9.81;
+    let mut held = compliant();
+    held.drive.cycles = 1;
+    held.drive.amplitude = 1e-3;
+    held.friction.mu_static = 10.0;
+    held.friction.mu_kinetic = 10.0;
+    held.solver.rtol = 1e-12;
+    let mut probe = HeldForce {
+        kp: held.piezo.stiffness,
+        cp: held.piezo.damping,
+        threshold: f64::INFINITY,
+        peak: 0.0,
+        first_above: None,
+    };
+    let r = stickslip::run_observed(&held, &mut probe).unwrap();
+    assert!(r.events.is_empty());
+    let u_star = 1e-3 * fs / probe.peak;
+    assert!((0.005..0.02).contains(&u_star), "threshold {u_star} V");
+
+    let below = {
+        let mut s = compliant();
+        s.drive.cycles = 1;
+        s.drive.amplitude = 0.99 * u_star;
+        s
+    };
+    assert!(
+        run(&below).events.is_empty(),
+        "below the threshold nothing moves"
+    );
+
+    let u = 1.01 * u_star;
+    // Where the held force at amplitude u first reaches Fs (linearity again).
+    let mut start = HeldForce {
+        threshold: fs * 1e-3 / u,
+        peak: 0.0,
+        first_above: None,
+        ..probe
+    };
+    stickslip::run_observed(&held, &mut start).unwrap();
+    let t_touch = start
+        .first_above
+        .expect("the held force passes Fs just above U*");
+    for rtol in [1e-12, 1e-10, 1e-8, 1e-6] {
+        let mut s = compliant();
+        s.drive.cycles = 1;
+        s.drive.amplitude = u;
+        s.solver.rtol = rtol;
+        let r = run(&s);
+        let kinds: Vec<_> = r.events.iter().map(|e| e.kind).collect();
+        assert_eq!(
+            kinds,
+            [EventKind::StickToSlip, EventKind::SlipToStick],
+            "rtol {rtol}"
+        );
+        let (t0, t1) = (r.events[0].t, r.events[1].t);
+        assert!(
+            t1 - t0 > 1e-7 && t1 - t0 < 5e-6,
+            "rtol {rtol}: slip lasts {:e} s",
+            t1 - t0
+        );
+        assert!(
+            (t0 - t_touch).abs() < 1e-9 + 1e3 * rtol * t_touch,
+            "rtol {rtol}: touch at {t0:e}, held force reaches Fs at {t_touch:e}"
+        );
+        let moved = r.cycles[0].step.abs();
+        assert!(
+            moved > 1e-16 && moved < 1e-12,
+            "rtol {rtol}: moved {moved:e} m"
+        );
+    }
+}
