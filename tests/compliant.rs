@@ -22,7 +22,7 @@ fn run(s: &Scenario) -> Report {
 
 /// Collects rows of the dense output: every step's end plus 7 points
 /// inside, and at those, m1's acceleration by a central difference of the
-/// dense output (step 1e-4 of the step length).
+/// dense output.
 #[derive(Default)]
 struct Dense {
     rows: Vec<(f64, Mode, PhysState, Piece)>,
@@ -41,9 +41,11 @@ impl Observer for Dense {
         t1: f64,
         dense: &dyn Fn(f64) -> PhysState,
     ) {
-        let delta = 1e-4 * (t1 - t0);
         for i in 1..8 {
             let t = t0 + (t1 - t0) * f64::from(i) / 8.0;
+            // At least 1e-12 t: a step cut short by an event can be 1e-13 s
+            // long, and t +- delta must stay far above the ulp of t.
+            let delta = (1e-4 * (t1 - t0)).max(1e-12 * t.abs());
             let x = dense(t);
             self.rows.push((t, mode, x, *piece));
             let a1 = (dense(t + delta).v1 - dense(t - delta).v1) / (2.0 * delta);
@@ -377,7 +379,9 @@ proptest! {
         // force kp e, e = xp - (x2 - x1), is P minus the damper with
         // P = -m1 (a1 + g). a1 comes from differentiating the dense output,
         // whose error is relative to the whole solution: compare against the
-        // run's peak stack force (measured at rtol 1e-12: up to 7e-7 of it).
+        // run's peak stack force (measured at rtol 1e-12: typically 1e-7 of
+        // it, up to 1.2e-5 in the first steps after a drive jump). A wrong
+        // sign, term or damping form would miss by far more.
         let stack = |t: f64, x: &PhysState, piece: &Piece, a1: f64| {
             let k = piece.kinematics(t);
             let d_dot = x.v2 - x.v1;
@@ -388,7 +392,7 @@ proptest! {
         for (t, x, piece, a1) in &dense.accelerations {
             let (from_strain, from_motion) = stack(*t, x, piece, *a1);
             prop_assert!(
-                (from_strain - from_motion).abs() <= 1e-5 * peak,
+                (from_strain - from_motion).abs() <= 1e-4 * peak,
                 "t = {}: kp e = {}, P - damper = {} (peak {})", t, from_strain, from_motion, peak
             );
         }
