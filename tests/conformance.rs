@@ -13,13 +13,17 @@ use std::f64::consts::PI;
 
 use nalgebra::Vector2;
 use stickslip::events::locate;
-use stickslip::integrators::{Dopri5, Integrator, OdeSystem, StepOutcome, Tolerance};
+use stickslip::integrators::{Dop853, Dopri5, Integrator, OdeSystem, StepOutcome, Tolerance};
 
 type V = Vector2<f64>;
 
-/// Right-hand-side evaluations a step costs: the first step after a fresh
-/// start or `reset()`, an accepted step after an accepted one, and an
-/// attempt after a rejection. For an FSAL pair `accepted < first`.
+/// Right-hand-side evaluations a step costs: an accepted first step (after
+/// a fresh start or `reset()`, nothing carried over), an accepted step with
+/// the first stage carried over (after an accepted step or a rejection), and
+/// a rejected attempt with the first stage carried over. For an FSAL pair
+/// `accepted < first`. The last two differ when accepting a step costs extra
+/// stages (DOP853 evaluates its FSAL stage and its dense-output stages only
+/// then); for Dormand-Prince 5(4) they are equal.
 #[derive(Debug, Clone, Copy)]
 struct Costs {
     first: u64,
@@ -157,6 +161,19 @@ fn adaptive<I: Integrator<2>, S: OdeSystem<2>>(
     run
 }
 
+/// Step counts `[n, 2n, 4n]` over `t_end` (with w = 1) for the fixed-step
+/// order checks of a method of order p. The finest step h_f is chosen so that
+/// the leading error term `(w h_f)^p` is the same for every order, that of
+/// order 5 at h_f = 0.05: `h_f = 0.05^(5/p)`, so that the errors stay far
+/// above rounding (a global error near 1e-15 no longer falls with h) and the
+/// coarsest step, 4 h_f, inside the asymptotic range. Order 5 over T = 4 gets
+/// 20, 40, 80 steps; order 8 (h_f = 0.154, T / (4 h_f) = 6.5) gets 7, 14, 28.
+fn step_counts(p: u32, t_end: f64) -> [usize; 3] {
+    let h_fine = 0.05f64.powf(5.0 / f64::from(p));
+    let n = (t_end / (4.0 * h_fine)).round().max(1.0) as usize;
+    [n, 2 * n, 4 * n]
+}
+
 /// Dense-output sample points inside a step, as fractions of it.
 const THETAS: [f64; 9] = [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9];
 
@@ -170,15 +187,15 @@ fn ulps_close(a: &V, b: &V, scale: f64, ulps: f64) -> bool {
 /// Fixed steps on the oscillator (w = 1, y(0) = (1, 0), T = 4). For a method
 /// of order p the global error is `E(h) = C h^p + O(h^(p+1))`, so
 /// `E(h) / E(h/2) -> 2^p`; required within `[0.7, 1.4] * 2^p` at both
-/// halvings of h = 0.2 -> 0.1 -> 0.05. The exact end state is the rotation
-/// `(cos 4, -sin 4)`.
+/// halvings of h (0.2 -> 0.1 -> 0.05 for order 5, see `step_counts`). The
+/// exact end state is the rotation `(cos 4, -sin 4)`.
 fn check_fixed_step_order<I: Integrator<2>>(new: impl Fn() -> I) {
     let (w, t_end) = (1.0, 4.0);
     let sys = oscillator(w);
     let y0 = V::new(1.0, 0.0);
     let exact = rotate(w, t_end, &y0);
     let p = new().order();
-    let errors: Vec<f64> = [20, 40, 80]
+    let errors: Vec<f64> = step_counts(p, t_end)
         .iter()
         .map(|&n| {
             let y = fixed_steps(&mut new(), &sys, 0.0, y0, t_end, n, |_, _, _, _, _| {});
@@ -250,7 +267,8 @@ fn check_adaptive_accuracy<I: Integrator<2>>(new: impl Fn() -> I) {
 /// `2^p` (within `[0.5, 2] * 2^p`, the max over theta being coarser than a
 /// single error). Its size is bounded by the Taylor remainder of `exp` at
 /// degree p - 1, `(w h)^p / p!`, times a margin of 10: the interpolant may not
-/// be much worse than the bare truncated series.
+/// be much worse than the bare truncated series. The step sizes are those of
+/// `step_counts` (h = 0.2, 0.1, 0.05 for order 5).
 fn check_dense_order<I: Integrator<2>>(new: impl Fn() -> I) {
     let (w, t_end) = (1.0, 4.0);
     let sys = oscillator(w);
@@ -258,7 +276,7 @@ fn check_dense_order<I: Integrator<2>>(new: impl Fn() -> I) {
     let p = new().order();
     let factorial: f64 = (1..=p).map(f64::from).product();
     let mut errors = Vec::new();
-    for n in [20, 40, 80] {
+    for n in step_counts(p, t_end) {
         let h = t_end / n as f64;
         let mut worst: f64 = 0.0;
         fixed_steps(
@@ -486,7 +504,9 @@ fn check_restart_after_switch<I: Integrator<2>>(new: impl Fn() -> I) {
 }
 
 /// `reset()` must drop the FSAL derivative. One accepted step of h = 0.25 with
-/// mode A (`p' = -1, q' = 0`) from (1, 1) gives `(0.75, 1)` exactly; then
+/// mode A (`p' = -1, q' = 0`) from (1, 1) gives `(0.75, 1)`, exactly up to
+/// the rounding of `sum b_i = 1` in f64 (exact for Dormand-Prince 5(4), 1 ulp
+/// off for DOP853, whose weights' f64 sum is `1 + 4.4e-16`); then
 /// `reset()` and one step of h with mode B (`p' = 2, q' = -q`): exact
 /// `(0.75 + 2h, exp(-h))`. A method of order p has local error at most about
 /// `h^(p+1) / (p+1)!` on `q' = -q`; the bound used is `h^(p+1)` (2.4e-4 for
@@ -504,10 +524,9 @@ fn check_reset_drops_fsal<I: Integrator<2>>(new: impl Fn() -> I) {
     let tol = accept_all();
     let mut integ = new();
     let (y1, _) = accepted(&mut integ, &mode_a, 0.0, &V::new(1.0, 1.0), h, &tol);
-    assert_eq!(
-        y1,
-        V::new(0.75, 1.0),
-        "a constant right-hand side is integrated exactly"
+    assert!(
+        ulps_close(&y1, &V::new(0.75, 1.0), 1.0, 4.0),
+        "a constant right-hand side is integrated exactly (to rounding): {y1}"
     );
 
     integ.reset();
@@ -676,7 +695,8 @@ fn check_rejection<I: Integrator<2>>(new: impl Fn() -> I) {
 /// far above 1). The count never decreases, every attempt costs at least one
 /// evaluation, and the costs are the integrator's declared ones: `first` for
 /// the first step (fresh or after `reset()`), `accepted` per later accepted
-/// step, `rejected` per attempt after a rejection; `initial_step` evaluates
+/// step, `rejected` per rejected attempt (after an accepted step or after a
+/// rejection), each attempt charged by its own outcome; `initial_step` evaluates
 /// at least once and never makes the next step dearer than `first`. For n
 /// accepted steps: `first + (n-1) accepted`, which for an FSAL pair is less
 /// than `n * first`.
@@ -721,13 +741,16 @@ fn check_counting<I: Integrator<2>>(new: impl Fn() -> I, costs: Costs) {
     let now = integ.rhs_evaluations();
     assert_eq!(
         now - count,
-        costs.accepted,
+        costs.rejected,
         "a rejected attempt after an accepted step"
     );
     count = now;
-    let _ = integ.try_step(&sys, t, &y, t + h_next, &tight);
+    let expected = match integ.try_step(&sys, t, &y, t + h_next, &tight) {
+        StepOutcome::Accepted { .. } => costs.accepted,
+        StepOutcome::Rejected { .. } => costs.rejected,
+    };
     let now = integ.rhs_evaluations();
-    assert_eq!(now - count, costs.rejected, "the attempt after a rejection");
+    assert_eq!(now - count, expected, "the attempt after a rejection");
     count = now;
 
     // reset() makes the next step a first step again.
@@ -890,3 +913,14 @@ const DOPRI5: Costs = Costs {
     rejected: 6,
 };
 conformance!(dopri5, Dopri5::<2>::new, DOPRI5);
+
+// Dormand-Prince 8(5,3): 12 stages for the solution and its error estimate;
+// an accepted step adds f at the new state (stage 13, reused as the next
+// step's first: FSAL) and the 3 extra stages of the dense output. A rejected
+// attempt costs only stages 2-12.
+const DOP853: Costs = Costs {
+    first: 16,
+    accepted: 15,
+    rejected: 11,
+};
+conformance!(dop853, Dop853::<2>::new, DOP853);

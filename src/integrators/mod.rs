@@ -1,8 +1,11 @@
 //! Adaptive integrators behind one trait, so each of them runs the same
-//! engine and passes the same conformance tests (`tests/conformance.rs`).
+//! engine and passes the same conformance tests (`tests/conformance.rs`):
+//! Dormand-Prince 5(4) (`Dopri5`) and Dormand-Prince 8(5,3) (`Dop853`).
 
+mod dop853;
 mod dopri5;
 
+pub use dop853::Dop853;
 pub use dopri5::Dopri5;
 
 use nalgebra::SVector;
