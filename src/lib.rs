@@ -17,7 +17,7 @@ pub use scenario::Scenario;
 
 use drive::Drive;
 use engine::{EngineConfig, NoTrajectory, Observer, RunOutput, simulate};
-use integrators::{Dopri5, Integrator};
+use integrators::{Dop853, Dopri5, Integrator};
 use model::{Compliant, HybridModel, Rigid};
 use scenario::{Method, ModelKind};
 
@@ -78,7 +78,8 @@ fn with_method<M: HybridModel<N>, O: Observer, const N: usize>(
         let output = simulate(model, drive, &mut integrator, config, observer)?;
         Ok((output, integrator.name()))
     }
-    match scenario.solver.method {
-        Method::Dopri5 => go(model, drive, Dopri5::<N>::new(), &config, observer),
+    match scenario.solver.method.resolve(scenario.model) {
+        Method::Dopri5 | Method::Auto => go(model, drive, Dopri5::<N>::new(), &config, observer),
+        Method::Dop853 => go(model, drive, Dop853::<N>::new(), &config, observer),
     }
 }

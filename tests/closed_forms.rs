@@ -5,7 +5,7 @@
 use stickslip::Scenario;
 use stickslip::events::EventKind;
 use stickslip::model::Mode;
-use stickslip::scenario::{Initial, Shape};
+use stickslip::scenario::{Initial, Method, Shape};
 
 /// Table 1 constants (MODEL.md §8).
 const M1: f64 = 3.14e-3;
@@ -52,11 +52,6 @@ fn lambert_w0(z: f64) -> f64 {
 fn exp_linear_root(a: f64, b: f64, c: f64, tau: f64) -> f64 {
     let z = -c / (b * tau) * (a / (b * tau)).exp();
     tau * lambert_w0(z) - a / b
-}
-
-/// Table 1 with the defaults of MODEL.md §9.
-fn table1() -> Scenario {
-    Scenario::table1()
 }
 
 /// One cycle of the ideal forward sawtooth (MODEL.md §2, rigid model §4,
@@ -117,257 +112,276 @@ fn lambert_helper_is_right() {
     assert!((lambert_w0(std::f64::consts::E) - 1.0).abs() < 1e-15);
 }
 
-#[test]
-fn ideal_edge_velocity_jump() {
-    // MODEL.md §4, §8: v2 jumps by m1/M * n d33 U / tau = 3.14/7.32 * 0.5 m/s = 0.214480874...
-    let expected = M1 / (M1 + M2) * GAIN * U / TAU;
-    assert!(
-        (expected - 0.2145).abs() < 1e-4,
-        "contract check value 0.2145, got {expected}"
-    );
-    let report = stickslip::run(&table1()).unwrap();
-    let e = &report.events[0];
-    assert_eq!(
-        (e.t, e.kind, e.mode),
-        (0.0, EventKind::Impulse, Mode::SlipForward)
-    );
-    assert!(
-        rel(e.v2, expected) < 1e-14,
-        "v2 = {}, expected {expected}",
-        e.v2
-    );
-    // The inertial mass takes the rest of the edge: v1 = v2 - xp' = v2 - 0.5.
-    assert!((e.v1 - (expected - GAIN * U / TAU)).abs() < 1e-14);
-}
+// Every closed form is checked with every integrator.
+macro_rules! closed_form_suite {
+    ($suite:ident, $method:expr) => {
+        mod $suite {
+            use super::*;
 
-#[test]
-fn first_slip_after_an_ideal_edge_from_rest() {
-    // Cycle 0 starts from rest: V = 0 and V' = 0 before the edge.
-    let cf = sawtooth_cycle(0.0, 0.0);
-    // The closed form must describe a reversal at s1 and a stick at s2.
-    let fs = MU * (M1 + M2) * G;
-    assert!(cf.force_s1 < -fs, "reversal needs |F| > Fs at s1");
-    assert!(cf.force_s2.abs() <= fs, "stick needs |F| <= Fs at s2");
-    let report = stickslip::run(&table1()).unwrap();
-    let ev = &report.events;
-    assert_eq!(ev[1].kind, EventKind::Reversal);
-    assert_eq!(ev[2].kind, EventKind::SlipToStick);
-    assert!(
-        rel(ev[1].t, cf.s1) < 1e-12,
-        "reversal at {} vs closed form {}",
-        ev[1].t,
-        cf.s1
-    );
-    assert!(
-        rel(ev[2].t, cf.s2) < 1e-12,
-        "stick at {} vs closed form {}",
-        ev[2].t,
-        cf.s2
-    );
-    assert!(
-        rel(ev[1].x2, cf.x_s1) < 1e-12,
-        "x2(s1) {} vs {}",
-        ev[1].x2,
-        cf.x_s1
-    );
-    assert!(
-        rel(report.cycles[0].step, cf.step) < 1e-12,
-        "step {} vs {}",
-        report.cycles[0].step,
-        cf.step
-    );
-}
+            /// Table 1 with the defaults of MODEL.md §9, integrated by this suite's method.
+            fn table1() -> Scenario {
+                let mut s = Scenario::table1();
+                s.solver.method = $method;
+                s
+            }
 
-#[test]
-fn table1_steady_step_matches_the_closed_form() {
-    // Periodic regime: V at the edge is the fixed point of the ramp,
-    // V_k = V(T) = V_k E + alpha (1 - E) + b T with E = e^{-T/tau}, so
-    // V_k = alpha + b T / (1 - E); V' just before the edge is b + (alpha - V_k)/tau E.
-    let e = (-T / TAU).exp();
-    let alpha = U + U * TAU / T;
-    let b = -U / T;
-    let vk = alpha + b * T / (1.0 - e);
-    let cf = sawtooth_cycle(vk, b + (alpha - vk) / TAU * e);
-    let report = stickslip::run(&table1()).unwrap();
-    assert!(
-        rel(report.steady_step, cf.step) < 1e-9,
-        "steady step {} vs closed form {}",
-        report.steady_step,
-        cf.step
-    );
-    assert!(rel(report.steady_velocity, cf.step / T) < 1e-9);
-    assert!(report.settled);
-    // Cycle 0 starts from V = 0, so it differs; all later cycles are periodic.
-    assert_eq!(report.transient_cycles, 1);
-    // Each cycle: impulse at the edge, reversal, stick.
-    for (i, chunk) in report.events.chunks(3).enumerate() {
-        let kinds: Vec<_> = chunk.iter().map(|e| e.kind).collect();
-        assert_eq!(
-            kinds,
-            [
-                EventKind::Impulse,
-                EventKind::Reversal,
-                EventKind::SlipToStick
-            ],
-            "cycle {i}"
-        );
-        // Breakpoints are i/f, correctly rounded (i*T would be off by an ulp).
-        assert_eq!(chunk[0].t, i as f64 / 1000.0);
-        if i > 0 {
-            assert!(rel(chunk[1].t - chunk[0].t, cf.s1) < 1e-9);
-            assert!(rel(chunk[2].t - chunk[0].t, cf.s2) < 1e-9);
+            #[test]
+            fn ideal_edge_velocity_jump() {
+                // MODEL.md §4, §8: v2 jumps by m1/M * n d33 U / tau = 3.14/7.32 * 0.5 m/s = 0.214480874...
+                let expected = M1 / (M1 + M2) * GAIN * U / TAU;
+                assert!(
+                    (expected - 0.2145).abs() < 1e-4,
+                    "contract check value 0.2145, got {expected}"
+                );
+                let report = stickslip::run(&table1()).unwrap();
+                let e = &report.events[0];
+                assert_eq!(
+                    (e.t, e.kind, e.mode),
+                    (0.0, EventKind::Impulse, Mode::SlipForward)
+                );
+                assert!(
+                    rel(e.v2, expected) < 1e-14,
+                    "v2 = {}, expected {expected}",
+                    e.v2
+                );
+                // The inertial mass takes the rest of the edge: v1 = v2 - xp' = v2 - 0.5.
+                assert!((e.v1 - (expected - GAIN * U / TAU)).abs() < 1e-14);
+            }
+
+            #[test]
+            fn first_slip_after_an_ideal_edge_from_rest() {
+                // Cycle 0 starts from rest: V = 0 and V' = 0 before the edge.
+                let cf = sawtooth_cycle(0.0, 0.0);
+                // The closed form must describe a reversal at s1 and a stick at s2.
+                let fs = MU * (M1 + M2) * G;
+                assert!(cf.force_s1 < -fs, "reversal needs |F| > Fs at s1");
+                assert!(cf.force_s2.abs() <= fs, "stick needs |F| <= Fs at s2");
+                let report = stickslip::run(&table1()).unwrap();
+                let ev = &report.events;
+                assert_eq!(ev[1].kind, EventKind::Reversal);
+                assert_eq!(ev[2].kind, EventKind::SlipToStick);
+                assert!(
+                    rel(ev[1].t, cf.s1) < 1e-12,
+                    "reversal at {} vs closed form {}",
+                    ev[1].t,
+                    cf.s1
+                );
+                assert!(
+                    rel(ev[2].t, cf.s2) < 1e-12,
+                    "stick at {} vs closed form {}",
+                    ev[2].t,
+                    cf.s2
+                );
+                assert!(
+                    rel(ev[1].x2, cf.x_s1) < 1e-12,
+                    "x2(s1) {} vs {}",
+                    ev[1].x2,
+                    cf.x_s1
+                );
+                assert!(
+                    rel(report.cycles[0].step, cf.step) < 1e-12,
+                    "step {} vs {}",
+                    report.cycles[0].step,
+                    cf.step
+                );
+            }
+
+            #[test]
+            fn table1_steady_step_matches_the_closed_form() {
+                // Periodic regime: V at the edge is the fixed point of the ramp,
+                // V_k = V(T) = V_k E + alpha (1 - E) + b T with E = e^{-T/tau}, so
+                // V_k = alpha + b T / (1 - E); V' just before the edge is b + (alpha - V_k)/tau E.
+                let e = (-T / TAU).exp();
+                let alpha = U + U * TAU / T;
+                let b = -U / T;
+                let vk = alpha + b * T / (1.0 - e);
+                let cf = sawtooth_cycle(vk, b + (alpha - vk) / TAU * e);
+                let report = stickslip::run(&table1()).unwrap();
+                assert!(
+                    rel(report.steady_step, cf.step) < 1e-9,
+                    "steady step {} vs closed form {}",
+                    report.steady_step,
+                    cf.step
+                );
+                assert!(rel(report.steady_velocity, cf.step / T) < 1e-9);
+                assert!(report.settled);
+                // Cycle 0 starts from V = 0, so it differs; all later cycles are periodic.
+                assert_eq!(report.transient_cycles, 1);
+                // Each cycle: impulse at the edge, reversal, stick.
+                for (i, chunk) in report.events.chunks(3).enumerate() {
+                    let kinds: Vec<_> = chunk.iter().map(|e| e.kind).collect();
+                    assert_eq!(
+                        kinds,
+                        [
+                            EventKind::Impulse,
+                            EventKind::Reversal,
+                            EventKind::SlipToStick
+                        ],
+                        "cycle {i}"
+                    );
+                    // Breakpoints are i/f, correctly rounded (i*T would be off by an ulp).
+                    assert_eq!(chunk[0].t, i as f64 / 1000.0);
+                    if i > 0 {
+                        assert!(rel(chunk[1].t - chunk[0].t, cf.s1) < 1e-9);
+                        assert!(rel(chunk[2].t - chunk[0].t, cf.s2) < 1e-9);
+                    }
+                }
+                assert_eq!(report.events.len(), 30);
+            }
+
+            #[test]
+            fn block_sliding_to_rest() {
+                // No drive, released at v0 on an incline with a load: in forward slip
+                // M a = -Fk - M g sin(th) - load, Fk = mu_k M g cos(th). Constant
+                // deceleration d: it stops at t = v0/d after v0^2/(2d); then it sticks
+                // because M g sin(th) + load = 0.0072... N <= Fs = mu_s M g cos(th).
+                let (v0, th, load, mu_k, mu_s) = (0.05, 0.1f64, 1e-3, 0.25, 0.4);
+                let mut s = table1();
+                s.drive.amplitude = 0.0;
+                s.drive.cycles = 50;
+                s.environment.incline = th;
+                s.environment.load = load;
+                s.friction.mu_kinetic = mu_k;
+                s.friction.mu_static = mu_s;
+                s.initial = Some(Initial {
+                    v2: v0,
+                    ..Default::default()
+                });
+                let m = M1 + M2;
+                let d = mu_k * G * th.cos() + G * th.sin() + load / m;
+                let (t_stop, x_stop) = (v0 / d, v0 * v0 / (2.0 * d));
+                assert!(m * G * th.sin() + load <= mu_s * m * G * th.cos());
+                let r = stickslip::run(&s).unwrap();
+                assert_eq!(r.events.len(), 1, "{:?}", r.events);
+                assert_eq!(r.events[0].kind, EventKind::SlipToStick);
+                assert!(
+                    rel(r.events[0].t, t_stop) < 1e-12,
+                    "{} vs {t_stop}",
+                    r.events[0].t
+                );
+                assert!(
+                    rel(r.final_state.x2, x_stop) < 1e-12,
+                    "{} vs {x_stop}",
+                    r.final_state.x2
+                );
+                assert_eq!(r.final_mode, Mode::Stick);
+            }
+
+            #[test]
+            fn den_hartog_free_coulomb_oscillator() {
+                // Rigid, k3 > 0, no drive, released at rest at X0 (Den Hartog 1931). In
+                // slip with friction s*Fk the motion is harmonic, w = sqrt(k3/M), about
+                // the shifted centre sign(x) Fk/k3: each half-cycle lasts pi/w and the
+                // next turning point is 2 sign(x) Fk/k3 - x, so the amplitude falls by
+                // 2 Fk/k3 per half-cycle. It sticks at the first turning point with
+                // k3 |x| <= Fs.
+                let (k3, x0) = (100.0, 2e-3);
+                let mut s = table1();
+                s.drive.amplitude = 0.0;
+                s.drive.frequency = 100.0;
+                s.drive.cycles = 20;
+                s.supports.k3 = k3;
+                s.solver.rtol = 1e-12;
+                s.initial = Some(Initial {
+                    x2: x0,
+                    ..Default::default()
+                });
+                let m = M1 + M2;
+                let (fk, fs) = (MU * m * G, MU * m * G);
+                let w = (k3 / m).sqrt();
+                let mut turning = vec![x0];
+                while k3 * turning.last().unwrap().abs() > fs {
+                    let x = *turning.last().unwrap();
+                    turning.push(2.0 * x.signum() * fk / k3 - x);
+                }
+                let half_cycles = turning.len() - 1;
+                assert_eq!(
+                    half_cycles, 5,
+                    "with these numbers: 2, 1.569, 1.138, 0.707, 0.277, 0.154 mm"
+                );
+                assert!(
+                    half_cycles as f64 * std::f64::consts::PI / w < 20.0 / 100.0,
+                    "the run must outlast the motion"
+                );
+
+                let r = stickslip::run(&s).unwrap();
+                let kinds: Vec<_> = r.events.iter().map(|e| e.kind).collect();
+                let mut expected = vec![EventKind::StickToSlip];
+                expected.extend(std::iter::repeat_n(EventKind::Reversal, half_cycles - 1));
+                expected.push(EventKind::SlipToStick);
+                assert_eq!(kinds, expected);
+                assert_eq!(r.events[0].t, 0.0);
+                assert_eq!(r.events[0].mode, Mode::SlipBackward);
+                for (n, e) in r.events.iter().enumerate().skip(1) {
+                    let t = n as f64 * std::f64::consts::PI / w;
+                    assert!(rel(e.t, t) < 1e-9, "turning point {n}: t = {} vs {t}", e.t);
+                    assert!(
+                        (e.x2 - turning[n]).abs() < 1e-12 * x0,
+                        "turning point {n}: x = {} vs {}",
+                        e.x2,
+                        turning[n]
+                    );
+                }
+                assert!((r.final_state.x2 - turning[half_cycles]).abs() < 1e-12 * x0);
+            }
+
+            /// Threshold amplitude of the triangle drive (`rise_fraction = 0.5`,
+            /// slope `b = 2U/T` up then down). At rest with no supports or load the
+            /// required friction is `m1 xp''`, and `V''` jumps by `(slope change)/tau`
+            /// at each corner and decays as `e^{-s/tau}` in between. From rest,
+            /// `V''(0+) = b/tau`, and at `T/2` it jumps by `-2b/tau` to
+            /// `(b/tau)(e^{-T/(2 tau)} - 2)`. The corner values then alternate about
+            /// `2b/(tau (1 + e))` with shrinking overshoot, so the largest `|V''|` of
+            /// the run is `(b/tau)(2 - e^{-T/(2 tau)})` at `T/2`. The slider never moves iff
+            /// `m1 n d33 (2U/T)/tau (2 - e^{-T/(2 tau)}) <= Fs`:
+            /// `U* = Fs T tau / (2 m1 n d33 (2 - e^{-T/(2 tau)}))`.
+            fn triangle(amplitude: f64) -> Scenario {
+                let mut s = table1();
+                s.drive.rise_fraction = 0.5;
+                s.drive.amplitude = amplitude;
+                s.drive.cycles = 3;
+                s
+            }
+
+            #[test]
+            fn triangle_threshold_amplitude() {
+                let fs = MU * (M1 + M2) * G;
+                let u_star = fs * T * TAU / (2.0 * M1 * GAIN * (2.0 - (-T / (2.0 * TAU)).exp()));
+                // About 0.51 V for Table 1.
+                assert!((u_star - 0.5146).abs() < 1e-3, "{u_star}");
+                let below = stickslip::run(&triangle(u_star * (1.0 - 1e-6))).unwrap();
+                assert!(below.events.is_empty(), "{:?}", below.events);
+                assert!(below.cycles.iter().all(|c| c.step == 0.0));
+                let above = stickslip::run(&triangle(u_star * (1.0 + 1e-6))).unwrap();
+                let first = above
+                    .events
+                    .first()
+                    .expect("just above the threshold the slider must move");
+                // The guard is broken as the falling piece starts at T/2: backward slip at once.
+                assert_eq!(
+                    (first.t, first.kind, first.mode),
+                    (T / 2.0, EventKind::StickToSlip, Mode::SlipBackward)
+                );
+            }
+
+            #[test]
+            fn step_drive_single_step() {
+                // Eq. 2-4: a 150 V step at t = 0 is the same edge as the sawtooth's, so
+                // v2 jumps to 0.2145 m/s; the voltage then settles at U, xp'' decays
+                // and the slider sticks for good: the run's only step is the first slip.
+                let mut s = table1();
+                s.drive.shape = Shape::Step;
+                s.drive.cycles = 2;
+                let r = stickslip::run(&s).unwrap();
+                let kinds: Vec<_> = r.events.iter().map(|e| e.kind).collect();
+                assert_eq!(kinds[0], EventKind::Impulse);
+                assert_eq!(*kinds.last().unwrap(), EventKind::SlipToStick);
+                assert_eq!(r.cycles[1].step, 0.0, "after the step the slider stays");
+                assert!(r.cycles[0].step > 0.0);
+            }
         }
-    }
-    assert_eq!(report.events.len(), 30);
+    };
 }
 
-#[test]
-fn block_sliding_to_rest() {
-    // No drive, released at v0 on an incline with a load: in forward slip
-    // M a = -Fk - M g sin(th) - load, Fk = mu_k M g cos(th). Constant
-    // deceleration d: it stops at t = v0/d after v0^2/(2d); then it sticks
-    // because M g sin(th) + load = 0.0072... N <= Fs = mu_s M g cos(th).
-    let (v0, th, load, mu_k, mu_s) = (0.05, 0.1f64, 1e-3, 0.25, 0.4);
-    let mut s = table1();
-    s.drive.amplitude = 0.0;
-    s.drive.cycles = 50;
-    s.environment.incline = th;
-    s.environment.load = load;
-    s.friction.mu_kinetic = mu_k;
-    s.friction.mu_static = mu_s;
-    s.initial = Some(Initial {
-        v2: v0,
-        ..Default::default()
-    });
-    let m = M1 + M2;
-    let d = mu_k * G * th.cos() + G * th.sin() + load / m;
-    let (t_stop, x_stop) = (v0 / d, v0 * v0 / (2.0 * d));
-    assert!(m * G * th.sin() + load <= mu_s * m * G * th.cos());
-    let r = stickslip::run(&s).unwrap();
-    assert_eq!(r.events.len(), 1, "{:?}", r.events);
-    assert_eq!(r.events[0].kind, EventKind::SlipToStick);
-    assert!(
-        rel(r.events[0].t, t_stop) < 1e-12,
-        "{} vs {t_stop}",
-        r.events[0].t
-    );
-    assert!(
-        rel(r.final_state.x2, x_stop) < 1e-12,
-        "{} vs {x_stop}",
-        r.final_state.x2
-    );
-    assert_eq!(r.final_mode, Mode::Stick);
-}
-
-#[test]
-fn den_hartog_free_coulomb_oscillator() {
-    // Rigid, k3 > 0, no drive, released at rest at X0 (Den Hartog 1931). In
-    // slip with friction s*Fk the motion is harmonic, w = sqrt(k3/M), about
-    // the shifted centre sign(x) Fk/k3: each half-cycle lasts pi/w and the
-    // next turning point is 2 sign(x) Fk/k3 - x, so the amplitude falls by
-    // 2 Fk/k3 per half-cycle. It sticks at the first turning point with
-    // k3 |x| <= Fs.
-    let (k3, x0) = (100.0, 2e-3);
-    let mut s = table1();
-    s.drive.amplitude = 0.0;
-    s.drive.frequency = 100.0;
-    s.drive.cycles = 20;
-    s.supports.k3 = k3;
-    s.solver.rtol = 1e-12;
-    s.initial = Some(Initial {
-        x2: x0,
-        ..Default::default()
-    });
-    let m = M1 + M2;
-    let (fk, fs) = (MU * m * G, MU * m * G);
-    let w = (k3 / m).sqrt();
-    let mut turning = vec![x0];
-    while k3 * turning.last().unwrap().abs() > fs {
-        let x = *turning.last().unwrap();
-        turning.push(2.0 * x.signum() * fk / k3 - x);
-    }
-    let half_cycles = turning.len() - 1;
-    assert_eq!(
-        half_cycles, 5,
-        "with these numbers: 2, 1.569, 1.138, 0.707, 0.277, 0.154 mm"
-    );
-    assert!(
-        half_cycles as f64 * std::f64::consts::PI / w < 20.0 / 100.0,
-        "the run must outlast the motion"
-    );
-
-    let r = stickslip::run(&s).unwrap();
-    let kinds: Vec<_> = r.events.iter().map(|e| e.kind).collect();
-    let mut expected = vec![EventKind::StickToSlip];
-    expected.extend(std::iter::repeat_n(EventKind::Reversal, half_cycles - 1));
-    expected.push(EventKind::SlipToStick);
-    assert_eq!(kinds, expected);
-    assert_eq!(r.events[0].t, 0.0);
-    assert_eq!(r.events[0].mode, Mode::SlipBackward);
-    for (n, e) in r.events.iter().enumerate().skip(1) {
-        let t = n as f64 * std::f64::consts::PI / w;
-        assert!(rel(e.t, t) < 1e-9, "turning point {n}: t = {} vs {t}", e.t);
-        assert!(
-            (e.x2 - turning[n]).abs() < 1e-12 * x0,
-            "turning point {n}: x = {} vs {}",
-            e.x2,
-            turning[n]
-        );
-    }
-    assert!((r.final_state.x2 - turning[half_cycles]).abs() < 1e-12 * x0);
-}
-
-/// Threshold amplitude of the triangle drive (`rise_fraction = 0.5`,
-/// slope `b = 2U/T` up then down). At rest with no supports or load the
-/// required friction is `m1 xp''`, and `V''` jumps by `(slope change)/tau`
-/// at each corner and decays as `e^{-s/tau}` in between. From rest,
-/// `V''(0+) = b/tau`, and at `T/2` it jumps by `-2b/tau` to
-/// `(b/tau)(e^{-T/(2 tau)} - 2)`. The corner values then alternate about
-/// `2b/(tau (1 + e))` with shrinking overshoot, so the largest `|V''|` of
-/// the run is `(b/tau)(2 - e^{-T/(2 tau)})` at `T/2`. The slider never moves iff
-/// `m1 n d33 (2U/T)/tau (2 - e^{-T/(2 tau)}) <= Fs`:
-/// `U* = Fs T tau / (2 m1 n d33 (2 - e^{-T/(2 tau)}))`.
-fn triangle(amplitude: f64) -> Scenario {
-    let mut s = table1();
-    s.drive.rise_fraction = 0.5;
-    s.drive.amplitude = amplitude;
-    s.drive.cycles = 3;
-    s
-}
-
-#[test]
-fn triangle_threshold_amplitude() {
-    let fs = MU * (M1 + M2) * G;
-    let u_star = fs * T * TAU / (2.0 * M1 * GAIN * (2.0 - (-T / (2.0 * TAU)).exp()));
-    // About 0.51 V for Table 1.
-    assert!((u_star - 0.5146).abs() < 1e-3, "{u_star}");
-    let below = stickslip::run(&triangle(u_star * (1.0 - 1e-6))).unwrap();
-    assert!(below.events.is_empty(), "{:?}", below.events);
-    assert!(below.cycles.iter().all(|c| c.step == 0.0));
-    let above = stickslip::run(&triangle(u_star * (1.0 + 1e-6))).unwrap();
-    let first = above
-        .events
-        .first()
-        .expect("just above the threshold the slider must move");
-    // The guard is broken as the falling piece starts at T/2: backward slip at once.
-    assert_eq!(
-        (first.t, first.kind, first.mode),
-        (T / 2.0, EventKind::StickToSlip, Mode::SlipBackward)
-    );
-}
-
-#[test]
-fn step_drive_single_step() {
-    // Eq. 2-4: a 150 V step at t = 0 is the same edge as the sawtooth's, so
-    // v2 jumps to 0.2145 m/s; the voltage then settles at U, xp'' decays
-    // and the slider sticks for good: the run's only step is the first slip.
-    let mut s = table1();
-    s.drive.shape = Shape::Step;
-    s.drive.cycles = 2;
-    let r = stickslip::run(&s).unwrap();
-    let kinds: Vec<_> = r.events.iter().map(|e| e.kind).collect();
-    assert_eq!(kinds[0], EventKind::Impulse);
-    assert_eq!(*kinds.last().unwrap(), EventKind::SlipToStick);
-    assert_eq!(r.cycles[1].step, 0.0, "after the step the slider stays");
-    assert!(r.cycles[0].step > 0.0);
-}
+closed_form_suite!(dopri5, Method::Dopri5);
+closed_form_suite!(dop853, Method::Dop853);

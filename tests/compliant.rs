@@ -7,7 +7,7 @@ use stickslip::drive::Piece;
 use stickslip::engine::Observer;
 use stickslip::events::EventKind;
 use stickslip::model::{Mode, PhysState};
-use stickslip::scenario::{DampingForm, DriveDirection, Initial, ModelKind};
+use stickslip::scenario::{DampingForm, DriveDirection, Initial, Method, ModelKind};
 use stickslip::{Report, Scenario};
 
 fn compliant() -> Scenario {
@@ -62,9 +62,13 @@ fn held_slider_inertial_mass_rings_at_the_stack_frequency() {
     // oscillator: w0 = sqrt(kp/m1), zeta = cp/(2 sqrt(kp m1)), and from
     // x1(0) = A, v1(0) = 0:
     // x1 = A e^{-zeta w0 t} (cos wd t + zeta w0/wd sin wd t), wd = w0 sqrt(1 - zeta^2).
-    for form in [DampingForm::Relative, DampingForm::Elastic] {
+    for (form, method) in [DampingForm::Relative, DampingForm::Elastic]
+        .into_iter()
+        .flat_map(|f| [(f, Method::Dopri5), (f, Method::Dop853)])
+    {
         let a = 1e-10;
         let mut s = compliant();
+        s.solver.method = method;
         s.piezo.damping_form = form;
         s.drive.amplitude = 0.0;
         s.drive.cycles = 1;
@@ -532,5 +536,34 @@ fn grazing_touch_near_the_threshold_is_found_at_every_tolerance() {
             moved > 1e-16 && moved < 1e-12,
             "rtol {rtol}: moved {moved:e} m"
         );
+    }
+}
+
+#[test]
+fn dopri5_and_dop853_agree_event_for_event() {
+    // Two integrators of different orders and step sequences, both at tight
+    // tolerance, must see the same events and the same periodic step on the
+    // compliant Table 1 case (kp 2.083e8, cp 61.1, 150 V, 1 kHz).
+    let with = |method, rtol| {
+        let mut s = compliant();
+        s.solver.method = method;
+        s.solver.rtol = rtol;
+        run(&s)
+    };
+    let high = with(Method::Dop853, 1e-12);
+    let low = with(Method::Dopri5, 1e-11);
+    assert!(
+        (high.steady_step - low.steady_step).abs() <= 1e-9 * high.steady_step.abs(),
+        "dop853 {} vs dopri5 {}",
+        high.steady_step,
+        low.steady_step
+    );
+    assert_eq!(high.events.len(), low.events.len());
+    // Measured: event times agree to 4e-14 s, positions to 5e-16 m. Allow
+    // 1e3 * rtol of the period and of the stroke xp = 5.4 um.
+    for (a, b) in high.events.iter().zip(&low.events) {
+        assert_eq!((a.kind, a.mode), (b.kind, b.mode), "at t = {}", a.t);
+        assert!((a.t - b.t).abs() <= 1e-8 * 1e-3, "{} vs {}", a.t, b.t);
+        assert!((a.x2 - b.x2).abs() <= 1e-8 * 5.4e-6, "{} vs {}", a.x2, b.x2);
     }
 }

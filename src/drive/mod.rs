@@ -59,6 +59,9 @@ pub struct Piece {
     pub v0: f64,
     /// RC time constant, s.
     pub tau: f64,
+    /// `1/tau` (0 when `tau = 0`), kept because the right-hand sides use it
+    /// in every evaluation.
+    pub inv_tau: f64,
     /// `n * d33`, m/V.
     pub gain: f64,
 }
@@ -76,7 +79,7 @@ impl Piece {
         if self.tau == 0.0 {
             return (self.a + self.b * s, self.b, 0.0);
         }
-        let x = s / self.tau;
+        let x = s * self.inv_tau;
         // One transcendental call: each of e and g is taken directly where
         // it is the smaller of the two, and the other as its complement.
         let (e, g) = if x < std::f64::consts::LN_2 {
@@ -88,8 +91,9 @@ impl Piece {
         };
         let lead = self.a - self.v0;
         let v = self.v0 + lead * g + self.b * self.tau * ramp_lag(x, g);
-        let v_dot = lead / self.tau * e + self.b * g;
-        let v_ddot = (self.b - lead / self.tau) * e / self.tau;
+        let rate = lead * self.inv_tau;
+        let v_dot = rate * e + self.b * g;
+        let v_ddot = (self.b - rate) * e * self.inv_tau;
         (v, v_dot, v_ddot)
     }
 
@@ -177,6 +181,10 @@ impl Drive {
         self.tau
     }
 
+    fn inv_tau(&self) -> f64 {
+        if self.tau == 0.0 { 0.0 } else { 1.0 / self.tau }
+    }
+
     /// The run's end time.
     pub fn end_time(&self) -> f64 {
         self.cycle_start(self.cycles)
@@ -203,6 +211,7 @@ impl Drive {
             u_end: seg.u1,
             v0,
             tau: self.tau,
+            inv_tau: self.inv_tau(),
             gain: self.gain,
         }
     }
@@ -219,6 +228,7 @@ impl Drive {
             u_end: 0.0,
             v0: 0.0,
             tau: self.tau,
+            inv_tau: self.inv_tau(),
             gain: self.gain,
         }
     }
@@ -321,6 +331,7 @@ mod tests {
             u_end: 7.0,
             v0: 0.0,
             tau: 1e-3,
+            inv_tau: 1e3,
             gain: 1.0,
         };
         for s in [1e-22, 1e-15, 1e-9] {

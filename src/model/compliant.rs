@@ -15,6 +15,9 @@ use crate::scenario::{DampingForm, Scenario};
 pub struct Compliant {
     m1: f64,
     m2: f64,
+    // Reciprocal masses: the right-hand side divides by them in every evaluation.
+    inv_m1: f64,
+    inv_m2: f64,
     kp: f64,
     cp: f64,
     damping_form: DampingForm,
@@ -53,6 +56,8 @@ impl Compliant {
         Self {
             m1,
             m2: s.masses.m2,
+            inv_m1: 1.0 / m1,
+            inv_m2: 1.0 / s.masses.m2,
             kp,
             cp: s.piezo.damping,
             damping_form: s.piezo.damping_form,
@@ -114,12 +119,12 @@ impl HybridModel<4> for Compliant {
     fn rhs(&self, mode: Mode, piece: &Piece, t: f64, y: &SVector<f64, 4>) -> SVector<f64, 4> {
         let (x1, v1, x2, v2) = (y[0], y[1], y[2], y[3]);
         let p = self.stack_force(piece, t, x1, v1, x2, v2);
-        let a1 = (-p - self.k1 * x1 - self.c1 * v1) / self.m1 - self.g_along;
+        let a1 = (-p - self.k1 * x1 - self.c1 * v1) * self.inv_m1 - self.g_along;
         match mode.direction() {
             None => Vector4::new(v1, a1, 0.0, 0.0),
             Some(dir) => {
                 let a2 = (self.slider_force(p, x2, v2) - dir.sign() * self.friction.kinetic(dir))
-                    / self.m2;
+                    * self.inv_m2;
                 Vector4::new(v1, a1, v2, a2)
             }
         }

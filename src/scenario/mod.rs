@@ -274,9 +274,28 @@ pub enum EngineKind {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum Method {
-    /// Dormand-Prince 5(4) with its 4th-order dense output.
+    /// The faster method for the model, from the benches: DOPRI5 for the
+    /// rigid model (its steps are set by the RC transient, where the cheaper
+    /// step wins), DOP853 for the compliant model (about 3x fewer
+    /// evaluations on the stack's ringing at rtol 1e-10).
     #[default]
+    Auto,
+    /// Dormand-Prince 5(4) with its 4th-order dense output.
     Dopri5,
+    /// Hairer's DOP853: 8th order, error estimates of orders 5 and 3,
+    /// 7th-order dense output.
+    Dop853,
+}
+
+impl Method {
+    /// The method `Auto` stands for with `model`; others stand for themselves.
+    pub fn resolve(self, model: ModelKind) -> Method {
+        match (self, model) {
+            (Method::Auto, ModelKind::Rigid) => Method::Dopri5,
+            (Method::Auto, ModelKind::Compliant) => Method::Dop853,
+            (m, _) => m,
+        }
+    }
 }
 
 /// Engine and tolerances.
@@ -299,7 +318,7 @@ impl Default for SolverParams {
     fn default() -> Self {
         Self {
             engine: EngineKind::Adaptive,
-            method: Method::Dopri5,
+            method: Method::Auto,
             rtol: 1e-10,
             atol: 1e-16,
             max_steps: 100_000_000,
