@@ -12,9 +12,10 @@ use stickslip::drive::Drive;
 use stickslip::engine::GUARD_SAMPLES_PER_STEP;
 use stickslip::integrators::{Dopri5, Integrator, Tolerance};
 use stickslip::model::{HybridModel, Mode, PhysState, Rigid};
-use stickslip::scenario::Scenario;
+use stickslip::scenario::{Method, ModelKind, Scenario};
 
 const CYCLES: u64 = 1000;
+const COMPLIANT_CYCLES: u64 = 20;
 
 fn table1_cycles(c: &mut Criterion) {
     let mut group = c.benchmark_group("table1");
@@ -25,6 +26,22 @@ fn table1_cycles(c: &mut Criterion) {
         s.solver.rtol = rtol;
         group.bench_function(format!("rigid_dopri5_rtol_{rtol:e}"), |b| {
             b.iter(|| stickslip::run(black_box(&s)).expect("Table 1 runs"))
+        });
+    }
+    group.finish();
+
+    // The compliant stack rings at ~54 kHz through every cycle: far fewer
+    // cycles per run, both integrators side by side.
+    let mut group = c.benchmark_group("table1_compliant");
+    group.throughput(Throughput::Elements(COMPLIANT_CYCLES));
+    group.sample_size(20);
+    for method in [Method::Dopri5, Method::Dop853] {
+        let mut s = Scenario::table1();
+        s.model = ModelKind::Compliant;
+        s.drive.cycles = COMPLIANT_CYCLES;
+        s.solver.method = method;
+        group.bench_function(format!("{method:?}_rtol_1e-10").to_lowercase(), |b| {
+            b.iter(|| stickslip::run(black_box(&s)).expect("compliant Table 1 runs"))
         });
     }
     group.finish();
