@@ -181,30 +181,53 @@ where
     I: Integrator<N>,
     O: Observer,
 {
-    Engine::<M, I, O, N> {
-        model,
-        drive,
-        integrator,
-        config,
-        observer,
-        stats: Stats::default(),
-        events: Vec::new(),
-    }
-    .run()
+    Engine::new(model, drive, integrator, config, observer).run()
 }
 
-struct Engine<'a, M, I, O, const N: usize> {
-    model: &'a M,
-    drive: &'a Drive,
-    integrator: &'a mut I,
-    config: &'a EngineConfig,
-    observer: &'a mut O,
-    stats: Stats,
+/// The hybrid loop's state, shared by the ways of carrying a mode across a
+/// piece ([`Stepper`]): the adaptive integrators here, the exact
+/// propagation in `crate::exact`.
+pub struct Engine<'a, M, S, O, const N: usize> {
+    pub(crate) model: &'a M,
+    pub(crate) drive: &'a Drive,
+    pub(crate) stepper: &'a mut S,
+    pub(crate) config: &'a EngineConfig,
+    pub(crate) observer: &'a mut O,
+    pub(crate) stats: Stats,
     events: Vec<Event>,
 }
 
+/// How a mode is carried across one drive piece, crossings included.
+pub trait Stepper<M: HybridModel<N>, const N: usize>: Sized {
+    /// Integrates from the start of `piece` to its end, switching modes at
+    /// every guard crossing on the way.
+    fn integrate_piece<O: Observer>(
+        engine: &mut Engine<'_, M, Self, O, N>,
+        piece: &Piece,
+        mode: Mode,
+        state: PhysState,
+        zeno: &mut ZenoGuard,
+    ) -> Result<PieceEnd, SimError>;
+
+    /// Right-hand-side (or propagator) evaluations so far.
+    fn evaluations(&self) -> u64;
+}
+
+/// What a located crossing leads to.
+pub(crate) enum Crossed {
+    /// The crossing fell on the piece's end: resolve it with the breakpoint.
+    AtPieceEnd(PieceEnd),
+    /// The run goes on in `mode` from `state` at the crossing.
+    Continue {
+        /// Mode after the crossing.
+        mode: Mode,
+        /// State after the crossing.
+        state: PhysState,
+    },
+}
+
 /// Where the integration of a piece ended.
-struct PieceEnd {
+pub struct PieceEnd {
     mode: Mode,
     state: PhysState,
     /// The mode before a guard transition that fell on the piece's end: it
@@ -212,13 +235,32 @@ struct PieceEnd {
     pending_from: Option<Mode>,
 }
 
-impl<M, I, O, const N: usize> Engine<'_, M, I, O, N>
+impl<M, S, O, const N: usize> Engine<'_, M, S, O, N>
 where
     M: HybridModel<N>,
-    I: Integrator<N>,
+    S: Stepper<M, N>,
     O: Observer,
 {
-    fn run(mut self) -> Result<RunOutput, SimError> {
+    /// A fresh engine over the whole drive.
+    pub(crate) fn new<'a>(
+        model: &'a M,
+        drive: &'a Drive,
+        stepper: &'a mut S,
+        config: &'a EngineConfig,
+        observer: &'a mut O,
+    ) -> Engine<'a, M, S, O, N> {
+        Engine {
+            model,
+            drive,
+            stepper,
+            config,
+            observer,
+            stats: Stats::default(),
+            events: Vec::new(),
+        }
+    }
+
+    pub(crate) fn run(mut self) -> Result<RunOutput, SimError> {
         let started = Instant::now();
         let drive = self.drive;
         let period = drive.period();
@@ -261,7 +303,7 @@ where
                 self.observer.record(t, &piece, mode, &state);
             }
 
-            let end = self.integrate_piece(&piece, mode, state, &mut zeno)?;
+            let end = S::integrate_piece(&mut self, &piece, mode, state, &mut zeno)?;
             mode = end.mode;
             state = end.state;
             pending_from = end.pending_from;
@@ -281,7 +323,7 @@ where
         cycle_x2.push(state.x2);
         cycle_t.push(t_end);
 
-        self.stats.rhs_evaluations = self.integrator.rhs_evaluations();
+        self.stats.rhs_evaluations = self.stepper.evaluations();
         self.stats.events = self.events.len() as u64;
         self.stats.wall_time_s = started.elapsed().as_secs_f64();
         Ok(RunOutput {
@@ -295,7 +337,7 @@ where
     }
 
     /// Logs what happened at one instant (if anything) and watches for chattering.
-    fn log(
+    pub(crate) fn log(
         &mut self,
         zeno: &mut ZenoGuard,
         t: f64,
@@ -313,6 +355,99 @@ where
         Ok(())
     }
 
+    /// Width to which crossings are located: 4 ulp of `max(|t|, T)`.
+    pub(crate) fn event_tolerance(&self, t: f64) -> f64 {
+        4.0 * f64::EPSILON * t.abs().max(self.drive.period())
+    }
+
+    /// Switches modes at a located crossing of `guard` at `te` (the far
+    /// side of its bracket), with `state` the old mode's state there.
+    pub(crate) fn cross(
+        &mut self,
+        zeno: &mut ZenoGuard,
+        piece: &Piece,
+        mode: Mode,
+        guard: Guard,
+        te: f64,
+        mut state: PhysState,
+    ) -> Result<Crossed, SimError> {
+        let model = self.model;
+        let before = mode;
+        let mode = match guard {
+            Guard::StaticLimit(dir) => Mode::slip(dir),
+            Guard::VelocityZero(_) => {
+                state = model.hold(piece, te, &state);
+                mode_at_rest(model, piece, te, &state)
+            }
+        };
+        if !state.is_finite() {
+            return Err(SimError::NonFinite { t: te, mode, state });
+        }
+        if te == piece.t1 {
+            if before != mode {
+                zeno.switch(te, mode, &state)?;
+            }
+            return Ok(Crossed::AtPieceEnd(PieceEnd {
+                mode,
+                state,
+                pending_from: Some(before),
+            }));
+        }
+        self.log(zeno, te, before, mode, false, &state)?;
+        // A transition that changes nothing (a velocity touch with the
+        // force still pushing the same way) still counts for chattering.
+        if before == mode {
+            zeno.switch(te, mode, &state)?;
+        }
+        self.observer.record(te, piece, mode, &state);
+        Ok(Crossed::Continue { mode, state })
+    }
+
+    /// Fails when the run has used up `solver.max_steps`.
+    pub(crate) fn check_budget(
+        &self,
+        t: f64,
+        mode: Mode,
+        state: impl FnOnce() -> PhysState,
+    ) -> Result<(), SimError> {
+        if self.stats.steps_accepted + self.stats.steps_rejected >= self.config.max_steps {
+            return Err(SimError::TooManySteps {
+                steps: self.config.max_steps,
+                t,
+                mode,
+                state: state(),
+            });
+        }
+        Ok(())
+    }
+}
+
+impl<M, I, const N: usize> Stepper<M, N> for I
+where
+    M: HybridModel<N>,
+    I: Integrator<N>,
+{
+    fn integrate_piece<O: Observer>(
+        engine: &mut Engine<'_, M, Self, O, N>,
+        piece: &Piece,
+        mode: Mode,
+        state: PhysState,
+        zeno: &mut ZenoGuard,
+    ) -> Result<PieceEnd, SimError> {
+        engine.integrate_adaptive(piece, mode, state, zeno)
+    }
+
+    fn evaluations(&self) -> u64 {
+        self.rhs_evaluations()
+    }
+}
+
+impl<M, I, O, const N: usize> Engine<'_, M, I, O, N>
+where
+    M: HybridModel<N>,
+    I: Integrator<N>,
+    O: Observer,
+{
     fn tolerance(&self, mode: Mode) -> Tolerance<N> {
         Tolerance {
             rtol: self.config.rtol,
@@ -320,13 +455,9 @@ where
         }
     }
 
-    fn event_tolerance(&self, t: f64) -> f64 {
-        4.0 * f64::EPSILON * t.abs().max(self.drive.period())
-    }
-
-    /// Integrates from the start of `piece` to its end, switching modes at
-    /// every guard crossing on the way.
-    fn integrate_piece(
+    /// The adaptive [`Stepper::integrate_piece`]: steps with error control,
+    /// guards sampled on the dense output.
+    fn integrate_adaptive(
         &mut self,
         piece: &Piece,
         mut mode: Mode,
@@ -338,7 +469,7 @@ where
         let mut y = model.coords(mode, piece, t, &state);
         let mut mode_start = t;
         let mut tol = self.tolerance(mode);
-        self.integrator.reset();
+        self.stepper.reset();
         let mut h = f64::NAN;
 
         while t < piece.t1 {
@@ -356,7 +487,7 @@ where
             if h.is_nan() {
                 let ode = ModeOde { model, mode, piece };
                 h = self
-                    .integrator
+                    .stepper
                     .initial_step(&ode, t, &y, h_max.min(stop - t), &tol);
             }
             h = h.min(h_max);
@@ -371,16 +502,9 @@ where
                     state: model.physical(mode, piece, t, &y),
                 });
             }
-            if self.stats.steps_accepted + self.stats.steps_rejected >= self.config.max_steps {
-                return Err(SimError::TooManySteps {
-                    steps: self.config.max_steps,
-                    t,
-                    mode,
-                    state: model.physical(mode, piece, t, &y),
-                });
-            }
+            self.check_budget(t, mode, || model.physical(mode, piece, t, &y))?;
             let ode = ModeOde { model, mode, piece };
-            let (y1, h_next) = match self.integrator.try_step(&ode, t, &y, t1, &tol) {
+            let (y1, h_next) = match self.stepper.try_step(&ode, t, &y, t1, &tol) {
                 StepOutcome::Rejected { h_next } => {
                     self.stats.steps_rejected += 1;
                     h = h_next;
@@ -414,7 +538,7 @@ where
 
             // A crossing: locate it, switch at the far side of its bracket.
             let bracket = {
-                let integrator = &*self.integrator;
+                let integrator = &*self.stepper;
                 let g = |s: f64| guard_value(model, guard, mode, piece, s, &integrator.dense(s));
                 locate(lo, hi, self.event_tolerance(hi), g, |s, v| {
                     guard.is_triggered(v, s == mode_start)
@@ -425,46 +549,18 @@ where
             // the breakpoint are one instant.
             let at_end = piece.t1 - bracket.hi <= self.event_tolerance(piece.t1);
             let te = if at_end { piece.t1 } else { bracket.hi };
-            let ye = if te == t1 {
-                y1
-            } else {
-                self.integrator.dense(te)
-            };
+            let ye = if te == t1 { y1 } else { self.stepper.dense(te) };
             self.record_step(piece, mode, t, te, &ye);
-            let before = mode;
-            state = model.physical(mode, piece, te, &ye);
-            mode = match guard {
-                Guard::StaticLimit(dir) => Mode::slip(dir),
-                Guard::VelocityZero(_) => {
-                    state = model.hold(piece, te, &state);
-                    mode_at_rest(model, piece, te, &state)
-                }
+            let at_te = model.physical(mode, piece, te, &ye);
+            (mode, state) = match self.cross(zeno, piece, mode, guard, te, at_te)? {
+                Crossed::AtPieceEnd(end) => return Ok(end),
+                Crossed::Continue { mode, state } => (mode, state),
             };
-            if !state.is_finite() {
-                return Err(SimError::NonFinite { t: te, mode, state });
-            }
-            if at_end {
-                if before != mode {
-                    zeno.switch(te, mode, &state)?;
-                }
-                return Ok(PieceEnd {
-                    mode,
-                    state,
-                    pending_from: Some(before),
-                });
-            }
-            self.log(zeno, te, before, mode, false, &state)?;
-            // A transition that changes nothing (a velocity touch with the
-            // force still pushing the same way) still counts for chattering.
-            if before == mode {
-                zeno.switch(te, mode, &state)?;
-            }
-            self.observer.record(te, piece, mode, &state);
             t = te;
             y = model.coords(mode, piece, t, &state);
             mode_start = t;
             tol = self.tolerance(mode);
-            self.integrator.reset();
+            self.stepper.reset();
             // The step that found the event is a fair guess for the new mode;
             // a rejection costs one step, a fresh estimate two evaluations.
             h = h_next;
@@ -496,7 +592,7 @@ where
                 (t1, *y1)
             } else {
                 let t = t0 + (t1 - t0) * (i as f64 / samples as f64);
-                (t, self.integrator.dense(t))
+                (t, self.stepper.dense(t))
             };
             for &guard in Guard::of_mode(mode) {
                 self.stats.guard_evaluations += 1;
@@ -512,7 +608,7 @@ where
 
     /// Hands the observer the interior points and the end of a step.
     fn record_step(&mut self, piece: &Piece, mode: Mode, t0: f64, t1: f64, y1: &SVector<f64, N>) {
-        let (model, integrator) = (self.model, &*self.integrator);
+        let (model, integrator) = (self.model, &*self.stepper);
         let dense = |t: f64| model.physical(mode, piece, t, &integrator.dense(t));
         self.observer.step(piece, mode, t0, t1, &dense);
         let x = self.model.physical(mode, piece, t1, y1);
