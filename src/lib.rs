@@ -5,6 +5,7 @@ pub mod drive;
 pub mod engine;
 pub mod error;
 pub mod events;
+pub mod exact;
 pub mod friction;
 pub mod integrators;
 pub mod model;
@@ -19,7 +20,7 @@ use drive::Drive;
 use engine::{EngineConfig, NoTrajectory, Observer, RunOutput, simulate};
 use integrators::{Dop853, Dopri5, Integrator};
 use model::{Compliant, HybridModel, Rigid};
-use scenario::{Method, ModelKind};
+use scenario::{EngineKind, Method, ModelKind};
 
 /// Simulates a validated scenario and returns its report.
 pub fn run(scenario: &Scenario) -> Result<Report, SimError> {
@@ -43,9 +44,32 @@ pub fn run_observed<O: Observer>(
 ) -> Result<Report, SimError> {
     scenario.validate()?;
     let drive = Drive::new(scenario);
-    let (output, method) = match scenario.model {
-        ModelKind::Rigid => with_method(&Rigid::new(scenario), scenario, &drive, observer)?,
-        ModelKind::Compliant => with_method(&Compliant::new(scenario), scenario, &drive, observer)?,
+    let config = EngineConfig {
+        rtol: scenario.solver.rtol,
+        atol: scenario.solver.atol,
+        max_steps: scenario.solver.max_steps,
+    };
+    let (output, method) = match (scenario.solver.engine, scenario.model) {
+        (EngineKind::Adaptive, ModelKind::Rigid) => {
+            with_method(&Rigid::new(scenario), scenario, &drive, observer)?
+        }
+        (EngineKind::Adaptive, ModelKind::Compliant) => {
+            with_method(&Compliant::new(scenario), scenario, &drive, observer)?
+        }
+        (EngineKind::Exact, ModelKind::Rigid) => {
+            let model = Rigid::new(scenario);
+            (
+                exact::simulate_exact::<_, _, 2, 5>(&model, &drive, &config, observer)?,
+                "closed_form",
+            )
+        }
+        (EngineKind::Exact, ModelKind::Compliant) => {
+            let model = Compliant::new(scenario);
+            (
+                exact::simulate_exact::<_, _, 4, 7>(&model, &drive, &config, observer)?,
+                "closed_form",
+            )
+        }
     };
     Ok(Report::new(
         scenario.model,

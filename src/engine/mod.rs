@@ -2,7 +2,7 @@
 //! its guards on the dense output, locate crossings, switch modes, and
 //! apply the drive's jumps at breakpoints.
 
-mod zeno;
+pub(crate) mod zeno;
 
 use std::time::Instant;
 
@@ -228,11 +228,11 @@ pub(crate) enum Crossed {
 
 /// Where the integration of a piece ended.
 pub struct PieceEnd {
-    mode: Mode,
-    state: PhysState,
+    pub(crate) mode: Mode,
+    pub(crate) state: PhysState,
     /// The mode before a guard transition that fell on the piece's end: it
     /// is resolved together with the breakpoint as one event.
-    pending_from: Option<Mode>,
+    pub(crate) pending_from: Option<Mode>,
 }
 
 impl<M, S, O, const N: usize> Engine<'_, M, S, O, N>

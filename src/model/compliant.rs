@@ -3,10 +3,11 @@
 //! Coordinates are the physical `(x1, v1, x2, v2)` in every mode; in stick
 //! `x2` is held and `v2 = 0`, and only `m1` moves.
 
-use nalgebra::{SVector, Vector4};
+use nalgebra::{SMatrix, SVector, Vector4};
 
 use super::{HybridModel, Mode, PhysState};
 use crate::drive::{Jump, Piece};
+use crate::exact::{LinearModel, drive_block};
 use crate::friction::Friction;
 use crate::scenario::{DampingForm, Scenario};
 
@@ -154,5 +155,73 @@ impl HybridModel<4> for Compliant {
 
     fn error_scale(&self, _: Mode) -> SVector<f64, 4> {
         Vector4::repeat(1.0)
+    }
+}
+
+impl LinearModel<4, 7> for Compliant {
+    fn augmented_matrix(&self, mode: Mode, piece: &Piece) -> SMatrix<f64, 7, 7> {
+        let mut m = SMatrix::<f64, 7, 7>::zeros();
+        drive_block(&mut m, piece);
+        // P = kp (x1 - x2) + cp (v1 - v2) + kp xp (+ cp xp' elastic), as rows.
+        let p = self.stack_force_row(piece);
+        // x1' = v1; m1 v1' = -P - k1 x1 - c1 v1 - m1 g sin.
+        m[(0, 1)] = 1.0;
+        for j in 0..7 {
+            m[(1, j)] = -p[j] * self.inv_m1;
+        }
+        m[(1, 0)] -= self.k1 * self.inv_m1;
+        m[(1, 1)] -= self.c1 * self.inv_m1;
+        m[(1, 4)] -= self.g_along;
+        if let Some(dir) = mode.direction() {
+            // x2' = v2; m2 v2' = P - k3 x2 - c3 v2 - load - m2 g sin - s Fk.
+            m[(2, 3)] = 1.0;
+            for j in 0..7 {
+                m[(3, j)] = p[j] * self.inv_m2;
+            }
+            m[(3, 2)] -= self.k3 * self.inv_m2;
+            m[(3, 3)] -= self.c3 * self.inv_m2;
+            m[(3, 4)] -=
+                (self.load + self.m2 * self.g_along + dir.sign() * self.friction.kinetic(dir))
+                    * self.inv_m2;
+        }
+        m
+    }
+
+    fn velocity_functional(&self, mode: Mode, _: &Piece) -> SVector<f64, 7> {
+        let mut c = SVector::<f64, 7>::zeros();
+        if mode != Mode::Stick {
+            c[3] = 1.0;
+        }
+        c
+    }
+
+    fn force_functional(&self, _: Mode, piece: &Piece) -> SVector<f64, 7> {
+        // F2 = P(v2 = 0) - k3 x2 - load - m2 g sin.
+        let mut c = self.stack_force_row(piece);
+        c[3] = 0.0;
+        c[2] -= self.k3;
+        c[4] -= self.load + self.m2 * self.g_along;
+        c
+    }
+}
+
+impl Compliant {
+    /// The stack force `P` as a row over `z = (x1, v1, x2, v2, w)`.
+    fn stack_force_row(&self, piece: &Piece) -> SVector<f64, 7> {
+        let (xp, xp_dot) = crate::model::rigid::elongation_rows(piece);
+        let elastic = if self.damping_form == DampingForm::Elastic {
+            self.cp
+        } else {
+            0.0
+        };
+        let mut c = SVector::<f64, 7>::zeros();
+        c[0] = self.kp;
+        c[1] = self.cp;
+        c[2] = -self.kp;
+        c[3] = -self.cp;
+        for j in 0..3 {
+            c[4 + j] = self.kp * xp[j] + elastic * xp_dot[j];
+        }
+        c
     }
 }

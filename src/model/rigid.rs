@@ -8,10 +8,11 @@
 //! `q`, `p` are continuous across every drive jump, as momentum must be.
 //! In stick the coordinates are `(x2, 0)` and do not change.
 
-use nalgebra::{SVector, Vector2};
+use nalgebra::{SMatrix, SVector, Vector2};
 
 use super::{HybridModel, Mode, PhysState};
 use crate::drive::{Jump, Piece};
+use crate::exact::{LinearModel, drive_block};
 use crate::friction::Friction;
 use crate::scenario::Scenario;
 
@@ -190,4 +191,78 @@ impl HybridModel<2> for Rigid {
             }
         }
     }
+}
+
+impl LinearModel<2, 5> for Rigid {
+    fn augmented_matrix(&self, mode: Mode, piece: &Piece) -> SMatrix<f64, 5, 5> {
+        let mut m = SMatrix::<f64, 5, 5>::zeros();
+        drive_block(&mut m, piece);
+        let Some(dir) = mode.direction() else {
+            // Stick: (x2, 0) does not move.
+            return m;
+        };
+        let total = self.total_mass;
+        let r = self.m1 / total;
+        let (xp, xp_dot) = elongation_rows(piece);
+        // q' = p; p' = -(k1+k3) x2 - (c1+c3) v2 + k1 xp + c1 xp' - F_ext - s Fk
+        // with x2 = q/M + r xp and v2 = p/M + r xp'.
+        m[(0, 1)] = 1.0;
+        m[(1, 0)] = -(self.k1 + self.k3) / total;
+        m[(1, 1)] = -(self.c1 + self.c3) / total;
+        let kx = self.k1 - (self.k1 + self.k3) * r;
+        let cv = self.c1 - (self.c1 + self.c3) * r;
+        for j in 0..3 {
+            m[(1, 2 + j)] = kx * xp[j] + cv * xp_dot[j];
+        }
+        m[(1, 2)] += -self.external_force - dir.sign() * self.friction.kinetic(dir);
+        m
+    }
+
+    fn velocity_functional(&self, mode: Mode, piece: &Piece) -> SVector<f64, 5> {
+        let mut c = SVector::<f64, 5>::zeros();
+        if mode != Mode::Stick {
+            let (_, xp_dot) = elongation_rows(piece);
+            let r = self.m1 / self.total_mass;
+            c[1] = 1.0 / self.total_mass;
+            for j in 0..3 {
+                c[2 + j] = r * xp_dot[j];
+            }
+        }
+        c
+    }
+
+    fn force_functional(&self, mode: Mode, piece: &Piece) -> SVector<f64, 5> {
+        // m1 xp'' + k1 xp + c1 xp' - (k1 + k3) x2 - F_ext, x2 from the mode's coordinates.
+        let (xp, xp_dot) = elongation_rows(piece);
+        let xp_ddot = [0.0, 0.0, piece.gain * piece.inv_tau * piece.inv_tau];
+        let k = self.k1 + self.k3;
+        let mut c = SVector::<f64, 5>::zeros();
+        let r = self.m1 / self.total_mass;
+        let x2_from_xp = match mode {
+            Mode::Stick => {
+                c[0] = -k;
+                0.0
+            }
+            Mode::SlipForward | Mode::SlipBackward => {
+                c[0] = -k / self.total_mass;
+                r
+            }
+        };
+        for j in 0..3 {
+            c[2 + j] =
+                self.m1 * xp_ddot[j] + (self.k1 - k * x2_from_xp) * xp[j] + self.c1 * xp_dot[j];
+        }
+        c[2] -= self.external_force;
+        c
+    }
+}
+
+/// `xp` and `xp'` as rows over the drive terms `w` (see [`LinearModel`]).
+pub(crate) fn elongation_rows(piece: &Piece) -> ([f64; 3], [f64; 3]) {
+    let g = piece.gain;
+    let alpha = piece.a - piece.b * piece.tau;
+    (
+        [g * alpha, g * piece.b, g],
+        [g * piece.b, 0.0, -g * piece.inv_tau],
+    )
 }

@@ -266,7 +266,8 @@ pub struct Initial {
 pub enum EngineKind {
     /// Embedded adaptive Runge-Kutta with dense output and event location.
     Adaptive,
-    /// Closed-form propagation (not built yet; rejected by validation).
+    /// Closed-form propagation of every (mode, piece) with proven root
+    /// isolation; `rtol`, `atol` and `method` do not apply.
     Exact,
 }
 

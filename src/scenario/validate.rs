@@ -1,6 +1,6 @@
 //! Range checks on every scenario value; each error names the field and value.
 
-use super::{EngineKind, Scenario, Shape};
+use super::{Scenario, Shape};
 use crate::error::ScenarioError;
 
 /// The tightest relative tolerance accepted: below about 100 ulp an
@@ -127,13 +127,6 @@ impl Scenario {
         }
 
         let sv = &self.solver;
-        if sv.engine == EngineKind::Exact {
-            return Err(invalid(
-                "solver.engine",
-                "must be \"adaptive\" (the exact engine is not built yet)",
-                "\"exact\"",
-            ));
-        }
         within("solver.rtol", sv.rtol, MIN_RTOL, 0.1)?;
         // atol = 0 would ask for relative accuracy of quantities that start at 0.
         positive("solver.atol", sv.atol)?;

@@ -1,0 +1,168 @@
+//! Guaranteed isolation of the first crossing of a guard on one sub-step.
+//!
+//! The guard is a linear functional `g(s) = c . z(s)` of the augmented
+//! state, so its derivatives are too: `g^(k) = c B^k z`, exact at any point
+//! where `z` is known. On `[a, b]`, `b - a = l <= h`, with both ends known:
+//!
+//! - `|g''| <= G2 = max(|g''(a)|, |g''(b)|) + G3 l/2`, where
+//!   `G3 = |c B^3|_1 e^{L l} max(|z(a)|, |z(b)|)` bounds `|g'''|`
+//!   (`|exp(B s)| <= e^{L s}`, `L = |B|`);
+//! - a function stays within `G2 l^2 / 8` of the chord through its ends,
+//!   so `g > 0` on the interval if `min(g(a), g(b)) > G2 l^2 / 8`: a proof
+//!   that there is no root, not a sample;
+//! - `g'` stays within `G2 l/2` of its value at the nearer end, so if both
+//!   ends' `g'` share a sign and exceed `G2 l/2`, `g` is monotone there and
+//!   a sign change brackets exactly one root, which the Illinois method refines.
+//!
+//! Anything not settled is halved, left half first, so the first crossing
+//! is the one found. A graze (a double root) is settled once the interval
+//! is one event tolerance wide, by the guard's value at its ends: touch or
+//! no touch decided by the value, not by a tolerance on it.
+
+use nalgebra::SVector;
+
+use super::linear::Augmented;
+use crate::events::{Bracket, Guard, locate};
+
+/// A guard as a functional on balanced augmented states.
+#[derive(Debug, Clone, Copy)]
+pub struct GuardLine<const K: usize> {
+    /// Which guard.
+    pub guard: Guard,
+    /// `c` (balanced).
+    pub c: SVector<f64, K>,
+    /// `c B`.
+    pub c1: SVector<f64, K>,
+    /// `c B^2`.
+    pub c2: SVector<f64, K>,
+    /// `|c B^3|_1`.
+    pub c3_norm: f64,
+}
+
+impl<const K: usize> GuardLine<K> {
+    /// The guard's functional `c` (balanced) with its derivative rows.
+    pub fn new(guard: Guard, c: SVector<f64, K>, aug: &Augmented<K>) -> Self {
+        let c1 = aug.b.tr_mul(&c);
+        let c2 = aug.b.tr_mul(&c1);
+        let c3_norm = aug.b.tr_mul(&c2).abs().sum();
+        Self {
+            guard,
+            c,
+            c1,
+            c2,
+            c3_norm,
+        }
+    }
+
+    /// The guard's value.
+    #[inline]
+    pub fn value(&self, zt: &SVector<f64, K>) -> f64 {
+        self.c.dot(zt)
+    }
+}
+
+/// Where the first crossing on a sub-step lies, if any.
+pub enum Found {
+    /// Proven free of crossings.
+    Clear,
+    /// Not triggered at `lo`, triggered at `hi`; the first crossing is inside.
+    Crossing(Bracket),
+}
+
+/// One end of an interval: time and balanced state.
+#[derive(Clone, Copy)]
+pub struct End<'a, const K: usize> {
+    /// Time.
+    pub t: f64,
+    /// Balanced augmented state there.
+    pub z: &'a SVector<f64, K>,
+}
+
+/// Searches `[a, b]` (`b.t - a.t <= aug.h`) for the guard's first crossing.
+/// `exempt` marks `a` as a mode start, where a velocity guard is zero.
+pub fn first_crossing<const K: usize>(
+    aug: &Augmented<K>,
+    line: &GuardLine<K>,
+    a: End<'_, K>,
+    b: End<'_, K>,
+    exempt: bool,
+    tol: f64,
+    evaluations: &mut u64,
+) -> Found {
+    let guard = line.guard;
+    let len = b.t - a.t;
+    *evaluations += 1;
+    let (ga, gb) = (line.value(a.z), line.value(b.z));
+    if guard.is_triggered(gb, false) || len <= tol {
+        return locate_first(aug, line, a, b, exempt, tol, evaluations);
+    }
+    let g3 = line.c3_norm * (aug.norm * len).exp() * a.z.amax().max(b.z.amax());
+    let g2 = line.c2.dot(a.z).abs().max(line.c2.dot(b.z).abs()) + 0.5 * g3 * len;
+    let (d_a, d_b) = (line.c1.dot(a.z), line.c1.dot(b.z));
+    let clear = if exempt {
+        // g(a) = 0: clear on (a, b] if g rises from a faster than it can bend.
+        d_a > 0.5 * g2 * len && gb > 0.0
+    } else {
+        ga.min(gb) > 0.125 * g2 * len * len
+    };
+    if clear {
+        return Found::Clear;
+    }
+    let monotone = d_a * d_b > 0.0 && d_a.abs().min(d_b.abs()) > 0.5 * g2 * len;
+    if monotone {
+        // Both ends safe and g monotone: no root in between.
+        return Found::Clear;
+    }
+    let mid_t = a.t + 0.5 * len;
+    let zm = aug.advance(a.z, mid_t - a.t);
+    let mid = End { t: mid_t, z: &zm };
+    if guard.is_triggered(line.value(&zm), false) {
+        return locate_first(aug, line, a, mid, exempt, tol, evaluations);
+    }
+    match first_crossing(aug, line, a, mid, exempt, tol, evaluations) {
+        Found::Clear => first_crossing(aug, line, mid, b, false, tol, evaluations),
+        hit => hit,
+    }
+}
+
+/// `b` is triggered (or the interval is one tolerance wide): find the first
+/// crossing in `[a, b]`, splitting until the guard is provably monotone.
+fn locate_first<const K: usize>(
+    aug: &Augmented<K>,
+    line: &GuardLine<K>,
+    a: End<'_, K>,
+    b: End<'_, K>,
+    exempt: bool,
+    tol: f64,
+    evaluations: &mut u64,
+) -> Found {
+    let guard = line.guard;
+    let len = b.t - a.t;
+    if !guard.is_triggered(line.value(b.z), false) {
+        return Found::Clear;
+    }
+    let g3 = line.c3_norm * (aug.norm * len).exp() * a.z.amax().max(b.z.amax());
+    let g2 = line.c2.dot(a.z).abs().max(line.c2.dot(b.z).abs()) + 0.5 * g3 * len;
+    let (d_a, d_b) = (line.c1.dot(a.z), line.c1.dot(b.z));
+    let monotone = d_a * d_b > 0.0 && d_a.abs().min(d_b.abs()) > 0.5 * g2 * len;
+    if monotone || len <= tol {
+        let (t0, z0) = (a.t, *a.z);
+        let g = |s: f64| line.value(&aug.advance(&z0, s - t0));
+        let bracket = locate(a.t, b.t, tol, g, |s, v| {
+            guard.is_triggered(v, exempt && s == t0)
+        });
+        *evaluations += bracket.evaluations;
+        return Found::Crossing(bracket);
+    }
+    let mid_t = a.t + 0.5 * len;
+    let zm = aug.advance(a.z, mid_t - a.t);
+    let mid = End { t: mid_t, z: &zm };
+    *evaluations += 1;
+    if guard.is_triggered(line.value(&zm), false) {
+        return locate_first(aug, line, a, mid, exempt, tol, evaluations);
+    }
+    match first_crossing(aug, line, a, mid, exempt, tol, evaluations) {
+        Found::Clear => locate_first(aug, line, mid, b, false, tol, evaluations),
+        hit => hit,
+    }
+}

@@ -1,0 +1,87 @@
+//! Closed-form propagation of one (mode, piece): the mode ODE is linear,
+//! `y' = A y + F w`, driven by `w = (1, s, gamma e^{-s/tau})` with
+//! `w' = W w`. Augmented, `z = (y, w)` obeys `z' = M z` and
+//! `z(s) = exp(M s) z(0)`, exact through every degenerate case (repeated
+//! or zero eigenvalues, `tau` on an eigenvalue's time scale, `tau = 0`),
+//! because nothing is diagonalised.
+//!
+//! `M` is balanced (`B = D^-1 M D`, exact powers of two) so that its norm
+//! `L` is small, and the piece is walked in sub-steps of at most `1/L`,
+//! where `exp(B h)` has norm at most `e`.
+
+use nalgebra::linalg::balancing::balance_parlett_reinsch;
+use nalgebra::{SMatrix, SVector};
+
+/// Terms of the Taylor series of `exp(B s) z` summed for `|B s| <= 1`: the
+/// 19th term is below 1/19! = 8e-18 of the first.
+const TAYLOR_TERMS: usize = 19;
+
+/// A linear functional `c . z` of the augmented state (a guard).
+pub type Functional<const K: usize> = SVector<f64, K>;
+
+/// The augmented system of one (mode, piece), balanced.
+#[derive(Debug, Clone)]
+pub struct Augmented<const K: usize> {
+    /// The balanced matrix `B = D^-1 M D`.
+    pub b: SMatrix<f64, K, K>,
+    /// The balancing scales `D` (z = D z~).
+    pub d: SVector<f64, K>,
+    /// Infinity norm of `B`.
+    pub norm: f64,
+    /// Sub-step length `min(1/norm, piece length)`.
+    pub h: f64,
+    /// `exp(B h)`.
+    pub step: SMatrix<f64, K, K>,
+}
+
+impl<const K: usize> Augmented<K> {
+    /// Balances `m` and prepares sub-steps over a piece of length `length`.
+    pub fn new(mut m: SMatrix<f64, K, K>, length: f64) -> Self {
+        let d = balance_parlett_reinsch(&mut m);
+        let norm = (0..K)
+            .map(|i| m.row(i).iter().map(|v| v.abs()).sum::<f64>())
+            .fold(0.0, f64::max);
+        let h = if norm > 0.0 {
+            (1.0 / norm).min(length)
+        } else {
+            length
+        };
+        // nalgebra's exp (Pade, scaling and squaring) needs a dimension it
+        // can name at compile time; a dynamic copy serves, once per piece shape.
+        let dynamic = nalgebra::DMatrix::from_iterator(K, K, (m * h).iter().copied()).exp();
+        let step = SMatrix::<f64, K, K>::from_iterator(dynamic.iter().copied());
+        Self {
+            b: m,
+            d,
+            norm,
+            h,
+            step,
+        }
+    }
+
+    /// Balanced coordinates of an augmented state.
+    pub fn balance(&self, z: &SVector<f64, K>) -> SVector<f64, K> {
+        z.component_div(&self.d)
+    }
+
+    /// Unbalanced coordinates.
+    pub fn unbalance(&self, zt: &SVector<f64, K>) -> SVector<f64, K> {
+        zt.component_mul(&self.d)
+    }
+
+    /// A functional on `z` as a functional on balanced `z~`.
+    pub fn balance_functional(&self, c: &Functional<K>) -> Functional<K> {
+        c.component_mul(&self.d)
+    }
+
+    /// `exp(B s) zt` for `0 <= s <= h` (then `|B s| <= 1`), by its Taylor series.
+    pub fn advance(&self, zt: &SVector<f64, K>, s: f64) -> SVector<f64, K> {
+        let mut term = *zt;
+        let mut sum = *zt;
+        for k in 1..TAYLOR_TERMS {
+            term = self.b * term * (s / k as f64);
+            sum += term;
+        }
+        sum
+    }
+}
