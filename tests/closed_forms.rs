@@ -5,7 +5,7 @@
 use stickslip::Scenario;
 use stickslip::events::EventKind;
 use stickslip::model::Mode;
-use stickslip::scenario::{Initial, Method, Shape};
+use stickslip::scenario::{EngineKind, Initial, Method, Shape};
 
 /// Table 1 constants (MODEL.md §8).
 const M1: f64 = 3.14e-3;
@@ -112,15 +112,16 @@ fn lambert_helper_is_right() {
     assert!((lambert_w0(std::f64::consts::E) - 1.0).abs() < 1e-15);
 }
 
-// Every closed form is checked with every integrator.
+// Every closed form is checked with every integrator and with the exact engine.
 macro_rules! closed_form_suite {
-    ($suite:ident, $method:expr) => {
+    ($suite:ident, $engine:expr, $method:expr) => {
         mod $suite {
             use super::*;
 
-            /// Table 1 with the defaults of MODEL.md §9, integrated by this suite's method.
+            /// Table 1 with the defaults of MODEL.md §9, run by this suite's engine and method.
             fn table1() -> Scenario {
                 let mut s = Scenario::table1();
+                s.solver.engine = $engine;
                 s.solver.method = $method;
                 s
             }
@@ -383,5 +384,6 @@ macro_rules! closed_form_suite {
     };
 }
 
-closed_form_suite!(dopri5, Method::Dopri5);
-closed_form_suite!(dop853, Method::Dop853);
+closed_form_suite!(dopri5, EngineKind::Adaptive, Method::Dopri5);
+closed_form_suite!(dop853, EngineKind::Adaptive, Method::Dop853);
+closed_form_suite!(exact, EngineKind::Exact, Method::Auto);

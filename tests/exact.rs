@@ -1,0 +1,241 @@
+//! The exact engine as the oracle: the adaptive engines must match it event
+//! for event on random devices, and their error must fall at their order.
+
+use proptest::prelude::*;
+
+use stickslip::events::Event;
+use stickslip::scenario::{DampingForm, DriveDirection, EngineKind, Initial, Method, ModelKind};
+use stickslip::{Report, Scenario};
+
+fn run(s: &Scenario) -> Report {
+    stickslip::run(s).unwrap_or_else(|e| panic!("run failed: {e}"))
+}
+
+fn exact(s: &Scenario) -> Report {
+    let mut s = s.clone();
+    s.solver.engine = EngineKind::Exact;
+    run(&s)
+}
+
+/// Drops graze pairs: two events within `dt` of each other that bring the
+/// slider back to the mode it had (a slip that ends where it starts, or a
+/// stick that lasts no time). Below the adaptive engine's time resolution
+/// such a pair is decided by rounding, and either answer is right to it.
+fn without_grazes(events: &[Event], dt: f64) -> Vec<Event> {
+    let mut out: Vec<Event> = Vec::with_capacity(events.len());
+    let mut i = 0;
+    while i < events.len() {
+        let e = events[i];
+        let before = out.last().map(|p| p.mode);
+        if i + 1 < events.len() && events[i + 1].t - e.t < dt && before == Some(events[i + 1].mode)
+        {
+            i += 2;
+            continue;
+        }
+        out.push(e);
+        i += 1;
+    }
+    out
+}
+
+/// Event logs agree: same kinds and modes, times within `dt`, positions within `dx`.
+fn assert_same_events(a: &[Event], b: &[Event], dt: f64, dx: f64) -> Result<(), TestCaseError> {
+    let (a, b) = (without_grazes(a, dt), without_grazes(b, dt));
+    prop_assert_eq!(a.len(), b.len(), "event counts differ");
+    for (x, y) in a.iter().zip(&b) {
+        prop_assert_eq!(
+            (x.kind, x.mode),
+            (y.kind, y.mode),
+            "at t = {} / {}",
+            x.t,
+            y.t
+        );
+        prop_assert!((x.t - y.t).abs() <= dt, "times {} vs {}", x.t, y.t);
+        prop_assert!(
+            (x.x2 - y.x2).abs() <= dx,
+            "x2 {} vs {} at t = {}",
+            x.x2,
+            y.x2,
+            x.t
+        );
+    }
+    Ok(())
+}
+
+fn rigid_device() -> impl Strategy<Value = Scenario> {
+    (
+        (
+            1e-3..1e-2f64,
+            1e-3..1e-2f64,
+            10.0..200.0f64,
+            30.0..200.0f64,
+            300.0..3000.0f64,
+        ),
+        (
+            prop_oneof![Just(0.0), 0.01..0.3f64],
+            any::<bool>(),
+            0.1..0.5f64,
+            1.0..1.5f64,
+        ),
+        (-0.1..0.1f64, -2e-3..2e-3f64),
+        prop_oneof![
+            Just([0.0; 4]),
+            (0.0..200.0f64, 0.0..0.05f64, 0.0..500.0f64, 0.0..0.05f64)
+                .prop_map(|(a, b, c, d)| [a, b, c, d])
+        ],
+    )
+        .prop_map(
+            |((m1, m2, r, u, f), (rise, back, mu_k, ratio), (incline, load), [k1, c1, k3, c3])| {
+                let mut s = Scenario::table1();
+                s.masses.m1 = m1;
+                s.masses.m2 = m2;
+                s.piezo.resistance = r;
+                s.drive.amplitude = u;
+                s.drive.frequency = f;
+                s.drive.rise_fraction = rise;
+                s.drive.direction = if back {
+                    DriveDirection::Backward
+                } else {
+                    DriveDirection::Forward
+                };
+                s.drive.cycles = 3;
+                s.friction.mu_kinetic = mu_k;
+                s.friction.mu_static = mu_k * ratio;
+                s.environment.incline = incline;
+                s.environment.load = load;
+                s.supports = stickslip::scenario::Supports { k1, c1, k3, c3 };
+                s.solver.rtol = 1e-12;
+                s
+            },
+        )
+}
+
+fn compliant_device() -> impl Strategy<Value = Scenario> {
+    (
+        (
+            2e-3..8e-3f64,
+            2e-3..8e-3f64,
+            40.0..150.0f64,
+            5e7..3e8f64,
+            0.03..0.2f64,
+        ),
+        (
+            any::<bool>(),
+            any::<bool>(),
+            0.15..0.4f64,
+            -0.1..0.1f64,
+            0.0..0.3f64,
+        ),
+    )
+        .prop_map(
+            |((m1, m2, u, kp, zeta), (elastic, back, mu, incline, rise))| {
+                let mut s = Scenario::table1();
+                s.model = ModelKind::Compliant;
+                s.masses.m1 = m1;
+                s.masses.m2 = m2;
+                s.drive.amplitude = u;
+                s.drive.cycles = 2;
+                s.drive.rise_fraction = rise;
+                s.drive.direction = if back {
+                    DriveDirection::Backward
+                } else {
+                    DriveDirection::Forward
+                };
+                s.piezo.stiffness = kp;
+                s.piezo.damping = 2.0 * zeta * (kp * m1 * m2 / (m1 + m2)).sqrt();
+                s.piezo.damping_form = if elastic {
+                    DampingForm::Elastic
+                } else {
+                    DampingForm::Relative
+                };
+                s.friction.mu_static = mu;
+                s.friction.mu_kinetic = mu;
+                s.environment.incline = incline;
+                s.solver.rtol = 1e-12;
+                s
+            },
+        )
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig {
+        cases: std::env::var("PROPTEST_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(32),
+        ..ProptestConfig::default()
+    })]
+
+    /// Rigid devices with supports, incline and load: the adaptive engine at
+    /// rtol 1e-12 sees the exact engine's events, at times within 1e-9 of
+    /// the period and positions within 1e-9 of the stroke n d33 U.
+    #[test]
+    fn rigid_adaptive_matches_exact(s in rigid_device()) {
+        let (a, e) = (run(&s), exact(&s));
+        let period = 1.0 / s.drive.frequency;
+        let stroke = s.gain() * s.drive.amplitude;
+        assert_same_events(&a.events, &e.events, 1e-9 * period, 1e-9 * stroke)?;
+        for (x, y) in a.cycles.iter().zip(&e.cycles) {
+            prop_assert!((x.step - y.step).abs() <= 1e-9 * stroke, "step {} vs {}", x.step, y.step);
+        }
+    }
+
+    /// Compliant devices, both damping forms: the same, the stack's ringing
+    /// included.
+    #[test]
+    fn compliant_adaptive_matches_exact(s in compliant_device()) {
+        let (a, e) = (run(&s), exact(&s));
+        let stroke = s.gain() * s.drive.amplitude;
+        assert_same_events(&a.events, &e.events, 1e-9 * 1e-3, 1e-8 * stroke)?;
+        for (x, y) in a.cycles.iter().zip(&e.cycles) {
+            prop_assert!((x.step - y.step).abs() <= 1e-8 * stroke, "step {} vs {}", x.step, y.step);
+        }
+    }
+}
+
+#[test]
+fn adaptive_error_falls_at_the_integrators_order() {
+    // The undamped stack ringing with the slider held (mu = 10, released
+    // from x1 = 1e-10 m, no drive, tau = 0, one 2 ms piece, 82 periods of
+    // sqrt(kp/m1) = 41 kHz): against the
+    // exact engine, the error of the final state after N accepted steps
+    // falls like N^-p for a method of order p (the work-precision slope).
+    // Fit the slope over rtol 1e-6..1e-10.
+    let mut s = Scenario::table1();
+    s.model = ModelKind::Compliant;
+    s.piezo.resistance = 0.0;
+    s.piezo.damping = 0.0;
+    s.drive.amplitude = 0.0;
+    s.drive.frequency = 500.0;
+    s.drive.cycles = 1;
+    s.friction.mu_static = 10.0;
+    s.friction.mu_kinetic = 10.0;
+    s.initial = Some(Initial {
+        x1: 1e-10,
+        ..Default::default()
+    });
+    let reference = exact(&s).final_state;
+    assert!(reference.x1.abs() > 1e-14, "still ringing at the end");
+    for (method, order) in [(Method::Dopri5, 5.0), (Method::Dop853, 8.0)] {
+        let mut points = Vec::new();
+        for rtol in [1e-6, 1e-7, 1e-8, 1e-9, 1e-10] {
+            let mut t = s.clone();
+            t.solver.method = method;
+            t.solver.rtol = rtol;
+            t.solver.atol = 1e-22;
+            let r = run(&t);
+            let err = (r.final_state.x1 - reference.x1).abs()
+                + (r.final_state.v1 - reference.v1).abs() * 1e-5;
+            points.push(((r.stats.steps_accepted as f64).ln(), err.max(1e-30).ln()));
+        }
+        // Least-squares slope of ln(error) against ln(steps).
+        let n = points.len() as f64;
+        let (mx, my) = (
+            points.iter().map(|p| p.0).sum::<f64>() / n,
+            points.iter().map(|p| p.1).sum::<f64>() / n,
+        );
+        let slope = points.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum::<f64>()
+            / points.iter().map(|p| (p.0 - mx).powi(2)).sum::<f64>();
+        assert!(
+            (slope + order).abs() < 1.5,
+            "{method:?}: error falls like steps^{slope:.2}, expected about -{order}: {points:?}"
+        );
+    }
+}
