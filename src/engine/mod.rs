@@ -50,6 +50,10 @@ pub struct Stats {
     pub rhs_evaluations: u64,
     /// Guard evaluations (sampling and location).
     pub guard_evaluations: u64,
+    /// Of those, the exact engine's root-isolation evaluations (bounds and
+    /// refinement on the closed form); 0 for the adaptive engine.
+    #[serde(default)]
+    pub isolation_evaluations: u64,
     /// Events logged.
     pub events: u64,
     /// Wall-clock time of the run, s (the one field that varies between runs).

@@ -141,6 +141,7 @@ where
                     let (a, b) = (End { t, z: &zt }, End { t: t1, z: &next });
                     let hit = first_crossing(&aug, line, a, b, t == mode_start, tol, &mut evals);
                     engine.stats.guard_evaluations += evals;
+                    engine.stats.isolation_evaluations += evals;
                     if let Found::Crossing(b) = hit
                         && found.is_none_or(|(_, earlier)| b.hi < earlier.hi)
                     {
