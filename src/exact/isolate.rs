@@ -4,9 +4,10 @@
 //! state, so its derivatives are too: `g^(k) = c B^k z`, exact at any point
 //! where `z` is known. On `[a, b]`, `b - a = l <= h`, with both ends known:
 //!
-//! - `|g''| <= G2 = max(|g''(a)|, |g''(b)|) + G3 l/2`, where
-//!   `G3 = |c B^3|_1 e^{L l} max(|z(a)|, |z(b)|)` bounds `|g'''|`
-//!   (`|exp(B s)| <= e^{L s}`, `L = |B|`);
+//! - `|g''| <= G2 = max(|g''(a)|, |g''(b)|) + G3 l/2`, where `G3` bounds
+//!   `|g'''|`: exactly for the quasi-static part `P w` of the state, and by
+//!   `|c B^3|_1 e^{L l} (|u(a)| + l |R| |w|)` for the rest `u` (the ringing;
+//!   `|exp(B s)| <= e^{L s}`, `L = |B|`, see [`super::linear`]);
 //! - a function stays within `G2 l^2 / 8` of the chord through its ends,
 //!   so `g > 0` on the interval if `min(g(a), g(b)) > G2 l^2 / 8`: a proof
 //!   that there is no root, not a sample;
@@ -35,8 +36,10 @@ pub struct GuardLine<const K: usize> {
     pub c1: SVector<f64, K>,
     /// `c B^2`.
     pub c2: SVector<f64, K>,
-    /// `|c B^3|_1`.
-    pub c3_norm: f64,
+    /// `|c B^3|_1` over the state part `y`.
+    pub c3_state: f64,
+    /// `c B^3` of the quasi-static part, as a row over `w`: `(c B^3)_y P + (c B^3)_w`.
+    pub c3_drive: SVector<f64, 3>,
 }
 
 impl<const K: usize> GuardLine<K> {
@@ -44,14 +47,41 @@ impl<const K: usize> GuardLine<K> {
     pub fn new(guard: Guard, c: SVector<f64, K>, aug: &Augmented<K>) -> Self {
         let c1 = aug.b.tr_mul(&c);
         let c2 = aug.b.tr_mul(&c1);
-        let c3_norm = aug.b.tr_mul(&c2).abs().sum();
+        let c3 = aug.b.tr_mul(&c2);
+        let n = K - 3;
+        let c3_state = (0..n).map(|i| c3[i].abs()).sum();
+        let mut c3_y = c3;
+        for i in n..K {
+            c3_y[i] = 0.0;
+        }
+        let c3_drive =
+            aug.quasi_static.tr_mul(&c3_y) + SVector::<f64, 3>::new(c3[n], c3[n + 1], c3[n + 2]);
         Self {
             guard,
             c,
             c1,
             c2,
-            c3_norm,
+            c3_state,
+            c3_drive,
         }
+    }
+
+    /// A bound on `|g'''|` over `[a, b]`: the quasi-static part exactly (its
+    /// drive terms are monotone, so their extremes are at the ends), the
+    /// ringing `u` by `e^{L l} (|u(a)| + l |R| |w|)`.
+    fn third_derivative_bound(
+        &self,
+        aug: &Augmented<K>,
+        za: &SVector<f64, K>,
+        zb: &SVector<f64, K>,
+        len: f64,
+    ) -> f64 {
+        let n = K - 3;
+        let w_max = SVector::<f64, 3>::from_fn(|j, _| za[n + j].abs().max(zb[n + j].abs()));
+        let drive = self.c3_drive.abs().dot(&w_max);
+        let ringing = aug.ringing(za).amax().max(aug.ringing(zb).amax());
+        let state = (aug.norm * len).exp() * (ringing + len * aug.residual * w_max.amax());
+        drive + self.c3_state * state
     }
 
     /// The guard's value.
@@ -96,7 +126,7 @@ pub fn first_crossing<const K: usize>(
     if guard.is_triggered(gb, false) || len <= tol {
         return locate_first(aug, line, a, b, exempt, tol, evaluations);
     }
-    let g3 = line.c3_norm * (aug.norm * len).exp() * a.z.amax().max(b.z.amax());
+    let g3 = line.third_derivative_bound(aug, a.z, b.z, len);
     let g2 = line.c2.dot(a.z).abs().max(line.c2.dot(b.z).abs()) + 0.5 * g3 * len;
     let (d_a, d_b) = (line.c1.dot(a.z), line.c1.dot(b.z));
     let clear = if exempt {
@@ -141,7 +171,7 @@ fn locate_first<const K: usize>(
     if !guard.is_triggered(line.value(b.z), false) {
         return Found::Clear;
     }
-    let g3 = line.c3_norm * (aug.norm * len).exp() * a.z.amax().max(b.z.amax());
+    let g3 = line.third_derivative_bound(aug, a.z, b.z, len);
     let g2 = line.c2.dot(a.z).abs().max(line.c2.dot(b.z).abs()) + 0.5 * g3 * len;
     let (d_a, d_b) = (line.c1.dot(a.z), line.c1.dot(b.z));
     let monotone = d_a * d_b > 0.0 && d_a.abs().min(d_b.abs()) > 0.5 * g2 * len;
