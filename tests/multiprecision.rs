@@ -16,10 +16,11 @@
 //! and the edge times `t_i = (i as f64) / f`. Everything else, the period
 //! `T = 1/f` and the ramp's slope `-U f` included, is exact.
 //!
-//! Measured (release build, this machine): the exact engine's event times
-//! agree with the reference to at most ~1e-15 relative (a few ulps), its
-//! steps and positions to ~1e-15 relative; see the per-scenario table in
-//! `exact_engine_matches_multiprecision` below.
+//! Measured (release build): the exact engine meets 1e-13 with a margin
+//! of 5x or more on every scenario here, typically at 1e-15 (a few to a few
+//! dozen ulps); the tables are at the two engine tests below. Where its
+//! error comes from, and where 1e-13 stops holding, is at
+//! `exact_engine_error_after_a_sharp_edge_is_set_by_the_event_width`.
 
 use std::cell::RefCell;
 use std::ops::{Add, Div, Mul, Neg, Sub};
@@ -270,10 +271,10 @@ fn reference(s: &Scenario) -> Reference {
         out.x2_start.push(x0.clone());
         out.steps.push(step.clone());
         x0 = &x0 + &step;
-        // The next cycle starts where this ramp ends. The crate's piece ends
-        // at the f64 edge t_{i+1}, less than an ulp of t from i T + T; that
-        // moves V(T) by |b| * 2e-19 s ~ 1e-13 V, felt through A ~ U only at
-        // 1e-15 relative, so the exact T is used.
+        // The next cycle starts where this ramp ends, at the exact T. (The
+        // crate's pieces run from one f64 edge to the next, with the slope
+        // -U / fl(1/f); taking that f64 T and slope here instead moves every
+        // measured maximum below by less than 0.2 ulp.)
         let (v_end, vd_end) = (v(&period), vd(&period));
         vk = v_end;
         vdot_before = vd_end;
@@ -430,9 +431,18 @@ fn reference_solves_its_own_equations() {
 
 #[test]
 fn exact_engine_matches_multiprecision() {
-    // Measured maxima (relative; ulps of the f64 value), exact engine:
-    //   scenario   event times        t - t_i            steps              positions
-    //   (filled in below)
+    // Measured maxima, relative (in ulps of the f64 value), exact engine:
+    //   scenario    event times      t - t_i (*)      steps            positions (**)
+    //   table1      7.2e-15 (38)     7.9e-14 (433)    1.3e-15 (7)      5.7e-16 (4)
+    //   prototype   4.2e-15 (22)     3.3e-14 (177)    1.8e-15 (16)     1.5e-15 (11)
+    //   fast_rc     2.1e-14 (145)    4.8e-14 (368)    4.1e-14 (208)    9.5e-15 (208)
+    //   slow_rc     2.3e-15 (14)     1.5e-14 (95)     2.0e-15 (14)     9.4e-16 (5)
+    // (at commit 7068c01; the last digits move with the engine's brackets.)
+    // (*) t - t_i relative to itself, not asserted: t_i's rounding is
+    // folded in, and the event bracket is as wide as 4 eps max(t, T).
+    // (**) relative to the largest position, ulps of the position itself.
+    // The worst event times are the sticks (slip_to_stick), 5..22 bracket
+    // widths off: see the sharp-edge test below for why.
     for (name, s) in scenarios() {
         let want = reference(&s);
         let report = stickslip::run(&s).unwrap();
@@ -445,8 +455,42 @@ fn adaptive_engine_matches_multiprecision() {
     // The adaptive engine at its defaults (dopri5, rtol 1e-10): in slip the
     // rigid model integrates momentum, which is polynomial in t here, so
     // the integrator is exact up to rounding; what is left is event location.
+    // Measured: event times 7.5e-14 (613 ulps), steps 1.4e-13 (771 ulps),
+    // positions 2.9e-14 of the largest: within 1e-12 with a margin of 7x,
+    // though not within the exact engine's 1e-13 (the steps).
     let s = table1(EngineKind::Adaptive);
     let want = reference(&s);
     let report = stickslip::run(&s).unwrap();
     compare("table1 adaptive", &report, &want, 1e-12);
+}
+
+#[test]
+fn exact_engine_error_after_a_sharp_edge_is_set_by_the_event_width() {
+    // Not a requirement of the issue: where the exact engine's 1e-13 ends.
+    // tau = 0.9 us (R 5 ohm), T = 20 ms (50 Hz), mu = 0.01: the edge throws
+    // the slider to 2.57 m/s, the reversal comes 9 us later while v2 still
+    // falls at a2 ~ -128 m/s^2, and the backward slip that follows lasts
+    // 1.2 ms at Fk/M = 0.098 m/s^2. Measured: event times 9.8e-12
+    // relative (54000 ulps), steps 6.1e-13, positions 2.0e-13 of the largest.
+    //
+    // The closed-form propagation is not the cause (its exp(B h) matches a
+    // 320-bit exponential of the same matrix to the last bit). The event is:
+    // the engine brackets the reversal to 4 eps max(t, T) = 1.8e-17 s, takes
+    // the bracket's far side te, and restarts the new slip from v2 = 0 there
+    // (Engine::cross, VelocityZero -> hold), while the true v2(te) is
+    // a2 (te - s1) ~ 1.2e-15 m/s. That error stays in the momentum through
+    // the whole backward slip (measured along the trajectory: 1.151e-15 m/s,
+    // constant) and moves the stick by 1.2e-15 / 0.098 = 1.2e-14 s. The same
+    // mechanism gives the sticks' 5..22 bracket widths in the table above,
+    // and, since the bracket grows with t, a step error that grows with the
+    // cycle index: Table 1's step is off by 2e-14 at cycle 30, 2.6e-13 at
+    // cycle 300 and 4.0e-13 at cycle 1000.
+    let mut s = table1(EngineKind::Exact);
+    s.piezo.resistance = 5.0;
+    s.drive.frequency = 50.0;
+    s.friction.mu_static = 0.01;
+    s.friction.mu_kinetic = 0.01;
+    let want = reference(&s);
+    let report = stickslip::run(&s).unwrap();
+    compare("sharp_edge_long_period", &report, &want, 5e-11);
 }

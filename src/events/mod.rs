@@ -102,15 +102,18 @@ impl Guard {
         }
     }
 
-    /// Whether value `g` ends the mode. A slip that starts from rest has
-    /// `g = 0` at its first instant; that instant is exempt, or the slip
-    /// would end where it began.
+    /// Whether value `g` ends the mode. The mode's first instant is exempt:
+    /// a slip that starts from rest has `g = 0` there, and a stick was
+    /// entered because the stick test held there; re-reading either at
+    /// the same instant (with another rounding of the same force) would end
+    /// the mode where it began, again and again.
     #[inline]
     pub fn is_triggered(self, g: f64, at_mode_start: bool) -> bool {
-        match self {
-            // NaN counts as triggered so that location closes in on where it began.
-            Guard::VelocityZero(_) => !at_mode_start && (g.is_nan() || g <= 0.0),
-            Guard::StaticLimit(_) => g.is_nan() || g < 0.0,
-        }
+        // NaN counts as triggered so that location closes in on where it began.
+        !at_mode_start
+            && match self {
+                Guard::VelocityZero(_) => g.is_nan() || g <= 0.0,
+                Guard::StaticLimit(_) => g.is_nan() || g < 0.0,
+            }
     }
 }
