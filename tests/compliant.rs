@@ -567,3 +567,26 @@ fn dopri5_and_dop853_agree_event_for_event() {
         assert!((a.x2 - b.x2).abs() <= 1e-8 * 5.4e-6, "{} vs {}", a.x2, b.x2);
     }
 }
+
+#[test]
+fn elastic_damper_impulse_makes_tau_zero_the_limit_of_small_tau() {
+    // With the Kelvin-Voigt damper cp (xp' - d'), a jump of xp (tau = 0)
+    // is an impulse cp * delta(xp) on the masses. With it, the ideal edge
+    // is the limit of ever faster RC charging: R = 1e-3 ohm (tau = 0.18 ns)
+    // and R = 0 give the same steady step (measured: 1e-7 relative apart;
+    // without the impulse they were 1.7e-4 apart).
+    let with_r = |r: f64| {
+        let mut s = compliant();
+        s.piezo.damping_form = DampingForm::Elastic;
+        s.piezo.resistance = r;
+        run(&s)
+    };
+    let (fast, ideal) = (with_r(1e-3), with_r(0.0));
+    assert_eq!(ideal.events[0].kind, EventKind::Impulse);
+    assert!(
+        (fast.steady_step - ideal.steady_step).abs() <= 1e-6 * ideal.steady_step.abs(),
+        "R = 1e-3: {}, R = 0: {}",
+        fast.steady_step,
+        ideal.steady_step
+    );
+}

@@ -194,3 +194,22 @@ fn chattering_stops_with_an_error_naming_time_and_state() {
         other => panic!("expected a Zeno error, got {other:?}"),
     }
 }
+
+#[test]
+fn a_long_period_does_not_make_real_reversals_look_like_chattering() {
+    // An undriven stiff Den Hartog oscillator (k3 = 1e9 N/m, half period
+    // pi sqrt(M/k3) = 8.5 us) over one 10^4 s "period": its reversals are
+    // physical, 8.5 us apart, and must not trip the chattering guard.
+    let mut s = Scenario::table1();
+    s.drive.amplitude = 0.0;
+    s.drive.frequency = 1e-4;
+    s.drive.cycles = 1;
+    s.supports.k3 = 1e9;
+    s.initial = Some(stickslip::scenario::Initial {
+        x2: 1e-7,
+        ..Default::default()
+    });
+    let r = stickslip::run(&s).expect("no chattering error");
+    assert!(r.events.len() > 200, "{} events", r.events.len());
+    assert_eq!(r.final_mode, Mode::Stick);
+}

@@ -359,9 +359,10 @@ where
         Ok(())
     }
 
-    /// Width to which crossings are located: 4 ulp of `max(|t|, T)`.
+    /// Width to which crossings are located: 4 ulp of `t` (of `1e-6 T` near
+    /// `t = 0`), so that early events are as precise, relatively, as late ones.
     pub(crate) fn event_tolerance(&self, t: f64) -> f64 {
-        4.0 * f64::EPSILON * t.abs().max(self.drive.period())
+        4.0 * f64::EPSILON * t.abs().max(1e-6 * self.drive.period())
     }
 
     /// Switches modes at a located crossing of `guard` at `te` (the far

@@ -12,6 +12,10 @@ pub const MAX_SWITCHES_IN_WINDOW: usize = 200;
 /// millionth of a period is no physical motion this model can resolve.
 pub const WINDOW_PERIODS: f64 = 1e-6;
 
+/// The window's ceiling, s: with a long period (an undriven oscillator run
+/// for hours) real reversals can be closer than a millionth of it.
+pub const MAX_WINDOW: f64 = 1e-9;
+
 /// Remembers the times of the last switches.
 #[derive(Debug, Clone)]
 pub struct ZenoGuard {
@@ -24,7 +28,7 @@ impl ZenoGuard {
     pub fn new(period: f64) -> Self {
         Self {
             times: VecDeque::with_capacity(MAX_SWITCHES_IN_WINDOW + 1),
-            window: WINDOW_PERIODS * period,
+            window: (WINDOW_PERIODS * period).min(MAX_WINDOW),
         }
     }
 

@@ -143,10 +143,21 @@ impl HybridModel<4> for Compliant {
         self.slider_force(p, y[2], 0.0)
     }
 
-    fn apply_jump(&self, _: &PhysState, _: &Jump) -> Option<PhysState> {
-        // A jump of xp or xp' changes the stack's force, a finite one: the
-        // velocities do not jump.
-        None
+    fn apply_jump(&self, x: &PhysState, jump: &Jump) -> Option<PhysState> {
+        // A jump of xp' changes the stack's force, a finite one: no velocity
+        // jumps. A jump of xp (tau = 0) makes xp' a delta, and the
+        // Kelvin-Voigt damper cp (xp' - d') passes it on as an impulse
+        // cp * delta(xp) pushing the masses apart; finite friction cannot
+        // hold the slider against it.
+        if self.damping_form != DampingForm::Elastic || jump.xp == 0.0 || self.cp == 0.0 {
+            return None;
+        }
+        let impulse = self.cp * jump.xp;
+        Some(PhysState {
+            v1: x.v1 - impulse * self.inv_m1,
+            v2: x.v2 + impulse * self.inv_m2,
+            ..*x
+        })
     }
 
     fn hold(&self, _: &Piece, _: f64, x: &PhysState) -> PhysState {

@@ -7,6 +7,11 @@ use crate::error::ScenarioError;
 /// embedded error estimate is rounding noise and the step size collapses.
 pub const MIN_RTOL: f64 = 1e-14;
 
+/// Shortest drive piece accepted, as a fraction of the period: a shorter
+/// ramp is a jump to within its length over tau, and its slope would be
+/// ruined by the rounding of its end times (so use a jump: phase gap 0).
+pub const MIN_PHASE_GAP: f64 = 1e-9;
+
 /// Lowest drive frequency accepted, Hz.
 pub const MIN_FREQUENCY: f64 = 1e-6;
 
@@ -24,11 +29,21 @@ fn invalid(field: &str, rule: &str, got: impl std::fmt::Display) -> ScenarioErro
     }
 }
 
+/// A value as a person would write it: plain for everyday magnitudes,
+/// with an exponent for tiny or huge ones.
+fn num(x: f64) -> String {
+    if x != 0.0 && x.is_finite() && !(1e-4..1e15).contains(&x.abs()) {
+        format!("{x:e}")
+    } else {
+        x.to_string()
+    }
+}
+
 fn finite(field: &str, x: f64) -> Result<f64, ScenarioError> {
     if x.is_finite() {
         Ok(x)
     } else {
-        Err(invalid(field, "must be finite", x))
+        Err(invalid(field, "must be finite", num(x)))
     }
 }
 
@@ -36,7 +51,7 @@ fn positive(field: &str, x: f64) -> Result<(), ScenarioError> {
     if finite(field, x)? > 0.0 {
         Ok(())
     } else {
-        Err(invalid(field, "must be > 0", x))
+        Err(invalid(field, "must be > 0", num(x)))
     }
 }
 
@@ -44,7 +59,7 @@ fn non_negative(field: &str, x: f64) -> Result<(), ScenarioError> {
     if finite(field, x)? >= 0.0 {
         Ok(())
     } else {
-        Err(invalid(field, "must be >= 0", x))
+        Err(invalid(field, "must be >= 0", num(x)))
     }
 }
 
@@ -53,7 +68,11 @@ fn within(field: &str, x: f64, lo: f64, hi: f64) -> Result<(), ScenarioError> {
     if (lo..=hi).contains(&x) {
         Ok(())
     } else {
-        Err(invalid(field, &format!("must be within [{lo}, {hi}]"), x))
+        Err(invalid(
+            field,
+            &format!("must be within [{}, {}]", num(lo), num(hi)),
+            num(x),
+        ))
     }
 }
 
@@ -126,6 +145,23 @@ impl Scenario {
             finite("initial.v2", init.v2)?;
         }
 
+        // Derived quantities must be finite too (e.g. masses of 1e308 overflow M).
+        let m = self.masses.m1 + self.masses.m2;
+        finite("masses.m1 + masses.m2", m)?;
+        finite(
+            "piezo.layers * piezo.d33 * drive.amplitude",
+            self.gain() * self.drive.amplitude,
+        )?;
+        finite(
+            "normal force (masses, environment.g, friction.spring_*)",
+            m * self.environment.g
+                + self.friction.spring_stiffness * self.friction.spring_compression,
+        )?;
+        finite(
+            "environment.load + M g sin(incline)",
+            self.environment.load + m * self.environment.g,
+        )?;
+
         let sv = &self.solver;
         within("solver.rtol", sv.rtol, MIN_RTOL, 0.1)?;
         // atol = 0 would ask for relative accuracy of quantities that start at 0.
@@ -145,6 +181,16 @@ impl Scenario {
         // (up to 1e8 cycles) are resolved by f64: nothing physical is lost.
         within("drive.frequency", d.frequency, MIN_FREQUENCY, MAX_FREQUENCY)?;
         within("drive.rise_fraction", d.rise_fraction, 0.0, 1.0)?;
+        let r = d.rise_fraction;
+        if (r > 0.0 && r < MIN_PHASE_GAP) || (r < 1.0 && 1.0 - r < MIN_PHASE_GAP) {
+            return Err(invalid(
+                "drive.rise_fraction",
+                &format!(
+                    "must be 0, 1, or within [{MIN_PHASE_GAP:e}, 1 - {MIN_PHASE_GAP:e}] (use 0 for an ideal edge)"
+                ),
+                num(r),
+            ));
+        }
         if d.cycles == 0 || d.cycles > MAX_CYCLES {
             return Err(invalid(
                 "drive.cycles",
@@ -195,6 +241,16 @@ fn validate_points(points: &[[f64; 2]]) -> Result<(), ScenarioError> {
                 phase,
             ));
         }
+        let gap = phase - points[i.max(1) - 1][0];
+        if i > 0 && gap > 0.0 && gap < MIN_PHASE_GAP {
+            return Err(invalid(
+                &format!("drive.points[{i}][0]"),
+                &format!(
+                    "must equal the previous phase (a jump) or exceed it by at least {MIN_PHASE_GAP:e}"
+                ),
+                num(phase),
+            ));
+        }
         // A phase repeated three times would be two jumps at one instant: ambiguous.
         if i > 1 && phase == points[i - 2][0] {
             return Err(invalid(
@@ -216,4 +272,42 @@ fn validate_points(points: &[[f64; 2]]) -> Result<(), ScenarioError> {
         ));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::scenario::{Scenario, Shape};
+
+    fn message(s: &Scenario) -> String {
+        s.validate().expect_err("must be rejected").to_string()
+    }
+
+    #[test]
+    fn pieces_too_short_to_carry_a_slope_are_rejected() {
+        let mut s = Scenario::table1();
+        s.drive.rise_fraction = 1e-17;
+        assert!(message(&s).contains("drive.rise_fraction"));
+        s.drive.rise_fraction = 1.0 - 1e-12;
+        assert!(message(&s).contains("drive.rise_fraction"));
+        s.drive.rise_fraction = 1e-9;
+        assert!(s.validate().is_ok());
+        let mut p = Scenario::table1();
+        p.drive.shape = Shape::Pwl;
+        p.drive.points = Some(vec![[0.0, 0.0], [1e-12, 1.0], [1.0, 0.0]]);
+        assert!(message(&p).contains("drive.points[1][0]"));
+        p.drive.points = Some(vec![[0.0, 0.0], [0.0, 1.0], [1.0, 0.0]]);
+        assert!(p.validate().is_ok(), "a repeated phase is a jump");
+    }
+
+    #[test]
+    fn derived_quantities_must_be_finite() {
+        let mut s = Scenario::table1();
+        s.masses.m1 = 1e308;
+        s.masses.m2 = 1e308;
+        assert!(message(&s).contains("masses.m1 + masses.m2"));
+        let mut s = Scenario::table1();
+        s.environment.g = 1e308;
+        s.masses.m1 = 10.0;
+        assert!(message(&s).contains("normal force") || message(&s).contains("M g"));
+    }
 }
