@@ -590,3 +590,37 @@ fn elastic_damper_impulse_makes_tau_zero_the_limit_of_small_tau() {
         ideal.steady_step
     );
 }
+
+#[test]
+fn far_from_the_origin_nothing_changes() {
+    // Without supports the model is invariant under a uniform shift of both
+    // masses. Started 1 m from the origin (with the same stack length), the
+    // steps may differ only by the rounding of positions near 1 m
+    // (ulp(1 m) = 2.2e-16 m, a few of them against a 2.3e-6 m step: 1e-9),
+    // and the run must cost the same steps (the stack force is computed
+    // from the stack's length change, never from x2 - x1 near 1 m).
+    let at = |offset: f64| {
+        let mut s = compliant();
+        s.initial = Some(Initial {
+            x1: offset,
+            x2: offset,
+            ..Default::default()
+        });
+        run(&s)
+    };
+    let (near, far) = (at(0.0), at(1.0));
+    assert!(
+        (near.steady_step - far.steady_step).abs() <= 1e-8 * near.steady_step,
+        "{} vs {}",
+        near.steady_step,
+        far.steady_step
+    );
+    assert_eq!(near.events.len(), far.events.len());
+    let ratio = far.stats.steps_accepted as f64 / near.stats.steps_accepted as f64;
+    assert!(
+        (0.99..1.01).contains(&ratio),
+        "steps {} vs {}",
+        far.stats.steps_accepted,
+        near.stats.steps_accepted
+    );
+}

@@ -1,7 +1,10 @@
 //! The compliant model (MODEL.md §5, the paper's Eq. 8): the stack is a
 //! spring `kp` with a damper `cp` whose free length follows `xp(t)`.
-//! Coordinates are the physical `(x1, v1, x2, v2)` in every mode; in stick
-//! `x2` is held and `v2 = 0`, and only `m1` moves.
+//! Coordinates are `(d, v1, x2, v2)` with `d = x2 - x1` the stack's
+//! length change: the stack force `kp (xp - d)` then never suffers the
+//! cancellation of `x2 - x1` far from the origin (after 0.2 m of travel it
+//! would cost 10 digits). In stick `x2` is held and `v2 = 0`, and only `m1`
+//! moves.
 
 use nalgebra::{SMatrix, SVector, Vector4};
 
@@ -73,12 +76,11 @@ impl Compliant {
         }
     }
 
-    /// The stack force `P` (> 0 pushes the masses apart) at `t` for
-    /// positions and velocities `(x1, v1, x2, v2)`.
+    /// The stack force `P` (> 0 pushes the masses apart) at `t` for the
+    /// stack's length change `d = x2 - x1` and its rate `d' = v2 - v1`.
     #[inline]
-    pub fn stack_force(&self, piece: &Piece, t: f64, x1: f64, v1: f64, x2: f64, v2: f64) -> f64 {
+    pub fn stack_force(&self, piece: &Piece, t: f64, d: f64, d_dot: f64) -> f64 {
         let k = piece.kinematics(t);
-        let (d, d_dot) = (x2 - x1, v2 - v1);
         let damper = match self.damping_form {
             DampingForm::Relative => -self.cp * d_dot,
             DampingForm::Elastic => self.cp * (k.xp_dot - d_dot),
@@ -104,12 +106,12 @@ impl HybridModel<4> for Compliant {
 
     fn coords(&self, mode: Mode, _: &Piece, _: f64, x: &PhysState) -> SVector<f64, 4> {
         let v2 = if mode == Mode::Stick { 0.0 } else { x.v2 };
-        Vector4::new(x.x1, x.v1, x.x2, v2)
+        Vector4::new(x.x2 - x.x1, x.v1, x.x2, v2)
     }
 
     fn physical(&self, _: Mode, _: &Piece, _: f64, y: &SVector<f64, 4>) -> PhysState {
         PhysState {
-            x1: y[0],
+            x1: y[2] - y[0],
             v1: y[1],
             x2: y[2],
             v2: y[3],
@@ -118,15 +120,15 @@ impl HybridModel<4> for Compliant {
 
     #[inline]
     fn rhs(&self, mode: Mode, piece: &Piece, t: f64, y: &SVector<f64, 4>) -> SVector<f64, 4> {
-        let (x1, v1, x2, v2) = (y[0], y[1], y[2], y[3]);
-        let p = self.stack_force(piece, t, x1, v1, x2, v2);
-        let a1 = (-p - self.k1 * x1 - self.c1 * v1) * self.inv_m1 - self.g_along;
+        let (d, v1, x2, v2) = (y[0], y[1], y[2], y[3]);
+        let p = self.stack_force(piece, t, d, v2 - v1);
+        let a1 = (-p - self.k1 * (x2 - d) - self.c1 * v1) * self.inv_m1 - self.g_along;
         match mode.direction() {
-            None => Vector4::new(v1, a1, 0.0, 0.0),
+            None => Vector4::new(-v1, a1, 0.0, 0.0),
             Some(dir) => {
                 let a2 = (self.slider_force(p, x2, v2) - dir.sign() * self.friction.kinetic(dir))
                     * self.inv_m2;
-                Vector4::new(v1, a1, v2, a2)
+                Vector4::new(v2 - v1, a1, v2, a2)
             }
         }
     }
@@ -139,7 +141,7 @@ impl HybridModel<4> for Compliant {
     #[inline]
     fn nonfriction_force(&self, _: Mode, piece: &Piece, t: f64, y: &SVector<f64, 4>) -> f64 {
         // F2 with the slider held (v2 = 0).
-        let p = self.stack_force(piece, t, y[0], y[1], y[2], 0.0);
+        let p = self.stack_force(piece, t, y[0], -y[1]);
         self.slider_force(p, y[2], 0.0)
     }
 
@@ -173,14 +175,16 @@ impl LinearModel<4, 7> for Compliant {
     fn augmented_matrix(&self, mode: Mode, piece: &Piece) -> SMatrix<f64, 7, 7> {
         let mut m = SMatrix::<f64, 7, 7>::zeros();
         drive_block(&mut m, piece);
-        // P = kp (x1 - x2) + cp (v1 - v2) + kp xp (+ cp xp' elastic), as rows.
+        // P = -kp d + cp (v1 - v2) + kp xp (+ cp xp' elastic), as rows.
         let p = self.stack_force_row(piece);
-        // x1' = v1; m1 v1' = -P - k1 x1 - c1 v1 - m1 g sin.
-        m[(0, 1)] = 1.0;
+        // d' = v2 - v1; m1 v1' = -P - k1 (x2 - d) - c1 v1 - m1 g sin.
+        m[(0, 1)] = -1.0;
+        m[(0, 3)] = 1.0;
         for j in 0..7 {
             m[(1, j)] = -p[j] * self.inv_m1;
         }
-        m[(1, 0)] -= self.k1 * self.inv_m1;
+        m[(1, 0)] += self.k1 * self.inv_m1;
+        m[(1, 2)] -= self.k1 * self.inv_m1;
         m[(1, 1)] -= self.c1 * self.inv_m1;
         m[(1, 4)] -= self.g_along;
         if let Some(dir) = mode.direction() {
@@ -217,7 +221,7 @@ impl LinearModel<4, 7> for Compliant {
 }
 
 impl Compliant {
-    /// The stack force `P` as a row over `z = (x1, v1, x2, v2, w)`.
+    /// The stack force `P` as a row over `z = (d, v1, x2, v2, w)`.
     fn stack_force_row(&self, piece: &Piece) -> SVector<f64, 7> {
         let (xp, xp_dot) = crate::model::rigid::elongation_rows(piece);
         let elastic = if self.damping_form == DampingForm::Elastic {
@@ -226,9 +230,8 @@ impl Compliant {
             0.0
         };
         let mut c = SVector::<f64, 7>::zeros();
-        c[0] = self.kp;
+        c[0] = -self.kp;
         c[1] = self.cp;
-        c[2] = -self.kp;
         c[3] = -self.cp;
         for j in 0..3 {
             c[4 + j] = self.kp * xp[j] + elastic * xp_dot[j];
