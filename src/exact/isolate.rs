@@ -66,6 +66,21 @@ impl<const K: usize> GuardLine<K> {
         }
     }
 
+    /// On `[a, b]`: the bound `G2` on `|g''|`, `g'(a)`, and whether `g` is
+    /// provably monotone (`g'` keeps its sign: both ends' `g'` agree and
+    /// exceed `G2 l/2`).
+    fn shape(&self, aug: &Augmented<K>, a: &End<'_, K>, b: &End<'_, K>) -> (f64, f64, bool) {
+        let len = b.t - a.t;
+        let g3 = self.third_derivative_bound(aug, a.z, b.z, len);
+        let g2 = self.c2.dot(a.z).abs().max(self.c2.dot(b.z).abs()) + 0.5 * g3 * len;
+        let (d_a, d_b) = (self.c1.dot(a.z), self.c1.dot(b.z));
+        (
+            g2,
+            d_a,
+            d_a * d_b > 0.0 && d_a.abs().min(d_b.abs()) > 0.5 * g2 * len,
+        )
+    }
+
     /// A bound on `|g'''|` over `[a, b]`: the quasi-static part exactly (its
     /// drive terms are monotone, so their extremes are at the ends), the
     /// ringing `u` by `e^{L l} (|u(a)| + l |R| |w|)`.
@@ -126,9 +141,7 @@ pub fn first_crossing<const K: usize>(
     if guard.is_triggered(gb, false) || len <= tol {
         return locate_first(aug, line, a, b, exempt, tol, evaluations);
     }
-    let g3 = line.third_derivative_bound(aug, a.z, b.z, len);
-    let g2 = line.c2.dot(a.z).abs().max(line.c2.dot(b.z).abs()) + 0.5 * g3 * len;
-    let (d_a, d_b) = (line.c1.dot(a.z), line.c1.dot(b.z));
+    let (g2, d_a, monotone) = line.shape(aug, &a, &b);
     let clear = if exempt {
         // g(a) = 0: clear on (a, b] if g rises from a faster than it can bend.
         d_a > 0.5 * g2 * len && gb > 0.0
@@ -138,7 +151,6 @@ pub fn first_crossing<const K: usize>(
     if clear {
         return Found::Clear;
     }
-    let monotone = d_a * d_b > 0.0 && d_a.abs().min(d_b.abs()) > 0.5 * g2 * len;
     if monotone {
         // Both ends safe and g monotone: no root in between.
         return Found::Clear;
@@ -171,10 +183,7 @@ fn locate_first<const K: usize>(
     if !guard.is_triggered(line.value(b.z), false) {
         return Found::Clear;
     }
-    let g3 = line.third_derivative_bound(aug, a.z, b.z, len);
-    let g2 = line.c2.dot(a.z).abs().max(line.c2.dot(b.z).abs()) + 0.5 * g3 * len;
-    let (d_a, d_b) = (line.c1.dot(a.z), line.c1.dot(b.z));
-    let monotone = d_a * d_b > 0.0 && d_a.abs().min(d_b.abs()) > 0.5 * g2 * len;
+    let (_, _, monotone) = line.shape(aug, &a, &b);
     if monotone || len <= tol {
         let (t0, z0) = (a.t, *a.z);
         let g = |s: f64| line.value(&aug.advance(&z0, s - t0));

@@ -18,7 +18,7 @@
 
 use nalgebra::SVector;
 
-use super::{Integrator, OdeSystem, StepOutcome, Tolerance};
+use super::{Integrator, OdeSystem, StepOutcome, Tolerance, starting_step};
 
 /// Stages that produce the solution and its error estimate.
 const STAGES: usize = 12;
@@ -404,39 +404,10 @@ impl<const N: usize> Integrator<N> for Dop853<N> {
         h_max: f64,
         tol: &Tolerance<N>,
     ) -> f64 {
-        let scale = |v: &SVector<f64, N>| tol.error_norm(v, y, y);
-        let f0 = self.eval(sys, t, y);
+        let order = self.order();
+        let (h, f0) = starting_step(|t, y| self.eval(sys, t, y), t, y, h_max, tol, order);
         self.k1 = Some(f0);
-        let (d0, d1) = (scale(y), scale(&f0));
-        let fallback = 1e-3 * h_max;
-        // A zero tolerance on a moving component makes the norms infinite
-        // and the estimates zero: fall back rather than return h = 0.
-        let usable = |h: f64| {
-            if h > 0.0 && h.is_finite() {
-                h
-            } else {
-                fallback
-            }
-        };
-        // Explicit Euler guess, floored at 1e-3 h_max: a state that is zero
-        // to rounding would otherwise give a vanishing step.
-        let h = usable(if d0 <= 1e-5 || d1 <= 1e-5 {
-            fallback
-        } else {
-            0.01 * d0 / d1
-        })
-        .clamp(fallback.min(h_max), h_max);
-        let y1 = y + f0 * h;
-        let f1 = self.eval(sys, t + h, &y1);
-        let d2 = scale(&(f1 - f0)) / h;
-        let d12 = d1.max(d2);
-        // h^8 max(|f0|, |f'|) = 0.01, for a method of order 8.
-        let h1 = usable(if d12 <= 1e-15 {
-            fallback.max(h * 1e-3)
-        } else {
-            (0.01 / d12).powf(1.0 / 8.0)
-        });
-        (100.0 * h).min(h1).min(h_max)
+        h
     }
 
     fn try_step<S: OdeSystem<N>>(

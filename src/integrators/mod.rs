@@ -114,3 +114,45 @@ pub trait Integrator<const N: usize> {
     /// Right-hand-side evaluations so far.
     fn rhs_evaluations(&self) -> u64;
 }
+
+/// Hairer's starting step size (Solving ODEs I, II.4) for a method of
+/// `order`, at most `h_max`; also returns `f(t, y)`, which the first step
+/// can reuse. Floored at `1e-3 h_max`: a state that is zero to rounding
+/// (momentum right after an edge) would otherwise give a step of 1e-20 s;
+/// a zero tolerance on a moving component makes the norms infinite and the
+/// estimates zero, so non-finite or zero estimates fall back too.
+pub(crate) fn starting_step<const N: usize>(
+    mut eval: impl FnMut(f64, &SVector<f64, N>) -> SVector<f64, N>,
+    t: f64,
+    y: &SVector<f64, N>,
+    h_max: f64,
+    tol: &Tolerance<N>,
+    order: u32,
+) -> (f64, SVector<f64, N>) {
+    let scale = |v: &SVector<f64, N>| tol.error_norm(v, y, y);
+    let f0 = eval(t, y);
+    let (d0, d1) = (scale(y), scale(&f0));
+    let fallback = 1e-3 * h_max;
+    let usable = |h: f64| {
+        if h > 0.0 && h.is_finite() {
+            h
+        } else {
+            fallback
+        }
+    };
+    let h = usable(if d0 <= 1e-5 || d1 <= 1e-5 {
+        fallback
+    } else {
+        0.01 * d0 / d1
+    })
+    .clamp(fallback.min(h_max), h_max);
+    let f1 = eval(t + h, &(y + f0 * h));
+    let d12 = d1.max(scale(&(f1 - f0)) / h);
+    // h^order max(|f0|, |f'|) = 0.01.
+    let h1 = usable(if d12 <= 1e-15 {
+        fallback.max(h * 1e-3)
+    } else {
+        (0.01 / d12).powf(1.0 / f64::from(order))
+    });
+    ((100.0 * h).min(h1).min(h_max), f0)
+}
