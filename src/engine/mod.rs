@@ -65,6 +65,12 @@ pub trait Observer {
     /// One instant: a step's end, or either side of a jump or mode switch.
     fn record(&mut self, t: f64, piece: &Piece, mode: Mode, x: &PhysState);
 
+    /// Whether the observer wants step ends and dense output at all; the
+    /// engines skip computing them when not.
+    fn is_recording(&self) -> bool {
+        true
+    }
+
     /// An accepted step over `[t0, t1]` in one mode on one piece, with its
     /// dense output (the step's end is then passed to [`Observer::record`]).
     /// The default ignores it.
@@ -87,6 +93,10 @@ pub struct NoTrajectory;
 impl Observer for NoTrajectory {
     #[inline]
     fn record(&mut self, _: f64, _: &Piece, _: Mode, _: &PhysState) {}
+
+    fn is_recording(&self) -> bool {
+        false
+    }
 }
 
 /// What a run produces besides its trajectory.
@@ -613,6 +623,9 @@ where
 
     /// Hands the observer the interior points and the end of a step.
     fn record_step(&mut self, piece: &Piece, mode: Mode, t0: f64, t1: f64, y1: &SVector<f64, N>) {
+        if !self.observer.is_recording() {
+            return;
+        }
         let (model, integrator) = (self.model, &*self.stepper);
         let dense = |t: f64| model.physical(mode, piece, t, &integrator.dense(t));
         self.observer.step(piece, mode, t0, t1, &dense);

@@ -205,3 +205,88 @@ fn locate_first<const K: usize>(
         hit => hit,
     }
 }
+
+/// A guard that is exactly `A + B s + C e^{-s/tau}` over the rest of its
+/// piece: its `g''` is a multiple of the decaying drive term alone (the
+/// rigid model without supports, and any `tau = 0` guard with `C = 0`).
+/// Then `g''` keeps the sign of `C`, `g` has at most one extremum, at
+/// `s* = -tau ln(B tau / C)`, and splitting there leaves monotone pieces:
+/// isolation in closed form, over the whole piece at once.
+#[derive(Debug, Clone, Copy)]
+pub struct ExpLinear {
+    a: f64,
+    b: f64,
+    c: f64,
+    tau: f64,
+}
+
+impl ExpLinear {
+    /// The closed form of `line` from balanced state `zt` (`s = 0` there),
+    /// if the guard has that form.
+    pub fn of<const K: usize>(line: &GuardLine<K>, zt: &SVector<f64, K>, tau: f64) -> Option<Self> {
+        if line.c2.iter().take(K - 1).any(|&x| x != 0.0) {
+            return None;
+        }
+        let (g0, g1, g2) = (line.value(zt), line.c1.dot(zt), line.c2.dot(zt));
+        let c = if tau > 0.0 { g2 * tau * tau } else { 0.0 };
+        let b = if tau > 0.0 { g1 + c / tau } else { g1 };
+        Some(Self {
+            a: g0 - c,
+            b,
+            c,
+            tau,
+        })
+    }
+
+    /// The guard's value at `s`.
+    #[inline]
+    pub fn value(&self, s: f64) -> f64 {
+        if self.c == 0.0 {
+            self.a + self.b * s
+        } else {
+            self.a + self.b * s + self.c * (-s / self.tau).exp()
+        }
+    }
+
+    /// The first crossing on `[t, t + span]`, `s` measured from `t`.
+    pub fn first_crossing(
+        &self,
+        guard: Guard,
+        t: f64,
+        span: f64,
+        exempt: bool,
+        tol: f64,
+        evaluations: &mut u64,
+    ) -> Option<Bracket> {
+        // g' = B - (C/tau) e^{-s/tau} vanishes where e^{-s/tau} = B tau / C.
+        let ratio = if self.c != 0.0 {
+            self.b * self.tau / self.c
+        } else {
+            0.0
+        };
+        let extremum = if ratio > 0.0 && ratio < 1.0 {
+            -self.tau * ratio.ln()
+        } else {
+            f64::INFINITY
+        };
+        let ends = if extremum < span {
+            [extremum, span]
+        } else {
+            [span, span]
+        };
+        let mut start = 0.0;
+        for end in ends {
+            *evaluations += 1;
+            if end > start && guard.is_triggered(self.value(end), false) {
+                let g = |time: f64| self.value(time - t);
+                let b = locate(t + start, t + end, tol, g, |time, v| {
+                    guard.is_triggered(v, exempt && time == t)
+                });
+                *evaluations += b.evaluations;
+                return Some(b);
+            }
+            start = end;
+        }
+        None
+    }
+}

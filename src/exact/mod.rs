@@ -20,7 +20,7 @@ use crate::error::SimError;
 use crate::events::{Bracket, Guard};
 use crate::model::{HybridModel, Mode, PhysState};
 
-use isolate::{End, Found, GuardLine, first_crossing};
+use isolate::{End, ExpLinear, Found, GuardLine, first_crossing};
 use linear::Augmented;
 
 /// A model whose modes are linear on every drive piece. `K = N + 3`: the
@@ -124,6 +124,63 @@ where
                 })
                 .collect();
             let mut zt = aug.balance(&augment(model, mode, piece, t, &state));
+            let closed: Option<Vec<ExpLinear>> = lines
+                .iter()
+                .map(|l| ExpLinear::of(l, &zt, piece.tau))
+                .collect();
+            if let Some(forms) = closed {
+                // Every guard has a closed form: prove the piece clear up to
+                // just before the first crossing at once, carry the state
+                // there, and leave the crossing itself to the sub-step
+                // isolation below, on the propagated state (the closed form's
+                // coefficients carry their own rounding).
+                let tol = engine.event_tolerance(piece.t1);
+                let mut first: Option<f64> = None;
+                for (line, form) in lines.iter().zip(&forms) {
+                    let mut evals = 0;
+                    let hit = form.first_crossing(
+                        line.guard,
+                        t,
+                        piece.t1 - t,
+                        t == mode_start,
+                        tol,
+                        &mut evals,
+                    );
+                    engine.stats.guard_evaluations += evals;
+                    engine.stats.isolation_evaluations += evals;
+                    if let Some(b) = hit {
+                        first = Some(first.map_or(b.lo, |f: f64| f.min(b.lo)));
+                    }
+                }
+                // A margin far beyond the closed form's rounding.
+                let margin = 1e-6 * (piece.t1 - piece.t0);
+                let stop = first.map_or(piece.t1, |lo| (lo - margin).max(t));
+                while t < stop {
+                    engine.check_budget(t, mode, || state)?;
+                    let t1 = if t + aug.h >= stop { stop } else { t + aug.h };
+                    let next = if t1 - t == aug.h {
+                        aug.step * zt
+                    } else {
+                        aug.advance(&zt, t1 - t)
+                    };
+                    engine.stepper.evaluations += 1;
+                    engine.stats.steps_accepted += 1;
+                    record(engine, model, &aug, mode, piece, t, &zt, t1);
+                    zt = next;
+                    t = t1;
+                }
+                state = physical(model, &aug, mode, piece, t, &zt);
+                if !state.is_finite() {
+                    return Err(SimError::NonFinite { t, mode, state });
+                }
+                if first.is_none() {
+                    return Ok(PieceEnd {
+                        mode,
+                        state,
+                        pending_from: None,
+                    });
+                }
+            }
             while t < piece.t1 {
                 engine.check_budget(t, mode, || state)?;
                 let len = aug.h.min(piece.t1 - t);
@@ -245,6 +302,9 @@ fn record<M, O, const N: usize, const K: usize>(
     M: LinearModel<N, K>,
     O: Observer,
 {
+    if !engine.observer.is_recording() {
+        return;
+    }
     let dense = |t: f64| physical(model, aug, mode, piece, t, &aug.advance(zt0, t - t0));
     engine.observer.step(piece, mode, t0, t1, &dense);
     engine.observer.record(t1, piece, mode, &dense(t1));
