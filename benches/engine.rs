@@ -12,7 +12,7 @@ use stickslip::drive::Drive;
 use stickslip::engine::GUARD_SAMPLES_PER_STEP;
 use stickslip::integrators::{Dopri5, Integrator, Tolerance};
 use stickslip::model::{HybridModel, Mode, PhysState, Rigid};
-use stickslip::scenario::{Method, ModelKind, Scenario};
+use stickslip::scenario::{EngineKind, Method, ModelKind, Scenario};
 
 const CYCLES: u64 = 1000;
 const COMPLIANT_CYCLES: u64 = 20;
@@ -42,6 +42,24 @@ fn table1_cycles(c: &mut Criterion) {
         s.solver.method = method;
         group.bench_function(format!("{method:?}_rtol_1e-10").to_lowercase(), |b| {
             b.iter(|| stickslip::run(black_box(&s)).expect("compliant Table 1 runs"))
+        });
+    }
+    group.finish();
+
+    // The exact engine on both models, beside the adaptive runs above.
+    let mut group = c.benchmark_group("table1_exact");
+    group.sample_size(20);
+    for (model, cycles) in [
+        (ModelKind::Rigid, CYCLES),
+        (ModelKind::Compliant, COMPLIANT_CYCLES),
+    ] {
+        let mut s = Scenario::table1();
+        s.model = model;
+        s.drive.cycles = cycles;
+        s.solver.engine = EngineKind::Exact;
+        group.throughput(Throughput::Elements(cycles));
+        group.bench_function(format!("{model:?}").to_lowercase(), |b| {
+            b.iter(|| stickslip::run(black_box(&s)).expect("exact Table 1 runs"))
         });
     }
     group.finish();
