@@ -182,6 +182,23 @@ fn mode_of_state<M: HybridModel<N>, const N: usize>(
     }
 }
 
+/// Whether a dip in three guard samples (the middle one lowest) may reach
+/// the trigger between them: the parabola through them bottoms out below
+/// half the middle value. Flat guards whose samples differ by rounding
+/// alone are not searched.
+fn dip_may_trigger((ta, ga): (f64, f64), (tb, gb): (f64, f64), (tc, gc): (f64, f64)) -> bool {
+    let (h1, h2) = (tb - ta, tc - tb);
+    let (d1, d2) = ((gb - ga) / h1, (gc - gb) / h2);
+    let curvature = 2.0 * (d2 - d1) / (h1 + h2);
+    let slope = (d1 * h2 + d2 * h1) / (h1 + h2);
+    let bottom = if curvature > 0.0 {
+        gb - slope * slope / (2.0 * curvature)
+    } else {
+        gb
+    };
+    bottom <= 0.5 * gb
+}
+
 /// Runs the hybrid system over the whole drive.
 pub fn simulate<M, I, O, const N: usize>(
     model: &M,
@@ -209,6 +226,9 @@ pub struct Engine<'a, M, S, O, const N: usize> {
     pub(crate) observer: &'a mut O,
     pub(crate) stats: Stats,
     events: Vec<Event>,
+    /// The last two guard samples of the previous step of the current mode
+    /// (per guard), so that a dip right at a step boundary is seen.
+    samples: [[(f64, f64); 2]; 2],
 }
 
 /// How a mode is carried across one drive piece, crossings included.
@@ -271,6 +291,7 @@ where
             observer,
             stats: Stats::default(),
             events: Vec::new(),
+            samples: [[(f64::NAN, f64::NAN); 2]; 2],
         }
     }
 
@@ -589,7 +610,10 @@ where
     }
 
     /// Samples the mode's guards on `(t0, t1]`; returns the first guard
-    /// triggered and the sample interval that brackets it.
+    /// triggered and an interval that brackets it. Where the samples of a
+    /// guard dip (a sample below both neighbours), the dip's bottom is
+    /// searched on the dense output too, so that two crossings between
+    /// samples (a brief excursion past the guard and back) are not missed.
     #[allow(clippy::too_many_arguments)]
     fn scan(
         &mut self,
@@ -601,7 +625,18 @@ where
         y1: &SVector<f64, N>,
         samples: usize,
     ) -> Option<(Guard, f64, f64)> {
-        let mut prev = t0;
+        let guards = Guard::of_mode(mode);
+        // Per guard: the last two samples (time, value), oldest first; the
+        // previous step's when it ended here in this mode.
+        let mut history = self.samples;
+        if history[0][1].0 != t0 || t0 == mode_start {
+            let y0 = self.stepper.dense(t0);
+            for (k, &guard) in guards.iter().enumerate() {
+                self.stats.guard_evaluations += 1;
+                let g0 = guard_value(self.model, guard, mode, piece, t0, &y0);
+                history[k] = [(f64::NAN, f64::NAN), (t0, g0)];
+            }
+        }
         for i in 1..=samples {
             let (t, y) = if i == samples {
                 (t1, *y1)
@@ -609,15 +644,72 @@ where
                 let t = t0 + (t1 - t0) * (i as f64 / samples as f64);
                 (t, self.stepper.dense(t))
             };
-            for &guard in Guard::of_mode(mode) {
+            for (k, &guard) in guards.iter().enumerate() {
                 self.stats.guard_evaluations += 1;
                 let g = guard_value(self.model, guard, mode, piece, t, &y);
+                let [(ta, ga), (tb, gb)] = history[k];
                 if guard.is_triggered(g, t == mode_start) {
-                    return Some((guard, prev, t));
+                    return Some((guard, tb, t));
                 }
+                // The dense output covers this step only: search from t0 on.
+                let from = ta.max(t0);
+                if gb < ga
+                    && gb < g
+                    && dip_may_trigger((ta, ga), (tb, gb), (t, g))
+                    && let Some(bottom) = self.dip_bottom(piece, mode, guard, from, t, mode_start)
+                {
+                    return Some((guard, from, bottom));
+                }
+                history[k] = [(tb, gb), (t, g)];
             }
-            prev = t;
         }
+        self.samples = history;
+        None
+    }
+
+    /// Golden-section search for the lowest value of `guard` on `[a, b]`
+    /// (the dense output of the last step); the time there if it is triggered.
+    fn dip_bottom(
+        &mut self,
+        piece: &Piece,
+        mode: Mode,
+        guard: Guard,
+        a: f64,
+        b: f64,
+        mode_start: f64,
+    ) -> Option<f64> {
+        const INV_PHI: f64 = 0.618_033_988_749_894_8;
+        let (model, stepper) = (self.model, &*self.stepper);
+        let g = |t: f64| guard_value(model, guard, mode, piece, t, &stepper.dense(t));
+        let (mut lo, mut hi) = (a, b);
+        let mut x1 = hi - INV_PHI * (hi - lo);
+        let mut x2 = lo + INV_PHI * (hi - lo);
+        let (mut g1, mut g2) = (g(x1), g(x2));
+        let mut evaluations = 2;
+        for _ in 0..60 {
+            if guard.is_triggered(g1, x1 == mode_start) {
+                self.stats.guard_evaluations += evaluations;
+                return Some(x1);
+            }
+            if guard.is_triggered(g2, x2 == mode_start) {
+                self.stats.guard_evaluations += evaluations;
+                return Some(x2);
+            }
+            if g1 < g2 {
+                (hi, x2, g2) = (x2, x1, g1);
+                x1 = hi - INV_PHI * (hi - lo);
+                g1 = g(x1);
+            } else {
+                (lo, x1, g1) = (x1, x2, g2);
+                x2 = lo + INV_PHI * (hi - lo);
+                g2 = g(x2);
+            }
+            evaluations += 1;
+            if hi - lo <= 4.0 * f64::EPSILON * hi.abs() {
+                break;
+            }
+        }
+        self.stats.guard_evaluations += evaluations;
         None
     }
 
