@@ -184,8 +184,9 @@ fn mode_of_state<M: HybridModel<N>, const N: usize>(
 
 /// Whether a dip in three guard samples (the middle one lowest) may reach
 /// the trigger between them: the parabola through them bottoms out below
-/// half the middle value. Flat guards whose samples differ by rounding
-/// alone are not searched.
+/// half the middle value, or the middle value is within one neighbour's
+/// rise of zero. Flat guards whose samples differ by rounding alone, and
+/// dips far above the trigger, are not searched.
 fn dip_may_trigger((ta, ga): (f64, f64), (tb, gb): (f64, f64), (tc, gc): (f64, f64)) -> bool {
     let (h1, h2) = (tb - ta, tc - tb);
     let (d1, d2) = ((gb - ga) / h1, (gc - gb) / h2);
@@ -196,7 +197,9 @@ fn dip_may_trigger((ta, ga): (f64, f64), (tb, gb): (f64, f64), (tc, gc): (f64, f
     } else {
         gb
     };
-    bottom <= 0.5 * gb
+    // Or the lowest sample is within one neighbour's rise of the trigger:
+    // a sharp dip can outrun the parabola.
+    bottom <= 0.5 * gb || gb <= (ga - gb).max(gc - gb)
 }
 
 /// Runs the hybrid system over the whole drive.
