@@ -186,7 +186,14 @@ fn locate_first<const K: usize>(
     let (_, _, monotone) = line.shape(aug, &a, &b);
     if monotone || len <= tol {
         let (t0, z0) = (a.t, *a.z);
-        let g = |s: f64| line.value(&aug.advance(&z0, s - t0));
+        // A guard with a closed form is refined on it, from coefficients
+        // taken here (at most one sub-step away, so their rounding stays
+        // local); others on the propagated state.
+        let form = ExpLinear::of(line, &z0, aug.tau);
+        let g = |s: f64| match form {
+            Some(f) => f.value(s - t0),
+            None => line.value(&aug.advance(&z0, s - t0)),
+        };
         let bracket = locate(a.t, b.t, tol, g, |s, v| {
             guard.is_triggered(v, exempt && s == t0)
         });

@@ -39,15 +39,20 @@ pub struct Augmented<const K: usize> {
     pub h: f64,
     /// `exp(B h)`.
     pub step: SMatrix<f64, K, K>,
+    /// `exp(B h 2^j)`, `j = 0, 1, ...` until `h 2^j` covers the piece, each
+    /// from its own exponential (not by squaring, whose error compounds).
+    pub powers: Vec<SMatrix<f64, K, K>>,
     /// The quasi-static response `P` (balanced), as rows over `w`: `y_qs = P w`.
     pub quasi_static: SMatrix<f64, K, 3>,
     /// Infinity norm of the residual forcing `R` (balanced).
     pub residual: f64,
+    /// The piece's RC time constant (0: no exponential drive term).
+    pub tau: f64,
 }
 
 impl<const K: usize> Augmented<K> {
     /// Balances `m` and prepares sub-steps over a piece of length `length`.
-    pub fn new(mut m: SMatrix<f64, K, K>, length: f64) -> Self {
+    pub fn new(mut m: SMatrix<f64, K, K>, length: f64, tau: f64) -> Self {
         let d = balance_parlett_reinsch(&mut m);
         let norm = (0..K)
             .map(|i| m.row(i).iter().map(|v| v.abs()).sum::<f64>())
@@ -61,6 +66,13 @@ impl<const K: usize> Augmented<K> {
         // can name at compile time; a dynamic copy serves, once per piece shape.
         let dynamic = nalgebra::DMatrix::from_iterator(K, K, (m * h).iter().copied()).exp();
         let step = SMatrix::<f64, K, K>::from_iterator(dynamic.iter().copied());
+        let mut powers = vec![step];
+        let mut span = h;
+        while span < length {
+            span *= 2.0;
+            let e = nalgebra::DMatrix::from_iterator(K, K, (m * span).iter().copied()).exp();
+            powers.push(SMatrix::<f64, K, K>::from_iterator(e.iter().copied()));
+        }
         let (quasi_static, residual) = quasi_static_response(&m);
         Self {
             b: m,
@@ -68,8 +80,10 @@ impl<const K: usize> Augmented<K> {
             norm,
             h,
             step,
+            powers,
             quasi_static,
             residual,
+            tau,
         }
     }
 
@@ -97,6 +111,24 @@ impl<const K: usize> Augmented<K> {
     /// A functional on `z` as a functional on balanced `z~`.
     pub fn balance_functional(&self, c: &Functional<K>) -> Functional<K> {
         c.component_mul(&self.d)
+    }
+
+    /// `exp(B s) zt` for any `0 <= s` within the piece: whole sub-steps by
+    /// the powers of `exp(B h)` (a product per set bit of `s/h`), the rest by
+    /// [`Augmented::advance`].
+    pub fn advance_far(&self, zt: &SVector<f64, K>, s: f64) -> SVector<f64, K> {
+        let whole = (s / self.h).floor();
+        if whole < 1.0 {
+            return self.advance(zt, s);
+        }
+        let n = whole as u64;
+        let mut z = self.advance(zt, s - whole * self.h);
+        for (j, power) in self.powers.iter().enumerate() {
+            if n >> j & 1 == 1 {
+                z = power * z;
+            }
+        }
+        z
     }
 
     /// `exp(B s) zt` for `0 <= s <= h` (then `|B s| <= 1`), by its Taylor series.

@@ -9,6 +9,7 @@ pub mod isolate;
 pub mod linear;
 
 use std::collections::HashMap;
+use std::rc::Rc;
 
 use nalgebra::{SMatrix, SVector};
 
@@ -60,8 +61,17 @@ pub fn drive_block<const K: usize>(m: &mut SMatrix<f64, K, K>, piece: &Piece) {
 /// The exact stepper: closed-form propagation, proven isolation.
 #[derive(Debug, Default)]
 pub struct Exact<const K: usize> {
-    cache: HashMap<(Mode, usize), Augmented<K>>,
+    /// Per (mode, segment of the period): the propagator and the guards,
+    /// the same in every period.
+    cache: HashMap<(Mode, usize), Rc<ModePiece<K>>>,
     evaluations: u64,
+}
+
+/// The exact propagation of one mode on one segment, with its guards.
+#[derive(Debug)]
+struct ModePiece<const K: usize> {
+    aug: Augmented<K>,
+    lines: Vec<GuardLine<K>>,
 }
 
 impl<const K: usize> Exact<K> {
@@ -105,24 +115,33 @@ where
         let mut t = piece.t0;
         let mut mode_start = t;
         'modes: loop {
-            let aug = engine
-                .stepper
-                .cache
-                .entry((mode, piece.segment))
-                .or_insert_with(|| {
-                    Augmented::new(model.augmented_matrix(mode, piece), piece.t1 - piece.t0)
-                })
-                .clone();
-            let lines: Vec<GuardLine<K>> = Guard::of_mode(mode)
-                .iter()
-                .map(|&g| {
-                    GuardLine::new(
-                        g,
-                        aug.balance_functional(&guard_functional(model, g, mode, piece)),
-                        &aug,
-                    )
-                })
-                .collect();
+            let cached = Rc::clone(
+                engine
+                    .stepper
+                    .cache
+                    .entry((mode, piece.segment))
+                    .or_insert_with(|| {
+                        let aug = Augmented::new(
+                            model.augmented_matrix(mode, piece),
+                            piece.t1 - piece.t0,
+                            piece.tau,
+                        );
+                        let lines = Guard::of_mode(mode)
+                            .iter()
+                            .map(|&g| {
+                                GuardLine::new(
+                                    g,
+                                    aug.balance_functional(&guard_functional(
+                                        model, g, mode, piece,
+                                    )),
+                                    &aug,
+                                )
+                            })
+                            .collect();
+                        Rc::new(ModePiece { aug, lines })
+                    }),
+            );
+            let (aug, lines) = (&cached.aug, &cached.lines);
             let mut zt = aug.balance(&augment(model, mode, piece, t, &state));
             let closed: Option<Vec<ExpLinear>> = lines
                 .iter()
@@ -155,21 +174,27 @@ where
                 // A margin far beyond the closed form's rounding.
                 let margin = 1e-6 * (piece.t1 - piece.t0);
                 let stop = first.map_or(piece.t1, |lo| (lo - margin).max(t));
-                while t < stop {
+                if stop > t {
+                    // One jump to just before the crossing; an observer sees
+                    // the way there in sub-steps, each taken from the jump's
+                    // start, so watching does not change the run.
                     engine.check_budget(t, mode, || state)?;
-                    let t1 = if t + aug.h >= stop { stop } else { t + aug.h };
-                    let next = if t1 - t == aug.h {
-                        aug.step * zt
-                    } else {
-                        aug.advance(&zt, t1 - t)
-                    };
+                    if engine.observer.is_recording() {
+                        let (start, z0) = (t, zt);
+                        let mut a = t;
+                        while a < stop {
+                            let b = (a + aug.h).min(stop);
+                            let za = aug.advance_far(&z0, a - start);
+                            record(engine, model, aug, mode, piece, a, &za, b);
+                            a = b;
+                        }
+                    }
+                    zt = aug.advance_far(&zt, stop - t);
                     engine.stepper.evaluations += 1;
                     engine.stats.steps_accepted += 1;
-                    record(engine, model, &aug, mode, piece, t, &zt, t1);
-                    zt = next;
-                    t = t1;
+                    t = stop;
                 }
-                state = physical(model, &aug, mode, piece, t, &zt);
+                state = physical(model, aug, mode, piece, t, &zt);
                 if !state.is_finite() {
                     return Err(SimError::NonFinite { t, mode, state });
                 }
@@ -193,10 +218,10 @@ where
                 };
                 let tol = engine.event_tolerance(t1);
                 let mut found: Option<(Guard, Bracket)> = None;
-                for line in &lines {
+                for line in lines {
                     let mut evals = 0;
                     let (a, b) = (End { t, z: &zt }, End { t: t1, z: &next });
-                    let hit = first_crossing(&aug, line, a, b, t == mode_start, tol, &mut evals);
+                    let hit = first_crossing(aug, line, a, b, t == mode_start, tol, &mut evals);
                     engine.stats.guard_evaluations += evals;
                     engine.stats.isolation_evaluations += evals;
                     if let Found::Crossing(b) = hit
@@ -208,10 +233,10 @@ where
                 engine.stepper.evaluations += 1;
                 engine.stats.steps_accepted += 1;
                 let Some((guard, bracket)) = found else {
-                    record(engine, model, &aug, mode, piece, t, &zt, t1);
+                    record(engine, model, aug, mode, piece, t, &zt, t1);
                     zt = next;
                     t = t1;
-                    state = physical(model, &aug, mode, piece, t, &zt);
+                    state = physical(model, aug, mode, piece, t, &zt);
                     if !state.is_finite() {
                         return Err(SimError::NonFinite { t, mode, state });
                     }
@@ -219,9 +244,9 @@ where
                 };
                 let at_end = piece.t1 - bracket.hi <= engine.event_tolerance(piece.t1);
                 let te = if at_end { piece.t1 } else { bracket.hi };
-                record(engine, model, &aug, mode, piece, t, &zt, te);
+                record(engine, model, aug, mode, piece, t, &zt, te);
                 let ze = aug.advance(&zt, te - t);
-                let at_te = physical(model, &aug, mode, piece, te, &ze);
+                let at_te = physical(model, aug, mode, piece, te, &ze);
                 match engine.cross(zeno, piece, mode, guard, te, at_te)? {
                     Crossed::AtPieceEnd(end) => return Ok(end),
                     Crossed::Continue { mode: m, state: s } => {
