@@ -1,6 +1,8 @@
 //! The compliant model (MODEL.md §5, Eq. 8) against closed forms and
 //! balance laws. Expected values are derived here, not read off the engine.
 
+mod common;
+
 use proptest::prelude::*;
 
 use stickslip::drive::Piece;
@@ -319,21 +321,10 @@ fn static_equilibrium_start_on_an_incline() {
     }
 }
 
-/// Proptest's defaults (and its `PROPTEST_*` environment) with a fixed RNG
-/// seed unless `PROPTEST_RNG_SEED` names another: the same cases on every
-/// run, so CI is deterministic. Soak with `PROPTEST_RNG_SEED` and `PROPTEST_CASES`.
-fn fixed_seed() -> ProptestConfig {
-    let mut config = ProptestConfig::default();
-    if matches!(config.rng_seed, proptest::test_runner::RngSeed::Random) {
-        config.rng_seed = proptest::test_runner::RngSeed::Fixed(20_261_214);
-    }
-    config
-}
-
 proptest! {
     #![proptest_config(ProptestConfig {
         cases: std::env::var("PROPTEST_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(24),
-        ..fixed_seed()
+        ..common::fixed_seed()
     })]
 
     /// Stick holds the slider still with |F2| <= Fs; slip keeps the sign of

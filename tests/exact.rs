@@ -1,6 +1,8 @@
 //! The exact engine as the oracle: the adaptive engines must match it event
 //! for event on random devices, and their error must fall at their order.
 
+mod common;
+
 use proptest::prelude::*;
 
 use stickslip::events::Event;
@@ -172,22 +174,11 @@ fn compliant_device() -> impl Strategy<Value = Scenario> {
         )
 }
 
-/// Proptest's defaults (and its `PROPTEST_*` environment) with a fixed RNG
-/// seed unless `PROPTEST_RNG_SEED` names another: the same cases on every
-/// run, so CI is deterministic. Soak with `PROPTEST_RNG_SEED` and `PROPTEST_CASES`.
-fn fixed_seed() -> ProptestConfig {
-    let mut config = ProptestConfig::default();
-    if matches!(config.rng_seed, proptest::test_runner::RngSeed::Random) {
-        config.rng_seed = proptest::test_runner::RngSeed::Fixed(20_261_214);
-    }
-    config
-}
-
 proptest! {
     #![proptest_config(ProptestConfig {
         cases: std::env::var("PROPTEST_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(32),
         max_global_rejects: 100_000,
-        ..fixed_seed()
+        ..common::fixed_seed()
     })]
 
     /// Rigid devices with supports, incline and load: the adaptive engine at

@@ -1,6 +1,8 @@
 //! Invariants that must hold for every physical parameter set (rigid model),
 //! checked with proptest over random devices and drives.
 
+mod common;
+
 use proptest::prelude::*;
 
 use stickslip::events::{Event, EventKind};
@@ -144,24 +146,13 @@ fn sawtooth_slope(s: &Scenario, t: f64) -> Option<f64> {
     }
 }
 
-/// Proptest's defaults (and its `PROPTEST_*` environment) with a fixed RNG
-/// seed unless `PROPTEST_RNG_SEED` names another: the same cases on every
-/// run, so CI is deterministic. Soak with `PROPTEST_RNG_SEED` and `PROPTEST_CASES`.
-fn fixed_seed() -> ProptestConfig {
-    let mut config = ProptestConfig::default();
-    if matches!(config.rng_seed, proptest::test_runner::RngSeed::Random) {
-        config.rng_seed = proptest::test_runner::RngSeed::Fixed(20_261_214);
-    }
-    config
-}
-
 proptest! {
     // 256 cases unless PROPTEST_CASES asks for more (for soak runs).
     #![proptest_config(ProptestConfig {
         cases: std::env::var("PROPTEST_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(256),
         // The mirror check skips runs that have not reached their periodic regime.
         max_global_rejects: 100_000,
-        ..fixed_seed()
+        ..common::fixed_seed()
     })]
 
     /// Stick means the slider does not move and friction can hold it; slip
