@@ -262,3 +262,35 @@ fn adaptive_error_falls_at_the_integrators_order() {
         );
     }
 }
+
+#[test]
+fn a_sub_step_cut_short_by_rounding_is_not_propagated_in_full() {
+    // A 1.4 us rise piece (rise_fraction 1.4e-3) whose last sub-step fell
+    // an ulp short of the piece's end: the exact engine once propagated it
+    // by a whole sub-step anyway, and v2 jumped by 17% at the breakpoint.
+    // The first reversal must agree with DOP853 at rtol 1e-14
+    // (2.9243396768706e-5 s; DOPRI5 at 1e-14 gives 2.9243396768704e-5 s).
+    let mut s = Scenario::table1();
+    s.model = ModelKind::Compliant;
+    s.masses.m1 = 0.004502736225284927;
+    s.masses.m2 = 0.005532375600745135;
+    s.piezo.stiffness = 55793152.521716304;
+    s.piezo.damping = 51.25014333937837;
+    s.friction.mu_static = 0.4224443018950253;
+    s.friction.mu_kinetic = 0.28274281522147565;
+    s.environment.incline = 0.01836688367644184;
+    s.drive.amplitude = 118.81920081807296;
+    s.drive.rise_fraction = 0.0013777878323150334;
+    s.drive.cycles = 1;
+    let e = exact(&s);
+    let reversal = e
+        .events
+        .iter()
+        .find(|e| e.kind == stickslip::events::EventKind::Reversal)
+        .unwrap();
+    assert!(
+        (reversal.t - 2.9243396768706e-5).abs() < 1e-17,
+        "{}",
+        reversal.t
+    );
+}

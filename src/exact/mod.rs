@@ -208,13 +208,15 @@ where
             }
             while t < piece.t1 {
                 engine.check_budget(t, mode, || state)?;
-                let len = aug.h.min(piece.t1 - t);
-                let last = t + len >= piece.t1;
-                let t1 = if last { piece.t1 } else { t + len };
-                let next = if last {
-                    aug.advance(&zt, t1 - t)
-                } else {
+                // A whole sub-step by exp(B h) only where it fits; the rest of
+                // the piece by Taylor (t + (t1 - t) can fall an ulp short of t1,
+                // so the choice is made on the lengths, never on that sum).
+                let whole = aug.h < piece.t1 - t;
+                let t1 = if whole { t + aug.h } else { piece.t1 };
+                let next = if whole {
                     aug.step * zt
+                } else {
+                    aug.advance(&zt, piece.t1 - t)
                 };
                 let tol = engine.event_tolerance(t1);
                 let mut found: Option<(Guard, Bracket)> = None;
