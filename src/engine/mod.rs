@@ -173,13 +173,7 @@ fn mode_of_state<M: HybridModel<N>, const N: usize>(
     t: f64,
     x: &PhysState,
 ) -> Mode {
-    if x.v2 > 0.0 {
-        Mode::SlipForward
-    } else if x.v2 < 0.0 {
-        Mode::SlipBackward
-    } else {
-        mode_at_rest(model, piece, t, x)
-    }
+    Mode::of_velocity(x.v2).unwrap_or_else(|| mode_at_rest(model, piece, t, x))
 }
 
 /// Whether a dip in three guard samples (the middle one lowest) may reach
@@ -304,13 +298,9 @@ where
         let period = drive.period();
         let mut zeno = ZenoGuard::new(period);
         let mut state = self.model.initial_state();
-        let mut mode = if state.v2 > 0.0 {
-            Mode::SlipForward
-        } else if state.v2 < 0.0 {
-            Mode::SlipBackward
-        } else {
-            Mode::Stick
-        };
+        // Before the drive starts a slider at rest is held; the stick test
+        // at t = 0 decides whether it stays.
+        let mut mode = Mode::of_velocity(state.v2).unwrap_or(Mode::Stick);
         let mut pending_from = None;
         let mut prev = drive.rest_piece();
         let mut piece = drive.first_piece();

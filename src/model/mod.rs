@@ -37,6 +37,17 @@ impl Mode {
         }
     }
 
+    /// The slip mode a non-zero velocity implies; `None` at rest.
+    pub fn of_velocity(v2: f64) -> Option<Self> {
+        if v2 > 0.0 {
+            Some(Mode::SlipForward)
+        } else if v2 < 0.0 {
+            Some(Mode::SlipBackward)
+        } else {
+            None
+        }
+    }
+
     /// The slip direction, `None` in stick.
     pub fn direction(self) -> Option<Direction> {
         match self {
