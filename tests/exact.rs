@@ -294,3 +294,33 @@ fn a_sub_step_cut_short_by_rounding_is_not_propagated_in_full() {
         reversal.t
     );
 }
+
+#[test]
+fn a_slip_that_starts_with_zero_acceleration_does_not_chatter() {
+    // Compliant Table 1 has mu_static = mu_kinetic, so a stick-to-slip
+    // starts with a2 = (Fs - Fk)/m2 = 0 and v2's first Taylor coefficient is
+    // pure rounding. The exact engine once read a negative rounding as the
+    // slip's end, and logged slip/stick/slip within 3e-16 s (at 1.4698 ms).
+    // DOP853 at rtol 1e-13, an independent integration, is the reference:
+    // the same events, within 1e-14 s (seen: 2e-15 s).
+    let mut s = Scenario::table1();
+    s.model = ModelKind::Compliant;
+    s.drive.cycles = 3;
+    let e = exact(&s);
+    for w in e.events.windows(2) {
+        assert!(
+            w[1].t - w[0].t > 1e-9,
+            "events at {} and {}",
+            w[0].t,
+            w[1].t
+        );
+    }
+    s.solver.method = Method::Dop853;
+    s.solver.rtol = 1e-13;
+    let a = run(&s);
+    assert_eq!(a.events.len(), e.events.len());
+    for (x, y) in a.events.iter().zip(&e.events) {
+        assert_eq!((x.kind, x.mode), (y.kind, y.mode), "at t = {}", x.t);
+        assert!((x.t - y.t).abs() < 1e-14, "{} vs {}", x.t, y.t);
+    }
+}

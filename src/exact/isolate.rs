@@ -1,29 +1,80 @@
 //! Guaranteed isolation of the first crossing of a guard on one sub-step.
 //!
 //! The guard is a linear functional `g(s) = c . z(s)` of the augmented
-//! state, so its derivatives are too: `g^(k) = c B^k z`, exact at any point
-//! where `z` is known. On `[a, b]`, `b - a = l <= h`, with both ends known:
+//! state, and `z(s) = exp(B s) z0`, so on a sub-step of length `l <= h`
+//! (`|B| h <= 1`, see [`super::linear`]) the guard is its Taylor series
+//! `g(t0 + u l) = sum_k q_k u^k`, `q_k = (c B^k / k!) . z0 l^k`, `u` in
+//! `[0, 1]`. The rows `c B^k / k!` are fixed per (mode, piece), so the
+//! guard's polynomial on a sub-step costs one small matrix-vector product,
+//! and the state is never propagated to look inside the sub-step.
 //!
-//! - `|g''| <= G2 = max(|g''(a)|, |g''(b)|) + G3 l/2`, where `G3` bounds
-//!   `|g'''|`: exactly for the quasi-static part `P w` of the state, and by
-//!   `|c B^3|_1 e^{L l} (|u(a)| + l |R| |w|)` for the rest `u` (the ringing;
-//!   `|exp(B s)| <= e^{L s}`, `L = |B|`, see [`super::linear`]);
-//! - a function stays within `G2 l^2 / 8` of the chord through its ends,
-//!   so `g > 0` on the interval if `min(g(a), g(b)) > G2 l^2 / 8`: a proof
-//!   that there is no root, not a sample;
-//! - `g'` stays within `G2 l/2` of its value at the nearer end, so if both
-//!   ends' `g'` share a sign and exceed `G2 l/2`, `g` is monotone there and
-//!   a sign change brackets exactly one root, which the Illinois method refines.
+//! The polynomial `p` of degree [`DEGREE`] is the guard: the series' tail
+//! is below `|c| |B|^k h^k / k!`, `k > DEGREE`, which is under `1/19!` of
+//! `|c| |z0|` (the 1-norm of `|c| |B|^k` grows at most like `|B|^k`), so
+//! it lies below the rounding of the coefficients themselves (an ulp of
+//! `|c| |z0|`), and decisions are made on `p` as computed. In the
+//! Bernstein basis of an interval, `p` lies within the hull of its
+//! coefficients, and it has at most as many roots there as the
+//! coefficients have sign changes (Descartes' rule for Bernstein
+//! polynomials). So:
 //!
-//! Anything not settled is halved, left half first, so the first crossing
-//! is the one found. A graze (a double root) is settled once the interval
-//! is one event tolerance wide, by the guard's value at its ends: touch or
-//! no touch decided by the value, not by a tolerance on it.
+//! - no coefficient negative and the end not triggered: `p > 0` inside the
+//!   interval (every basis polynomial is positive there), a proof that it
+//!   is clear, not a sample;
+//! - the interval's end triggered and exactly one sign change: exactly one
+//!   root of `p` inside, the first crossing, refined by the Illinois method;
+//! - otherwise the interval is halved (de Casteljau, exact convex
+//!   combinations), left half first, so the first crossing is the one found.
+//!
+//! Near a simple root the Bernstein hull closes quadratically, so a few
+//! halvings settle it. A graze (a double root) is settled once the interval
+//! is one event tolerance wide, by the guard's value at its end: touch or no
+//! touch decided by the value, not by a tolerance on it.
+//!
+//! At a mode start (the exemption of [`Guard::is_triggered`]) the guard is
+//! zero by construction for a slip, and within rounding of its value for a
+//! stick; its low-order coefficients there can be pure rounding: a slip
+//! that starts with zero acceleration (`mu_static = mu_kinetic`) has
+//! `q_1 = 0 +- ulps`, and a negative rounding would end the slip an
+//! instant later, again and again. So at a mode start the leading
+//! coefficients below their rounding bound (`16 eps (|c| |B|^k / k!) . |z0| l^k`)
+//! are taken as the zeros they are, and the first significant one decides
+//! how the guard leaves the start.
 
-use nalgebra::SVector;
+use nalgebra::{SMatrix, SVector};
 
-use super::linear::Augmented;
+use super::linear::{Augmented, TAYLOR_TERMS};
 use crate::events::{Bracket, Guard, locate};
+
+/// Degree of a guard's polynomial on a sub-step.
+pub const DEGREE: usize = TAYLOR_TERMS - 1;
+
+/// A mode start's Taylor coefficient below this many ulps of its scale is rounding.
+const SIGNIFICANT_ULPS: f64 = 16.0;
+
+/// `C(i, k) / C(n, k)`, `n = DEGREE`: the monomial coefficient `k`'s weight
+/// in Bernstein coefficient `i` on `[0, 1]`.
+const BERNSTEIN: [[f64; TAYLOR_TERMS]; TAYLOR_TERMS] = bernstein_weights();
+
+const fn bernstein_weights() -> [[f64; TAYLOR_TERMS]; TAYLOR_TERMS] {
+    let mut w = [[0.0; TAYLOR_TERMS]; TAYLOR_TERMS];
+    let mut i = 0;
+    while i < TAYLOR_TERMS {
+        // C(i, k) / C(n, k) = prod_{j < k} (i - j) / (n - j)
+        let mut ratio = 1.0;
+        let mut k = 0;
+        while k <= i {
+            w[i][k] = ratio;
+            ratio *= (i - k) as f64 / (DEGREE - k) as f64;
+            k += 1;
+        }
+        i += 1;
+    }
+    w
+}
+
+/// A guard's polynomial in the Bernstein basis of an interval.
+type Bernstein = [f64; TAYLOR_TERMS];
 
 /// A guard as a functional on balanced augmented states.
 #[derive(Debug, Clone, Copy)]
@@ -36,67 +87,46 @@ pub struct GuardLine<const K: usize> {
     pub c1: SVector<f64, K>,
     /// `c B^2`.
     pub c2: SVector<f64, K>,
-    /// `|c B^3|_1` over the state part `y`.
-    pub c3_state: f64,
-    /// `c B^3` of the quasi-static part, as a row over `w`: `(c B^3)_y P + (c B^3)_w`.
-    pub c3_drive: SVector<f64, 3>,
+    /// Rows `c B^k / k!`, `k = 0..=DEGREE`: the guard's Taylor coefficients
+    /// at any state are `rows * z`.
+    rows: SMatrix<f64, TAYLOR_TERMS, K>,
+    /// The rows times `h^k`: the coefficients over a whole sub-step.
+    rows_h: SMatrix<f64, TAYLOR_TERMS, K>,
+    /// The whole sub-step `h`.
+    h: f64,
+    /// `|c| |B|^k / k!`: the scale of the rows' rounding.
+    scales: SMatrix<f64, TAYLOR_TERMS, K>,
 }
 
 impl<const K: usize> GuardLine<K> {
-    /// The guard's functional `c` (balanced) with its derivative rows.
+    /// The guard's functional `c` (balanced) with its Taylor rows.
     pub fn new(guard: Guard, c: SVector<f64, K>, aug: &Augmented<K>) -> Self {
-        let c1 = aug.b.tr_mul(&c);
-        let c2 = aug.b.tr_mul(&c1);
-        let c3 = aug.b.tr_mul(&c2);
-        let n = K - 3;
-        let c3_state = (0..n).map(|i| c3[i].abs()).sum();
-        let mut c3_y = c3;
-        for i in n..K {
-            c3_y[i] = 0.0;
+        let mut rows = SMatrix::<f64, TAYLOR_TERMS, K>::zeros();
+        let mut scales = rows;
+        let (mut row, mut scale) = (c, c.abs());
+        let abs_b = aug.b.abs();
+        for k in 0..TAYLOR_TERMS {
+            rows.set_row(k, &row.transpose());
+            scales.set_row(k, &scale.transpose());
+            row = aug.b.tr_mul(&row) / (k + 1) as f64;
+            scale = abs_b.tr_mul(&scale) / (k + 1) as f64;
         }
-        let c3_drive =
-            aug.quasi_static.tr_mul(&c3_y) + SVector::<f64, 3>::new(c3[n], c3[n + 1], c3[n + 2]);
+        let mut rows_h = rows;
+        let mut hk = 1.0;
+        for k in 0..TAYLOR_TERMS {
+            rows_h.row_mut(k).scale_mut(hk);
+            hk *= aug.h;
+        }
         Self {
             guard,
             c,
-            c1,
-            c2,
-            c3_state,
-            c3_drive,
+            c1: aug.b.tr_mul(&c),
+            c2: aug.b.tr_mul(&aug.b.tr_mul(&c)),
+            rows,
+            rows_h,
+            h: aug.h,
+            scales,
         }
-    }
-
-    /// On `[a, b]`: the bound `G2` on `|g''|`, `g'(a)`, and whether `g` is
-    /// provably monotone (`g'` keeps its sign: both ends' `g'` agree and
-    /// exceed `G2 l/2`).
-    fn shape(&self, aug: &Augmented<K>, a: &End<'_, K>, b: &End<'_, K>) -> (f64, f64, bool) {
-        let len = b.t - a.t;
-        let g3 = self.third_derivative_bound(aug, a.z, b.z, len);
-        let g2 = self.c2.dot(a.z).abs().max(self.c2.dot(b.z).abs()) + 0.5 * g3 * len;
-        let (d_a, d_b) = (self.c1.dot(a.z), self.c1.dot(b.z));
-        (
-            g2,
-            d_a,
-            d_a * d_b > 0.0 && d_a.abs().min(d_b.abs()) > 0.5 * g2 * len,
-        )
-    }
-
-    /// A bound on `|g'''|` over `[a, b]`: the quasi-static part exactly (its
-    /// drive terms are monotone, so their extremes are at the ends), the
-    /// ringing `u` by `e^{L l} (|u(a)| + l |R| |w|)`.
-    fn third_derivative_bound(
-        &self,
-        aug: &Augmented<K>,
-        za: &SVector<f64, K>,
-        zb: &SVector<f64, K>,
-        len: f64,
-    ) -> f64 {
-        let n = K - 3;
-        let w_max = SVector::<f64, 3>::from_fn(|j, _| za[n + j].abs().max(zb[n + j].abs()));
-        let drive = self.c3_drive.abs().dot(&w_max);
-        let ringing = aug.ringing(za).amax().max(aug.ringing(zb).amax());
-        let state = (aug.norm * len).exp() * (ringing + len * aug.residual * w_max.amax());
-        drive + self.c3_state * state
     }
 
     /// The guard's value.
@@ -104,6 +134,94 @@ impl<const K: usize> GuardLine<K> {
     pub fn value(&self, zt: &SVector<f64, K>) -> f64 {
         self.c.dot(zt)
     }
+
+    /// The guard's polynomial on `[t0, t0 + len]` from `z0`, in `u = (t - t0)/len`.
+    #[inline]
+    fn polynomial(&self, z0: &SVector<f64, K>, len: f64) -> [f64; TAYLOR_TERMS] {
+        if len == self.h {
+            return (self.rows_h * z0).into();
+        }
+        let q = self.rows * z0;
+        let mut p = [0.0; TAYLOR_TERMS];
+        let mut lk = 1.0;
+        for (pk, qk) in p.iter_mut().zip(q.iter()) {
+            *pk = qk * lk;
+            lk *= len;
+        }
+        p
+    }
+
+    /// At a mode start: the leading coefficients of `p` (from `z0`, over
+    /// `len`) that are pure rounding, set to zero.
+    fn drop_rounding(&self, p: &mut [f64; TAYLOR_TERMS], z0: &SVector<f64, K>, len: f64) {
+        let scale = self.scales * z0.abs();
+        let mut lk = 1.0;
+        for (pk, sk) in p.iter_mut().zip(scale.iter()) {
+            if pk.abs() > SIGNIFICANT_ULPS * f64::EPSILON * sk * lk {
+                return;
+            }
+            *pk = 0.0;
+            lk *= len;
+        }
+    }
+}
+
+/// `sum |x|` in four independent chains (the sum is on the hot path).
+#[inline]
+fn abs_sum(x: &[f64]) -> f64 {
+    let mut acc = [0.0; 4];
+    for chunk in x.chunks(4) {
+        for (a, v) in acc.iter_mut().zip(chunk) {
+            *a += v.abs();
+        }
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3])
+}
+
+/// Value of a polynomial (monomial coefficients) at `u`, by Horner.
+#[inline]
+fn horner(p: &[f64; TAYLOR_TERMS], u: f64) -> f64 {
+    p.iter().rev().fold(0.0, |acc, &c| acc * u + c)
+}
+
+/// Bernstein coefficients on `[0, 1]` of a polynomial given by monomial coefficients.
+fn to_bernstein(p: &[f64; TAYLOR_TERMS]) -> Bernstein {
+    let mut b = [0.0; TAYLOR_TERMS];
+    for (bi, weights) in b.iter_mut().zip(BERNSTEIN.iter()) {
+        *bi = weights.iter().zip(p).map(|(w, c)| w * c).sum();
+    }
+    b
+}
+
+/// The Bernstein coefficients of the two halves of an interval (de Casteljau at 1/2).
+fn halves(b: &Bernstein) -> (Bernstein, Bernstein) {
+    let (mut left, mut right) = ([0.0; TAYLOR_TERMS], [0.0; TAYLOR_TERMS]);
+    let mut work = *b;
+    left[0] = work[0];
+    right[DEGREE] = work[DEGREE];
+    for r in 1..=DEGREE {
+        for i in 0..=DEGREE - r {
+            work[i] = 0.5 * (work[i] + work[i + 1]);
+        }
+        left[r] = work[0];
+        right[DEGREE - r] = work[DEGREE - r];
+    }
+    (left, right)
+}
+
+/// Sign changes of the coefficients, zeros skipped.
+fn sign_changes(b: &Bernstein) -> usize {
+    let mut changes = 0;
+    let mut last = 0.0f64;
+    for &x in b {
+        if x != 0.0 {
+            if last != 0.0 && (x > 0.0) != (last > 0.0) {
+                changes += 1;
+            }
+            last = x;
+        }
+    }
+    changes
 }
 
 /// Where the first crossing on a sub-step lies, if any.
@@ -123,93 +241,118 @@ pub struct End<'a, const K: usize> {
     pub z: &'a SVector<f64, K>,
 }
 
-/// Searches `[a, b]` (`b.t - a.t <= aug.h`) for the guard's first crossing.
-/// `exempt` marks `a` as a mode start, where a velocity guard is zero.
+/// Searches the sub-step from `a` to `t1 = a.t + len` (`len <= aug.h`;
+/// `t1` as the caller rounded it) for the guard's first crossing. `exempt`
+/// marks `a` as a mode start.
+#[allow(clippy::too_many_arguments)]
 pub fn first_crossing<const K: usize>(
     aug: &Augmented<K>,
     line: &GuardLine<K>,
     a: End<'_, K>,
-    b: End<'_, K>,
+    t1: f64,
+    len: f64,
     exempt: bool,
     tol: f64,
     evaluations: &mut u64,
 ) -> Found {
-    let guard = line.guard;
-    let len = b.t - a.t;
+    let mut p = line.polynomial(a.z, len);
     *evaluations += 1;
-    let (ga, gb) = (line.value(a.z), line.value(b.z));
-    if guard.is_triggered(gb, false) || len <= tol {
-        return locate_first(aug, line, a, b, exempt, tol, evaluations);
+    if exempt {
+        line.drop_rounding(&mut p, a.z, len);
+    } else if p[0] > abs_sum(&p[1..]) {
+        // g >= q0 - sum |q_k| on [0, 1]: most sub-steps are settled here.
+        return Found::Clear;
     }
-    let (g2, d_a, monotone) = line.shape(aug, &a, &b);
-    let clear = if exempt {
-        // g(a) = 0: clear on (a, b] if g rises from a faster than it can bend.
-        d_a > 0.5 * g2 * len && gb > 0.0
-    } else {
-        ga.min(gb) > 0.125 * g2 * len * len
+    let search = Search {
+        aug,
+        line,
+        start: a,
+        t1,
+        len,
+        p,
+        tol,
+        exempt,
     };
-    if clear {
-        return Found::Clear;
-    }
-    if monotone {
-        // Both ends safe and g monotone: no root in between.
-        return Found::Clear;
-    }
-    let mid_t = a.t + 0.5 * len;
-    let zm = aug.advance(a.z, mid_t - a.t);
-    let mid = End { t: mid_t, z: &zm };
-    if guard.is_triggered(line.value(&zm), false) {
-        return locate_first(aug, line, a, mid, exempt, tol, evaluations);
-    }
-    match first_crossing(aug, line, a, mid, exempt, tol, evaluations) {
-        Found::Clear => first_crossing(aug, line, mid, b, false, tol, evaluations),
-        hit => hit,
-    }
+    search.interval(&to_bernstein(&p), 0.0, 1.0, exempt, evaluations)
 }
 
-/// `b` is triggered (or the interval is one tolerance wide): find the first
-/// crossing in `[a, b]`, splitting until the guard is provably monotone.
-fn locate_first<const K: usize>(
-    aug: &Augmented<K>,
-    line: &GuardLine<K>,
-    a: End<'_, K>,
-    b: End<'_, K>,
-    exempt: bool,
+/// One sub-step's guard polynomial and what its search needs.
+struct Search<'a, const K: usize> {
+    aug: &'a Augmented<K>,
+    line: &'a GuardLine<K>,
+    start: End<'a, K>,
+    t1: f64,
+    len: f64,
+    p: [f64; TAYLOR_TERMS],
     tol: f64,
-    evaluations: &mut u64,
-) -> Found {
-    let guard = line.guard;
-    let len = b.t - a.t;
-    if !guard.is_triggered(line.value(b.z), false) {
-        return Found::Clear;
+    exempt: bool,
+}
+
+impl<const K: usize> Search<'_, K> {
+    /// The time at `u` (the sub-step's end exactly at `u = 1`).
+    fn time(&self, u: f64) -> f64 {
+        if u == 1.0 {
+            self.t1
+        } else {
+            self.start.t + u * self.len
+        }
     }
-    let (_, _, monotone) = line.shape(aug, &a, &b);
-    if monotone || len <= tol {
-        let (t0, z0) = (a.t, *a.z);
+
+    /// The first crossing on `[u0, u1]` of the guard with Bernstein
+    /// coefficients `b` there; `exempt`: `u0` is the mode start.
+    fn interval(
+        &self,
+        b: &Bernstein,
+        u0: f64,
+        u1: f64,
+        exempt: bool,
+        evaluations: &mut u64,
+    ) -> Found {
+        let guard = self.line.guard;
+        let width = self.time(u1) - self.time(u0);
+        *evaluations += 1;
+        if guard.is_triggered(b[DEGREE], false) {
+            if width <= self.tol || sign_changes(b) == 1 {
+                return Found::Crossing(self.locate(u0, u1, evaluations));
+            }
+        } else {
+            // The end is not triggered; with no negative coefficient p > 0
+            // inside, and the start is either exempt or was not triggered.
+            let clear = b[1..DEGREE].iter().all(|&x| x >= 0.0)
+                && (exempt || !guard.is_triggered(b[0], false));
+            if clear || width <= self.tol {
+                return Found::Clear;
+            }
+        }
+        let (left, right) = halves(b);
+        let mid = 0.5 * (u0 + u1);
+        if guard.is_triggered(left[DEGREE], false) {
+            return self.interval(&left, u0, mid, exempt, evaluations);
+        }
+        match self.interval(&left, u0, mid, exempt, evaluations) {
+            Found::Clear => self.interval(&right, mid, u1, false, evaluations),
+            hit => hit,
+        }
+    }
+
+    /// Refines the one crossing on `[u0, u1]` (triggered at `u1`) to a bracket.
+    fn locate(&self, u0: f64, u1: f64, evaluations: &mut u64) -> Bracket {
+        let guard = self.line.guard;
+        let (t0, len) = (self.start.t, self.len);
         // A guard with a closed form is refined on it, from coefficients
-        // taken here (at most one sub-step away, so their rounding stays
-        // local); others on the propagated state.
-        let form = ExpLinear::of(line, &z0, aug.tau);
-        let g = |s: f64| match form {
-            Some(f) => f.value(s - t0),
-            None => line.value(&aug.advance(&z0, s - t0)),
+        // taken at the sub-step's start (so their rounding stays local).
+        let form = ExpLinear::of(self.line, self.start.z, self.aug.tau);
+        let g = |t: f64| match form {
+            Some(f) => f.value(t - t0),
+            None => horner(&self.p, (t - t0) / len),
         };
-        let bracket = locate(a.t, b.t, tol, g, |s, v| {
-            guard.is_triggered(v, exempt && s == t0)
+        let (lo, hi) = (self.time(u0), self.time(u1));
+        let exempt = self.exempt;
+        let bracket = locate(lo, hi, self.tol, g, |t, v| {
+            guard.is_triggered(v, exempt && t == t0)
         });
         *evaluations += bracket.evaluations;
-        return Found::Crossing(bracket);
-    }
-    let mid_t = a.t + 0.5 * len;
-    let zm = aug.advance(a.z, mid_t - a.t);
-    let mid = End { t: mid_t, z: &zm };
-    *evaluations += 1;
-    if guard.is_triggered(line.value(&zm), false) {
-        return locate_first(aug, line, a, mid, exempt, tol, evaluations);
-    }
-    match first_crossing(aug, line, a, mid, exempt, tol, evaluations) {
-        Found::Clear => locate_first(aug, line, mid, b, false, tol, evaluations),
-        hit => hit,
+        bracket
     }
 }
 

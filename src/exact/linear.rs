@@ -8,20 +8,13 @@
 //! `M` is balanced (`B = D^-1 M D`, exact powers of two) so that its norm
 //! `L` is small, and the piece is walked in sub-steps of at most `1/L`,
 //! where `exp(B h)` has norm at most `e`.
-//!
-//! For the error bounds of root isolation the state is split into a
-//! quasi-static part `P w` (the forced response, `A P - P W = -F` solved in
-//! the least-squares sense, so that it exists in every degenerate case) and
-//! the rest `u = y - P w`, which obeys `u' = A u + R w` with the residual
-//! `R = A P - P W + F` (zero unless the forcing resonates with `A`). The
-//! stack's ringing lives in `u`; the drive's large offset in `P w`.
 
 use nalgebra::linalg::balancing::balance_parlett_reinsch;
 use nalgebra::{SMatrix, SVector};
 
 /// Terms of the Taylor series of `exp(B s) z` summed for `|B s| <= 1`: the
 /// 19th term is below 1/19! = 8e-18 of the first.
-const TAYLOR_TERMS: usize = 19;
+pub const TAYLOR_TERMS: usize = 19;
 
 /// A linear functional `c . z` of the augmented state (a guard).
 pub type Functional<const K: usize> = SVector<f64, K>;
@@ -42,10 +35,6 @@ pub struct Augmented<const K: usize> {
     /// `exp(B h 2^j)`, `j = 0, 1, ...` until `h 2^j` covers the piece, each
     /// from its own exponential (not by squaring, whose error compounds).
     pub powers: Vec<SMatrix<f64, K, K>>,
-    /// The quasi-static response `P` (balanced), as rows over `w`: `y_qs = P w`.
-    pub quasi_static: SMatrix<f64, K, 3>,
-    /// Infinity norm of the residual forcing `R` (balanced).
-    pub residual: f64,
     /// The piece's RC time constant (0: no exponential drive term).
     pub tau: f64,
 }
@@ -73,7 +62,6 @@ impl<const K: usize> Augmented<K> {
             let e = nalgebra::DMatrix::from_iterator(K, K, (m * span).iter().copied()).exp();
             powers.push(SMatrix::<f64, K, K>::from_iterator(e.iter().copied()));
         }
-        let (quasi_static, residual) = quasi_static_response(&m);
         Self {
             b: m,
             d,
@@ -81,21 +69,8 @@ impl<const K: usize> Augmented<K> {
             h,
             step,
             powers,
-            quasi_static,
-            residual,
             tau,
         }
-    }
-
-    /// `u = y - P w` of a balanced state, as a K-vector with a zero drive part.
-    pub fn ringing(&self, zt: &SVector<f64, K>) -> SVector<f64, K> {
-        let n = K - 3;
-        let w = SVector::<f64, 3>::new(zt[n], zt[n + 1], zt[n + 2]);
-        let mut u = zt - self.quasi_static * w;
-        for i in n..K {
-            u[i] = 0.0;
-        }
-        u
     }
 
     /// Balanced coordinates of an augmented state.
@@ -141,55 +116,4 @@ impl<const K: usize> Augmented<K> {
         }
         sum
     }
-}
-
-/// Least-squares solution `P` of `A P - P W = -F` for the balanced
-/// augmented matrix `[[A, F], [0, W]]`, returned as K rows (the drive rows
-/// zero), and the infinity norm of its residual `A P - P W + F`.
-fn quasi_static_response<const K: usize>(m: &SMatrix<f64, K, K>) -> (SMatrix<f64, K, 3>, f64) {
-    let n = K - 3;
-    // vec(A P - P W) = (I3 (x) A - W^T (x) I_n) vec(P), column-major vec.
-    let mut sys = nalgebra::DMatrix::<f64>::zeros(3 * n, 3 * n);
-    let mut rhs = nalgebra::DVector::<f64>::zeros(3 * n);
-    for j in 0..3 {
-        for i in 0..n {
-            let row = j * n + i;
-            rhs[row] = -m[(i, n + j)];
-            for k in 0..n {
-                sys[(row, j * n + k)] += m[(i, k)];
-            }
-            for l in 0..3 {
-                // (P W)_{ij} = sum_l P_{il} W_{lj}
-                sys[(row, l * n + i)] -= m[(n + l, n + j)];
-            }
-        }
-    }
-    let solution = sys
-        .clone()
-        .svd(true, true)
-        .solve(&rhs, 1e-12 * sys.amax().max(f64::MIN_POSITIVE));
-    let mut p = SMatrix::<f64, K, 3>::zeros();
-    if let Ok(x) = solution {
-        for j in 0..3 {
-            for i in 0..n {
-                p[(i, j)] = x[j * n + i];
-            }
-        }
-    }
-    let mut residual = 0.0f64;
-    for i in 0..n {
-        let mut row = 0.0;
-        for j in 0..3 {
-            let mut r = m[(i, n + j)];
-            for k in 0..n {
-                r += m[(i, k)] * p[(k, j)];
-            }
-            for l in 0..3 {
-                r -= p[(i, l)] * m[(n + l, n + j)];
-            }
-            row += r.abs();
-        }
-        residual = residual.max(row);
-    }
-    (p, residual)
 }

@@ -207,12 +207,16 @@ where
                 }
             }
             while t < piece.t1 {
-                engine.check_budget(t, mode, || state)?;
+                engine.check_budget(t, mode, || physical(model, aug, mode, piece, t, &zt))?;
                 // A whole sub-step by exp(B h) only where it fits; the rest of
                 // the piece by Taylor (t + (t1 - t) can fall an ulp short of t1,
                 // so the choice is made on the lengths, never on that sum).
                 let whole = aug.h < piece.t1 - t;
-                let t1 = if whole { t + aug.h } else { piece.t1 };
+                let (t1, len) = if whole {
+                    (t + aug.h, aug.h)
+                } else {
+                    (piece.t1, piece.t1 - t)
+                };
                 let next = if whole {
                     aug.step * zt
                 } else {
@@ -222,8 +226,9 @@ where
                 let mut found: Option<(Guard, Bracket)> = None;
                 for line in lines {
                     let mut evals = 0;
-                    let (a, b) = (End { t, z: &zt }, End { t: t1, z: &next });
-                    let hit = first_crossing(aug, line, a, b, t == mode_start, tol, &mut evals);
+                    let a = End { t, z: &zt };
+                    let hit =
+                        first_crossing(aug, line, a, t1, len, t == mode_start, tol, &mut evals);
                     engine.stats.guard_evaluations += evals;
                     engine.stats.isolation_evaluations += evals;
                     if let Found::Crossing(b) = hit
@@ -238,8 +243,9 @@ where
                     record(engine, model, aug, mode, piece, t, &zt, t1);
                     zt = next;
                     t = t1;
-                    state = physical(model, aug, mode, piece, t, &zt);
-                    if !state.is_finite() {
+                    // The physical state is only needed at the piece's end.
+                    if !zt.iter().all(|x| x.is_finite()) {
+                        let state = physical(model, aug, mode, piece, t, &zt);
                         return Err(SimError::NonFinite { t, mode, state });
                     }
                     continue;
@@ -260,6 +266,7 @@ where
                     }
                 }
             }
+            state = physical(model, aug, mode, piece, t, &zt);
             return Ok(PieceEnd {
                 mode,
                 state,
