@@ -97,6 +97,31 @@ impl Piece {
         (v, v_dot, v_ddot)
     }
 
+    /// Stack voltage `V` alone at `t`, bit for bit as [`Piece::voltage`]
+    /// gives it, but without the exponential where it cannot matter: for
+    /// `x = s/tau >= 38`, `exp(-x) < 2^-54` and `g = 1 - exp(-x)` rounds to
+    /// exactly 1, so `V` no longer depends on it (`V'` still would).
+    #[inline]
+    pub fn voltage_value(&self, t: f64) -> f64 {
+        let s = t - self.t0;
+        if self.tau == 0.0 {
+            return self.a + self.b * s;
+        }
+        let x = s * self.inv_tau;
+        if x >= SATURATED_X {
+            let lead = self.a - self.v0;
+            // The same operations as `voltage` with g = 1 (ramp_lag = x - 1).
+            return self.v0 + lead * 1.0 + self.b * self.tau * (x - 1.0);
+        }
+        self.voltage(t).0
+    }
+
+    /// Free elongation `xp` alone at `t`, as [`Piece::kinematics`] gives it.
+    #[inline]
+    pub fn elongation(&self, t: f64) -> f64 {
+        self.gain * self.voltage_value(t)
+    }
+
     /// Generator voltage `u(t)` on this piece.
     pub fn generator(&self, t: f64) -> f64 {
         self.a + self.b * (t - self.t0)
@@ -119,6 +144,10 @@ impl Piece {
         self.t0 + 40.0 * self.tau
     }
 }
+
+/// From this `x = s/tau` on, `1 - exp(-x)` is exactly 1 in f64:
+/// `exp(-38) = 3.1e-17` is well below `2^-54 = 5.6e-17`, half an ulp under 1.
+const SATURATED_X: f64 = 38.0;
 
 /// `x - (1 - exp(-x))`, the lag of an RC-filtered ramp in units of `tau`,
 /// without the cancellation of the direct form for small `x`.
@@ -353,6 +382,27 @@ mod tests {
         let (v, v_dot, _) = p.voltage(1.0);
         assert!((v / (7.0 * (1.0 - 1e-3)) - 1.0).abs() < 1e-15);
         assert!((v_dot / 7.0 - 1.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn voltage_value_is_voltage_bit_for_bit() {
+        // Both slopes and starts, on both sides of the saturation at 38 tau.
+        let d = Drive::new(&table1());
+        let mut p = d.first_piece();
+        for (a, b, v0) in [(150.0, -1.5e5, 0.0), (0.0, 1.5e5, 150.0), (7.0, 0.0, -3.0)] {
+            (p.a, p.b, p.v0) = (a, b, v0);
+            for i in 0..4000 {
+                let x = f64::from(i) * 0.0125;
+                for t in [p.t0 + x * p.tau, p.t0 + (x + 1e-9) * p.tau] {
+                    assert_eq!(
+                        p.voltage_value(t).to_bits(),
+                        p.voltage(t).0.to_bits(),
+                        "V at x = {x}"
+                    );
+                    assert_eq!(p.elongation(t).to_bits(), p.kinematics(t).xp.to_bits());
+                }
+            }
+        }
     }
 
     #[test]

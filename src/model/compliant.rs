@@ -80,12 +80,16 @@ impl Compliant {
     /// stack's length change `d = x2 - x1` and its rate `d' = v2 - v1`.
     #[inline]
     pub fn stack_force(&self, piece: &Piece, t: f64, d: f64, d_dot: f64) -> f64 {
-        let k = piece.kinematics(t);
-        let damper = match self.damping_form {
-            DampingForm::Relative => -self.cp * d_dot,
-            DampingForm::Elastic => self.cp * (k.xp_dot - d_dot),
+        // The relative damper needs xp alone, which skips the exponential
+        // once the RC transient has died out.
+        let (xp, damper) = match self.damping_form {
+            DampingForm::Relative => (piece.elongation(t), -self.cp * d_dot),
+            DampingForm::Elastic => {
+                let k = piece.kinematics(t);
+                (k.xp, self.cp * (k.xp_dot - d_dot))
+            }
         };
-        self.kp * (k.xp - d) + damper
+        self.kp * (xp - d) + damper
     }
 
     /// Non-friction force on the slider: `P - k3*x2 - c3*v2 - load - m2*g*sin(incline)`.
