@@ -319,6 +319,9 @@ const FAC_MAX: f64 = 6.0;
 const EXPO: f64 = 1.0 / 8.0;
 
 /// `sum_j w[j] k[j]` over the stages that `w` covers, skipping zero weights.
+/// Always inlined: with a constant row the loop unrolls and the zero tests
+/// fold away.
+#[inline(always)]
 fn combine<const N: usize>(w: &[f64], k: &[SVector<f64, N>]) -> SVector<f64, N> {
     let mut acc = SVector::zeros();
     for (&wj, kj) in w.iter().zip(k) {
@@ -428,11 +431,15 @@ impl<const N: usize> Integrator<N> for Dop853<N> {
                 f
             }
         };
-        for i in 1..STAGES {
-            let t = if C[i] == 1.0 { t1 } else { t0 + C[i] * h };
-            let y = y0 + combine(A[i], &k) * h;
-            k[i] = self.eval(sys, t, &y);
+        // Unrolled, so that each stage's row is a constant (see `combine`).
+        macro_rules! stages {
+            ($($i:literal)*) => {$(
+                let t = if C[$i] == 1.0 { t1 } else { t0 + C[$i] * h };
+                let y = y0 + combine(A[$i], &k) * h;
+                k[$i] = self.eval(sys, t, &y);
+            )*};
         }
+        stages!(1 2 3 4 5 6 7 8 9 10 11);
         let increment = combine(&B, &k);
         let y1 = y0 + increment * h;
         let e5 = combine(&ER, &k) * h;
@@ -450,11 +457,14 @@ impl<const N: usize> Integrator<N> for Dop853<N> {
 
             // Stage 13 (the next step's first) and the extra stages 14-16.
             k[STAGES] = self.eval(sys, t1, &y1);
-            for (j, row) in A_DENSE.iter().enumerate() {
-                let i = STAGES + 1 + j;
-                let y = y0 + combine(row, &k) * h;
-                k[i] = self.eval(sys, t0 + C[i] * h, &y);
+            macro_rules! extra_stages {
+                ($($j:literal)*) => {$(
+                    let i = STAGES + 1 + $j;
+                    let y = y0 + combine(A_DENSE[$j], &k) * h;
+                    k[i] = self.eval(sys, t0 + C[i] * h, &y);
+                )*};
             }
+            extra_stages!(0 1 2);
             let dy = y1 - y0;
             let bspl = k[0] * h - dy;
             self.rcont = [
