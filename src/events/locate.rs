@@ -99,6 +99,64 @@ pub fn locate(
     }
 }
 
+/// Like [`locate`], for a guard that gives its derivative with its value
+/// (`g(t) = (value, slope)`), from a first guess `start`: Newton's method
+/// converges in a few evaluations where Illinois needs a dozen. Safeguarded:
+/// a step that leaves the bracket, or a bracket that has not halved in three
+/// evaluations, is replaced by bisection. Once a Newton step is below half
+/// the tolerance, the next evaluation is half a tolerance past the iterate,
+/// on the root's side, to close the bracket.
+pub fn locate_newton(
+    mut lo: f64,
+    mut hi: f64,
+    tol: f64,
+    start: f64,
+    g: impl Fn(f64) -> (f64, f64),
+    triggered: impl Fn(f64, f64) -> bool,
+) -> Bracket {
+    let mut evaluations = 0;
+    let mut t = start;
+    let (mut halved_width, mut since_halved) = (hi - lo, 0);
+    for _ in 0..2100 {
+        if hi - lo <= tol {
+            break;
+        }
+        if !(t > lo && t < hi) || since_halved >= 3 {
+            t = lo + 0.5 * (hi - lo);
+            if t <= lo || t >= hi {
+                break;
+            }
+        }
+        let (value, slope) = g(t);
+        evaluations += 1;
+        if triggered(t, value) {
+            hi = t;
+        } else {
+            lo = t;
+        }
+        if hi - lo <= 0.5 * halved_width {
+            (halved_width, since_halved) = (hi - lo, 0);
+        } else {
+            since_halved += 1;
+        }
+        let next = t - value / slope;
+        t = if (next - t).abs() < 0.5 * tol {
+            if t == hi {
+                t - 0.5 * tol
+            } else {
+                t + 0.5 * tol
+            }
+        } else {
+            next
+        };
+    }
+    Bracket {
+        lo,
+        hi,
+        evaluations,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -113,6 +171,28 @@ mod tests {
             b.evaluations < 30,
             "Illinois should converge fast, took {}",
             b.evaluations
+        );
+    }
+
+    #[test]
+    fn newton_brackets_a_simple_root_in_few_evaluations() {
+        // cos has its root at pi/2; Newton from 1.2 converges quadratically.
+        let g = |t: f64| (t.cos(), -t.sin());
+        let b = locate_newton(1.0, 2.0, 1e-15, 1.2, g, |_, v| v < 0.0);
+        assert!(b.lo <= std::f64::consts::FRAC_PI_2 && std::f64::consts::FRAC_PI_2 <= b.hi);
+        assert!(b.hi - b.lo <= 1e-15);
+        assert!(b.evaluations <= 8, "took {}", b.evaluations);
+    }
+
+    #[test]
+    fn newton_falls_back_to_bisection_at_a_flat_root() {
+        // (t - 1.3)^3 has zero slope at its root: Newton only creeps there,
+        // and bisection must still close the bracket.
+        let g = |t: f64| ((t - 1.3).powi(3), 3.0 * (t - 1.3).powi(2));
+        let b = locate_newton(1.0, 2.0, 1e-12, 1.9, g, |_, v| v >= 0.0);
+        assert!(
+            b.lo <= 1.3 + 1e-15 && 1.3 - 1e-15 <= b.hi && b.hi - b.lo <= 1e-12,
+            "{b:?}"
         );
     }
 

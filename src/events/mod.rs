@@ -3,7 +3,7 @@
 
 mod locate;
 
-pub use locate::{Bracket, locate};
+pub use locate::{Bracket, locate, locate_newton};
 
 use serde::{Deserialize, Serialize};
 

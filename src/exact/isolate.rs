@@ -44,7 +44,7 @@
 use nalgebra::{SMatrix, SVector};
 
 use super::linear::{Augmented, TAYLOR_TERMS};
-use crate::events::{Bracket, Guard, locate};
+use crate::events::{Bracket, Guard, locate, locate_newton};
 
 /// Degree of a guard's polynomial on a sub-step.
 pub const DEGREE: usize = TAYLOR_TERMS - 1;
@@ -178,10 +178,15 @@ fn abs_sum(x: &[f64]) -> f64 {
     (acc[0] + acc[1]) + (acc[2] + acc[3])
 }
 
-/// Value of a polynomial (monomial coefficients) at `u`, by Horner.
+/// Value and derivative of a polynomial at `u`, by Horner.
 #[inline]
-fn horner(p: &[f64; TAYLOR_TERMS], u: f64) -> f64 {
-    p.iter().rev().fold(0.0, |acc, &c| acc * u + c)
+fn horner_with_slope(p: &[f64; TAYLOR_TERMS], u: f64) -> (f64, f64) {
+    let (mut v, mut dv) = (0.0, 0.0);
+    for &c in p.iter().rev() {
+        dv = dv * u + v;
+        v = v * u + c;
+    }
+    (v, dv)
 }
 
 /// Bernstein coefficients on `[0, 1]` of a polynomial given by monomial coefficients.
@@ -313,7 +318,7 @@ impl<const K: usize> Search<'_, K> {
         *evaluations += 1;
         if guard.is_triggered(b[DEGREE], false) {
             if width <= self.tol || sign_changes(b) == 1 {
-                return Found::Crossing(self.locate(u0, u1, evaluations));
+                return Found::Crossing(self.locate(b, u0, u1, evaluations));
             }
         } else {
             // The end is not triggered; with no negative coefficient p > 0
@@ -335,22 +340,32 @@ impl<const K: usize> Search<'_, K> {
         }
     }
 
-    /// Refines the one crossing on `[u0, u1]` (triggered at `u1`) to a bracket.
-    fn locate(&self, u0: f64, u1: f64, evaluations: &mut u64) -> Bracket {
+    /// Refines the one crossing on `[u0, u1]` (coefficients `b` there,
+    /// triggered at `u1`) to a bracket.
+    fn locate(&self, b: &Bernstein, u0: f64, u1: f64, evaluations: &mut u64) -> Bracket {
         let guard = self.line.guard;
         let (t0, len) = (self.start.t, self.len);
-        // A guard with a closed form is refined on it, from coefficients
-        // taken at the sub-step's start (so their rounding stays local).
-        let form = ExpLinear::of(self.line, self.start.z, self.aug.tau);
-        let g = |t: f64| match form {
-            Some(f) => f.value(t - t0),
-            None => horner(&self.p, (t - t0) / len),
-        };
         let (lo, hi) = (self.time(u0), self.time(u1));
         let exempt = self.exempt;
-        let bracket = locate(lo, hi, self.tol, g, |t, v| {
-            guard.is_triggered(v, exempt && t == t0)
-        });
+        let triggered = |t: f64, v: f64| guard.is_triggered(v, exempt && t == t0);
+        // A guard with a closed form is refined on it, from coefficients
+        // taken at the sub-step's start (so their rounding stays local).
+        let bracket = if let Some(form) = ExpLinear::of(self.line, self.start.z, self.aug.tau) {
+            locate(lo, hi, self.tol, |t| form.value(t - t0), triggered)
+        } else {
+            // Newton on the polynomial, from the chord through the interval's ends.
+            let (g0, g1) = (b[0], b[DEGREE]);
+            let chord = if g0 > g1 {
+                u0 + (u1 - u0) * g0 / (g0 - g1)
+            } else {
+                0.5 * (u0 + u1)
+            };
+            let g = |t: f64| {
+                let (v, dv) = horner_with_slope(&self.p, (t - t0) / len);
+                (v, dv / len)
+            };
+            locate_newton(lo, hi, self.tol, self.time(chord), g, triggered)
+        };
         *evaluations += bracket.evaluations;
         bracket
     }
