@@ -255,7 +255,19 @@ impl ExpLinear {
         }
     }
 
-    /// The first crossing on `[t, t + span]`, `s` measured from `t`.
+    /// The guard's value and slope at `s`, from one exponential.
+    #[inline]
+    pub fn value_slope(&self, s: f64) -> (f64, f64) {
+        if self.c == 0.0 {
+            (self.a + self.b * s, self.b)
+        } else {
+            let e = self.c * (-s / self.tau).exp();
+            (self.a + self.b * s + e, self.b - e / self.tau)
+        }
+    }
+
+    /// The first crossing on `[t, t + span]`, `s` measured from `t`, to a
+    /// bracket `tol` wide, with the monotone stretch it lies on.
     pub fn first_crossing(
         &self,
         guard: Guard,
@@ -264,7 +276,7 @@ impl ExpLinear {
         exempt: bool,
         tol: f64,
         evaluations: &mut u64,
-    ) -> Option<Bracket> {
+    ) -> Option<Crossing> {
         // g' = B - (C/tau) e^{-s/tau} vanishes where e^{-s/tau} = B tau / C.
         let ratio = if self.c != 0.0 {
             self.b * self.tau / self.c
@@ -285,15 +297,107 @@ impl ExpLinear {
         for end in ends {
             *evaluations += 1;
             if end > start && guard.is_triggered(self.value(end), false) {
-                let g = |time: f64| self.value(time - t);
-                let b = locate(t + start, t + end, tol, g, |time, v| {
-                    guard.is_triggered(v, exempt && time == t)
-                });
-                *evaluations += b.evaluations;
-                return Some(b);
+                let segment = (t + start, t + end);
+                let exempt_at = if exempt { t } else { f64::NAN };
+                let bracket = self.locate(guard, t, segment, None, exempt_at, tol, evaluations);
+                return Some(Crossing { segment, bracket });
             }
             start = end;
         }
         None
     }
+
+    /// The crossing on `segment` (times; `g` monotone there, its start not
+    /// triggered, its end triggered) to a bracket `tol` wide, by Newton's
+    /// method kept inside the bracket, `s` measured from `origin`. From
+    /// `start` if given; else from the end where Newton cannot overshoot
+    /// (`g` is convex or concave on the whole piece: the low end if convex,
+    /// the high end if concave), so that it closes in from one side. Once
+    /// its step is below the tolerance the other side is one probe away.
+    /// `exempt_at` is the mode start (NaN if none is in reach).
+    #[allow(clippy::too_many_arguments)]
+    pub fn locate(
+        &self,
+        guard: Guard,
+        origin: f64,
+        segment: (f64, f64),
+        start: Option<f64>,
+        exempt_at: f64,
+        tol: f64,
+        evaluations: &mut u64,
+    ) -> Bracket {
+        let (mut lo, mut hi) = segment;
+        let mut spent = 0u64;
+        let triggered = |time: f64, v: f64| guard.is_triggered(v, time == exempt_at);
+        let mut x = start.unwrap_or(if self.c > 0.0 { lo } else { hi });
+        let mut gap = tol / 16.0;
+        // Newton converges quadratically; the limit only guards against
+        // rounding noise near the root, bisection below finishes then.
+        for _ in 0..40 {
+            if hi - lo <= tol {
+                break;
+            }
+            spent += 1;
+            let (g, d) = self.value_slope(x - origin);
+            // The ends' sides are given (the caller's test); inner points are read.
+            let hit = x == hi || (x > lo && triggered(x, g));
+            if hit {
+                hi = x;
+            } else {
+                lo = x;
+            }
+            if hi - lo <= tol {
+                break;
+            }
+            let step = g / d;
+            let mut next = x - step;
+            if step.abs() <= 0.25 * tol {
+                // At the root to within a quarter tolerance: probe just
+                // across it, to the side not yet pinned down, at least an
+                // ulp away and further each time the probe falls short. The
+                // engine restarts at `hi`, so `hi` is kept close to the root.
+                next = if hit {
+                    next.min(x - gap).min(x.next_down())
+                } else {
+                    next.max(x + gap).max(x.next_up())
+                };
+                gap *= 2.0;
+            }
+            if !(next > lo && next < hi) {
+                next = lo + 0.5 * (hi - lo);
+            }
+            x = next;
+        }
+        // Bisection closes whatever Newton left open (NaN, rounding noise).
+        for _ in 0..2100 {
+            if hi - lo <= tol {
+                break;
+            }
+            let mid = lo + 0.5 * (hi - lo);
+            if mid <= lo || mid >= hi {
+                break;
+            }
+            spent += 1;
+            if triggered(mid, self.value(mid - origin)) {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        *evaluations += spent;
+        Bracket {
+            lo,
+            hi,
+            evaluations: spent,
+        }
+    }
+}
+
+/// A located closed-form crossing.
+#[derive(Debug, Clone, Copy)]
+pub struct Crossing {
+    /// The monotone stretch of the piece it lies on (times).
+    pub segment: (f64, f64),
+    /// The crossing, bracketed.
+    pub bracket: Bracket,
 }

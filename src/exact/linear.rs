@@ -23,6 +23,17 @@ use nalgebra::{SMatrix, SVector};
 /// 19th term is below 1/19! = 8e-18 of the first.
 const TAYLOR_TERMS: usize = 19;
 
+/// `1/19!`: the bound on that last term, relative to the state.
+const TAYLOR_TAIL: f64 = {
+    let mut p = 1.0;
+    let mut k = 2;
+    while k <= TAYLOR_TERMS {
+        p *= k as f64;
+        k += 1;
+    }
+    1.0 / p
+};
+
 /// A linear functional `c . z` of the augmented state (a guard).
 pub type Functional<const K: usize> = SVector<f64, K>;
 
@@ -129,6 +140,27 @@ impl<const K: usize> Augmented<K> {
             }
         }
         z
+    }
+
+    /// `exp(B s) zt` for `|s| <= h`, either sign, by its Taylor series cut
+    /// where the terms' bound `|B s|^k / k!` falls below what
+    /// [`Augmented::advance`]'s last term bounds at `|B s| = 1`: for a
+    /// short `s` (a crossing refined near a state already at hand) a few
+    /// terms do.
+    pub fn advance_short(&self, zt: &SVector<f64, K>, s: f64) -> SVector<f64, K> {
+        let r = self.norm * s.abs();
+        let mut bound = 1.0;
+        let mut term = *zt;
+        let mut sum = *zt;
+        for k in 1..TAYLOR_TERMS {
+            bound *= r / k as f64;
+            if bound < TAYLOR_TAIL {
+                break;
+            }
+            term = self.b * term * (s / k as f64);
+            sum += term;
+        }
+        sum
     }
 
     /// `exp(B s) zt` for `0 <= s <= h` (then `|B s| <= 1`), by its Taylor series.

@@ -8,7 +8,6 @@
 pub mod isolate;
 pub mod linear;
 
-use std::collections::HashMap;
 use std::rc::Rc;
 
 use nalgebra::{SMatrix, SVector};
@@ -63,7 +62,8 @@ pub fn drive_block<const K: usize>(m: &mut SMatrix<f64, K, K>, piece: &Piece) {
 pub struct Exact<const K: usize> {
     /// Per (mode, segment of the period): the propagator and the guards,
     /// the same in every period.
-    cache: HashMap<(Mode, usize), Rc<ModePiece<K>>>,
+    /// Indexed by [`cache_slot`]: a lookup per mode start, so no hashing.
+    cache: Vec<Option<Rc<ModePiece<K>>>>,
     evaluations: u64,
 }
 
@@ -72,13 +72,26 @@ pub struct Exact<const K: usize> {
 struct ModePiece<const K: usize> {
     aug: Augmented<K>,
     lines: Vec<GuardLine<K>>,
+    /// Whether every guard is an [`ExpLinear`] (a property of the
+    /// functionals, not of the state).
+    closed: bool,
+}
+
+/// The cache index of (mode, segment).
+fn cache_slot(mode: Mode, segment: usize) -> usize {
+    let m = match mode {
+        Mode::Stick => 0,
+        Mode::SlipForward => 1,
+        Mode::SlipBackward => 2,
+    };
+    3 * segment + m
 }
 
 impl<const K: usize> Exact<K> {
     /// A fresh stepper.
     pub fn new() -> Self {
         Self {
-            cache: HashMap::new(),
+            cache: Vec::new(),
             evaluations: 0,
         }
     }
@@ -115,47 +128,47 @@ where
         let mut t = piece.t0;
         let mut mode_start = t;
         'modes: loop {
-            let cached = Rc::clone(
-                engine
-                    .stepper
-                    .cache
-                    .entry((mode, piece.segment))
-                    .or_insert_with(|| {
-                        let aug = Augmented::new(
-                            model.augmented_matrix(mode, piece),
-                            piece.t1 - piece.t0,
-                            piece.tau,
-                        );
-                        let lines = Guard::of_mode(mode)
-                            .iter()
-                            .map(|&g| {
-                                GuardLine::new(
-                                    g,
-                                    aug.balance_functional(&guard_functional(
-                                        model, g, mode, piece,
-                                    )),
-                                    &aug,
-                                )
-                            })
-                            .collect();
-                        Rc::new(ModePiece { aug, lines })
-                    }),
-            );
+            let slot = cache_slot(mode, piece.segment);
+            if engine.stepper.cache.len() <= slot {
+                engine.stepper.cache.resize(slot + 1, None);
+            }
+            let cached = Rc::clone(engine.stepper.cache[slot].get_or_insert_with(|| {
+                let aug = Augmented::new(
+                    model.augmented_matrix(mode, piece),
+                    piece.t1 - piece.t0,
+                    piece.tau,
+                );
+                let lines = Guard::of_mode(mode)
+                    .iter()
+                    .map(|&g| {
+                        GuardLine::new(
+                            g,
+                            aug.balance_functional(&guard_functional(model, g, mode, piece)),
+                            &aug,
+                        )
+                    })
+                    .collect::<Vec<_>>();
+                let zero = SVector::<f64, K>::zeros();
+                let closed = lines
+                    .iter()
+                    .all(|l| ExpLinear::of(l, &zero, piece.tau).is_some());
+                Rc::new(ModePiece { aug, lines, closed })
+            }));
             let (aug, lines) = (&cached.aug, &cached.lines);
             let mut zt = aug.balance(&augment(model, mode, piece, t, &state));
-            let closed: Option<Vec<ExpLinear>> = lines
-                .iter()
-                .map(|l| ExpLinear::of(l, &zt, piece.tau))
-                .collect();
-            if let Some(forms) = closed {
-                // Every guard has a closed form: prove the piece clear up to
-                // just before the first crossing at once, carry the state
-                // there, and leave the crossing itself to the sub-step
-                // isolation below, on the propagated state (the closed form's
-                // coefficients carry their own rounding).
+            if cached.closed {
+                // Every guard has a closed form on the rest of the piece:
+                // locate the first crossing on it directly, then refine it on
+                // coefficients re-taken from the state carried there in one
+                // jump (the mode start's carry the rounding of terms that
+                // have long cancelled, ~1e-13 of a late event's time).
                 let tol = engine.event_tolerance(piece.t1);
-                let mut first: Option<f64> = None;
-                for (line, form) in lines.iter().zip(&forms) {
+                let exempt_at = mode_start;
+                let mut found: Option<(Guard, Bracket, f64, SVector<f64, K>)> = None;
+                for line in lines {
+                    let Some(form) = ExpLinear::of(line, &zt, piece.tau) else {
+                        continue;
+                    };
                     let mut evals = 0;
                     let hit = form.first_crossing(
                         line.guard,
@@ -165,45 +178,79 @@ where
                         tol,
                         &mut evals,
                     );
-                    engine.stats.guard_evaluations += evals;
-                    engine.stats.isolation_evaluations += evals;
-                    if let Some(b) = hit {
-                        first = Some(first.map_or(b.lo, |f: f64| f.min(b.lo)));
-                    }
-                }
-                // A margin far beyond the closed form's rounding.
-                let margin = 1e-6 * (piece.t1 - piece.t0);
-                let stop = first.map_or(piece.t1, |lo| (lo - margin).max(t));
-                if stop > t {
-                    // One jump to just before the crossing; an observer sees
-                    // the way there in sub-steps, each taken from the jump's
-                    // start, so watching does not change the run.
-                    engine.check_budget(t, mode, || state)?;
-                    if engine.observer.is_recording() {
-                        let (start, z0) = (t, zt);
-                        let mut a = t;
-                        while a < stop {
-                            let b = (a + aug.h).min(stop);
-                            let za = aug.advance_far(&z0, a - start);
-                            record(engine, model, aug, mode, piece, a, &za, b);
-                            a = b;
+                    if let Some(rough) = hit {
+                        let near = rough.bracket.hi;
+                        let zn = aug.advance_far(&zt, near - t);
+                        if let Some(local) = ExpLinear::of(line, &zn, piece.tau) {
+                            let b = local.locate(
+                                line.guard,
+                                near,
+                                rough.segment,
+                                Some(near),
+                                exempt_at,
+                                engine.event_tolerance(near),
+                                &mut evals,
+                            );
+                            if found.is_none_or(|(_, earlier, _, _)| b.hi < earlier.hi) {
+                                found = Some((line.guard, b, near, zn));
+                            }
                         }
                     }
-                    zt = aug.advance_far(&zt, stop - t);
-                    engine.stepper.evaluations += 1;
-                    engine.stats.steps_accepted += 1;
-                    t = stop;
+                    engine.stats.guard_evaluations += evals;
+                    engine.stats.isolation_evaluations += evals;
                 }
-                state = physical(model, aug, mode, piece, t, &zt);
-                if !state.is_finite() {
-                    return Err(SimError::NonFinite { t, mode, state });
+                engine.check_budget(t, mode, || state)?;
+                let te = match found {
+                    Some((_, b, _, _)) if piece.t1 - b.hi > engine.event_tolerance(piece.t1) => {
+                        b.hi
+                    }
+                    _ => piece.t1,
+                };
+                if engine.observer.is_recording() {
+                    // An observer sees the way in sub-steps, each taken from
+                    // the jump's start, so watching does not change the run.
+                    let mut a = t;
+                    while a < te {
+                        let b = (a + aug.h).min(te);
+                        let za = aug.advance_far(&zt, a - t);
+                        record(engine, model, aug, mode, piece, a, &za, b);
+                        a = b;
+                    }
                 }
-                if first.is_none() {
+                zt = match found {
+                    // The event is within a few tolerances of the refinement's
+                    // state (the piece's end within one more).
+                    Some((_, _, near, zn)) if (te - near).abs() <= aug.h => {
+                        aug.advance_short(&zn, te - near)
+                    }
+                    _ => aug.advance_far(&zt, te - t),
+                };
+                engine.stepper.evaluations += 1;
+                engine.stats.steps_accepted += 1;
+                let at_te = physical(model, aug, mode, piece, te, &zt);
+                if !at_te.is_finite() {
+                    return Err(SimError::NonFinite {
+                        t: te,
+                        mode,
+                        state: at_te,
+                    });
+                }
+                let Some((guard, ..)) = found else {
                     return Ok(PieceEnd {
                         mode,
-                        state,
+                        state: at_te,
                         pending_from: None,
                     });
+                };
+                match engine.cross(zeno, piece, mode, guard, te, at_te)? {
+                    Crossed::AtPieceEnd(end) => return Ok(end),
+                    Crossed::Continue { mode: m, state: s } => {
+                        mode = m;
+                        state = s;
+                        t = te;
+                        mode_start = te;
+                        continue 'modes;
+                    }
                 }
             }
             while t < piece.t1 {
