@@ -225,6 +225,8 @@ pub struct ExpLinear {
     b: f64,
     c: f64,
     tau: f64,
+    /// `1/tau` (0 if `tau = 0`, where `c = 0`): a product per evaluation, not a quotient.
+    inv_tau: f64,
 }
 
 impl ExpLinear {
@@ -242,6 +244,7 @@ impl ExpLinear {
             b,
             c,
             tau,
+            inv_tau: if tau > 0.0 { 1.0 / tau } else { 0.0 },
         })
     }
 
@@ -261,22 +264,21 @@ impl ExpLinear {
         if self.c == 0.0 {
             (self.a + self.b * s, self.b)
         } else {
-            let e = self.c * (-s / self.tau).exp();
-            (self.a + self.b * s + e, self.b - e / self.tau)
+            let e = self.c * (-s * self.inv_tau).exp();
+            (self.a + self.b * s + e, self.b - e * self.inv_tau)
         }
     }
 
-    /// The first crossing on `[t, t + span]`, `s` measured from `t`, to a
-    /// bracket `tol` wide, with the monotone stretch it lies on.
-    pub fn first_crossing(
+    /// The monotone stretch of `[t, t + span]` (times, `s` measured from
+    /// `t`) that holds the first crossing, if there is one: its start is not
+    /// triggered, its end is.
+    pub fn crossing_stretch(
         &self,
         guard: Guard,
         t: f64,
         span: f64,
-        exempt: bool,
-        tol: f64,
         evaluations: &mut u64,
-    ) -> Option<Crossing> {
+    ) -> Option<(f64, f64)> {
         // g' = B - (C/tau) e^{-s/tau} vanishes where e^{-s/tau} = B tau / C.
         let ratio = if self.c != 0.0 {
             self.b * self.tau / self.c
@@ -296,24 +298,86 @@ impl ExpLinear {
         let mut start = 0.0;
         for end in ends {
             *evaluations += 1;
-            if end > start && guard.is_triggered(self.value(end), false) {
-                let segment = (t + start, t + end);
-                let exempt_at = if exempt { t } else { f64::NAN };
-                let bracket = self.locate(guard, t, segment, None, exempt_at, tol, evaluations);
-                return Some(Crossing { segment, bracket });
+            if end > start && guard.is_triggered(self.value_slope(end).0, false) {
+                return Some((t + start, t + end));
             }
             start = end;
         }
         None
     }
 
+    /// Newton's estimate of the crossing on `segment` (times, as for
+    /// [`ExpLinear::locate`]), `s` measured from `origin`, to about `tol`,
+    /// for a refinement to start from: no bracket is closed.
+    ///
+    /// With `L = A + B s` and `E = C e^{-s/tau}`, the root solves both
+    /// `g = L + E = 0` and `phi = ln(E / -L) = 0`; both are convex or both
+    /// concave alike, so Newton on either, started on the side from which it
+    /// cannot overshoot, stays there, and each step takes the longer of the
+    /// two. On `g` alone a root where `E` still dominates takes a step of
+    /// only about `tau` per iteration; on `phi` alone one where `L`
+    /// dominates does. The start is where `L` vanishes if that is inside:
+    /// there `g = E` has the sign of `g''`, which puts it on that side.
+    pub fn estimate(
+        &self,
+        origin: f64,
+        segment: (f64, f64),
+        tol: f64,
+        evaluations: &mut u64,
+    ) -> f64 {
+        let (mut lo, mut hi) = (segment.0 - origin, segment.1 - origin);
+        let lin = -self.a / self.b;
+        let mut x = if lin > lo && lin < hi {
+            lin
+        } else if self.c > 0.0 {
+            lo
+        } else {
+            hi
+        };
+        for _ in 0..60 {
+            *evaluations += 1;
+            let l = self.a + self.b * x;
+            let e = if self.c == 0.0 {
+                0.0
+            } else {
+                self.c * (-x * self.inv_tau).exp()
+            };
+            let (g, d) = (l + e, self.b - e * self.inv_tau);
+            // g falls through the stretch: positive before the root.
+            if g > 0.0 {
+                lo = x;
+            } else {
+                hi = x;
+            }
+            let mut next = x - g / d;
+            if e * l < 0.0 {
+                let log_step = (e / -l).ln() / (-self.inv_tau - self.b / l);
+                let other = x - log_step;
+                if (other - x) * (next - x) > 0.0 && (other - x).abs() > (next - x).abs() {
+                    next = other;
+                }
+            }
+            let inside = next >= lo && next <= hi;
+            if inside && (next - x).abs() <= tol {
+                return origin + next;
+            }
+            x = if inside && next != x {
+                next
+            } else {
+                lo + 0.5 * (hi - lo)
+            };
+            if hi - lo <= tol {
+                break;
+            }
+        }
+        origin + x
+    }
+
     /// The crossing on `segment` (times; `g` monotone there, its start not
     /// triggered, its end triggered) to a bracket `tol` wide, by Newton's
-    /// method kept inside the bracket, `s` measured from `origin`. From
-    /// `start` if given; else from the end where Newton cannot overshoot
-    /// (`g` is convex or concave on the whole piece: the low end if convex,
-    /// the high end if concave), so that it closes in from one side. Once
-    /// its step is below the tolerance the other side is one probe away.
+    /// method kept inside the bracket, `s` measured from `origin`, from
+    /// `start` (an [`ExpLinear::estimate`]). Once its step is below the
+    /// tolerance the other side is one probe away.
     /// `exempt_at` is the mode start (NaN if none is in reach).
     #[allow(clippy::too_many_arguments)]
     pub fn locate(
@@ -321,7 +385,7 @@ impl ExpLinear {
         guard: Guard,
         origin: f64,
         segment: (f64, f64),
-        start: Option<f64>,
+        start: f64,
         exempt_at: f64,
         tol: f64,
         evaluations: &mut u64,
@@ -329,7 +393,7 @@ impl ExpLinear {
         let (mut lo, mut hi) = segment;
         let mut spent = 0u64;
         let triggered = |time: f64, v: f64| guard.is_triggered(v, time == exempt_at);
-        let mut x = start.unwrap_or(if self.c > 0.0 { lo } else { hi });
+        let mut x = start;
         let mut gap = tol / 16.0;
         // Newton converges quadratically; the limit only guards against
         // rounding noise near the root, bisection below finishes then.
@@ -378,7 +442,7 @@ impl ExpLinear {
                 break;
             }
             spent += 1;
-            if triggered(mid, self.value(mid - origin)) {
+            if triggered(mid, self.value_slope(mid - origin).0) {
                 hi = mid;
             } else {
                 lo = mid;
@@ -391,13 +455,4 @@ impl ExpLinear {
             evaluations: spent,
         }
     }
-}
-
-/// A located closed-form crossing.
-#[derive(Debug, Clone, Copy)]
-pub struct Crossing {
-    /// The monotone stretch of the piece it lies on (times).
-    pub segment: (f64, f64),
-    /// The crossing, bracketed.
-    pub bracket: Bracket,
 }

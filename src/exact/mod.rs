@@ -170,23 +170,16 @@ where
                         continue;
                     };
                     let mut evals = 0;
-                    let hit = form.first_crossing(
-                        line.guard,
-                        t,
-                        piece.t1 - t,
-                        t == mode_start,
-                        tol,
-                        &mut evals,
-                    );
-                    if let Some(rough) = hit {
-                        let near = rough.bracket.hi;
+                    let hit = form.crossing_stretch(line.guard, t, piece.t1 - t, &mut evals);
+                    if let Some(segment) = hit {
+                        let near = form.estimate(t, segment, tol, &mut evals);
                         let zn = aug.advance_far(&zt, near - t);
                         if let Some(local) = ExpLinear::of(line, &zn, piece.tau) {
                             let b = local.locate(
                                 line.guard,
                                 near,
-                                rough.segment,
-                                Some(near),
+                                segment,
+                                near,
                                 exempt_at,
                                 engine.event_tolerance(near),
                                 &mut evals,
