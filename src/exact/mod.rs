@@ -75,6 +75,9 @@ struct ModePiece<const K: usize> {
     /// Whether every guard is an [`ExpLinear`] (a property of the
     /// functionals, not of the state).
     closed: bool,
+    /// Whether the state rows of `B` are zero (a held slider): then every
+    /// power of `B` has zero state rows, and `exp(B s)` leaves `y` as it is.
+    still: bool,
 }
 
 /// The cache index of (mode, segment).
@@ -152,7 +155,13 @@ where
                 let closed = lines
                     .iter()
                     .all(|l| ExpLinear::of(l, &zero, piece.tau).is_some());
-                Rc::new(ModePiece { aug, lines, closed })
+                let still = (0..N).all(|i| aug.b.row(i).iter().all(|&x| x == 0.0));
+                Rc::new(ModePiece {
+                    aug,
+                    lines,
+                    closed,
+                    still,
+                })
             }));
             let (aug, lines) = (&cached.aug, &cached.lines);
             let mut zt = aug.balance(&augment(model, mode, piece, t, &state));
@@ -216,6 +225,9 @@ where
                     Some((_, _, near, zn)) if (te - near).abs() <= aug.h => {
                         aug.advance_short(&zn, te - near)
                     }
+                    // Only `y` is read at the piece's end (the drive terms are
+                    // taken afresh at the next mode start).
+                    None if cached.still => zt,
                     _ => aug.advance_far(&zt, te - t),
                 };
                 engine.stepper.evaluations += 1;
