@@ -279,6 +279,35 @@ impl ExpLinear {
         span: f64,
         evaluations: &mut u64,
     ) -> Option<(f64, f64)> {
+        *evaluations += 1;
+        let (l_end, e_end) = self.parts(span);
+        let (g_end, d_end) = (l_end + e_end, self.b - e_end * self.inv_tau);
+        let hit_end = guard.is_triggered(g_end, false);
+        // Most stretches are settled without the extremum's logarithm.
+        if self.c > 0.0 {
+            // Convex: g' rises, so g falls all the way if it still falls at the end.
+            if d_end <= 0.0 {
+                return hit_end.then_some((t, t + span));
+            }
+            if !hit_end {
+                // g >= A + min(0, B span) + C e^{-span/tau} on the stretch.
+                let low = self.a + (self.b * span).min(0.0) + e_end;
+                let scale = self.a.abs() + (self.b * span).abs() + self.c;
+                if low > 4.0 * f64::EPSILON * scale {
+                    return None;
+                }
+            }
+        } else {
+            // Concave or linear: the least value is at an end, and the mode
+            // start is not triggered (or exempt).
+            if !hit_end {
+                return None;
+            }
+            if self.b - self.c * self.inv_tau <= 0.0 {
+                // g' falls and already falls at the start.
+                return Some((t, t + span));
+            }
+        }
         // g' = B - (C/tau) e^{-s/tau} vanishes where e^{-s/tau} = B tau / C.
         let ratio = if self.c != 0.0 {
             self.b * self.tau / self.c
@@ -290,20 +319,25 @@ impl ExpLinear {
         } else {
             f64::INFINITY
         };
-        let ends = if extremum < span {
-            [extremum, span]
-        } else {
-            [span, span]
-        };
-        let mut start = 0.0;
-        for end in ends {
+        if extremum < span {
             *evaluations += 1;
-            if end > start && guard.is_triggered(self.value_slope(end).0, false) {
-                return Some((t + start, t + end));
+            if guard.is_triggered(self.value_slope(extremum).0, false) {
+                return Some((t, t + extremum));
             }
-            start = end;
+            return hit_end.then_some((t + extremum, t + span));
         }
-        None
+        hit_end.then_some((t, t + span))
+    }
+
+    /// The linear part `A + B s` and the exponential part `C e^{-s/tau}` at `s`.
+    #[inline]
+    fn parts(&self, s: f64) -> (f64, f64) {
+        let e = if self.c == 0.0 {
+            0.0
+        } else {
+            self.c * (-s * self.inv_tau).exp()
+        };
+        (self.a + self.b * s, e)
     }
 
     /// Newton's estimate of the crossing on `segment` (times, as for
@@ -336,12 +370,7 @@ impl ExpLinear {
         };
         for _ in 0..60 {
             *evaluations += 1;
-            let l = self.a + self.b * x;
-            let e = if self.c == 0.0 {
-                0.0
-            } else {
-                self.c * (-x * self.inv_tau).exp()
-            };
+            let (l, e) = self.parts(x);
             let (g, d) = (l + e, self.b - e * self.inv_tau);
             // g falls through the stretch: positive before the root.
             if g > 0.0 {
@@ -350,7 +379,8 @@ impl ExpLinear {
                 hi = x;
             }
             let mut next = x - g / d;
-            if e * l < 0.0 {
+            // The logarithm pays only where E steers the slope.
+            if e * l < 0.0 && (e * self.inv_tau).abs() > self.b.abs() {
                 let log_step = (e / -l).ln() / (-self.inv_tau - self.b / l);
                 let other = x - log_step;
                 if (other - x) * (next - x) > 0.0 && (other - x).abs() > (next - x).abs() {
