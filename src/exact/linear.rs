@@ -175,6 +175,63 @@ impl<const K: usize> Augmented<K> {
     }
 }
 
+/// The Taylor series of `exp(B s) z` with the matrices `B^k / k!` at hand,
+/// so that its terms `s^k (B^k / k!) z` are independent products rather
+/// than a chain of them, each waiting for the one before
+/// ([`Augmented::advance`]): the same sum, rounded differently.
+#[derive(Debug, Clone)]
+pub struct Taylor<const K: usize> {
+    /// `B^k / k!`, `k = 1, 2, ...`.
+    scaled_powers: Vec<SMatrix<f64, K, K>>,
+}
+
+impl<const K: usize> Taylor<K> {
+    /// The series of `aug`'s `B`.
+    pub fn of(aug: &Augmented<K>) -> Self {
+        let mut m = aug.b;
+        let mut scaled_powers = vec![m];
+        for k in 2..TAYLOR_TERMS {
+            m = aug.b * m / k as f64;
+            scaled_powers.push(m);
+        }
+        Self { scaled_powers }
+    }
+
+    /// [`Augmented::advance_far`] with this series for the rest.
+    pub fn advance_far(&self, aug: &Augmented<K>, zt: &SVector<f64, K>, s: f64) -> SVector<f64, K> {
+        let whole = (s / aug.h).floor();
+        if whole < 1.0 {
+            return self.advance(aug, zt, s);
+        }
+        let n = whole as u64;
+        let mut z = self.advance(aug, zt, s - whole * aug.h);
+        for (j, power) in aug.powers.iter().enumerate() {
+            if n >> j & 1 == 1 {
+                z = power * z;
+            }
+        }
+        z
+    }
+
+    /// `exp(B s) zt` for `|s| <= h`, either sign, to the terms that matter
+    /// (as [`Augmented::advance_short`] cuts them).
+    pub fn advance(&self, aug: &Augmented<K>, zt: &SVector<f64, K>, s: f64) -> SVector<f64, K> {
+        let r = aug.norm * s.abs();
+        let mut bound = 1.0;
+        let mut power = 1.0;
+        let mut sum = *zt;
+        for (k, m) in self.scaled_powers.iter().enumerate() {
+            bound *= r / (k + 1) as f64;
+            if bound < TAYLOR_TAIL {
+                break;
+            }
+            power *= s;
+            sum += m * zt * power;
+        }
+        sum
+    }
+}
+
 /// Least-squares solution `P` of `A P - P W = -F` for the balanced
 /// augmented matrix `[[A, F], [0, W]]`, returned as K rows (the drive rows
 /// zero), and the infinity norm of its residual `A P - P W + F`.
