@@ -183,7 +183,13 @@ impl<const K: usize> Augmented<K> {
 pub struct Taylor<const K: usize> {
     /// `B^k / k!`, `k = 1, 2, ...`.
     scaled_powers: Vec<SMatrix<f64, K, K>>,
+    /// `exp(B h / 2^(FINE - j))`, `j = 0..FINE`, each its own exponential:
+    /// a jump's rest is then at most `h / 2^(FINE + 1)` long, a few terms.
+    fine: [SMatrix<f64, K, K>; FINE],
 }
+
+/// Levels of sub-step fractions in [`Taylor`].
+const FINE: usize = 3;
 
 impl<const K: usize> Taylor<K> {
     /// The series of `aug`'s `B`.
@@ -194,18 +200,28 @@ impl<const K: usize> Taylor<K> {
             m = aug.b * m / k as f64;
             scaled_powers.push(m);
         }
-        Self { scaled_powers }
+        let fine = std::array::from_fn(|j| {
+            let span = aug.h / (1u32 << (FINE - j)) as f64;
+            let e = nalgebra::DMatrix::from_iterator(K, K, (aug.b * span).iter().copied()).exp();
+            SMatrix::<f64, K, K>::from_iterator(e.iter().copied())
+        });
+        Self {
+            scaled_powers,
+            fine,
+        }
     }
 
     /// [`Augmented::advance_far`] with this series for the rest.
+    /// The rest is the nearest multiple of `h / 2^FINE` away, either side.
     pub fn advance_far(&self, aug: &Augmented<K>, zt: &SVector<f64, K>, s: f64) -> SVector<f64, K> {
-        let whole = (s / aug.h).floor();
+        let grain = aug.h / (1u32 << FINE) as f64;
+        let whole = (s / grain).round();
         if whole < 1.0 {
             return self.advance(aug, zt, s);
         }
         let n = whole as u64;
-        let mut z = self.advance(aug, zt, s - whole * aug.h);
-        for (j, power) in aug.powers.iter().enumerate() {
+        let mut z = self.advance(aug, zt, s - whole * grain);
+        for (j, power) in self.fine.iter().chain(&aug.powers).enumerate() {
             if n >> j & 1 == 1 {
                 z = power * z;
             }
