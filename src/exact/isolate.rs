@@ -389,7 +389,8 @@ impl ExpLinear {
             }
             let inside = next >= lo && next <= hi;
             if inside && (next - x).abs() <= tol {
-                return origin + next;
+                // Within the stretch in time too (`origin + s` rounds).
+                return (origin + next).clamp(segment.0, segment.1);
             }
             x = if inside && next != x {
                 next
@@ -400,7 +401,7 @@ impl ExpLinear {
                 break;
             }
         }
-        origin + x
+        (origin + x).clamp(segment.0, segment.1)
     }
 
     /// The crossing on `segment` (times; `g` monotone there, its start not
