@@ -142,27 +142,6 @@ impl<const K: usize> Augmented<K> {
         z
     }
 
-    /// `exp(B s) zt` for `|s| <= h`, either sign, by its Taylor series cut
-    /// where the terms' bound `|B s|^k / k!` falls below what
-    /// [`Augmented::advance`]'s last term bounds at `|B s| = 1`: for a
-    /// short `s` (a crossing refined near a state already at hand) a few
-    /// terms do.
-    pub fn advance_short(&self, zt: &SVector<f64, K>, s: f64) -> SVector<f64, K> {
-        let r = self.norm * s.abs();
-        let mut bound = 1.0;
-        let mut term = *zt;
-        let mut sum = *zt;
-        for k in 1..TAYLOR_TERMS {
-            bound *= r / k as f64;
-            if bound < TAYLOR_TAIL {
-                break;
-            }
-            term = self.b * term * (s / k as f64);
-            sum += term;
-        }
-        sum
-    }
-
     /// `exp(B s) zt` for `0 <= s <= h` (then `|B s| <= 1`), by its Taylor series.
     pub fn advance(&self, zt: &SVector<f64, K>, s: f64) -> SVector<f64, K> {
         let mut term = *zt;
@@ -229,8 +208,9 @@ impl<const K: usize> Taylor<K> {
         z
     }
 
-    /// `exp(B s) zt` for `|s| <= h`, either sign, to the terms that matter
-    /// (as [`Augmented::advance_short`] cuts them).
+    /// `exp(B s) zt` for `|s| <= h`, either sign, cut where the terms'
+    /// bound `|B s|^k / k!` falls below what [`Augmented::advance`]'s last
+    /// term bounds at `|B s| = 1`: a short `s` needs only a few terms.
     pub fn advance(&self, aug: &Augmented<K>, zt: &SVector<f64, K>, s: f64) -> SVector<f64, K> {
         let r = aug.norm * s.abs();
         let mut bound = 1.0;
