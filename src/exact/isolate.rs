@@ -383,6 +383,8 @@ pub struct ExpLinear {
     b: f64,
     c: f64,
     tau: f64,
+    /// `1/tau` (0 if `tau = 0`, where `c = 0`): a product per evaluation, not a quotient.
+    inv_tau: f64,
 }
 
 impl ExpLinear {
@@ -400,6 +402,7 @@ impl ExpLinear {
             b,
             c,
             tau,
+            inv_tau: if tau > 0.0 { 1.0 / tau } else { 0.0 },
         })
     }
 
@@ -413,16 +416,56 @@ impl ExpLinear {
         }
     }
 
-    /// The first crossing on `[t, t + span]`, `s` measured from `t`.
-    pub fn first_crossing(
+    /// The guard's value and slope at `s`, from one exponential.
+    #[inline]
+    pub fn value_slope(&self, s: f64) -> (f64, f64) {
+        if self.c == 0.0 {
+            (self.a + self.b * s, self.b)
+        } else {
+            let e = self.c * (-s * self.inv_tau).exp();
+            (self.a + self.b * s + e, self.b - e * self.inv_tau)
+        }
+    }
+
+    /// The monotone stretch of `[t, t + span]` (times, `s` measured from
+    /// `t`) that holds the first crossing, if there is one: its start is not
+    /// triggered, its end is.
+    pub fn crossing_stretch(
         &self,
         guard: Guard,
         t: f64,
         span: f64,
-        exempt: bool,
-        tol: f64,
         evaluations: &mut u64,
-    ) -> Option<Bracket> {
+    ) -> Option<(f64, f64)> {
+        *evaluations += 1;
+        let (l_end, e_end) = self.parts(span);
+        let (g_end, d_end) = (l_end + e_end, self.b - e_end * self.inv_tau);
+        let hit_end = guard.is_triggered(g_end, false);
+        // Most stretches are settled without the extremum's logarithm.
+        if self.c > 0.0 {
+            // Convex: g' rises, so g falls all the way if it still falls at the end.
+            if d_end <= 0.0 {
+                return hit_end.then_some((t, t + span));
+            }
+            if !hit_end {
+                // g >= A + min(0, B span) + C e^{-span/tau} on the stretch.
+                let low = self.a + (self.b * span).min(0.0) + e_end;
+                let scale = self.a.abs() + (self.b * span).abs() + self.c;
+                if low > 4.0 * f64::EPSILON * scale {
+                    return None;
+                }
+            }
+        } else {
+            // Concave or linear: the least value is at an end, and the mode
+            // start is not triggered (or exempt).
+            if !hit_end {
+                return None;
+            }
+            if self.b - self.c * self.inv_tau <= 0.0 {
+                // g' falls and already falls at the start.
+                return Some((t, t + span));
+            }
+        }
         // g' = B - (C/tau) e^{-s/tau} vanishes where e^{-s/tau} = B tau / C.
         let ratio = if self.c != 0.0 {
             self.b * self.tau / self.c
@@ -434,24 +477,171 @@ impl ExpLinear {
         } else {
             f64::INFINITY
         };
-        let ends = if extremum < span {
-            [extremum, span]
-        } else {
-            [span, span]
-        };
-        let mut start = 0.0;
-        for end in ends {
+        if extremum < span {
             *evaluations += 1;
-            if end > start && guard.is_triggered(self.value(end), false) {
-                let g = |time: f64| self.value(time - t);
-                let b = locate(t + start, t + end, tol, g, |time, v| {
-                    guard.is_triggered(v, exempt && time == t)
-                });
-                *evaluations += b.evaluations;
-                return Some(b);
+            if guard.is_triggered(self.value_slope(extremum).0, false) {
+                return Some((t, t + extremum));
             }
-            start = end;
+            return hit_end.then_some((t + extremum, t + span));
         }
-        None
+        hit_end.then_some((t, t + span))
+    }
+
+    /// The linear part `A + B s` and the exponential part `C e^{-s/tau}` at `s`.
+    #[inline]
+    fn parts(&self, s: f64) -> (f64, f64) {
+        let e = if self.c == 0.0 {
+            0.0
+        } else {
+            self.c * (-s * self.inv_tau).exp()
+        };
+        (self.a + self.b * s, e)
+    }
+
+    /// Newton's estimate of the crossing on `segment` (times, as for
+    /// [`ExpLinear::locate`]), `s` measured from `origin`, to about `tol`,
+    /// for a refinement to start from: no bracket is closed.
+    ///
+    /// With `L = A + B s` and `E = C e^{-s/tau}`, the root solves both
+    /// `g = L + E = 0` and `phi = ln(E / -L) = 0`; both are convex or both
+    /// concave alike, so Newton on either, started on the side from which it
+    /// cannot overshoot, stays there, and each step takes the longer of the
+    /// two. On `g` alone a root where `E` still dominates takes a step of
+    /// only about `tau` per iteration; on `phi` alone one where `L`
+    /// dominates does. The start is where `L` vanishes if that is inside:
+    /// there `g = E` has the sign of `g''`, which puts it on that side.
+    pub fn estimate(
+        &self,
+        origin: f64,
+        segment: (f64, f64),
+        tol: f64,
+        evaluations: &mut u64,
+    ) -> f64 {
+        let (mut lo, mut hi) = (segment.0 - origin, segment.1 - origin);
+        let lin = -self.a / self.b;
+        let mut x = if lin > lo && lin < hi {
+            lin
+        } else if self.c > 0.0 {
+            lo
+        } else {
+            hi
+        };
+        for _ in 0..60 {
+            *evaluations += 1;
+            let (l, e) = self.parts(x);
+            let (g, d) = (l + e, self.b - e * self.inv_tau);
+            // g falls through the stretch: positive before the root.
+            if g > 0.0 {
+                lo = x;
+            } else {
+                hi = x;
+            }
+            let mut next = x - g / d;
+            // The logarithm pays only where E steers the slope.
+            if e * l < 0.0 && (e * self.inv_tau).abs() > self.b.abs() {
+                let log_step = (e / -l).ln() / (-self.inv_tau - self.b / l);
+                let other = x - log_step;
+                if (other - x) * (next - x) > 0.0 && (other - x).abs() > (next - x).abs() {
+                    next = other;
+                }
+            }
+            let inside = next >= lo && next <= hi;
+            if inside && (next - x).abs() <= tol {
+                // Within the stretch in time too (`origin + s` rounds).
+                return (origin + next).clamp(segment.0, segment.1);
+            }
+            x = if inside && next != x {
+                next
+            } else {
+                lo + 0.5 * (hi - lo)
+            };
+            if hi - lo <= tol {
+                break;
+            }
+        }
+        (origin + x).clamp(segment.0, segment.1)
+    }
+
+    /// The crossing on `segment` (times; `g` monotone there, its start not
+    /// triggered, its end triggered) to a bracket `tol` wide, by Newton's
+    /// method kept inside the bracket, `s` measured from `origin`, from
+    /// `start` (an [`ExpLinear::estimate`]). Once its step is below the
+    /// tolerance the other side is one probe away.
+    /// `exempt_at` is the mode start (NaN if none is in reach).
+    #[allow(clippy::too_many_arguments)]
+    pub fn locate(
+        &self,
+        guard: Guard,
+        origin: f64,
+        segment: (f64, f64),
+        start: f64,
+        exempt_at: f64,
+        tol: f64,
+        evaluations: &mut u64,
+    ) -> Bracket {
+        let (mut lo, mut hi) = segment;
+        let mut spent = 0u64;
+        let triggered = |time: f64, v: f64| guard.is_triggered(v, time == exempt_at);
+        let mut x = start;
+        let mut gap = tol / 16.0;
+        // Newton converges quadratically; the limit only guards against
+        // rounding noise near the root, bisection below finishes then.
+        for _ in 0..40 {
+            if hi - lo <= tol {
+                break;
+            }
+            spent += 1;
+            let (g, d) = self.value_slope(x - origin);
+            // The ends' sides are given (the caller's test); inner points are read.
+            let hit = x == hi || (x > lo && triggered(x, g));
+            if hit {
+                hi = x;
+            } else {
+                lo = x;
+            }
+            if hi - lo <= tol {
+                break;
+            }
+            let step = g / d;
+            let mut next = x - step;
+            if step.abs() <= 0.25 * tol {
+                // At the root to within a quarter tolerance: probe just
+                // across it, to the side not yet pinned down, at least an
+                // ulp away and further each time the probe falls short. The
+                // engine restarts at `hi`, so `hi` is kept close to the root.
+                next = if hit {
+                    next.min(x - gap).min(x.next_down())
+                } else {
+                    next.max(x + gap).max(x.next_up())
+                };
+                gap *= 2.0;
+            }
+            if !(next > lo && next < hi) {
+                next = lo + 0.5 * (hi - lo);
+            }
+            x = next;
+        }
+        // Bisection closes whatever Newton left open (NaN, rounding noise).
+        for _ in 0..2100 {
+            if hi - lo <= tol {
+                break;
+            }
+            let mid = lo + 0.5 * (hi - lo);
+            if mid <= lo || mid >= hi {
+                break;
+            }
+            spent += 1;
+            if triggered(mid, self.value_slope(mid - origin).0) {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        *evaluations += spent;
+        Bracket {
+            lo,
+            hi,
+            evaluations: spent,
+        }
     }
 }

@@ -16,6 +16,17 @@ use nalgebra::{SMatrix, SVector};
 /// 19th term is below 1/19! = 8e-18 of the first.
 pub const TAYLOR_TERMS: usize = 19;
 
+/// `1/19!`: the bound on that last term, relative to the state.
+const TAYLOR_TAIL: f64 = {
+    let mut p = 1.0;
+    let mut k = 2;
+    while k <= TAYLOR_TERMS {
+        p *= k as f64;
+        k += 1;
+    }
+    1.0 / p
+};
+
 /// A linear functional `c . z` of the augmented state (a guard).
 pub type Functional<const K: usize> = SVector<f64, K>;
 
@@ -113,6 +124,80 @@ impl<const K: usize> Augmented<K> {
         for k in 1..TAYLOR_TERMS {
             term = self.b * term * (s / k as f64);
             sum += term;
+        }
+        sum
+    }
+}
+
+/// The Taylor series of `exp(B s) z` with the matrices `B^k / k!` at hand,
+/// so that its terms `s^k (B^k / k!) z` are independent products rather
+/// than a chain of them, each waiting for the one before
+/// ([`Augmented::advance`]): the same sum, rounded differently.
+#[derive(Debug, Clone)]
+pub struct Taylor<const K: usize> {
+    /// `B^k / k!`, `k = 1, 2, ...`.
+    scaled_powers: Vec<SMatrix<f64, K, K>>,
+    /// `exp(B h / 2^(FINE - j))`, `j = 0..FINE`, each its own exponential:
+    /// a jump's rest is then at most `h / 2^(FINE + 1)` long, a few terms.
+    fine: [SMatrix<f64, K, K>; FINE],
+}
+
+/// Levels of sub-step fractions in [`Taylor`].
+const FINE: usize = 3;
+
+impl<const K: usize> Taylor<K> {
+    /// The series of `aug`'s `B`.
+    pub fn of(aug: &Augmented<K>) -> Self {
+        let mut m = aug.b;
+        let mut scaled_powers = vec![m];
+        for k in 2..TAYLOR_TERMS {
+            m = aug.b * m / k as f64;
+            scaled_powers.push(m);
+        }
+        let fine = std::array::from_fn(|j| {
+            let span = aug.h / (1u32 << (FINE - j)) as f64;
+            let e = nalgebra::DMatrix::from_iterator(K, K, (aug.b * span).iter().copied()).exp();
+            SMatrix::<f64, K, K>::from_iterator(e.iter().copied())
+        });
+        Self {
+            scaled_powers,
+            fine,
+        }
+    }
+
+    /// [`Augmented::advance_far`] with this series for the rest.
+    /// The rest is the nearest multiple of `h / 2^FINE` away, either side.
+    pub fn advance_far(&self, aug: &Augmented<K>, zt: &SVector<f64, K>, s: f64) -> SVector<f64, K> {
+        let grain = aug.h / (1u32 << FINE) as f64;
+        let whole = (s / grain).round();
+        if whole < 1.0 {
+            return self.advance(aug, zt, s);
+        }
+        let n = whole as u64;
+        let mut z = self.advance(aug, zt, s - whole * grain);
+        for (j, power) in self.fine.iter().chain(&aug.powers).enumerate() {
+            if n >> j & 1 == 1 {
+                z = power * z;
+            }
+        }
+        z
+    }
+
+    /// `exp(B s) zt` for `|s| <= h`, either sign, cut where the terms'
+    /// bound `|B s|^k / k!` falls below what [`Augmented::advance`]'s last
+    /// term bounds at `|B s| = 1`: a short `s` needs only a few terms.
+    pub fn advance(&self, aug: &Augmented<K>, zt: &SVector<f64, K>, s: f64) -> SVector<f64, K> {
+        let r = aug.norm * s.abs();
+        let mut bound = 1.0;
+        let mut power = 1.0;
+        let mut sum = *zt;
+        for (k, m) in self.scaled_powers.iter().enumerate() {
+            bound *= r / (k + 1) as f64;
+            if bound < TAYLOR_TAIL {
+                break;
+            }
+            power *= s;
+            sum += m * zt * power;
         }
         sum
     }
