@@ -99,13 +99,15 @@ pub fn locate(
     }
 }
 
-/// Like [`locate`], for a guard that gives its derivative with its value
-/// (`g(t) = (value, slope)`), from a first guess `start`: Newton's method
-/// converges in a few evaluations where Illinois needs a dozen. Safeguarded:
-/// a step that leaves the bracket, or a bracket that has not halved in three
-/// evaluations, is replaced by bisection. Once a Newton step is below half
-/// the tolerance, the next evaluation is half a tolerance past the iterate,
-/// on the root's side, to close the bracket.
+/// Like [`locate`], for a guard that gives its slope with its value
+/// (`g(t) = (value, slope)`), from a first guess `start` in `[lo, hi]`:
+/// Newton's method, kept inside the bracket (a step that leaves it is a
+/// bisection), converges in a few evaluations where Illinois needs a dozen.
+/// Once a step is below a quarter tolerance the iterate is at the root, and
+/// the next evaluation probes just across it (at least an ulp, further each
+/// time a probe falls short): the engine restarts at `hi`, so `hi` is kept
+/// close to the root. `lo` and `hi` themselves are taken as given, not
+/// triggered and triggered.
 pub fn locate_newton(
     mut lo: f64,
     mut hi: f64,
@@ -114,41 +116,56 @@ pub fn locate_newton(
     g: impl Fn(f64) -> (f64, f64),
     triggered: impl Fn(f64, f64) -> bool,
 ) -> Bracket {
-    let mut evaluations = 0;
-    let mut t = start;
-    let (mut halved_width, mut since_halved) = (hi - lo, 0);
+    let mut evaluations = 0u64;
+    let mut x = start;
+    let mut gap = tol / 16.0;
+    // Newton converges quadratically; the limit only guards against rounding
+    // noise near the root (or a multiple root), where bisection finishes.
+    for _ in 0..40 {
+        if hi - lo <= tol {
+            break;
+        }
+        evaluations += 1;
+        let (value, slope) = g(x);
+        let hit = x == hi || (x > lo && triggered(x, value));
+        if hit {
+            hi = x;
+        } else {
+            lo = x;
+        }
+        if hi - lo <= tol {
+            break;
+        }
+        let step = value / slope;
+        let mut next = x - step;
+        if step.abs() <= 0.25 * tol {
+            next = if hit {
+                next.min(x - gap).min(x.next_down())
+            } else {
+                next.max(x + gap).max(x.next_up())
+            };
+            gap *= 2.0;
+        }
+        if !(next > lo && next < hi) {
+            next = lo + 0.5 * (hi - lo);
+        }
+        x = next;
+    }
+    // Bisection closes whatever Newton left open (NaN, rounding noise).
     for _ in 0..2100 {
         if hi - lo <= tol {
             break;
         }
-        if !(t > lo && t < hi) || since_halved >= 3 {
-            t = lo + 0.5 * (hi - lo);
-            if t <= lo || t >= hi {
-                break;
-            }
+        let mid = lo + 0.5 * (hi - lo);
+        if mid <= lo || mid >= hi {
+            break;
         }
-        let (value, slope) = g(t);
         evaluations += 1;
-        if triggered(t, value) {
-            hi = t;
+        if triggered(mid, g(mid).0) {
+            hi = mid;
         } else {
-            lo = t;
+            lo = mid;
         }
-        if hi - lo <= 0.5 * halved_width {
-            (halved_width, since_halved) = (hi - lo, 0);
-        } else {
-            since_halved += 1;
-        }
-        let next = t - value / slope;
-        t = if (next - t).abs() < 0.5 * tol {
-            if t == hi {
-                t - 0.5 * tol
-            } else {
-                t + 0.5 * tol
-            }
-        } else {
-            next
-        };
     }
     Bracket {
         lo,

@@ -579,69 +579,10 @@ impl ExpLinear {
         tol: f64,
         evaluations: &mut u64,
     ) -> Bracket {
-        let (mut lo, mut hi) = segment;
-        let mut spent = 0u64;
         let triggered = |time: f64, v: f64| guard.is_triggered(v, time == exempt_at);
-        let mut x = start;
-        let mut gap = tol / 16.0;
-        // Newton converges quadratically; the limit only guards against
-        // rounding noise near the root, bisection below finishes then.
-        for _ in 0..40 {
-            if hi - lo <= tol {
-                break;
-            }
-            spent += 1;
-            let (g, d) = self.value_slope(x - origin);
-            // The ends' sides are given (the caller's test); inner points are read.
-            let hit = x == hi || (x > lo && triggered(x, g));
-            if hit {
-                hi = x;
-            } else {
-                lo = x;
-            }
-            if hi - lo <= tol {
-                break;
-            }
-            let step = g / d;
-            let mut next = x - step;
-            if step.abs() <= 0.25 * tol {
-                // At the root to within a quarter tolerance: probe just
-                // across it, to the side not yet pinned down, at least an
-                // ulp away and further each time the probe falls short. The
-                // engine restarts at `hi`, so `hi` is kept close to the root.
-                next = if hit {
-                    next.min(x - gap).min(x.next_down())
-                } else {
-                    next.max(x + gap).max(x.next_up())
-                };
-                gap *= 2.0;
-            }
-            if !(next > lo && next < hi) {
-                next = lo + 0.5 * (hi - lo);
-            }
-            x = next;
-        }
-        // Bisection closes whatever Newton left open (NaN, rounding noise).
-        for _ in 0..2100 {
-            if hi - lo <= tol {
-                break;
-            }
-            let mid = lo + 0.5 * (hi - lo);
-            if mid <= lo || mid >= hi {
-                break;
-            }
-            spent += 1;
-            if triggered(mid, self.value_slope(mid - origin).0) {
-                hi = mid;
-            } else {
-                lo = mid;
-            }
-        }
-        *evaluations += spent;
-        Bracket {
-            lo,
-            hi,
-            evaluations: spent,
-        }
+        let g = |time: f64| self.value_slope(time - origin);
+        let bracket = locate_newton(segment.0, segment.1, tol, start, g, triggered);
+        *evaluations += bracket.evaluations;
+        bracket
     }
 }
