@@ -78,6 +78,17 @@ pub fn locate(
         }
     }
     // Bisection closes whatever the solver left open; it needs no sign change.
+    let (lo, hi) = bisect(lo, hi, tol, is_hit);
+    Bracket {
+        lo,
+        hi,
+        evaluations: evaluations.get(),
+    }
+}
+
+/// Halves `[lo, hi]` (`lo` not hit, `hi` hit) until it is `tol` wide or
+/// cannot be split in f64.
+fn bisect(mut lo: f64, mut hi: f64, tol: f64, mut is_hit: impl FnMut(f64) -> bool) -> (f64, f64) {
     for _ in 0..2100 {
         if hi - lo <= tol {
             break;
@@ -92,11 +103,7 @@ pub fn locate(
             lo = mid;
         }
     }
-    Bracket {
-        lo,
-        hi,
-        evaluations: evaluations.get(),
-    }
+    (lo, hi)
 }
 
 /// Like [`locate`], for a guard that gives its slope with its value
@@ -152,21 +159,10 @@ pub fn locate_newton(
         x = next;
     }
     // Bisection closes whatever Newton left open (NaN, rounding noise).
-    for _ in 0..2100 {
-        if hi - lo <= tol {
-            break;
-        }
-        let mid = lo + 0.5 * (hi - lo);
-        if mid <= lo || mid >= hi {
-            break;
-        }
+    let (lo, hi) = bisect(lo, hi, tol, |mid| {
         evaluations += 1;
-        if triggered(mid, g(mid).0) {
-            hi = mid;
-        } else {
-            lo = mid;
-        }
-    }
+        triggered(mid, g(mid).0)
+    });
     Bracket {
         lo,
         hi,
