@@ -22,7 +22,7 @@
 //!   interval (every basis polynomial is positive there), a proof that it
 //!   is clear, not a sample;
 //! - the interval's end triggered and exactly one sign change: exactly one
-//!   root of `p` inside, the first crossing, refined by the Illinois method;
+//!   root of `p` inside, the first crossing, refined by safeguarded Newton;
 //! - otherwise the interval is halved (de Casteljau, exact convex
 //!   combinations), left half first, so the first crossing is the one found.
 //!
@@ -44,7 +44,7 @@
 use nalgebra::{SMatrix, SVector};
 
 use super::linear::{Augmented, TAYLOR_TERMS};
-use crate::events::{Bracket, Guard, locate, locate_newton};
+use crate::events::{Bracket, Guard, locate_newton};
 
 /// Degree of a guard's polynomial on a sub-step.
 pub const DEGREE: usize = TAYLOR_TERMS - 1;
@@ -251,7 +251,6 @@ pub struct End<'a, const K: usize> {
 /// marks `a` as a mode start.
 #[allow(clippy::too_many_arguments)]
 pub fn first_crossing<const K: usize>(
-    aug: &Augmented<K>,
     line: &GuardLine<K>,
     a: End<'_, K>,
     t1: f64,
@@ -269,7 +268,6 @@ pub fn first_crossing<const K: usize>(
         return Found::Clear;
     }
     let search = Search {
-        aug,
         line,
         start: a,
         t1,
@@ -283,7 +281,6 @@ pub fn first_crossing<const K: usize>(
 
 /// One sub-step's guard polynomial and what its search needs.
 struct Search<'a, const K: usize> {
-    aug: &'a Augmented<K>,
     line: &'a GuardLine<K>,
     start: End<'a, K>,
     t1: f64,
@@ -348,24 +345,21 @@ impl<const K: usize> Search<'_, K> {
         let (lo, hi) = (self.time(u0), self.time(u1));
         let exempt = self.exempt;
         let triggered = |t: f64, v: f64| guard.is_triggered(v, exempt && t == t0);
-        // A guard with a closed form is refined on it, from coefficients
-        // taken at the sub-step's start (so their rounding stays local).
-        let bracket = if let Some(form) = ExpLinear::of(self.line, self.start.z, self.aug.tau) {
-            locate(lo, hi, self.tol, |t| form.value(t - t0), triggered)
+        // Newton on the polynomial, from the chord through the interval's
+        // ends. (A mode whose guards all have a closed form never gets here:
+        // the stepper's closed-form path handles it, and a mode's guards
+        // share their form.)
+        let (g0, g1) = (b[0], b[DEGREE]);
+        let chord = if g0 > g1 {
+            u0 + (u1 - u0) * g0 / (g0 - g1)
         } else {
-            // Newton on the polynomial, from the chord through the interval's ends.
-            let (g0, g1) = (b[0], b[DEGREE]);
-            let chord = if g0 > g1 {
-                u0 + (u1 - u0) * g0 / (g0 - g1)
-            } else {
-                0.5 * (u0 + u1)
-            };
-            let g = |t: f64| {
-                let (v, dv) = horner_with_slope(&self.p, (t - t0) / len);
-                (v, dv / len)
-            };
-            locate_newton(lo, hi, self.tol, self.time(chord), g, triggered)
+            0.5 * (u0 + u1)
         };
+        let g = |t: f64| {
+            let (v, dv) = horner_with_slope(&self.p, (t - t0) / len);
+            (v, dv / len)
+        };
+        let bracket = locate_newton(lo, hi, self.tol, self.time(chord), g, triggered);
         *evaluations += bracket.evaluations;
         bracket
     }
@@ -404,16 +398,6 @@ impl ExpLinear {
             tau,
             inv_tau: if tau > 0.0 { 1.0 / tau } else { 0.0 },
         })
-    }
-
-    /// The guard's value at `s`.
-    #[inline]
-    pub fn value(&self, s: f64) -> f64 {
-        if self.c == 0.0 {
-            self.a + self.b * s
-        } else {
-            self.a + self.b * s + self.c * (-s / self.tau).exp()
-        }
     }
 
     /// The guard's value and slope at `s`, from one exponential.

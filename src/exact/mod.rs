@@ -283,8 +283,7 @@ where
                 for line in lines {
                     let mut evals = 0;
                     let a = End { t, z: &zt };
-                    let hit =
-                        first_crossing(aug, line, a, t1, len, t == mode_start, tol, &mut evals);
+                    let hit = first_crossing(line, a, t1, len, t == mode_start, tol, &mut evals);
                     engine.stats.guard_evaluations += evals;
                     engine.stats.isolation_evaluations += evals;
                     if let Found::Crossing(b) = hit
