@@ -132,7 +132,7 @@ where
         let model = engine.model;
         let mut t = piece.t0;
         let mut mode_start = t;
-        'modes: loop {
+        loop {
             let slot = cache_slot(mode, piece.segment);
             if engine.stepper.cache.len() <= slot {
                 engine.stepper.cache.resize(slot + 1, None);
@@ -169,164 +169,162 @@ where
             }));
             let (aug, lines) = (&cached.aug, &cached.lines);
             let mut zt = aug.balance(&augment(model, mode, piece, t, &state));
-            if cached.closed {
-                // Every guard has a closed form on the rest of the piece:
-                // locate the first crossing on it directly, then refine it on
-                // coefficients re-taken from the state carried there in one
-                // jump (the mode start's carry the rounding of terms that
-                // have long cancelled, ~1e-13 of a late event's time).
-                let tol = engine.event_tolerance(piece.t1);
-                let exempt_at = mode_start;
-                let mut found: Option<(Guard, Bracket, f64, SVector<f64, K>)> = None;
-                for line in lines {
-                    let Some(form) = ExpLinear::of(line, &zt, piece.tau) else {
-                        continue;
-                    };
-                    let mut evals = 0;
-                    let hit = form.crossing_stretch(line.guard, t, piece.t1 - t, &mut evals);
-                    if let Some(segment) = hit {
-                        let near = form.estimate(t, segment, tol, &mut evals);
-                        let zn = cached.taylor.advance_far(aug, &zt, near - t);
-                        if let Some(local) = ExpLinear::of(line, &zn, piece.tau) {
-                            let b = local.locate(
-                                line.guard,
-                                near,
-                                segment,
-                                near,
-                                exempt_at,
-                                engine.event_tolerance(near),
-                                &mut evals,
-                            );
-                            if found.is_none_or(|(_, earlier, _, _)| b.hi < earlier.hi) {
-                                found = Some((line.guard, b, near, zn));
+            // Either path ends the piece, or reaches the event at `te` with
+            // the state there; the crossing itself is shared.
+            let (guard, te, at_te) = 'event: {
+                if cached.closed {
+                    // Every guard has a closed form on the rest of the piece:
+                    // locate the first crossing on it directly, then refine it on
+                    // coefficients re-taken from the state carried there in one
+                    // jump (the mode start's carry the rounding of terms that
+                    // have long cancelled, ~1e-13 of a late event's time).
+                    let tol = engine.event_tolerance(piece.t1);
+                    let exempt_at = mode_start;
+                    let mut found: Option<(Guard, Bracket, f64, SVector<f64, K>)> = None;
+                    for line in lines {
+                        let Some(form) = ExpLinear::of(line, &zt, piece.tau) else {
+                            continue;
+                        };
+                        let mut evals = 0;
+                        let hit = form.crossing_stretch(line.guard, t, piece.t1 - t, &mut evals);
+                        if let Some(segment) = hit {
+                            let near = form.estimate(t, segment, tol, &mut evals);
+                            let zn = cached.taylor.advance_far(aug, &zt, near - t);
+                            if let Some(local) = ExpLinear::of(line, &zn, piece.tau) {
+                                let b = local.locate(
+                                    line.guard,
+                                    near,
+                                    segment,
+                                    near,
+                                    exempt_at,
+                                    engine.event_tolerance(near),
+                                    &mut evals,
+                                );
+                                if found.is_none_or(|(_, earlier, _, _)| b.hi < earlier.hi) {
+                                    found = Some((line.guard, b, near, zn));
+                                }
                             }
                         }
+                        engine.stats.guard_evaluations += evals;
+                        engine.stats.isolation_evaluations += evals;
                     }
-                    engine.stats.guard_evaluations += evals;
-                    engine.stats.isolation_evaluations += evals;
+                    engine.check_budget(t, mode, || state)?;
+                    let te = match found {
+                        Some((_, b, _, _))
+                            if piece.t1 - b.hi > engine.event_tolerance(piece.t1) =>
+                        {
+                            b.hi
+                        }
+                        _ => piece.t1,
+                    };
+                    if engine.observer.is_recording() {
+                        // An observer sees the way in sub-steps, each taken from
+                        // the jump's start, so watching does not change the run.
+                        let mut a = t;
+                        while a < te {
+                            let b = (a + aug.h).min(te);
+                            let za = aug.advance_far(&zt, a - t);
+                            record(engine, model, aug, mode, piece, a, &za, b);
+                            a = b;
+                        }
+                    }
+                    zt = match found {
+                        // The event is within a few tolerances of the refinement's
+                        // state (the piece's end within one more).
+                        Some((_, _, near, zn)) if (te - near).abs() <= aug.h => {
+                            cached.taylor.advance(aug, &zn, te - near)
+                        }
+                        // Only `y` is read at the piece's end (the drive terms are
+                        // taken afresh at the next mode start).
+                        None if cached.still => zt,
+                        _ => cached.taylor.advance_far(aug, &zt, te - t),
+                    };
+                    engine.stepper.evaluations += 1;
+                    engine.stats.steps_accepted += 1;
+                    let at_te = physical(model, aug, mode, piece, te, &zt);
+                    if !at_te.is_finite() {
+                        return Err(SimError::NonFinite {
+                            t: te,
+                            mode,
+                            state: at_te,
+                        });
+                    }
+                    let Some((guard, ..)) = found else {
+                        return Ok(PieceEnd {
+                            mode,
+                            state: at_te,
+                            pending_from: None,
+                        });
+                    };
+                    break 'event (guard, te, at_te);
                 }
-                engine.check_budget(t, mode, || state)?;
-                let te = match found {
-                    Some((_, b, _, _)) if piece.t1 - b.hi > engine.event_tolerance(piece.t1) => {
-                        b.hi
+                while t < piece.t1 {
+                    engine.check_budget(t, mode, || physical(model, aug, mode, piece, t, &zt))?;
+                    // A whole sub-step by exp(B h) only where it fits; the rest of
+                    // the piece by Taylor (t + (t1 - t) can fall an ulp short of t1,
+                    // so the choice is made on the lengths, never on that sum).
+                    let whole = aug.h < piece.t1 - t;
+                    let (t1, len) = if whole {
+                        (t + aug.h, aug.h)
+                    } else {
+                        (piece.t1, piece.t1 - t)
+                    };
+                    let next = if whole {
+                        aug.step * zt
+                    } else {
+                        aug.advance(&zt, piece.t1 - t)
+                    };
+                    let tol = engine.event_tolerance(t1);
+                    let mut found: Option<(Guard, Bracket)> = None;
+                    for line in lines {
+                        let mut evals = 0;
+                        let a = End { t, z: &zt };
+                        let hit =
+                            first_crossing(line, a, t1, len, t == mode_start, tol, &mut evals);
+                        engine.stats.guard_evaluations += evals;
+                        engine.stats.isolation_evaluations += evals;
+                        if let Found::Crossing(b) = hit
+                            && found.is_none_or(|(_, earlier)| b.hi < earlier.hi)
+                        {
+                            found = Some((line.guard, b));
+                        }
                     }
-                    _ => piece.t1,
-                };
-                if engine.observer.is_recording() {
-                    // An observer sees the way in sub-steps, each taken from
-                    // the jump's start, so watching does not change the run.
-                    let mut a = t;
-                    while a < te {
-                        let b = (a + aug.h).min(te);
-                        let za = aug.advance_far(&zt, a - t);
-                        record(engine, model, aug, mode, piece, a, &za, b);
-                        a = b;
-                    }
+                    engine.stepper.evaluations += 1;
+                    engine.stats.steps_accepted += 1;
+                    let Some((guard, bracket)) = found else {
+                        record(engine, model, aug, mode, piece, t, &zt, t1);
+                        zt = next;
+                        t = t1;
+                        // The physical state is only needed at the piece's end.
+                        if !zt.iter().all(|x| x.is_finite()) {
+                            let state = physical(model, aug, mode, piece, t, &zt);
+                            return Err(SimError::NonFinite { t, mode, state });
+                        }
+                        continue;
+                    };
+                    let at_end = piece.t1 - bracket.hi <= engine.event_tolerance(piece.t1);
+                    let te = if at_end { piece.t1 } else { bracket.hi };
+                    record(engine, model, aug, mode, piece, t, &zt, te);
+                    let ze = aug.advance(&zt, te - t);
+                    let at_te = physical(model, aug, mode, piece, te, &ze);
+                    break 'event (guard, te, at_te);
                 }
-                zt = match found {
-                    // The event is within a few tolerances of the refinement's
-                    // state (the piece's end within one more).
-                    Some((_, _, near, zn)) if (te - near).abs() <= aug.h => {
-                        cached.taylor.advance(aug, &zn, te - near)
-                    }
-                    // Only `y` is read at the piece's end (the drive terms are
-                    // taken afresh at the next mode start).
-                    None if cached.still => zt,
-                    _ => cached.taylor.advance_far(aug, &zt, te - t),
-                };
-                engine.stepper.evaluations += 1;
-                engine.stats.steps_accepted += 1;
-                let at_te = physical(model, aug, mode, piece, te, &zt);
-                if !at_te.is_finite() {
-                    return Err(SimError::NonFinite {
-                        t: te,
-                        mode,
-                        state: at_te,
-                    });
-                }
-                let Some((guard, ..)) = found else {
-                    return Ok(PieceEnd {
-                        mode,
-                        state: at_te,
-                        pending_from: None,
-                    });
-                };
-                match engine.cross(zeno, piece, mode, guard, te, at_te)? {
-                    Crossed::AtPieceEnd(end) => return Ok(end),
-                    Crossed::Continue { mode: m, state: s } => {
-                        mode = m;
-                        state = s;
-                        t = te;
-                        mode_start = te;
-                        continue 'modes;
-                    }
+                state = physical(model, aug, mode, piece, t, &zt);
+                return Ok(PieceEnd {
+                    mode,
+                    state,
+                    pending_from: None,
+                });
+            };
+            match engine.cross(zeno, piece, mode, guard, te, at_te)? {
+                Crossed::AtPieceEnd(end) => return Ok(end),
+                Crossed::Continue { mode: m, state: s } => {
+                    mode = m;
+                    state = s;
+                    t = te;
+                    mode_start = te;
                 }
             }
-            while t < piece.t1 {
-                engine.check_budget(t, mode, || physical(model, aug, mode, piece, t, &zt))?;
-                // A whole sub-step by exp(B h) only where it fits; the rest of
-                // the piece by Taylor (t + (t1 - t) can fall an ulp short of t1,
-                // so the choice is made on the lengths, never on that sum).
-                let whole = aug.h < piece.t1 - t;
-                let (t1, len) = if whole {
-                    (t + aug.h, aug.h)
-                } else {
-                    (piece.t1, piece.t1 - t)
-                };
-                let next = if whole {
-                    aug.step * zt
-                } else {
-                    aug.advance(&zt, piece.t1 - t)
-                };
-                let tol = engine.event_tolerance(t1);
-                let mut found: Option<(Guard, Bracket)> = None;
-                for line in lines {
-                    let mut evals = 0;
-                    let a = End { t, z: &zt };
-                    let hit = first_crossing(line, a, t1, len, t == mode_start, tol, &mut evals);
-                    engine.stats.guard_evaluations += evals;
-                    engine.stats.isolation_evaluations += evals;
-                    if let Found::Crossing(b) = hit
-                        && found.is_none_or(|(_, earlier)| b.hi < earlier.hi)
-                    {
-                        found = Some((line.guard, b));
-                    }
-                }
-                engine.stepper.evaluations += 1;
-                engine.stats.steps_accepted += 1;
-                let Some((guard, bracket)) = found else {
-                    record(engine, model, aug, mode, piece, t, &zt, t1);
-                    zt = next;
-                    t = t1;
-                    // The physical state is only needed at the piece's end.
-                    if !zt.iter().all(|x| x.is_finite()) {
-                        let state = physical(model, aug, mode, piece, t, &zt);
-                        return Err(SimError::NonFinite { t, mode, state });
-                    }
-                    continue;
-                };
-                let at_end = piece.t1 - bracket.hi <= engine.event_tolerance(piece.t1);
-                let te = if at_end { piece.t1 } else { bracket.hi };
-                record(engine, model, aug, mode, piece, t, &zt, te);
-                let ze = aug.advance(&zt, te - t);
-                let at_te = physical(model, aug, mode, piece, te, &ze);
-                match engine.cross(zeno, piece, mode, guard, te, at_te)? {
-                    Crossed::AtPieceEnd(end) => return Ok(end),
-                    Crossed::Continue { mode: m, state: s } => {
-                        mode = m;
-                        state = s;
-                        t = te;
-                        mode_start = te;
-                        continue 'modes;
-                    }
-                }
-            }
-            state = physical(model, aug, mode, piece, t, &zt);
-            return Ok(PieceEnd {
-                mode,
-                state,
-                pending_from: None,
-            });
         }
     }
 
