@@ -46,8 +46,24 @@ pub struct Augmented<const K: usize> {
     /// `exp(B h 2^j)`, `j = 0, 1, ...` until `h 2^j` covers the piece, each
     /// from its own exponential (not by squaring, whose error compounds).
     pub powers: Vec<SMatrix<f64, K, K>>,
+    /// `exp(B h / 2^(FINE - j))`, `j = 0..FINE`, each its own exponential:
+    /// a jump's rest is then at most `h / 2^(FINE + 1)` long, a few terms.
+    fine: [SMatrix<f64, K, K>; FINE],
+    /// `B^k / k!`, `k = 1, 2, ...`: the Taylor terms `s^k (B^k / k!) z` are
+    /// then independent products, not a chain each waiting for the one before.
+    scaled_powers: Vec<SMatrix<f64, K, K>>,
     /// The piece's RC time constant (0: no exponential drive term).
     pub tau: f64,
+}
+
+/// Levels of sub-step fractions in [`Augmented::advance_far`].
+const FINE: usize = 3;
+
+/// `exp(m)`. nalgebra's exp (Pade, scaling and squaring) needs a dimension
+/// it can name at compile time; a dynamic copy serves, once per piece shape.
+fn exp<const K: usize>(m: &SMatrix<f64, K, K>) -> SMatrix<f64, K, K> {
+    let e = nalgebra::DMatrix::from_iterator(K, K, m.iter().copied()).exp();
+    SMatrix::<f64, K, K>::from_iterator(e.iter().copied())
 }
 
 impl<const K: usize> Augmented<K> {
@@ -62,16 +78,19 @@ impl<const K: usize> Augmented<K> {
         } else {
             length
         };
-        // nalgebra's exp (Pade, scaling and squaring) needs a dimension it
-        // can name at compile time; a dynamic copy serves, once per piece shape.
-        let dynamic = nalgebra::DMatrix::from_iterator(K, K, (m * h).iter().copied()).exp();
-        let step = SMatrix::<f64, K, K>::from_iterator(dynamic.iter().copied());
+        let step = exp(&(m * h));
         let mut powers = vec![step];
         let mut span = h;
         while span < length {
             span *= 2.0;
-            let e = nalgebra::DMatrix::from_iterator(K, K, (m * span).iter().copied()).exp();
-            powers.push(SMatrix::<f64, K, K>::from_iterator(e.iter().copied()));
+            powers.push(exp(&(m * span)));
+        }
+        let fine = std::array::from_fn(|j| exp(&(m * (h / (1u32 << (FINE - j)) as f64))));
+        let mut power = m;
+        let mut scaled_powers = vec![power];
+        for k in 2..TAYLOR_TERMS {
+            power = m * power / k as f64;
+            scaled_powers.push(power);
         }
         Self {
             b: m,
@@ -80,6 +99,8 @@ impl<const K: usize> Augmented<K> {
             h,
             step,
             powers,
+            fine,
+            scaled_powers,
             tau,
         }
     }
@@ -99,17 +120,19 @@ impl<const K: usize> Augmented<K> {
         c.component_mul(&self.d)
     }
 
-    /// `exp(B s) zt` for any `0 <= s` within the piece: whole sub-steps by
-    /// the powers of `exp(B h)` (a product per set bit of `s/h`), the rest by
+    /// `exp(B s) zt` for any `0 <= s` within the piece: a product per set
+    /// bit of `s` in units of `h / 2^FINE` (the powers of `exp(B h)` and its
+    /// fractions), the rest, the nearest multiple away either side, by
     /// [`Augmented::advance`].
     pub fn advance_far(&self, zt: &SVector<f64, K>, s: f64) -> SVector<f64, K> {
-        let whole = (s / self.h).floor();
+        let grain = self.h / (1u32 << FINE) as f64;
+        let whole = (s / grain).round();
         if whole < 1.0 {
             return self.advance(zt, s);
         }
         let n = whole as u64;
-        let mut z = self.advance(zt, s - whole * self.h);
-        for (j, power) in self.powers.iter().enumerate() {
+        let mut z = self.advance(zt, s - whole * grain);
+        for (j, power) in self.fine.iter().chain(&self.powers).enumerate() {
             if n >> j & 1 == 1 {
                 z = power * z;
             }
@@ -117,77 +140,11 @@ impl<const K: usize> Augmented<K> {
         z
     }
 
-    /// `exp(B s) zt` for `0 <= s <= h` (then `|B s| <= 1`), by its Taylor series.
+    /// `exp(B s) zt` for `|s| <= h`, either sign, by its Taylor series, cut
+    /// where the terms' bound `|B s|^k / k!` falls below `1/19!` (the last
+    /// term's bound at `|B s| = 1`): a short `s` needs only a few terms.
     pub fn advance(&self, zt: &SVector<f64, K>, s: f64) -> SVector<f64, K> {
-        let mut term = *zt;
-        let mut sum = *zt;
-        for k in 1..TAYLOR_TERMS {
-            term = self.b * term * (s / k as f64);
-            sum += term;
-        }
-        sum
-    }
-}
-
-/// The Taylor series of `exp(B s) z` with the matrices `B^k / k!` at hand,
-/// so that its terms `s^k (B^k / k!) z` are independent products rather
-/// than a chain of them, each waiting for the one before
-/// ([`Augmented::advance`]): the same sum, rounded differently.
-#[derive(Debug, Clone)]
-pub struct Taylor<const K: usize> {
-    /// `B^k / k!`, `k = 1, 2, ...`.
-    scaled_powers: Vec<SMatrix<f64, K, K>>,
-    /// `exp(B h / 2^(FINE - j))`, `j = 0..FINE`, each its own exponential:
-    /// a jump's rest is then at most `h / 2^(FINE + 1)` long, a few terms.
-    fine: [SMatrix<f64, K, K>; FINE],
-}
-
-/// Levels of sub-step fractions in [`Taylor`].
-const FINE: usize = 3;
-
-impl<const K: usize> Taylor<K> {
-    /// The series of `aug`'s `B`.
-    pub fn of(aug: &Augmented<K>) -> Self {
-        let mut m = aug.b;
-        let mut scaled_powers = vec![m];
-        for k in 2..TAYLOR_TERMS {
-            m = aug.b * m / k as f64;
-            scaled_powers.push(m);
-        }
-        let fine = std::array::from_fn(|j| {
-            let span = aug.h / (1u32 << (FINE - j)) as f64;
-            let e = nalgebra::DMatrix::from_iterator(K, K, (aug.b * span).iter().copied()).exp();
-            SMatrix::<f64, K, K>::from_iterator(e.iter().copied())
-        });
-        Self {
-            scaled_powers,
-            fine,
-        }
-    }
-
-    /// [`Augmented::advance_far`] with this series for the rest.
-    /// The rest is the nearest multiple of `h / 2^FINE` away, either side.
-    pub fn advance_far(&self, aug: &Augmented<K>, zt: &SVector<f64, K>, s: f64) -> SVector<f64, K> {
-        let grain = aug.h / (1u32 << FINE) as f64;
-        let whole = (s / grain).round();
-        if whole < 1.0 {
-            return self.advance(aug, zt, s);
-        }
-        let n = whole as u64;
-        let mut z = self.advance(aug, zt, s - whole * grain);
-        for (j, power) in self.fine.iter().chain(&aug.powers).enumerate() {
-            if n >> j & 1 == 1 {
-                z = power * z;
-            }
-        }
-        z
-    }
-
-    /// `exp(B s) zt` for `|s| <= h`, either sign, cut where the terms'
-    /// bound `|B s|^k / k!` falls below what [`Augmented::advance`]'s last
-    /// term bounds at `|B s| = 1`: a short `s` needs only a few terms.
-    pub fn advance(&self, aug: &Augmented<K>, zt: &SVector<f64, K>, s: f64) -> SVector<f64, K> {
-        let r = aug.norm * s.abs();
+        let r = self.norm * s.abs();
         let mut bound = 1.0;
         let mut power = 1.0;
         let mut sum = *zt;

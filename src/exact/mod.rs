@@ -21,7 +21,7 @@ use crate::events::{Bracket, Guard};
 use crate::model::{HybridModel, Mode, PhysState};
 
 use isolate::{End, ExpLinear, Found, GuardLine, first_crossing};
-use linear::{Augmented, Taylor};
+use linear::Augmented;
 
 /// A model whose modes are linear on every drive piece. `K = N + 3`: the
 /// augmented state `z = (y, w)`, `w = (1, s, gamma e^{-s/tau})` with
@@ -78,8 +78,6 @@ struct ModePiece<const K: usize> {
     /// Whether the state rows of `B` are zero (a held slider): then every
     /// power of `B` has zero state rows, and `exp(B s)` leaves `y` as it is.
     still: bool,
-    /// The propagator's series with its matrices at hand.
-    taylor: Taylor<K>,
 }
 
 /// The cache index of (mode, segment).
@@ -158,13 +156,11 @@ where
                     .iter()
                     .all(|l| ExpLinear::of(l, &zero, piece.tau).is_some());
                 let still = (0..N).all(|i| aug.b.row(i).iter().all(|&x| x == 0.0));
-                let taylor = Taylor::of(&aug);
                 Rc::new(ModePiece {
                     aug,
                     lines,
                     closed,
                     still,
-                    taylor,
                 })
             }));
             let (aug, lines) = (&cached.aug, &cached.lines);
@@ -189,7 +185,7 @@ where
                         let hit = form.crossing_stretch(line.guard, t, piece.t1 - t, &mut evals);
                         if let Some(segment) = hit {
                             let near = form.estimate(t, segment, tol, &mut evals);
-                            let zn = cached.taylor.advance_far(aug, &zt, near - t);
+                            let zn = aug.advance_far(&zt, near - t);
                             if let Some(local) = ExpLinear::of(line, &zn, piece.tau) {
                                 let b = local.locate(
                                     line.guard,
@@ -232,12 +228,12 @@ where
                         // The event is within a few tolerances of the refinement's
                         // state (the piece's end within one more).
                         Some((_, _, near, zn)) if (te - near).abs() <= aug.h => {
-                            cached.taylor.advance(aug, &zn, te - near)
+                            aug.advance(&zn, te - near)
                         }
                         // Only `y` is read at the piece's end (the drive terms are
                         // taken afresh at the next mode start).
                         None if cached.still => zt,
-                        _ => cached.taylor.advance_far(aug, &zt, te - t),
+                        _ => aug.advance_far(&zt, te - t),
                     };
                     engine.stepper.evaluations += 1;
                     engine.stats.steps_accepted += 1;
