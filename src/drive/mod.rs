@@ -89,9 +89,8 @@ impl Piece {
             let e = (-x).exp();
             (e, 1.0 - e)
         };
-        let lead = self.a - self.v0;
-        let v = self.v0 + lead * g + self.b * self.tau * ramp_lag(x, g);
-        let rate = lead * self.inv_tau;
+        let v = self.charged(x, g);
+        let rate = (self.a - self.v0) * self.inv_tau;
         let v_dot = rate * e + self.b * g;
         let v_ddot = (self.b - rate) * e * self.inv_tau;
         (v, v_dot, v_ddot)
@@ -109,11 +108,15 @@ impl Piece {
         }
         let x = s * self.inv_tau;
         if x >= SATURATED_X {
-            let lead = self.a - self.v0;
-            // The same operations as `voltage` with g = 1 (ramp_lag = x - 1).
-            return self.v0 + lead * 1.0 + self.b * self.tau * (x - 1.0);
+            return self.charged(x, 1.0);
         }
         self.voltage(t).0
+    }
+
+    /// `V = v0 + (a - v0) g + b tau (x - g)` at `x = s/tau`, `g = 1 - exp(-x)`.
+    #[inline]
+    fn charged(&self, x: f64, g: f64) -> f64 {
+        self.v0 + (self.a - self.v0) * g + self.b * self.tau * ramp_lag(x, g)
     }
 
     /// Free elongation `xp` alone at `t`, as [`Piece::kinematics`] gives it.
