@@ -403,12 +403,14 @@ impl ExpLinear {
     /// The guard's value and slope at `s`, from one exponential.
     #[inline]
     pub fn value_slope(&self, s: f64) -> (f64, f64) {
-        if self.c == 0.0 {
-            (self.a + self.b * s, self.b)
-        } else {
-            let e = self.c * (-s * self.inv_tau).exp();
-            (self.a + self.b * s + e, self.b - e * self.inv_tau)
-        }
+        let (l, e) = self.parts(s);
+        self.join(l, e)
+    }
+
+    /// The value and slope from the two parts of [`ExpLinear::parts`].
+    #[inline]
+    fn join(&self, l: f64, e: f64) -> (f64, f64) {
+        (l + e, self.b - e * self.inv_tau)
     }
 
     /// The monotone stretch of `[t, t + span]` (times, `s` measured from
@@ -423,7 +425,7 @@ impl ExpLinear {
     ) -> Option<(f64, f64)> {
         *evaluations += 1;
         let (l_end, e_end) = self.parts(span);
-        let (g_end, d_end) = (l_end + e_end, self.b - e_end * self.inv_tau);
+        let (g_end, d_end) = self.join(l_end, e_end);
         let hit_end = guard.is_triggered(g_end, false);
         // Most stretches are settled without the extremum's logarithm.
         if self.c > 0.0 {
@@ -513,7 +515,7 @@ impl ExpLinear {
         for _ in 0..60 {
             *evaluations += 1;
             let (l, e) = self.parts(x);
-            let (g, d) = (l + e, self.b - e * self.inv_tau);
+            let (g, d) = self.join(l, e);
             // g falls through the stretch: positive before the root.
             if g > 0.0 {
                 lo = x;
