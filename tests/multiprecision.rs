@@ -433,11 +433,12 @@ fn reference_solves_its_own_equations() {
 fn exact_engine_matches_multiprecision() {
     // Measured maxima, relative (in ulps of the f64 value), exact engine:
     //   scenario    event times      t - t_i (*)      steps            positions (**)
-    //   table1      7.2e-15 (38)     7.9e-14 (433)    1.3e-15 (7)      5.7e-16 (4)
-    //   prototype   4.2e-15 (22)     3.3e-14 (177)    1.8e-15 (16)     1.5e-15 (11)
-    //   fast_rc     2.1e-14 (145)    4.8e-14 (368)    4.1e-14 (208)    9.5e-15 (208)
-    //   slow_rc     2.3e-15 (14)     1.5e-14 (95)     2.0e-15 (14)     9.4e-16 (5)
-    // (at commit 7068c01; the last digits move with the engine's brackets.)
+    //   table1      2.7e-15 (14)     2.1e-14 (113)    1.7e-15 (10)     7.2e-16 (10)
+    //   prototype   4.6e-15 (24)     3.6e-14 (193)    1.7e-15 (15)     8.7e-16 (6)
+    //   fast_rc     1.8e-14 (127)    2.7e-14 (208)    3.9e-14 (194)    8.1e-15 (194)
+    //   slow_rc     4.3e-16 (3)      3.7e-15 (23)     1.2e-15 (8)      3.3e-16 (2)
+    // (with the closed-form path's one-pass Newton location; the last digits
+    // move with the engine's brackets.)
     // (*) t - t_i relative to itself, not asserted: t_i's rounding is
     // folded in, and the event bracket is as wide as 4 eps max(t, T).
     // (**) relative to the largest position, ulps of the position itself.
