@@ -9,6 +9,8 @@
 //! `L` is small, and the piece is walked in sub-steps of at most `1/L`,
 //! where `exp(B h)` has norm at most `e`.
 
+use std::cell::OnceCell;
+
 use nalgebra::linalg::balancing::balance_parlett_reinsch;
 use nalgebra::{SMatrix, SVector};
 
@@ -43,12 +45,11 @@ pub struct Augmented<const K: usize> {
     pub h: f64,
     /// `exp(B h)`.
     pub step: SMatrix<f64, K, K>,
-    /// `exp(B h 2^j)`, `j = 0, 1, ...` until `h 2^j` covers the piece, each
-    /// from its own exponential (not by squaring, whose error compounds).
-    pub powers: Vec<SMatrix<f64, K, K>>,
-    /// `exp(B h / 2^(FINE - j))`, `j = 0..FINE`, each its own exponential:
-    /// a jump's rest is then at most `h / 2^(FINE + 1)` long, a few terms.
-    fine: [SMatrix<f64, K, K>; FINE],
+    /// The piece's length.
+    length: f64,
+    /// The propagators of [`Augmented::advance_far`], built on its first
+    /// use: a dozen exponentials that only the closed-form path needs.
+    jumps: OnceCell<Jumps<K>>,
     /// `B^k / k!`, `k = 1, 2, ...`: the Taylor terms `s^k (B^k / k!) z` are
     /// then independent products, not a chain each waiting for the one before.
     scaled_powers: Vec<SMatrix<f64, K, K>>,
@@ -58,6 +59,30 @@ pub struct Augmented<const K: usize> {
 
 /// Levels of sub-step fractions in [`Augmented::advance_far`].
 const FINE: usize = 3;
+
+/// The jumps of [`Augmented::advance_far`].
+#[derive(Debug, Clone)]
+struct Jumps<const K: usize> {
+    /// `exp(B h / 2^(FINE - j))`, `j = 0..FINE`, each its own exponential:
+    /// a jump's rest is then at most `h / 2^(FINE + 1)` long, a few terms.
+    fine: [SMatrix<f64, K, K>; FINE],
+    /// `exp(B h 2^j)`, `j = 0, 1, ...` until `h 2^j` covers the piece, each
+    /// from its own exponential (not by squaring, whose error compounds).
+    powers: Vec<SMatrix<f64, K, K>>,
+}
+
+impl<const K: usize> Jumps<K> {
+    fn new(b: &SMatrix<f64, K, K>, h: f64, step: &SMatrix<f64, K, K>, length: f64) -> Self {
+        let mut powers = vec![*step];
+        let mut span = h;
+        while span < length {
+            span *= 2.0;
+            powers.push(exp(&(b * span)));
+        }
+        let fine = std::array::from_fn(|j| exp(&(b * (h / (1u32 << (FINE - j)) as f64))));
+        Self { fine, powers }
+    }
+}
 
 /// `exp(m)`. nalgebra's exp (Pade, scaling and squaring) needs a dimension
 /// it can name at compile time; a dynamic copy serves, once per piece shape.
@@ -79,13 +104,6 @@ impl<const K: usize> Augmented<K> {
             length
         };
         let step = exp(&(m * h));
-        let mut powers = vec![step];
-        let mut span = h;
-        while span < length {
-            span *= 2.0;
-            powers.push(exp(&(m * span)));
-        }
-        let fine = std::array::from_fn(|j| exp(&(m * (h / (1u32 << (FINE - j)) as f64))));
         let mut power = m;
         let mut scaled_powers = vec![power];
         for k in 2..TAYLOR_TERMS {
@@ -98,8 +116,8 @@ impl<const K: usize> Augmented<K> {
             norm,
             h,
             step,
-            powers,
-            fine,
+            length,
+            jumps: OnceCell::new(),
             scaled_powers,
             tau,
         }
@@ -132,7 +150,10 @@ impl<const K: usize> Augmented<K> {
         }
         let n = whole as u64;
         let mut z = self.advance(zt, s - whole * grain);
-        for (j, power) in self.fine.iter().chain(&self.powers).enumerate() {
+        let jumps = self
+            .jumps
+            .get_or_init(|| Jumps::new(&self.b, self.h, &self.step, self.length));
+        for (j, power) in jumps.fine.iter().chain(&jumps.powers).enumerate() {
             if n >> j & 1 == 1 {
                 z = power * z;
             }
