@@ -137,11 +137,11 @@ impl<const K: usize> GuardLine<K> {
 
     /// The guard's polynomial on `[t0, t0 + len]` from `z0`, in `u = (t - t0)/len`.
     #[inline]
-    fn polynomial(&self, z0: &SVector<f64, K>, len: f64) -> [f64; TAYLOR_TERMS] {
+    pub fn polynomial(&self, z0: &SVector<f64, K>, len: f64) -> [f64; TAYLOR_TERMS] {
         if len == self.h {
-            return (self.rows_h * z0).into();
+            return product(&self.rows_h, z0);
         }
-        let q = self.rows * z0;
+        let q = product(&self.rows, z0);
         let mut p = [0.0; TAYLOR_TERMS];
         let mut lk = 1.0;
         for (pk, qk) in p.iter_mut().zip(q.iter()) {
@@ -149,6 +149,29 @@ impl<const K: usize> GuardLine<K> {
             lk *= len;
         }
         p
+    }
+
+    /// Whether this guard's Taylor rows past the first are `other`'s
+    /// negated: the two static limits of a stick, `Fs_f - F` and
+    /// `Fs_b + F`, differ in their constants, and the constant drive term
+    /// is still under `B` (`w1' = 0`), so `c B^k` differ only in sign.
+    pub fn mirrors(&self, other: &Self) -> bool {
+        let negated = |a: &SMatrix<f64, TAYLOR_TERMS, K>, b: &SMatrix<f64, TAYLOR_TERMS, K>| {
+            (1..TAYLOR_TERMS).all(|k| a.row(k).iter().zip(b.row(k).iter()).all(|(x, y)| *x == -*y))
+        };
+        negated(&self.rows, &other.rows) && negated(&self.rows_h, &other.rows_h)
+    }
+
+    /// This guard's polynomial from `p`, the polynomial of a guard it
+    /// [mirrors](GuardLine::mirrors) from the same `z0` over the same
+    /// length: only the value is a product of its own, the rest is `-p`
+    /// (exactly what the negated rows would give).
+    #[inline]
+    pub fn mirrored(&self, p: &[f64; TAYLOR_TERMS], z0: &SVector<f64, K>) -> [f64; TAYLOR_TERMS] {
+        let mut q = p.map(|x| -x);
+        // Summed in the order of the matrix product it stands in for.
+        q[0] = (0..K).fold(0.0, |acc, j| acc + self.rows[(0, j)] * z0[j]);
+        q
     }
 
     /// At a mode start: the leading coefficients of `p` (from `z0`, over
@@ -166,6 +189,24 @@ impl<const K: usize> GuardLine<K> {
     }
 }
 
+/// `m z`, column by column as nalgebra sums it, on fixed-size arrays the
+/// compiler unrolls and vectorises (nalgebra's generic product, inlined
+/// into the sub-step loop, was not).
+#[inline]
+fn product<const K: usize>(
+    m: &SMatrix<f64, TAYLOR_TERMS, K>,
+    z: &SVector<f64, K>,
+) -> [f64; TAYLOR_TERMS] {
+    let columns = &m.data.0;
+    let mut p = columns[0].map(|x| x * z[0]);
+    for (column, &zj) in columns.iter().zip(z.iter()).skip(1) {
+        for (pk, &mk) in p.iter_mut().zip(column) {
+            *pk += mk * zj;
+        }
+    }
+    p
+}
+
 /// `sum |x|` in four independent chains (the sum is on the hot path).
 #[inline]
 fn abs_sum(x: &[f64]) -> f64 {
@@ -176,6 +217,35 @@ fn abs_sum(x: &[f64]) -> f64 {
         }
     }
     (acc[0] + acc[1]) + (acc[2] + acc[3])
+}
+
+/// Whether `p > 0` on `[0, 1]`, from a quadratic lower bound: for `u` in
+/// `[0, 1]`, `u^k <= u^2` (`k >= 2`), so `p(u) >= q0 + q1 u + (q2 - R) u^2`
+/// with `R = sum_{k>2} |q_k|`; the quadratic's minimum on `[0, 1]` is at an
+/// end or at its vertex.
+#[inline]
+fn clear_by_bound(p: &[f64; TAYLOR_TERMS]) -> bool {
+    let (q0, q1) = (p[0], p[1]);
+    if q0 <= 0.0 {
+        return false;
+    }
+    let a = p[2] - abs_sum(&p[3..]);
+    if q0 + q1 + a <= 0.0 {
+        return false;
+    }
+    // Convex with its vertex inside: the vertex is the minimum.
+    !(a > 0.0 && q1 < 0.0 && q1 > -2.0 * a) || q0 - q1 * q1 / (4.0 * a) > 0.0
+}
+
+/// At a mode start (the value at `u = 0` exempt): whether `p > 0` on
+/// `(0, 1]`. With `q_j` the first nonzero coefficient,
+/// `p(u) = u^j (q_j + sum_{k>j} q_k u^(k-j)) >= u^j (q_j - sum_{k>j} |q_k|)`.
+#[inline]
+fn leaves_clear(p: &[f64; TAYLOR_TERMS]) -> bool {
+    match p.iter().position(|&q| q != 0.0) {
+        Some(j) => p[j] > abs_sum(&p[j + 1..]),
+        None => false,
+    }
 }
 
 /// Value and derivative of a polynomial at `u`, by Horner.
@@ -247,11 +317,13 @@ pub struct End<'a, const K: usize> {
 }
 
 /// Searches the sub-step from `a` to `t1 = a.t + len` (`len <= aug.h`;
-/// `t1` as the caller rounded it) for the guard's first crossing. `exempt`
-/// marks `a` as a mode start.
+/// `t1` as the caller rounded it) for the guard's first crossing, given
+/// its polynomial `p` there ([`GuardLine::polynomial`]). `exempt` marks `a`
+/// as a mode start.
 #[allow(clippy::too_many_arguments)]
 pub fn first_crossing<const K: usize>(
     line: &GuardLine<K>,
+    mut p: [f64; TAYLOR_TERMS],
     a: End<'_, K>,
     t1: f64,
     len: f64,
@@ -259,12 +331,13 @@ pub fn first_crossing<const K: usize>(
     tol: f64,
     evaluations: &mut u64,
 ) -> Found {
-    let mut p = line.polynomial(a.z, len);
     *evaluations += 1;
     if exempt {
         line.drop_rounding(&mut p, a.z, len);
-    } else if p[0] > abs_sum(&p[1..]) {
-        // g >= q0 - sum |q_k| on [0, 1]: most sub-steps are settled here.
+        if leaves_clear(&p) {
+            return Found::Clear;
+        }
+    } else if clear_by_bound(&p) {
         return Found::Clear;
     }
     let search = Search {
@@ -570,5 +643,87 @@ impl ExpLinear {
         let bracket = locate_newton(segment.0, segment.1, tol, start, g, triggered);
         *evaluations += bracket.evaluations;
         bracket
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// `p(u)` by Horner.
+    fn value(p: &[f64; TAYLOR_TERMS], u: f64) -> f64 {
+        horner_with_slope(p, u).0
+    }
+
+    /// Coefficients of a guard-like polynomial: `q_k = x_k / k!` (a Taylor
+    /// polynomial's decay), `q0` and `q1` free.
+    fn polynomial() -> impl Strategy<Value = [f64; TAYLOR_TERMS]> {
+        (
+            0.0..2.0f64,
+            -3.0..3.0f64,
+            prop::array::uniform17(-3.0..3.0f64),
+        )
+            .prop_map(|(q0, q1, x)| {
+                let mut p = [0.0; TAYLOR_TERMS];
+                p[0] = q0;
+                p[1] = q1;
+                let mut factorial = 1.0;
+                for (k, xk) in x.iter().enumerate() {
+                    factorial *= (k + 2) as f64;
+                    p[k + 2] = xk / factorial;
+                }
+                p
+            })
+    }
+
+    #[test]
+    fn the_quadratic_bound_finds_the_minimum_of_a_parabola() {
+        // (u - 1/2)^2 + e has its minimum e at u = 1/2: clear exactly when e > 0.
+        let parabola = |e: f64| {
+            let mut p = [0.0; TAYLOR_TERMS];
+            p[..3].copy_from_slice(&[0.25 + e, -1.0, 1.0]);
+            p
+        };
+        assert!(clear_by_bound(&parabola(1e-9)));
+        assert!(!clear_by_bound(&parabola(-1e-9)));
+        // The old test, q0 > sum |q_k|, could not settle it: 0.25 < 2.
+        assert!(parabola(1e-9)[0] < abs_sum(&parabola(1e-9)[1..]));
+    }
+
+    #[test]
+    fn a_mode_start_leaves_clear_only_on_a_positive_first_term_that_dominates() {
+        let poly = |q: &[f64]| {
+            let mut p = [0.0; TAYLOR_TERMS];
+            p[..q.len()].copy_from_slice(q);
+            p
+        };
+        // u - u^2/2 > 0 on (0, 1]; u - 3u^2/2 has a root at 2/3.
+        assert!(leaves_clear(&poly(&[0.0, 1.0, -0.5])));
+        assert!(!leaves_clear(&poly(&[0.0, 1.0, -1.5])));
+        // Leaving downwards, or not at all.
+        assert!(!leaves_clear(&poly(&[0.0, 0.0, -1.0, 2.0])));
+        assert!(!leaves_clear(&poly(&[])));
+    }
+
+    proptest! {
+        /// Both tests are proofs: whenever they say clear, `p > 0` at every
+        /// one of 2001 points of `[0, 1]` (of `(0, 1]` at a mode start).
+        #[test]
+        fn the_quick_tests_never_clear_a_polynomial_that_reaches_zero(p in polynomial()) {
+            let samples = (0..=2000).map(|i| i as f64 / 2000.0);
+            if clear_by_bound(&p) {
+                for u in samples.clone() {
+                    prop_assert!(value(&p, u) > 0.0, "p({u}) = {} <= 0", value(&p, u));
+                }
+            }
+            let mut start = p;
+            start[0] = 0.0;
+            if leaves_clear(&start) {
+                for u in samples.skip(1) {
+                    prop_assert!(value(&start, u) > 0.0, "p({u}) = {} <= 0", value(&start, u));
+                }
+            }
+        }
     }
 }

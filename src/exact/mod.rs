@@ -21,7 +21,7 @@ use crate::events::{Bracket, Guard};
 use crate::model::{HybridModel, Mode, PhysState};
 
 use isolate::{End, ExpLinear, Found, GuardLine, first_crossing};
-use linear::Augmented;
+use linear::{Augmented, TAYLOR_TERMS};
 
 /// A model whose modes are linear on every drive piece. `K = N + 3`: the
 /// augmented state `z = (y, w)`, `w = (1, s, gamma e^{-s/tau})` with
@@ -78,6 +78,9 @@ struct ModePiece<const K: usize> {
     /// Whether the state rows of `B` are zero (a held slider): then every
     /// power of `B` has zero state rows, and `exp(B s)` leaves `y` as it is.
     still: bool,
+    /// Whether the second guard [mirrors](GuardLine::mirrors) the first
+    /// (a stick's two static limits): one polynomial serves both.
+    mirrored: bool,
 }
 
 /// The cache index of (mode, segment).
@@ -156,11 +159,13 @@ where
                     .iter()
                     .all(|l| ExpLinear::of(l, &zero, piece.tau).is_some());
                 let still = (0..N).all(|i| aug.b.row(i).iter().all(|&x| x == 0.0));
+                let mirrored = matches!(&lines[..], [a, b] if b.mirrors(a));
                 Rc::new(ModePiece {
                     aug,
                     lines,
                     closed,
                     still,
+                    mirrored,
                 })
             }));
             let (aug, lines) = (&cached.aug, &cached.lines);
@@ -272,11 +277,17 @@ where
                     };
                     let tol = engine.event_tolerance(t1);
                     let mut found: Option<(Guard, Bracket)> = None;
+                    let mut previous: Option<[f64; TAYLOR_TERMS]> = None;
                     for line in lines {
                         let mut evals = 0;
+                        let p = match &previous {
+                            Some(p) if cached.mirrored => line.mirrored(p, &zt),
+                            _ => line.polynomial(&zt, len),
+                        };
+                        previous = Some(p);
                         let a = End { t, z: &zt };
                         let hit =
-                            first_crossing(line, a, t1, len, t == mode_start, tol, &mut evals);
+                            first_crossing(line, p, a, t1, len, t == mode_start, tol, &mut evals);
                         engine.stats.guard_evaluations += evals;
                         engine.stats.isolation_evaluations += evals;
                         if let Found::Crossing(b) = hit
@@ -391,4 +402,65 @@ fn record<M, O, const N: usize, const K: usize>(
     let dense = |t: f64| physical(model, aug, mode, piece, t, &aug.advance(zt0, t - t0));
     engine.observer.step(piece, mode, t0, t1, &dense);
     engine.observer.record(t1, piece, mode, &dense(t1));
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::Compliant;
+    use crate::scenario::{ModelKind, Scenario};
+    use proptest::prelude::*;
+
+    /// A stick's two static limits on the compliant Table 1 device (on an
+    /// incline with a load, so that the force has a constant part), with
+    /// their sub-step.
+    fn stick_lines() -> (GuardLine<7>, GuardLine<7>, f64) {
+        let mut s = Scenario::table1();
+        s.model = ModelKind::Compliant;
+        s.environment.incline = 0.2;
+        s.environment.load = 0.003;
+        let model = Compliant::new(&s);
+        let drive = Drive::new(&s);
+        let piece = drive.first_piece();
+        let aug = Augmented::new(
+            model.augmented_matrix(Mode::Stick, &piece),
+            piece.t1 - piece.t0,
+            piece.tau,
+        );
+        let [forward, backward] = Guard::of_mode(Mode::Stick) else {
+            panic!("a stick has two guards");
+        };
+        let line = |g: Guard| {
+            let c = guard_functional(&model, g, Mode::Stick, &piece);
+            GuardLine::new(g, aug.balance_functional(&c), &aug)
+        };
+        (line(*forward), line(*backward), aug.h)
+    }
+
+    #[test]
+    fn a_sticks_static_limits_mirror_each_other_and_no_guard_mirrors_itself() {
+        let (forward, backward, _) = stick_lines();
+        assert!(backward.mirrors(&forward));
+        // A guard is its own mirror only if its rows past the first are zero.
+        assert!(!forward.mirrors(&forward));
+    }
+
+    proptest! {
+        /// The mirrored polynomial is the one the second guard's own rows give,
+        /// to the last bit.
+        #[test]
+        fn the_mirrored_polynomial_is_the_guards_own(
+            z in prop::array::uniform7(-1e3..1e3f64),
+            fraction in 0.01..1.0f64,
+        ) {
+            let (forward, backward, h) = stick_lines();
+            let z = SVector::<f64, 7>::from(z);
+            for len in [h, fraction * h] {
+                let p = forward.polynomial(&z, len);
+                let own = backward.polynomial(&z, len);
+                let mirrored = backward.mirrored(&p, &z);
+                prop_assert_eq!(own.map(f64::to_bits), mirrored.map(f64::to_bits));
+            }
+        }
+    }
 }
