@@ -177,9 +177,11 @@ impl<const K: usize> GuardLine<K> {
     /// At a mode start: the leading coefficients of `p` (from `z0`, over
     /// `len`) that are pure rounding, set to zero.
     fn drop_rounding(&self, p: &mut [f64; TAYLOR_TERMS], z0: &SVector<f64, K>, len: f64) {
-        let scale = self.scales * z0.abs();
+        let magnitude = z0.abs();
         let mut lk = 1.0;
-        for (pk, sk) in p.iter_mut().zip(scale.iter()) {
+        for (k, pk) in p.iter_mut().enumerate() {
+            // Row by row: the first significant coefficient is usually the first or second.
+            let sk = (0..K).fold(0.0, |acc, j| acc + self.scales[(k, j)] * magnitude[j]);
             if pk.abs() > SIGNIFICANT_ULPS * f64::EPSILON * sk * lk {
                 return;
             }
