@@ -250,15 +250,26 @@ fn leaves_clear(p: &[f64; TAYLOR_TERMS]) -> bool {
     }
 }
 
-/// Value and derivative of a polynomial at `u`, by Horner.
+/// A polynomial's value at `u`, in four interleaved Horner chains in `u^4`
+/// (`p = A0(u^4) + u A1(u^4) + u^2 A2(u^4) + u^3 A3(u^4)`): a quarter of
+/// Horner's chain of dependent products, on the event-location path.
 #[inline]
-fn horner_with_slope(p: &[f64; TAYLOR_TERMS], u: f64) -> (f64, f64) {
-    let (mut v, mut dv) = (0.0, 0.0);
-    for &c in p.iter().rev() {
-        dv = dv * u + v;
-        v = v * u + c;
+fn evaluate(p: &[f64], u: f64) -> f64 {
+    let u2 = u * u;
+    let u4 = u2 * u2;
+    let mut acc = [0.0; 4];
+    // Chunk `j` holds `q_4j .. q_4j+3`; the highest (perhaps short) comes first.
+    for chunk in p.chunks(4).rev() {
+        for (a, &c) in acc.iter_mut().zip(chunk) {
+            *a = *a * u4 + c;
+        }
     }
-    (v, dv)
+    (acc[0] + u * acc[1]) + u2 * (acc[2] + u * acc[3])
+}
+
+/// The derivative's coefficients, `(k + 1) q_(k+1)`.
+fn derivative(p: &[f64; TAYLOR_TERMS]) -> [f64; DEGREE] {
+    std::array::from_fn(|k| (k + 1) as f64 * p[k + 1])
 }
 
 /// Bernstein coefficients on `[0, 1]` of a polynomial given by monomial coefficients.
@@ -430,9 +441,10 @@ impl<const K: usize> Search<'_, K> {
         } else {
             0.5 * (u0 + u1)
         };
+        let slope = derivative(&self.p);
         let g = |t: f64| {
-            let (v, dv) = horner_with_slope(&self.p, (t - t0) / len);
-            (v, dv / len)
+            let u = (t - t0) / len;
+            (evaluate(&self.p, u), evaluate(&slope, u) / len)
         };
         let bracket = locate_newton(lo, hi, self.tol, self.time(chord), g, triggered);
         *evaluations += bracket.evaluations;
@@ -655,7 +667,7 @@ mod tests {
 
     /// `p(u)` by Horner.
     fn value(p: &[f64; TAYLOR_TERMS], u: f64) -> f64 {
-        horner_with_slope(p, u).0
+        evaluate(p, u)
     }
 
     /// Coefficients of a guard-like polynomial: `q_k = x_k / k!` (a Taylor
@@ -677,6 +689,26 @@ mod tests {
                 }
                 p
             })
+    }
+
+    #[test]
+    fn the_interleaved_evaluation_gives_a_binomials_value_and_slope() {
+        // (1 + u)^n, n = DEGREE = 18, has coefficients C(n, k); at u = 1/2
+        // its value is 1.5^n and its slope n 1.5^(n-1), both exact in binary
+        // (3^n < 2^53), as is every partial sum on the way.
+        let mut p = [0.0; TAYLOR_TERMS];
+        let mut c = 1.0;
+        for (k, pk) in p.iter_mut().enumerate() {
+            *pk = c;
+            c = c * (DEGREE - k) as f64 / (k + 1) as f64;
+        }
+        let n = DEGREE as i32;
+        assert_eq!(evaluate(&p, 0.5), 1.5f64.powi(n));
+        assert_eq!(
+            evaluate(&derivative(&p), 0.5),
+            f64::from(n) * 1.5f64.powi(n - 1)
+        );
+        assert_eq!(evaluate(&p, 0.0), 1.0);
     }
 
     #[test]
