@@ -9,7 +9,7 @@ use stickslip::drive::Piece;
 use stickslip::engine::Observer;
 use stickslip::events::EventKind;
 use stickslip::model::{Mode, PhysState};
-use stickslip::scenario::{DampingForm, DriveDirection, Initial, Method, ModelKind};
+use stickslip::scenario::{DampingForm, DriveDirection, EngineKind, Initial, Method, ModelKind};
 use stickslip::{Report, Scenario};
 
 fn compliant() -> Scenario {
@@ -64,12 +64,23 @@ fn held_slider_inertial_mass_rings_at_the_stack_frequency() {
     // oscillator: w0 = sqrt(kp/m1), zeta = cp/(2 sqrt(kp m1)), and from
     // x1(0) = A, v1(0) = 0:
     // x1 = A e^{-zeta w0 t} (cos wd t + zeta w0/wd sin wd t), wd = w0 sqrt(1 - zeta^2).
-    for (form, method) in [DampingForm::Relative, DampingForm::Elastic]
+    // The adaptive engines at rtol 1e-11 keep 1e-7 of the amplitude after
+    // ~40 periods (their global error); the exact engine, whose sub-steps
+    // this far from the static limit are double ones, keeps 1e-13: a few
+    // ulps per radian over ~250 radians of phase (measured 1e-15).
+    for (form, engine, method, bound) in [DampingForm::Relative, DampingForm::Elastic]
         .into_iter()
-        .flat_map(|f| [(f, Method::Dopri5), (f, Method::Dop853)])
+        .flat_map(|f| {
+            [
+                (f, EngineKind::Adaptive, Method::Dopri5, 1e-7),
+                (f, EngineKind::Adaptive, Method::Dop853, 1e-7),
+                (f, EngineKind::Exact, Method::Dop853, 1e-13),
+            ]
+        })
     {
         let a = 1e-10;
         let mut s = compliant();
+        s.solver.engine = engine;
         s.solver.method = method;
         s.piezo.damping_form = form;
         s.drive.amplitude = 0.0;
@@ -98,10 +109,9 @@ fn held_slider_inertial_mass_rings_at_the_stack_frequency() {
             .iter()
             .map(|(t, _, x, _)| (x.x1 - exact(*t)).abs())
             .fold(0.0, f64::max);
-        // Global error after ~40 periods at rtol 1e-11: allow 1e-7 of the amplitude.
         assert!(
-            worst < 1e-7 * a,
-            "{form:?}: worst error {worst:e} of amplitude {a:e}"
+            worst < bound * a,
+            "{form:?} {engine:?}: worst error {worst:e} of amplitude {a:e}"
         );
         assert!(
             dense

@@ -324,3 +324,62 @@ fn a_slip_that_starts_with_zero_acceleration_does_not_chatter() {
         assert!((x.t - y.t).abs() < 1e-14, "{} vs {}", x.t, y.t);
     }
 }
+
+/// Counts what an observer is shown.
+#[derive(Default)]
+struct Watcher {
+    records: usize,
+    dense: usize,
+    last: f64,
+}
+
+impl stickslip::engine::Observer for Watcher {
+    fn record(
+        &mut self,
+        t: f64,
+        _: &stickslip::drive::Piece,
+        _: stickslip::model::Mode,
+        x: &stickslip::model::PhysState,
+    ) {
+        assert!(t >= self.last, "recorded {t} after {}", self.last);
+        assert!(x.is_finite());
+        self.last = t;
+        self.records += 1;
+    }
+    fn step(
+        &mut self,
+        _: &stickslip::drive::Piece,
+        _: stickslip::model::Mode,
+        t0: f64,
+        t1: f64,
+        dense: &dyn Fn(f64) -> stickslip::model::PhysState,
+    ) {
+        assert!(dense(0.5 * (t0 + t1)).is_finite());
+        self.dense += 1;
+    }
+}
+
+#[test]
+fn watching_an_exact_run_does_not_change_it() {
+    // The exact engine takes double sub-steps where the guards allow and
+    // shows an observer each half; the run itself must be the same bits.
+    for model in [ModelKind::Rigid, ModelKind::Compliant] {
+        let mut s = Scenario::table1();
+        s.model = model;
+        s.drive.cycles = 5;
+        s.solver.engine = EngineKind::Exact;
+        let plain = run(&s);
+        let mut watcher = Watcher::default();
+        let watched = stickslip::run_observed(&s, &mut watcher).unwrap();
+        let strip = |mut r: Report| {
+            r.stats.wall_time_s = 0.0;
+            r
+        };
+        assert_eq!(strip(plain), strip(watched), "{model:?}");
+        assert!(
+            watcher.dense > 100,
+            "{model:?}: {} steps shown",
+            watcher.dense
+        );
+    }
+}

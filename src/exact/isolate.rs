@@ -92,6 +92,10 @@ pub struct GuardLine<const K: usize> {
     rows: SMatrix<f64, TAYLOR_TERMS, K>,
     /// The rows times `h^k`: the coefficients over a whole sub-step.
     rows_h: SMatrix<f64, TAYLOR_TERMS, K>,
+    /// The rows times `(2h)^k`: the coefficients over a double sub-step.
+    rows_2h: SMatrix<f64, TAYLOR_TERMS, K>,
+    /// `|c|_1`: with `|z|_inf`, the scale of the double sub-step's tail.
+    norm: f64,
     /// The whole sub-step `h`.
     h: f64,
     /// `|c| |B|^k / k!`: the scale of the rows' rounding.
@@ -111,11 +115,13 @@ impl<const K: usize> GuardLine<K> {
             row = aug.b.tr_mul(&row) / (k + 1) as f64;
             scale = abs_b.tr_mul(&scale) / (k + 1) as f64;
         }
-        let mut rows_h = rows;
-        let mut hk = 1.0;
+        let (mut rows_h, mut rows_2h) = (rows, rows);
+        let (mut hk, mut h2k) = (1.0, 1.0);
         for k in 0..TAYLOR_TERMS {
             rows_h.row_mut(k).scale_mut(hk);
+            rows_2h.row_mut(k).scale_mut(h2k);
             hk *= aug.h;
+            h2k *= 2.0 * aug.h;
         }
         Self {
             guard,
@@ -124,6 +130,8 @@ impl<const K: usize> GuardLine<K> {
             c2: aug.b.tr_mul(&aug.b.tr_mul(&c)),
             rows,
             rows_h,
+            rows_2h,
+            norm: c.abs().sum(),
             h: aug.h,
             scales,
         }
@@ -207,6 +215,48 @@ fn product<const K: usize>(
         }
     }
     p
+}
+
+/// The tail of a guard's series over a double sub-step `2h` (`|B| 2h = 2`),
+/// relative to `|c|_1 |z0|_inf`: `|c B^k z0| <= |c|_1 |B|^k |z0|_inf`, so
+/// the terms past the polynomial sum to at most `2^19/19! / (1 - 2/20)`;
+/// with the coefficients' rounding (`7 eps e^2`, far below) and a margin.
+const DOUBLE_TAIL: f64 = {
+    let mut term = 1.0;
+    let mut k = 1;
+    while k <= TAYLOR_TERMS {
+        term *= 2.0 / k as f64;
+        k += 1;
+    }
+    1.01 * term / (1.0 - 2.0 / (TAYLOR_TERMS + 1) as f64) + 64.0 * f64::EPSILON * 7.4
+};
+
+/// Whether every guard is proven clear over the double sub-step from `z0`
+/// (not a mode start): its polynomial over `2h`, less a bound on the
+/// series' tail there, passes [`clear_by_bound`]. A stick's guard far from
+/// its limit passes, and two sub-steps cost one product.
+pub fn clear_over_double<const K: usize>(
+    lines: &[GuardLine<K>],
+    mirrored: bool,
+    z0: &SVector<f64, K>,
+    evaluations: &mut u64,
+) -> bool {
+    let size = z0.amax();
+    let mut previous: Option<[f64; TAYLOR_TERMS]> = None;
+    for line in lines {
+        let p = match &previous {
+            Some(p) if mirrored => line.mirrored(p, z0),
+            _ => product(&line.rows_2h, z0),
+        };
+        previous = Some(p);
+        *evaluations += 1;
+        let mut margin = p;
+        margin[0] -= DOUBLE_TAIL * line.norm * size;
+        if !clear_by_bound(&margin) {
+            return false;
+        }
+    }
+    true
 }
 
 /// `sum |x|` in four independent chains (the sum is on the hot path).
@@ -709,6 +759,22 @@ mod tests {
             f64::from(n) * 1.5f64.powi(n - 1)
         );
         assert_eq!(evaluate(&p, 0.0), 1.0);
+    }
+
+    #[test]
+    fn the_double_sub_steps_tail_bound_covers_the_series_tail() {
+        // sum_{k > DEGREE} 2^k / k!, summed term by term (all positive, so
+        // accurate to a few ulps): e^2 less its first 19 terms.
+        let (mut term, mut tail) = (1.0f64, 0.0);
+        for k in 1..80 {
+            term *= 2.0 / f64::from(k);
+            if k > DEGREE as u32 {
+                tail += term;
+            }
+        }
+        assert!(tail > 4.7e-12 && tail < 4.8e-12, "{tail:e}");
+        assert!(DOUBLE_TAIL >= tail, "{DOUBLE_TAIL:e} < {tail:e}");
+        assert!(DOUBLE_TAIL < 1.05 * tail, "{DOUBLE_TAIL:e} is loose");
     }
 
     #[test]

@@ -45,6 +45,9 @@ pub struct Augmented<const K: usize> {
     pub h: f64,
     /// `exp(B h)`.
     pub step: SMatrix<f64, K, K>,
+    /// `exp(B 2h)`, the square of `step` (one squaring: its rounding stays
+    /// at a few ulps).
+    pub double: SMatrix<f64, K, K>,
     /// The piece's length.
     length: f64,
     /// The propagators of [`Augmented::advance_far`], built on its first
@@ -116,6 +119,7 @@ impl<const K: usize> Augmented<K> {
             norm,
             h,
             step,
+            double: step * step,
             length,
             jumps: OnceCell::new(),
             scaled_powers,

@@ -20,7 +20,7 @@ use crate::error::SimError;
 use crate::events::{Bracket, Guard};
 use crate::model::{HybridModel, Mode, PhysState};
 
-use isolate::{End, ExpLinear, Found, GuardLine, first_crossing};
+use isolate::{End, ExpLinear, Found, GuardLine, clear_over_double, first_crossing};
 use linear::{Augmented, TAYLOR_TERMS};
 
 /// A model whose modes are linear on every drive piece. `K = N + 3`: the
@@ -261,6 +261,34 @@ where
                 }
                 while t < piece.t1 {
                     engine.check_budget(t, mode, || physical(model, aug, mode, piece, t, &zt))?;
+                    // Two sub-steps at once where every guard's margin covers
+                    // the longer series' tail (away from a mode start, whose
+                    // rounding needs the single sub-step's care).
+                    let mut evals = 0;
+                    if t != mode_start
+                        && 2.0 * aug.h < piece.t1 - t
+                        && clear_over_double(lines, cached.mirrored, &zt, &mut evals)
+                    {
+                        engine.stats.guard_evaluations += evals;
+                        engine.stats.isolation_evaluations += evals;
+                        engine.stepper.evaluations += 1;
+                        engine.stats.steps_accepted += 1;
+                        let (mid, t2) = (t + aug.h, t + 2.0 * aug.h);
+                        if engine.observer.is_recording() {
+                            record(engine, model, aug, mode, piece, t, &zt, mid);
+                            let zm = aug.step * zt;
+                            record(engine, model, aug, mode, piece, mid, &zm, t2);
+                        }
+                        zt = aug.double * zt;
+                        t = t2;
+                        if !zt.iter().all(|x| x.is_finite()) {
+                            let state = physical(model, aug, mode, piece, t, &zt);
+                            return Err(SimError::NonFinite { t, mode, state });
+                        }
+                        continue;
+                    }
+                    engine.stats.guard_evaluations += evals;
+                    engine.stats.isolation_evaluations += evals;
                     // A whole sub-step by exp(B h) only where it fits; the rest of
                     // the piece by Taylor (t + (t1 - t) can fall an ulp short of t1,
                     // so the choice is made on the lengths, never on that sum).
@@ -407,34 +435,95 @@ fn record<M, O, const N: usize, const K: usize>(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::engine::Observer;
     use crate::model::Compliant;
     use crate::scenario::{ModelKind, Scenario};
     use proptest::prelude::*;
 
-    /// A stick's two static limits on the compliant Table 1 device (on an
-    /// incline with a load, so that the force has a constant part), with
-    /// their sub-step.
-    fn stick_lines() -> (GuardLine<7>, GuardLine<7>, f64) {
+    /// The compliant Table 1 device on an incline with a load (so that the
+    /// force on the slider has a constant part); it sticks between slips.
+    fn device() -> Scenario {
         let mut s = Scenario::table1();
         s.model = ModelKind::Compliant;
-        s.environment.incline = 0.2;
-        s.environment.load = 0.003;
-        let model = Compliant::new(&s);
-        let drive = Drive::new(&s);
-        let piece = drive.first_piece();
+        s.environment.incline = 0.05;
+        s.environment.load = 0.001;
+        s
+    }
+
+    /// A stick's two static limits on `piece`, with the piece's propagator.
+    fn stick_lines_on(model: &Compliant, piece: &Piece) -> ([GuardLine<7>; 2], Augmented<7>) {
         let aug = Augmented::new(
-            model.augmented_matrix(Mode::Stick, &piece),
+            model.augmented_matrix(Mode::Stick, piece),
             piece.t1 - piece.t0,
             piece.tau,
         );
+        let line = |g: Guard| {
+            let c = guard_functional(model, g, Mode::Stick, piece);
+            GuardLine::new(g, aug.balance_functional(&c), &aug)
+        };
         let [forward, backward] = Guard::of_mode(Mode::Stick) else {
             panic!("a stick has two guards");
         };
-        let line = |g: Guard| {
-            let c = guard_functional(&model, g, Mode::Stick, &piece);
-            GuardLine::new(g, aug.balance_functional(&c), &aug)
-        };
-        (line(*forward), line(*backward), aug.h)
+        ([line(*forward), line(*backward)], aug)
+    }
+
+    fn stick_lines() -> (GuardLine<7>, GuardLine<7>, Augmented<7>) {
+        let s = device();
+        let ([forward, backward], aug) =
+            stick_lines_on(&Compliant::new(&s), &Drive::new(&s).first_piece());
+        (forward, backward, aug)
+    }
+
+    /// Stick states of a run, as the engine meets them.
+    #[derive(Default)]
+    struct Sticks(Vec<(f64, Piece, PhysState)>);
+
+    impl Observer for Sticks {
+        fn record(&mut self, t: f64, piece: &Piece, mode: Mode, x: &PhysState) {
+            if mode == Mode::Stick && t < piece.t1 {
+                self.0.push((t, *piece, *x));
+            }
+        }
+    }
+
+    #[test]
+    fn a_double_sub_step_is_cleared_only_where_the_guards_stay_clear() {
+        // At every stick state of three cycles (the ringing after each edge
+        // and its decay), wherever the test clears a double sub-step, both
+        // guards are positive at 400 points of [0, 2h], sampled on the
+        // state propagated in closed form, each half from its own start.
+        let s = device();
+        let model = Compliant::new(&s);
+        let mut s3 = s.clone();
+        s3.drive.cycles = 3;
+        let mut sticks = Sticks::default();
+        crate::run_observed(&s3, &mut sticks).unwrap();
+        let (mut tried, mut cleared) = (0, 0);
+        for (t, piece, x) in sticks.0.iter().step_by(3) {
+            let (lines, aug) = stick_lines_on(&model, piece);
+            let z = aug.balance(&augment(&model, Mode::Stick, piece, *t, x));
+            let mut evaluations = 0;
+            tried += 1;
+            if !clear_over_double(&lines, true, &z, &mut evaluations) {
+                continue;
+            }
+            cleared += 1;
+            let mid = aug.step * z;
+            for i in 0..=400 {
+                let s = 2.0 * aug.h * f64::from(i) / 400.0;
+                let zs = if s <= aug.h {
+                    aug.advance(&z, s)
+                } else {
+                    aug.advance(&mid, s - aug.h)
+                };
+                for line in &lines {
+                    let g = line.value(&zs);
+                    assert!(g > 0.0, "{:?} from t = {t:e}, at +{s:e}: {g:e}", line.guard);
+                }
+            }
+        }
+        // Not vacuous: most of a stick is far from its limits.
+        assert!(cleared * 2 > tried, "{cleared} of {tried} cleared");
     }
 
     #[test]
@@ -453,7 +542,8 @@ mod tests {
             z in prop::array::uniform7(-1e3..1e3f64),
             fraction in 0.01..1.0f64,
         ) {
-            let (forward, backward, h) = stick_lines();
+            let (forward, backward, aug) = stick_lines();
+            let h = aug.h;
             let z = SVector::<f64, 7>::from(z);
             for len in [h, fraction * h] {
                 let p = forward.polynomial(&z, len);
