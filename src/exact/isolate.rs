@@ -231,32 +231,60 @@ const DOUBLE_TAIL: f64 = {
     1.01 * term / (1.0 - 2.0 / (TAYLOR_TERMS + 1) as f64) + 64.0 * f64::EPSILON * 7.4
 };
 
-/// Whether every guard is proven clear over the double sub-step from `z0`
-/// (not a mode start): its polynomial over `2h`, less a bound on the
-/// series' tail there, passes [`clear_by_bound`]. A stick's guard far from
-/// its limit passes, and two sub-steps cost one product.
-pub fn clear_over_double<const K: usize>(
+/// Most guards a mode has (a stick's two static limits).
+pub const MAX_GUARDS: usize = 2;
+
+/// A mode's guard polynomials on one sub-step, one per line.
+pub type Polynomials = [[f64; TAYLOR_TERMS]; MAX_GUARDS];
+
+/// The guards' polynomials on the sub-step from `z0` of length `len`
+/// (`h`, or the piece's rest), into `polys`; whether every guard is proven
+/// clear over the double sub-step instead. Where `double` (away from a
+/// mode start, whose rounding needs the single sub-step's care, and with
+/// `2h` inside the piece) they are first taken over `2h`: if each, less a
+/// bound on the series' tail there, passes [`clear_by_bound`], two
+/// sub-steps cost one product. Otherwise the same coefficients serve the
+/// single sub-step, `q_k(h) = q_k(2h) / 2^k`, bit for bit what its own
+/// rows give (the same products, scaled by powers of two).
+pub fn sub_step<const K: usize>(
     lines: &[GuardLine<K>],
     mirrored: bool,
     z0: &SVector<f64, K>,
+    len: f64,
+    double: bool,
+    polys: &mut Polynomials,
     evaluations: &mut u64,
 ) -> bool {
-    let size = z0.amax();
-    let mut previous: Option<[f64; TAYLOR_TERMS]> = None;
-    for line in lines {
-        let p = match &previous {
-            Some(p) if mirrored => line.mirrored(p, z0),
-            _ => product(&line.rows_2h, z0),
+    for (i, line) in lines.iter().enumerate() {
+        polys[i] = if i > 0 && mirrored {
+            line.mirrored(&polys[0], z0)
+        } else if double {
+            product(&line.rows_2h, z0)
+        } else {
+            line.polynomial(z0, len)
         };
-        previous = Some(p);
-        *evaluations += 1;
-        let mut margin = p;
+    }
+    if !double {
+        return false;
+    }
+    let size = z0.amax();
+    let clear = lines.iter().zip(polys.iter()).all(|(line, p)| {
+        let mut margin = *p;
         margin[0] -= DOUBLE_TAIL * line.norm * size;
-        if !clear_by_bound(&margin) {
-            return false;
+        clear_by_bound(&margin)
+    });
+    if clear {
+        *evaluations += lines.len() as u64;
+        return true;
+    }
+    for p in &mut polys[..lines.len()] {
+        let mut scale = 1.0;
+        for q in p.iter_mut() {
+            *q *= scale;
+            scale *= 0.5;
         }
     }
-    true
+    false
 }
 
 /// `sum |x|` in four independent chains (the sum is on the hot path).
@@ -381,12 +409,12 @@ pub struct End<'a, const K: usize> {
 
 /// Searches the sub-step from `a` to `t1 = a.t + len` (`len <= aug.h`;
 /// `t1` as the caller rounded it) for the guard's first crossing, given
-/// its polynomial `p` there ([`GuardLine::polynomial`]). `exempt` marks `a`
-/// as a mode start.
+/// its polynomial `p` there ([`GuardLine::polynomial`]; at a mode start
+/// its rounding is zeroed in place). `exempt` marks `a` as a mode start.
 #[allow(clippy::too_many_arguments)]
 pub fn first_crossing<const K: usize>(
     line: &GuardLine<K>,
-    mut p: [f64; TAYLOR_TERMS],
+    p: &mut [f64; TAYLOR_TERMS],
     a: End<'_, K>,
     t1: f64,
     len: f64,
@@ -396,11 +424,11 @@ pub fn first_crossing<const K: usize>(
 ) -> Found {
     *evaluations += 1;
     if exempt {
-        line.drop_rounding(&mut p, a.z, len);
-        if leaves_clear(&p) {
+        line.drop_rounding(p, a.z, len);
+        if leaves_clear(p) {
             return Found::Clear;
         }
-    } else if clear_by_bound(&p) {
+    } else if clear_by_bound(p) {
         return Found::Clear;
     }
     let search = Search {
@@ -412,7 +440,7 @@ pub fn first_crossing<const K: usize>(
         tol,
         exempt,
     };
-    search.interval(&to_bernstein(&p), 0.0, 1.0, exempt, evaluations)
+    search.interval(&to_bernstein(p), 0.0, 1.0, exempt, evaluations)
 }
 
 /// One sub-step's guard polynomial and what its search needs.
@@ -421,7 +449,7 @@ struct Search<'a, const K: usize> {
     start: End<'a, K>,
     t1: f64,
     len: f64,
-    p: [f64; TAYLOR_TERMS],
+    p: &'a [f64; TAYLOR_TERMS],
     tol: f64,
     exempt: bool,
 }
@@ -491,10 +519,10 @@ impl<const K: usize> Search<'_, K> {
         } else {
             0.5 * (u0 + u1)
         };
-        let slope = derivative(&self.p);
+        let slope = derivative(self.p);
         let g = |t: f64| {
             let u = (t - t0) / len;
-            (evaluate(&self.p, u), evaluate(&slope, u) / len)
+            (evaluate(self.p, u), evaluate(&slope, u) / len)
         };
         let bracket = locate_newton(lo, hi, self.tol, self.time(chord), g, triggered);
         *evaluations += bracket.evaluations;

@@ -20,7 +20,7 @@ use crate::error::SimError;
 use crate::events::{Bracket, Guard};
 use crate::model::{HybridModel, Mode, PhysState};
 
-use isolate::{End, ExpLinear, Found, GuardLine, clear_over_double, first_crossing};
+use isolate::{End, ExpLinear, Found, GuardLine, MAX_GUARDS, first_crossing, sub_step};
 use linear::{Augmented, TAYLOR_TERMS};
 
 /// A model whose modes are linear on every drive piece. `K = N + 3`: the
@@ -261,34 +261,6 @@ where
                 }
                 while t < piece.t1 {
                     engine.check_budget(t, mode, || physical(model, aug, mode, piece, t, &zt))?;
-                    // Two sub-steps at once where every guard's margin covers
-                    // the longer series' tail (away from a mode start, whose
-                    // rounding needs the single sub-step's care).
-                    let mut evals = 0;
-                    if t != mode_start
-                        && 2.0 * aug.h < piece.t1 - t
-                        && clear_over_double(lines, cached.mirrored, &zt, &mut evals)
-                    {
-                        engine.stats.guard_evaluations += evals;
-                        engine.stats.isolation_evaluations += evals;
-                        engine.stepper.evaluations += 1;
-                        engine.stats.steps_accepted += 1;
-                        let (mid, t2) = (t + aug.h, t + 2.0 * aug.h);
-                        if engine.observer.is_recording() {
-                            record(engine, model, aug, mode, piece, t, &zt, mid);
-                            let zm = aug.step * zt;
-                            record(engine, model, aug, mode, piece, mid, &zm, t2);
-                        }
-                        zt = aug.double * zt;
-                        t = t2;
-                        if !zt.iter().all(|x| x.is_finite()) {
-                            let state = physical(model, aug, mode, piece, t, &zt);
-                            return Err(SimError::NonFinite { t, mode, state });
-                        }
-                        continue;
-                    }
-                    engine.stats.guard_evaluations += evals;
-                    engine.stats.isolation_evaluations += evals;
                     // A whole sub-step by exp(B h) only where it fits; the rest of
                     // the piece by Taylor (t + (t1 - t) can fall an ulp short of t1,
                     // so the choice is made on the lengths, never on that sum).
@@ -298,6 +270,37 @@ where
                     } else {
                         (piece.t1, piece.t1 - t)
                     };
+                    let double = t != mode_start && 2.0 * aug.h < piece.t1 - t;
+                    let mut evals = 0;
+                    let mut polys = [[0.0; TAYLOR_TERMS]; MAX_GUARDS];
+                    let cleared = sub_step(
+                        lines,
+                        cached.mirrored,
+                        &zt,
+                        len,
+                        double,
+                        &mut polys,
+                        &mut evals,
+                    );
+                    engine.stats.guard_evaluations += evals;
+                    engine.stats.isolation_evaluations += evals;
+                    if cleared {
+                        engine.stepper.evaluations += 1;
+                        engine.stats.steps_accepted += 1;
+                        let t2 = t + 2.0 * aug.h;
+                        if engine.observer.is_recording() {
+                            record(engine, model, aug, mode, piece, t, &zt, t1);
+                            let zm = aug.step * zt;
+                            record(engine, model, aug, mode, piece, t1, &zm, t2);
+                        }
+                        zt = aug.double * zt;
+                        t = t2;
+                        if !zt.iter().all(|x| x.is_finite()) {
+                            let state = physical(model, aug, mode, piece, t, &zt);
+                            return Err(SimError::NonFinite { t, mode, state });
+                        }
+                        continue;
+                    }
                     let next = if whole {
                         aug.step * zt
                     } else {
@@ -305,14 +308,8 @@ where
                     };
                     let tol = engine.event_tolerance(t1);
                     let mut found: Option<(Guard, Bracket)> = None;
-                    let mut previous: Option<[f64; TAYLOR_TERMS]> = None;
-                    for line in lines {
+                    for (line, p) in lines.iter().zip(polys.iter_mut()) {
                         let mut evals = 0;
-                        let p = match &previous {
-                            Some(p) if cached.mirrored => line.mirrored(p, &zt),
-                            _ => line.polynomial(&zt, len),
-                        };
-                        previous = Some(p);
                         let a = End { t, z: &zt };
                         let hit =
                             first_crossing(line, p, a, t1, len, t == mode_start, tol, &mut evals);
@@ -504,7 +501,8 @@ mod tests {
             let z = aug.balance(&augment(&model, Mode::Stick, piece, *t, x));
             let mut evaluations = 0;
             tried += 1;
-            if !clear_over_double(&lines, true, &z, &mut evaluations) {
+            let mut polys = [[0.0; TAYLOR_TERMS]; MAX_GUARDS];
+            if !sub_step(&lines, true, &z, aug.h, true, &mut polys, &mut evaluations) {
                 continue;
             }
             cleared += 1;
@@ -550,6 +548,17 @@ mod tests {
                 let own = backward.polynomial(&z, len);
                 let mirrored = backward.mirrored(&p, &z);
                 prop_assert_eq!(own.map(f64::to_bits), mirrored.map(f64::to_bits));
+            }
+            // A double sub-step that is not clear hands on its polynomials
+            // halved: the single sub-step's own, to the last bit.
+            let lines = [forward, backward];
+            let mut evaluations = 0;
+            let mut halved = [[0.0; TAYLOR_TERMS]; MAX_GUARDS];
+            if !sub_step(&lines, true, &z, h, true, &mut halved, &mut evaluations) {
+                for (line, p) in lines.iter().zip(halved) {
+                    let own = line.polynomial(&z, h);
+                    prop_assert_eq!(own.map(f64::to_bits), p.map(f64::to_bits));
+                }
             }
         }
     }
