@@ -146,17 +146,24 @@ impl<const K: usize> GuardLine<K> {
     /// The guard's polynomial on `[t0, t0 + len]` from `z0`, in `u = (t - t0)/len`.
     #[inline]
     pub fn polynomial(&self, z0: &SVector<f64, K>, len: f64) -> [f64; TAYLOR_TERMS] {
-        if len == self.h {
-            return product(&self.rows_h, z0);
-        }
-        let q = product(&self.rows, z0);
         let mut p = [0.0; TAYLOR_TERMS];
+        self.polynomial_into(z0, len, &mut p);
+        p
+    }
+
+    /// [`GuardLine::polynomial`], into `p` (the hot path fills a buffer
+    /// rather than moving arrays).
+    #[inline]
+    fn polynomial_into(&self, z0: &SVector<f64, K>, len: f64, p: &mut [f64; TAYLOR_TERMS]) {
+        if len == self.h {
+            return product(&self.rows_h, z0, p);
+        }
+        product(&self.rows, z0, p);
         let mut lk = 1.0;
-        for (pk, qk) in p.iter_mut().zip(q.iter()) {
-            *pk = qk * lk;
+        for pk in p.iter_mut() {
+            *pk *= lk;
             lk *= len;
         }
-        p
     }
 
     /// Whether this guard's Taylor rows past the first are `other`'s
@@ -176,10 +183,24 @@ impl<const K: usize> GuardLine<K> {
     /// (exactly what the negated rows would give).
     #[inline]
     pub fn mirrored(&self, p: &[f64; TAYLOR_TERMS], z0: &SVector<f64, K>) -> [f64; TAYLOR_TERMS] {
-        let mut q = p.map(|x| -x);
+        let mut q = [0.0; TAYLOR_TERMS];
+        self.mirrored_into(p, z0, &mut q);
+        q
+    }
+
+    /// [`GuardLine::mirrored`], into `q`.
+    #[inline]
+    fn mirrored_into(
+        &self,
+        p: &[f64; TAYLOR_TERMS],
+        z0: &SVector<f64, K>,
+        q: &mut [f64; TAYLOR_TERMS],
+    ) {
+        for (qk, pk) in q.iter_mut().zip(p) {
+            *qk = -pk;
+        }
         // Summed in the order of the matrix product it stands in for.
         q[0] = (0..K).fold(0.0, |acc, j| acc + self.rows[(0, j)] * z0[j]);
-        q
     }
 
     /// At a mode start: the leading coefficients of `p` (from `z0`, over
@@ -206,15 +227,17 @@ impl<const K: usize> GuardLine<K> {
 fn product<const K: usize>(
     m: &SMatrix<f64, TAYLOR_TERMS, K>,
     z: &SVector<f64, K>,
-) -> [f64; TAYLOR_TERMS] {
+    p: &mut [f64; TAYLOR_TERMS],
+) {
     let columns = &m.data.0;
-    let mut p = columns[0].map(|x| x * z[0]);
+    for (pk, &mk) in p.iter_mut().zip(&columns[0]) {
+        *pk = mk * z[0];
+    }
     for (column, &zj) in columns.iter().zip(z.iter()).skip(1) {
         for (pk, &mk) in p.iter_mut().zip(column) {
             *pk += mk * zj;
         }
     }
-    p
 }
 
 /// The tail of a guard's series over a double sub-step `2h` (`|B| 2h = 2`),
@@ -255,14 +278,23 @@ pub fn sub_step<const K: usize>(
     polys: &mut Polynomials,
     evaluations: &mut u64,
 ) -> bool {
-    for (i, line) in lines.iter().enumerate() {
-        polys[i] = if i > 0 && mirrored {
-            line.mirrored(&polys[0], z0)
-        } else if double {
-            product(&line.rows_2h, z0)
+    let fill = |line: &GuardLine<K>, p: &mut [f64; TAYLOR_TERMS]| {
+        if double {
+            product(&line.rows_2h, z0, p);
         } else {
-            line.polynomial(z0, len)
-        };
+            line.polynomial_into(z0, len, p);
+        }
+    };
+    let [first, second] = polys;
+    if let Some(line) = lines.first() {
+        fill(line, first);
+    }
+    if let Some(line) = lines.get(1) {
+        if mirrored {
+            line.mirrored_into(first, z0, second);
+        } else {
+            fill(line, second);
+        }
     }
     if !double {
         return false;
