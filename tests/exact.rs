@@ -131,17 +131,16 @@ fn compliant_device() -> impl Strategy<Value = Scenario> {
             5e7..3e8f64,
             0.03..0.2f64,
         ),
-        // mu_static > mu_kinetic (the last range): with equal coefficients a
-        // slip can start with zero acceleration, and the exact engine then
-        // chatters at the 1e-19 s level, rounding of the stack force deciding
-        // each micro-switch. That is open work (issue 4), not hidden here.
+        // mu_static / mu_kinetic (the last): equal in a quarter of the cases,
+        // where a slip starts with zero acceleration and rounding alone once
+        // decided whether it went on.
         (
             any::<bool>(),
             any::<bool>(),
             0.15..0.4f64,
             -0.1..0.1f64,
             0.0..0.3f64,
-            1.05..1.5f64,
+            prop_oneof![1 => Just(1.0), 3 => 1.0..1.5f64],
         ),
     )
         .prop_map(
@@ -168,7 +167,11 @@ fn compliant_device() -> impl Strategy<Value = Scenario> {
                 s.friction.mu_static = mu * ratio;
                 s.friction.mu_kinetic = mu;
                 s.environment.incline = incline;
-                s.solver.rtol = 1e-12;
+                // 1e-13, not the rigid test's 1e-12: an event's time error is
+                // the state error over the guard's slope, and where the force
+                // rises slowly through Fs DOP853 at 1e-12 is off by 2e-9 of
+                // the period (2.1e-12 s, one device in 400; 6.6e-14 s at 1e-13).
+                s.solver.rtol = 1e-13;
                 s
             },
         )
@@ -322,6 +325,34 @@ fn a_slip_that_starts_with_zero_acceleration_does_not_chatter() {
     for (x, y) in a.events.iter().zip(&e.events) {
         assert_eq!((x.kind, x.mode), (y.kind, y.mode), "at t = {}", x.t);
         assert!((x.t - y.t).abs() < 1e-14, "{} vs {}", x.t, y.t);
+    }
+}
+
+#[test]
+fn a_slip_from_rest_never_leaves_backwards_over_many_cycles() {
+    // The rounding of a zero-acceleration slip start grows as the run goes
+    // on; past cycle 108 of compliant Table 1 it passed the 16-ulp bound
+    // and the exact engine logged stick/slip/stick/slip within 5e-15 s once
+    // a cycle. The transition rule makes a slip from rest leave forwards
+    // (g' = (s F - Fk)/m2 >= 0), so over 150 cycles no two events are a
+    // nanosecond apart, and the events are the adaptive engine's, one for one.
+    let mut s = Scenario::table1();
+    s.model = ModelKind::Compliant;
+    s.drive.cycles = 150;
+    let e = exact(&s);
+    for w in e.events.windows(2) {
+        assert!(
+            w[1].t - w[0].t > 1e-9,
+            "events at {} and {}",
+            w[0].t,
+            w[1].t
+        );
+    }
+    s.solver.rtol = 1e-12;
+    let a = run(&s);
+    assert_eq!(a.events.len(), e.events.len());
+    for (x, y) in a.events.iter().zip(&e.events) {
+        assert_eq!((x.kind, x.mode), (y.kind, y.mode), "at t = {}", x.t);
     }
 }
 

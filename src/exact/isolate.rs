@@ -52,6 +52,10 @@ pub const DEGREE: usize = TAYLOR_TERMS - 1;
 /// A mode start's Taylor coefficient below this many ulps of its scale is rounding.
 const SIGNIFICANT_ULPS: f64 = 16.0;
 
+/// A slip from rest: a negative slope below this many ulps of its scale is
+/// the switch's rounding (see [`GuardLine::drop_rounding`]).
+const FROM_REST_ULPS: f64 = 1024.0;
+
 /// `C(i, k) / C(n, k)`, `n = DEGREE`: the monomial coefficient `k`'s weight
 /// in Bernstein coefficient `i` on `[0, 1]`.
 const BERNSTEIN: [[f64; TAYLOR_TERMS]; TAYLOR_TERMS] = bernstein_weights();
@@ -205,13 +209,28 @@ impl<const K: usize> GuardLine<K> {
 
     /// At a mode start: the leading coefficients of `p` (from `z0`, over
     /// `len`) that are pure rounding, set to zero.
+    ///
+    /// A slip that starts from rest (`q0 = 0`) cannot leave with a negative
+    /// slope: the transition rule chose its direction `s` for `s F > Fs`,
+    /// and `Fs >= Fk` (validated), so `g' = (s F - Fk) / m2 > 0`. A negative
+    /// `q1` there is the rounding of the switch itself (the new mode's
+    /// coordinates and drive terms, measured up to ~20 ulps where
+    /// `mu_static = mu_kinetic` makes `g'` vanish), so it is taken as zero
+    /// up to [`FROM_REST_ULPS`]; beyond that it would be no rounding, and is
+    /// left to show.
     fn drop_rounding(&self, p: &mut [f64; TAYLOR_TERMS], z0: &SVector<f64, K>, len: f64) {
         let magnitude = z0.abs();
         let mut lk = 1.0;
+        let slip = matches!(self.guard, Guard::VelocityZero(_));
         for (k, pk) in p.iter_mut().enumerate() {
             // Row by row: the first significant coefficient is usually the first or second.
             let sk = (0..K).fold(0.0, |acc, j| acc + self.scales[(k, j)] * magnitude[j]);
-            if pk.abs() > SIGNIFICANT_ULPS * f64::EPSILON * sk * lk {
+            let ulps = if slip && k == 1 && *pk < 0.0 {
+                FROM_REST_ULPS
+            } else {
+                SIGNIFICANT_ULPS
+            };
+            if pk.abs() > ulps * f64::EPSILON * sk * lk {
                 return;
             }
             *pk = 0.0;
