@@ -122,6 +122,56 @@ fn held_slider_inertial_mass_rings_at_the_stack_frequency() {
     }
 }
 
+#[test]
+fn exact_engine_is_exact_through_critical_and_over_damping() {
+    // The held slider of the ringing test, damped at zeta = 1 (a repeated
+    // eigenvalue, where a modal decomposition breaks down) and zeta = 2.
+    // From x1(0) = A, v1(0) = 0, with r = -w0 (zeta -+ sqrt(zeta^2 - 1)):
+    // zeta = 1: x1 = A (1 + w0 t) e^{-w0 t};
+    // zeta > 1: x1 = A (r2 e^{r1 t} - r1 e^{r2 t}) / (r2 - r1).
+    // The matrix exponential needs no special case: 1e-13 of A (measured
+    // 1.0e-15 and 6.5e-16).
+    let a = 1e-10;
+    for zeta in [1.0, 2.0] {
+        let mut s = compliant();
+        s.solver.engine = EngineKind::Exact;
+        s.drive.amplitude = 0.0;
+        s.drive.cycles = 1;
+        s.drive.frequency = 5000.0;
+        s.friction.mu_static = 10.0;
+        s.friction.mu_kinetic = 10.0;
+        let (kp, m1) = (s.piezo.stiffness, s.masses.m1);
+        s.piezo.damping = 2.0 * zeta * (kp * m1).sqrt();
+        s.initial = Some(Initial {
+            x1: a,
+            ..Default::default()
+        });
+        let w0 = (kp / m1).sqrt();
+        let closed = |t: f64| {
+            if zeta == 1.0 {
+                a * (1.0 + w0 * t) * (-w0 * t).exp()
+            } else {
+                let root = (zeta * zeta - 1.0f64).sqrt();
+                let (r1, r2) = (-w0 * (zeta - root), -w0 * (zeta + root));
+                a * (r2 * (r1 * t).exp() - r1 * (r2 * t).exp()) / (r2 - r1)
+            }
+        };
+        let mut dense = Dense::default();
+        let r = stickslip::run_observed(&s, &mut dense).unwrap();
+        assert!(r.events.is_empty(), "{:?}", r.events);
+        assert!(dense.rows.len() > 20);
+        let worst = dense
+            .rows
+            .iter()
+            .map(|(t, _, x, _)| (x.x1 - closed(*t)).abs())
+            .fold(0.0, f64::max);
+        assert!(
+            worst < 1e-13 * a,
+            "zeta {zeta}: worst error {worst:e} of {a:e}"
+        );
+    }
+}
+
 /// Mechanical energy of the compliant model: kinetic, stack strain
 /// `kp e^2/2` with `e = xp - (x2 - x1)`, support springs, gravity along the
 /// incline and the load's potential `load * x2`.
