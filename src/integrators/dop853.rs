@@ -315,8 +315,6 @@ const D: [[f64; STAGES_DENSE]; 4] = [
 const SAFETY: f64 = 0.9;
 const FAC_MIN: f64 = 0.333;
 const FAC_MAX: f64 = 6.0;
-/// The exponent 1 / (q + 1) for the error estimate, which behaves like h^8.
-const EXPO: f64 = 1.0 / 8.0;
 
 /// `sum_j w[j] k[j]` over the stages that `w` covers, skipping zero weights.
 /// Always inlined: with a constant row the loop unrolls and the zero tests
@@ -332,19 +330,58 @@ fn combine<const N: usize>(w: &[f64], k: &[SVector<f64, N>]) -> SVector<f64, N> 
     acc
 }
 
+/// The sums of squares of the weighted 5th- and 3rd-order error estimates
+/// of a step from `y0` to `y1` (the squared RMS norms of
+/// [`Tolerance::error_norm`], times `N`), in one pass over the scales.
+#[inline(always)]
+fn error_sums<const N: usize>(
+    tol: &Tolerance<N>,
+    e5: &SVector<f64, N>,
+    e3: &SVector<f64, N>,
+    y0: &SVector<f64, N>,
+    y1: &SVector<f64, N>,
+) -> (f64, f64) {
+    let (mut sum5, mut sum3) = (0.0, 0.0);
+    for i in 0..N {
+        let sk = tol.atol[i] + tol.rtol * y0[i].abs().max(y1[i].abs());
+        let ratio = |e: f64| {
+            if sk > 0.0 {
+                e / sk
+            } else if e == 0.0 {
+                0.0
+            } else {
+                f64::INFINITY
+            }
+        };
+        let (r5, r3) = (ratio(e5[i]), ratio(e3[i]));
+        sum5 += r5 * r5;
+        sum3 += r3 * r3;
+    }
+    (sum5, sum3)
+}
+
 /// Hairer's combination of the 5th- and 3rd-order error norms,
-/// `err5^2 / sqrt(err5^2 + 0.01 err3^2)`, which behaves like h^8. Both norms
-/// zero (a zero right-hand side) give 0; an infinite norm (a component with
-/// zero tolerance that moved) gives infinity; NaN stays NaN.
-fn combined_error(err5: f64, err3: f64) -> f64 {
-    let denom = err5.hypot(0.1 * err3);
+/// `err5^2 / sqrt(err5^2 + 0.01 err3^2)`, which behaves like h^8, from the
+/// sums of squares `sum5 = n err5^2`, `sum3 = n err3^2` of `n` components:
+/// `sum5 / sqrt(n (sum5 + 0.01 sum3))`, as in Hairer's code (one root, no
+/// `hypot`). Both zero (a zero right-hand side) give 0; an infinite sum (a
+/// component with zero tolerance that moved) gives infinity; NaN stays NaN.
+fn combined_error(sum5: f64, sum3: f64, n: usize) -> f64 {
+    let denom = (n as f64 * (sum5 + 0.01 * sum3)).sqrt();
     if denom == 0.0 {
         0.0
     } else if denom.is_infinite() {
         f64::INFINITY
     } else {
-        err5 * (err5 / denom)
+        sum5 / denom
     }
+}
+
+/// `err^(-1/8)` by three square roots, which are correctly rounded and far
+/// cheaper than `powf`. 0 gives infinity, infinity gives 0, NaN stays NaN.
+#[inline]
+fn inv_eighth_root(err: f64) -> f64 {
+    1.0 / err.sqrt().sqrt().sqrt()
 }
 
 /// Dormand-Prince 8(5,3) with 7th-order dense output.
@@ -444,11 +481,12 @@ impl<const N: usize> Integrator<N> for Dop853<N> {
         let y1 = y0 + increment * h;
         let e5 = combine(&ER, &k) * h;
         let e3 = (increment - k[0] * BHH1 - k[8] * BHH9 - k[11] * BHH12) * h;
-        let err = combined_error(tol.error_norm(&e5, y0, &y1), tol.error_norm(&e3, y0, &y1));
+        let (sum5, sum3) = error_sums(tol, &e5, &e3, y0, &y1);
+        let err = combined_error(sum5, sum3, N);
 
         if err <= 1.0 {
             // err = 0 gives an infinite factor, clamped to FAC_MAX.
-            let fac = (SAFETY * err.powf(-EXPO)).clamp(FAC_MIN, FAC_MAX);
+            let fac = (SAFETY * inv_eighth_root(err)).clamp(FAC_MIN, FAC_MAX);
             let mut h_next = h * fac;
             if self.last_rejected {
                 h_next = h_next.min(h);
@@ -485,7 +523,7 @@ impl<const N: usize> Integrator<N> for Dop853<N> {
             self.last_rejected = true;
             // NaN compares false in `max`, which then keeps FAC_MIN; an
             // infinite error gives 0, also raised to FAC_MIN.
-            let fac = (SAFETY * err.powf(-EXPO)).max(FAC_MIN);
+            let fac = (SAFETY * inv_eighth_root(err)).max(FAC_MIN);
             StepOutcome::Rejected { h_next: h * fac }
         }
     }
@@ -631,15 +669,56 @@ mod tests {
 
     #[test]
     fn error_combination() {
-        assert_eq!(combined_error(0.0, 0.0), 0.0);
-        assert_eq!(combined_error(f64::INFINITY, 1.0), f64::INFINITY);
-        assert_eq!(combined_error(1.0, f64::INFINITY), f64::INFINITY);
-        assert!(combined_error(f64::NAN, 1.0).is_nan());
-        // err5 alone: err5^2 / err5 = err5.
-        assert_eq!(combined_error(0.5, 0.0), 0.5);
+        assert_eq!(combined_error(0.0, 0.0, 4), 0.0);
+        assert_eq!(combined_error(f64::INFINITY, 1.0, 4), f64::INFINITY);
+        assert_eq!(combined_error(1.0, f64::INFINITY, 4), f64::INFINITY);
+        assert!(combined_error(f64::NAN, 1.0, 4).is_nan());
+        // err5 alone: err5^2 / err5 = err5, here with n = 4, err5 = 0.5.
+        assert_eq!(combined_error(4.0 * 0.25, 0.0, 4), 0.5);
         // err5^2 / sqrt(err5^2 + 0.01 err3^2) with err5 = 3e-3, err3 = 0.4:
         // 9e-6 / sqrt(9e-6 + 1.6e-3).
         let expected = 9e-6 / (9e-6f64 + 1.6e-3).sqrt();
-        assert!((combined_error(3e-3, 0.4) - expected).abs() <= 1e-15 * expected);
+        let got = combined_error(2.0 * 9e-6, 2.0 * 0.16, 2);
+        assert!((got - expected).abs() <= 1e-15 * expected);
+    }
+
+    #[test]
+    fn error_sums_match_the_rms_norms() {
+        let tol = Tolerance {
+            rtol: 1e-3,
+            atol: SVector::<f64, 3>::new(1e-6, 0.0, 1e-6),
+        };
+        let y0 = SVector::<f64, 3>::new(1.0, -2.0, 0.0);
+        let y1 = SVector::<f64, 3>::new(1.5, -1.0, 0.0);
+        let e5 = SVector::<f64, 3>::new(1e-4, -3e-4, 2e-7);
+        let e3 = SVector::<f64, 3>::new(-2e-3, 1e-3, 0.0);
+        let (s5, s3) = error_sums(&tol, &e5, &e3, &y0, &y1);
+        for (sum, e) in [(s5, e5), (s3, e3)] {
+            let norm = tol.error_norm(&e, &y0, &y1);
+            assert!((sum - 3.0 * norm * norm).abs() <= 1e-15 * sum);
+        }
+        // A zero tolerance: zero error is fine, a moved component is not.
+        let zero = Tolerance {
+            rtol: 0.0,
+            atol: SVector::<f64, 3>::zeros(),
+        };
+        let none = SVector::<f64, 3>::zeros();
+        assert_eq!(error_sums(&zero, &none, &none, &y0, &y1), (0.0, 0.0));
+        assert_eq!(error_sums(&zero, &e5, &none, &y0, &y1).0, f64::INFINITY);
+    }
+
+    #[test]
+    fn inverse_eighth_root() {
+        assert_eq!(inv_eighth_root(0.0), f64::INFINITY);
+        assert_eq!(inv_eighth_root(f64::INFINITY), 0.0);
+        assert!(inv_eighth_root(f64::NAN).is_nan());
+        for err in [1e-300f64, 1e-12, 0.3, 1.0, 7.5, 1e250] {
+            let want = err.powf(-1.0 / 8.0);
+            let got = inv_eighth_root(err);
+            assert!(
+                (got - want).abs() <= 4.0 * f64::EPSILON * want,
+                "{err}: {got} vs {want}"
+            );
+        }
     }
 }
