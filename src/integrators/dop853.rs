@@ -384,6 +384,23 @@ fn inv_eighth_root(err: f64) -> f64 {
     1.0 / err.sqrt().sqrt().sqrt()
 }
 
+/// The quintic correction `s^2 (1 - s)^2 (a + b s)` (in step units `s`)
+/// that turns the cubic Hermite interpolant `H` of a step into the one that
+/// also meets `y` and `h f` at an earlier node `s = sp < 0`; `r` and `rs`
+/// are `y - H(sp)` and `h f - H'(sp)` there.
+fn quintic_correction<const N: usize>(
+    sp: f64,
+    r: SVector<f64, N>,
+    rs: SVector<f64, N>,
+) -> [SVector<f64, N>; 2] {
+    let w = sp * sp * (1.0 - sp) * (1.0 - sp);
+    let w_dot = 2.0 * sp * (1.0 - sp) * (1.0 - 2.0 * sp);
+    let inv_w = 1.0 / w;
+    let gamma = r * inv_w;
+    let b = (rs - gamma * w_dot) * inv_w;
+    [gamma - b * sp, b]
+}
+
 /// Dormand-Prince 8(5,3) with 7th-order dense output.
 #[derive(Debug, Clone)]
 pub struct Dop853<const N: usize> {
@@ -393,7 +410,16 @@ pub struct Dop853<const N: usize> {
     // Dense output of the last accepted step.
     t0: f64,
     h: f64,
+    /// End of the last accepted step; `NAN` after a reset.
+    t1: f64,
     rcont: [SVector<f64, N>; 8],
+    /// Stages of the last accepted step; the dense-output stages 14-16 and
+    /// `rcont[4..8]` are filled in by `complete_dense` (`dense_ready`).
+    k: [SVector<f64, N>; STAGES_DENSE],
+    dense_ready: bool,
+    /// The quintic correction of the cheap interpolant (`dense_screen`),
+    /// when the step before the last one was of the same ODE.
+    screen: Option<[SVector<f64, N>; 2]>,
     rhs_evals: u64,
 }
 
@@ -404,7 +430,11 @@ impl<const N: usize> Default for Dop853<N> {
             last_rejected: false,
             t0: 0.0,
             h: 0.0,
+            t1: f64::NAN,
             rcont: [SVector::zeros(); 8],
+            k: [SVector::zeros(); STAGES_DENSE],
+            dense_ready: true,
+            screen: None,
             rhs_evals: 0,
         }
     }
@@ -420,6 +450,17 @@ impl<const N: usize> Dop853<N> {
         self.rhs_evals += 1;
         sys.rhs(t, y)
     }
+
+    /// The cubic Hermite part of the dense output (from `y0`, `y1` and the
+    /// derivatives there) at `s` in step units, and its `s`-derivative.
+    fn hermite(&self, s: f64) -> (SVector<f64, N>, SVector<f64, N>) {
+        let s1 = 1.0 - s;
+        let [r1, r2, r3, r4, ..] = &self.rcont;
+        let inner = r3 + r4 * s;
+        let p = r2 + inner * s1;
+        let p_dot = r4 * s1 - inner;
+        (r1 + p * s, p + p_dot * s)
+    }
 }
 
 impl<const N: usize> Integrator<N> for Dop853<N> {
@@ -434,6 +475,7 @@ impl<const N: usize> Integrator<N> for Dop853<N> {
     fn reset(&mut self) {
         self.k1 = None;
         self.last_rejected = false;
+        self.t1 = f64::NAN;
     }
 
     fn initial_step<S: OdeSystem<N>>(
@@ -451,6 +493,19 @@ impl<const N: usize> Integrator<N> for Dop853<N> {
     }
 
     fn try_step<S: OdeSystem<N>>(
+        &mut self,
+        sys: &S,
+        t0: f64,
+        y0: &SVector<f64, N>,
+        t1: f64,
+        tol: &Tolerance<N>,
+    ) -> StepOutcome<N> {
+        let outcome = self.try_step_deferred(sys, t0, y0, t1, tol);
+        self.complete_dense(sys);
+        outcome
+    }
+
+    fn try_step_deferred<S: OdeSystem<N>>(
         &mut self,
         sys: &S,
         t0: f64,
@@ -493,30 +548,27 @@ impl<const N: usize> Integrator<N> for Dop853<N> {
             }
             self.last_rejected = false;
 
-            // Stage 13 (the next step's first) and the extra stages 14-16.
+            // Stage 13, the next step's first.
             k[STAGES] = self.eval(sys, t1, &y1);
-            macro_rules! extra_stages {
-                ($($j:literal)*) => {$(
-                    let i = STAGES + 1 + $j;
-                    let y = y0 + combine(A_DENSE[$j], &k) * h;
-                    k[i] = self.eval(sys, t0 + C[i] * h, &y);
-                )*};
-            }
-            extra_stages!(0 1 2);
+            // The step before, if it led here in the same ODE and is not
+            // much longer (the estimate's node should be near), for the
+            // screening interpolant: its start (y, h f) in this step's units.
+            let before = (self.t1 == t0 && t0 - self.t0 <= 3.0 * h).then(|| {
+                let sp = (self.t0 - t0) / h;
+                (sp, self.rcont[0], self.k[0] * h)
+            });
             let dy = y1 - y0;
             let bspl = k[0] * h - dy;
-            self.rcont = [
-                *y0,
-                dy,
-                bspl,
-                dy - k[STAGES] * h - bspl,
-                combine(&D[0], &k) * h,
-                combine(&D[1], &k) * h,
-                combine(&D[2], &k) * h,
-                combine(&D[3], &k) * h,
-            ];
+            self.rcont[..4].copy_from_slice(&[*y0, dy, bspl, dy - k[STAGES] * h - bspl]);
             self.t0 = t0;
             self.h = h;
+            self.t1 = t1;
+            self.k[..=STAGES].copy_from_slice(&k[..=STAGES]);
+            self.dense_ready = false;
+            self.screen = before.map(|(sp, yp, fp)| {
+                let (hp, hp_dot) = self.hermite(sp);
+                quintic_correction(sp, yp - hp, fp - hp_dot)
+            });
             self.k1 = Some(k[STAGES]);
             StepOutcome::Accepted { y: y1, h_next }
         } else {
@@ -528,7 +580,42 @@ impl<const N: usize> Integrator<N> for Dop853<N> {
         }
     }
 
+    fn complete_dense<S: OdeSystem<N>>(&mut self, sys: &S) {
+        if self.dense_ready {
+            return;
+        }
+        let (t0, h, y0) = (self.t0, self.h, self.rcont[0]);
+        let mut k = self.k;
+        // The extra stages 14-16 of the continuous extension.
+        macro_rules! extra_stages {
+            ($($j:literal)*) => {$(
+                let i = STAGES + 1 + $j;
+                let y = y0 + combine(A_DENSE[$j], &k) * h;
+                k[i] = self.eval(sys, t0 + C[i] * h, &y);
+            )*};
+        }
+        extra_stages!(0 1 2);
+        // Spelled out, so that each row is a constant (see `combine`).
+        self.rcont[4] = combine(&D[0], &k) * h;
+        self.rcont[5] = combine(&D[1], &k) * h;
+        self.rcont[6] = combine(&D[2], &k) * h;
+        self.rcont[7] = combine(&D[3], &k) * h;
+        self.k[STAGES + 1..].copy_from_slice(&k[STAGES + 1..]);
+        self.dense_ready = true;
+    }
+
+    fn dense_screen(&self, t: f64) -> Option<(SVector<f64, N>, SVector<f64, N>)> {
+        let [a, b] = self.screen?;
+        let s = (t - self.t0) / self.h;
+        let w = s * s * (1.0 - s) * (1.0 - s);
+        Some((self.hermite(s).0, (a + b * s) * w))
+    }
+
     fn dense(&self, t: f64) -> SVector<f64, N> {
+        assert!(
+            self.dense_ready,
+            "DOP853: dense output used before complete_dense"
+        );
         let s = (t - self.t0) / self.h;
         let s1 = 1.0 - s;
         let [r1, r2, r3, r4, r5, r6, r7, r8] = &self.rcont;

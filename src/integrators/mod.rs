@@ -111,6 +111,37 @@ pub trait Integrator<const N: usize> {
     /// The dense output of the last accepted step, at `t` inside it.
     fn dense(&self, t: f64) -> SVector<f64, N>;
 
+    /// Like [`Integrator::try_step`], but an accepted step may leave the
+    /// stages that only its dense output needs unevaluated: call
+    /// [`Integrator::complete_dense`] with the same `sys` before
+    /// [`Integrator::dense`]. The default is `try_step` itself.
+    fn try_step_deferred<S: OdeSystem<N>>(
+        &mut self,
+        sys: &S,
+        t0: f64,
+        y0: &SVector<f64, N>,
+        t1: f64,
+        tol: &Tolerance<N>,
+    ) -> StepOutcome<N> {
+        self.try_step(sys, t0, y0, t1, tol)
+    }
+
+    /// Evaluates what the dense output of the last accepted step still
+    /// lacks after [`Integrator::try_step_deferred`]; a no-op when complete.
+    fn complete_dense<S: OdeSystem<N>>(&mut self, sys: &S) {
+        let _ = sys;
+    }
+
+    /// A cheap interpolant of the last accepted step, for screening guards
+    /// before the dense output is completed: its value at `t` inside the
+    /// step and an estimate of that value's error (a higher-order
+    /// interpolant minus it), or `None` where there is none (no earlier
+    /// step of the same ODE to build the estimate from).
+    fn dense_screen(&self, t: f64) -> Option<(SVector<f64, N>, SVector<f64, N>)> {
+        let _ = t;
+        None
+    }
+
     /// Right-hand-side evaluations so far.
     fn rhs_evaluations(&self) -> u64;
 }
