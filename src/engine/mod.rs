@@ -28,6 +28,18 @@ pub const GUARD_SAMPLES_PER_STEP: usize = 4;
 const TRANSIENT_STEP_TAUS: f64 = 2.0;
 const TRANSIENT_SAMPLE_TAUS: f64 = 0.25;
 
+/// A guard sample of the cheap interpolant ([`Integrator::dense_screen`])
+/// counts as clear of the trigger, and of the samples around it, only by
+/// more than this many times its error estimate.
+const SCREEN_MARGIN: f64 = 10.0;
+/// The screen trusts an error estimate only while it is this small against
+/// the guard's size over the step (so, steps short against the dynamics);
+/// otherwise the full dense output decides.
+const SCREEN_REGIME: f64 = 1e-3;
+/// At most this many samples per step are screened (more go straight to
+/// the full dense output).
+const SCREEN_MAX_SAMPLES: usize = 16;
+
 /// Settings of the adaptive engine.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EngineConfig {
@@ -226,6 +238,9 @@ pub struct Engine<'a, M, S, O, const N: usize> {
     /// The last two guard samples of the previous step of the current mode
     /// (per guard), so that a dip right at a step boundary is seen.
     samples: [[(f64, f64); 2]; 2],
+    /// Per guard, the error bound of the older of those samples: 0 unless
+    /// it came from the cheap interpolant of a screened step.
+    sample_margins: [f64; 2],
 }
 
 /// How a mode is carried across one drive piece, crossings included.
@@ -289,6 +304,7 @@ where
             stats: Stats::default(),
             events: Vec::new(),
             samples: [[(f64::NAN, f64::NAN); 2]; 2],
+            sample_margins: [0.0; 2],
         }
     }
 
@@ -533,7 +549,7 @@ where
             }
             self.check_budget(t, mode, || model.physical(mode, piece, t, &y))?;
             let ode = ModeOde { model, mode, piece };
-            let (y1, h_next) = match self.stepper.try_step(&ode, t, &y, t1, &tol) {
+            let (y1, h_next) = match self.stepper.try_step_deferred(&ode, t, &y, t1, &tol) {
                 StepOutcome::Rejected { h_next } => {
                     self.stats.steps_rejected += 1;
                     h = h_next;
@@ -556,8 +572,18 @@ where
             } else {
                 GUARD_SAMPLES_PER_STEP
             };
-            let Some((guard, lo, hi)) = self.scan(piece, mode, mode_start, t, t1, &y1, samples)
-            else {
+            // Most steps are far from every guard: a cheap interpolant shows
+            // it, and the dense output's extra stages are then never needed.
+            let clear = self.screen(piece, mode, mode_start, t, t1, &y1, samples);
+            if !clear || self.observer.is_recording() {
+                self.stepper.complete_dense(&ode);
+            }
+            let crossing = if clear {
+                None
+            } else {
+                self.scan(piece, mode, mode_start, t, t1, &y1, samples)
+            };
+            let Some((guard, lo, hi)) = crossing else {
                 self.record_step(piece, mode, t, t1, &y1);
                 t = t1;
                 y = y1;
@@ -622,7 +648,9 @@ where
         // Per guard: the last two samples (time, value), oldest first; the
         // previous step's when it ended here in this mode.
         let mut history = self.samples;
+        let mut margins = self.sample_margins;
         if history[0][1].0 != t0 || t0 == mode_start {
+            margins = [0.0; 2];
             let y0 = self.stepper.dense(t0);
             for (k, &guard) in guards.iter().enumerate() {
                 self.stats.guard_evaluations += 1;
@@ -646,18 +674,102 @@ where
                 }
                 // The dense output covers this step only: search from t0 on.
                 let from = ta.max(t0);
-                if gb < ga
+                // A screened step's sample `ga` is known to within `ma`:
+                // the dip is searched if it may be one for any value there.
+                let ma = margins[k];
+                let may_trigger = |ga: f64| dip_may_trigger((ta, ga), (tb, gb), (t, g));
+                if gb < ga + ma
                     && gb < g
-                    && dip_may_trigger((ta, ga), (tb, gb), (t, g))
+                    && (may_trigger(ga)
+                        || (ma > 0.0 && (may_trigger(ga - ma) || may_trigger(ga + ma))))
                     && let Some(bottom) = self.dip_bottom(piece, mode, guard, from, t, mode_start)
                 {
                     return Some((guard, from, bottom));
                 }
                 history[k] = [(tb, gb), (t, g)];
+                margins[k] = 0.0;
             }
         }
         self.samples = history;
+        self.sample_margins = margins;
         None
+    }
+
+    /// Screens the mode's guards on `(t0, t1]` with the integrator's cheap
+    /// interpolant ([`Integrator::dense_screen`]), before its full dense
+    /// output exists. True, with the guard history updated, when every
+    /// sample [`Engine::scan`] would take is certainly clear: beyond
+    /// `SCREEN_MARGIN` times its error estimate from the trigger, and no
+    /// sample possibly a dip's bottom (below both neighbours to within
+    /// their bounds). `scan` would then find nothing. False when it cannot
+    /// tell (or has no cheap interpolant): then `scan` decides.
+    #[allow(clippy::too_many_arguments)]
+    fn screen(
+        &mut self,
+        piece: &Piece,
+        mode: Mode,
+        mode_start: f64,
+        t0: f64,
+        t1: f64,
+        y1: &SVector<f64, N>,
+        samples: usize,
+    ) -> bool {
+        let history = self.samples;
+        if history[0][1].0 != t0 || t0 == mode_start || samples > SCREEN_MAX_SAMPLES {
+            return false;
+        }
+        let model = self.model;
+        let guards = Guard::of_mode(mode);
+        // Per guard: the history's two samples, then this step's; (value, bound).
+        let mut seq = [[(0.0, 0.0); SCREEN_MAX_SAMPLES + 2]; 2];
+        for (k, h) in history.iter().enumerate().take(guards.len()) {
+            seq[k][0] = (h[0].1, self.sample_margins[k]);
+            seq[k][1] = (h[1].1, 0.0);
+        }
+        for i in 1..=samples {
+            let t = t0 + (t1 - t0) * (i as f64 / samples as f64);
+            let cheap = if i == samples {
+                None
+            } else {
+                match self.stepper.dense_screen(t) {
+                    Some(c) => Some(c),
+                    None => return false,
+                }
+            };
+            for (k, &guard) in guards.iter().enumerate() {
+                let sample = match cheap {
+                    None => (guard_value(model, guard, mode, piece, t, y1), 0.0),
+                    Some((y, e)) => {
+                        self.stats.guard_evaluations += 1;
+                        let g = guard_value(model, guard, mode, piece, t, &y);
+                        let g_better = guard_value(model, guard, mode, piece, t, &(y + e));
+                        (g, SCREEN_MARGIN * (g - g_better).abs())
+                    }
+                };
+                self.stats.guard_evaluations += 1;
+                seq[k][i + 1] = sample;
+            }
+        }
+        for seq in &seq[..guards.len()] {
+            let seq = &seq[..samples + 2];
+            let size = seq.iter().fold(0.0f64, |a, &(g, _)| a.max(g.abs()));
+            // NaN fails every test here, and `scan` takes over.
+            let clear = seq[2..]
+                .iter()
+                .all(|&(g, m)| g - m > 0.0 && m <= SCREEN_REGIME * size);
+            let dip = seq
+                .windows(3)
+                .any(|w| w[1].0 - w[1].1 < w[0].0 + w[0].1 && w[1].0 - w[1].1 < w[2].0 + w[2].1);
+            if !clear || dip {
+                return false;
+            }
+        }
+        for (k, seq) in seq.iter().enumerate().take(guards.len()) {
+            let t_before = t0 + (t1 - t0) * ((samples - 1) as f64 / samples as f64);
+            self.samples[k] = [(t_before, seq[samples].0), (t1, seq[samples + 1].0)];
+            self.sample_margins[k] = seq[samples].1;
+        }
+        true
     }
 
     /// Golden-section search for the lowest value of `guard` on `[a, b]`
