@@ -30,7 +30,8 @@ const TRANSIENT_SAMPLE_TAUS: f64 = 0.25;
 
 /// A guard sample of the cheap interpolant ([`Integrator::dense_screen`])
 /// counts as clear of the trigger, and of the samples around it, only by
-/// more than this many times its error estimate.
+/// more than this many times its error estimate (the largest over the
+/// step's samples; the estimate is good to some 10%).
 const SCREEN_MARGIN: f64 = 10.0;
 /// The screen trusts an error estimate only while it is this small against
 /// the guard's size over the step (so, steps short against the dynamics);
@@ -750,8 +751,17 @@ where
                 seq[k][i + 1] = sample;
             }
         }
-        for seq in &seq[..guards.len()] {
-            let seq = &seq[..samples + 2];
+        for seq in seq.iter_mut().take(guards.len()) {
+            let seq = &mut seq[..samples + 2];
+            // One margin for all the step's cheap samples, the largest: the
+            // estimate at one sample can pass through zero while the error
+            // there does not.
+            let interior = &mut seq[2..samples + 1];
+            if interior.iter().any(|&(_, m)| m.is_nan()) {
+                return false;
+            }
+            let margin = interior.iter().fold(0.0f64, |a, &(_, m)| a.max(m));
+            interior.iter_mut().for_each(|(_, m)| *m = margin);
             let size = seq.iter().fold(0.0f64, |a, &(g, _)| a.max(g.abs()));
             // NaN fails every test here, and `scan` takes over.
             let clear = seq[2..]

@@ -550,10 +550,12 @@ impl<const N: usize> Integrator<N> for Dop853<N> {
 
             // Stage 13, the next step's first.
             k[STAGES] = self.eval(sys, t1, &y1);
-            // The step before, if it led here in the same ODE and is not
-            // much longer (the estimate's node should be near), for the
-            // screening interpolant: its start (y, h f) in this step's units.
-            let before = (self.t1 == t0 && t0 - self.t0 <= 3.0 * h).then(|| {
+            // The step before, if it led here in the same ODE and is of a
+            // like length (a node too far makes the estimate poor, one too
+            // near ill-conditioned), for the screening interpolant: its
+            // start (y, h f) in this step's units.
+            let h_before = t0 - self.t0;
+            let before = (self.t1 == t0 && (0.25 * h..=3.0 * h).contains(&h_before)).then(|| {
                 let sp = (self.t0 - t0) / h;
                 (sp, self.rcont[0], self.k[0] * h)
             });
@@ -751,6 +753,64 @@ mod tests {
                     exact(t)
                 );
             }
+        }
+    }
+
+    /// Deferred and eager steps agree bit for bit once the dense output is
+    /// completed; the screening interpolant's estimate tracks the cubic's
+    /// actual error against the full dense output, on an oscillator
+    /// stepped at about 0.35 rad a step (the compliant model's regime).
+    #[test]
+    fn deferred_dense_output_and_screen_estimate() {
+        let sys = |_: f64, y: &SVector<f64, 2>| SVector::<f64, 2>::new(y[1], -y[0]);
+        // Loose enough that every fixed step is accepted.
+        let tol = Tolerance {
+            rtol: 1e-6,
+            atol: SVector::<f64, 2>::repeat(1e-12),
+        };
+        let (mut eager, mut lazy) = (Dop853::new(), Dop853::new());
+        let mut y = SVector::<f64, 2>::new(1.0, 0.0);
+        let h = 0.35;
+        for n in 0..20 {
+            let (t0, t1) = (f64::from(n) * h, f64::from(n + 1) * h);
+            let a = eager.try_step(&sys, t0, &y, t1, &tol);
+            let b = lazy.try_step_deferred(&sys, t0, &y, t1, &tol);
+            assert_eq!(a, b);
+            let StepOutcome::Accepted { y: y1, .. } = a else {
+                panic!("rejected at step {n}")
+            };
+            // No earlier step of the same ODE before the second step.
+            assert_eq!(lazy.dense_screen(t0 + 0.5 * h).is_some(), n > 0);
+            let screens: Vec<_> = (1..8)
+                .map(|i| lazy.dense_screen(t0 + f64::from(i) / 8.0 * h))
+                .collect();
+            lazy.complete_dense(&sys);
+            let mut worst = [0.0f64; 2];
+            let mut misses = [0.0f64; 2];
+            for (i, screen) in (1..8).zip(screens) {
+                let t = t0 + f64::from(i) / 8.0 * h;
+                assert_eq!(lazy.dense(t), eager.dense(t));
+                let Some((cubic, estimate)) = screen else {
+                    continue;
+                };
+                let actual = eager.dense(t) - cubic;
+                for c in 0..2 {
+                    worst[c] = worst[c].max(actual[c].abs());
+                    misses[c] = misses[c].max((actual[c] - estimate[c]).abs());
+                }
+            }
+            // Within 25% (11% measured) of the cubic's largest error over the
+            // step (the screen keeps 10 times the estimate clear), which
+            // is some 5e-7 here, far above the dense output's own error.
+            for c in 0..2 {
+                assert!(
+                    misses[c] <= 0.25 * worst[c],
+                    "step {n}: cubic error up to {:e}, estimate off by {:e}",
+                    worst[c],
+                    misses[c]
+                );
+            }
+            y = y1;
         }
     }
 
