@@ -723,6 +723,10 @@ where
         let guards = Guard::of_mode(mode);
         // Per guard: the history's two samples, then this step's; (value, bound).
         let mut seq = [[(0.0, 0.0); SCREEN_MAX_SAMPLES + 2]; 2];
+        // One margin for all the step's cheap samples of a guard, the
+        // largest: the estimate at one sample can pass through zero while
+        // the error there does not.
+        let mut margins = [0.0f64; 2];
         for (k, h) in history.iter().enumerate().take(guards.len()) {
             seq[k][0] = (h[0].1, self.sample_margins[k]);
             seq[k][1] = (h[1].1, 0.0);
@@ -744,24 +748,24 @@ where
                         self.stats.guard_evaluations += 1;
                         let g = guard_value(model, guard, mode, piece, t, &y);
                         let g_better = guard_value(model, guard, mode, piece, t, &(y + e));
-                        (g, SCREEN_MARGIN * (g - g_better).abs())
+                        let m = SCREEN_MARGIN * (g - g_better).abs();
+                        // NaN is not clear.
+                        if m.is_nan() {
+                            return false;
+                        }
+                        margins[k] = margins[k].max(m);
+                        (g, m)
                     }
                 };
                 self.stats.guard_evaluations += 1;
                 seq[k][i + 1] = sample;
             }
         }
-        for seq in seq.iter_mut().take(guards.len()) {
+        for (seq, &margin) in seq.iter_mut().zip(&margins).take(guards.len()) {
             let seq = &mut seq[..samples + 2];
-            // One margin for all the step's cheap samples, the largest: the
-            // estimate at one sample can pass through zero while the error
-            // there does not.
-            let interior = &mut seq[2..samples + 1];
-            if interior.iter().any(|&(_, m)| m.is_nan()) {
-                return false;
-            }
-            let margin = interior.iter().fold(0.0f64, |a, &(_, m)| a.max(m));
-            interior.iter_mut().for_each(|(_, m)| *m = margin);
+            seq[2..samples + 1]
+                .iter_mut()
+                .for_each(|(_, m)| *m = margin);
             let size = seq.iter().fold(0.0f64, |a, &(g, _)| a.max(g.abs()));
             // NaN fails every test here, and `scan` takes over.
             let clear = seq[2..]
