@@ -5,6 +5,10 @@
 //! Twelve stages give the 8th-order solution; the error estimate combines
 //! an embedded 5th-order and an embedded 3rd-order one. The 13th stage is
 //! `f(t1, y1)`, which is reused as the next step's first stage (FSAL).
+//! `try_step_deferred` leaves the three dense-output stages until
+//! `complete_dense` asks for them; until then `dense_screen` offers the
+//! cubic Hermite interpolant of the step, with the quintic through the
+//! previous step's start as its error estimate.
 //!
 //! Coefficients: transcribed from E. Hairer's `dop853.f` (subroutine
 //! `DP86CO`, version of April 25, 1996 with the corrections of March 4,
