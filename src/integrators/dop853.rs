@@ -5,6 +5,10 @@
 //! Twelve stages give the 8th-order solution; the error estimate combines
 //! an embedded 5th-order and an embedded 3rd-order one. The 13th stage is
 //! `f(t1, y1)`, which is reused as the next step's first stage (FSAL).
+//! `try_step_deferred` leaves the three dense-output stages until
+//! `complete_dense` asks for them; until then `dense_screen` offers the
+//! cubic Hermite interpolant of the step, with the quintic through the
+//! previous step's start as its error estimate.
 //!
 //! Coefficients: transcribed from E. Hairer's `dop853.f` (subroutine
 //! `DP86CO`, version of April 25, 1996 with the corrections of March 4,
@@ -315,8 +319,6 @@ const D: [[f64; STAGES_DENSE]; 4] = [
 const SAFETY: f64 = 0.9;
 const FAC_MIN: f64 = 0.333;
 const FAC_MAX: f64 = 6.0;
-/// The exponent 1 / (q + 1) for the error estimate, which behaves like h^8.
-const EXPO: f64 = 1.0 / 8.0;
 
 /// `sum_j w[j] k[j]` over the stages that `w` covers, skipping zero weights.
 /// Always inlined: with a constant row the loop unrolls and the zero tests
@@ -332,19 +334,75 @@ fn combine<const N: usize>(w: &[f64], k: &[SVector<f64, N>]) -> SVector<f64, N> 
     acc
 }
 
+/// The sums of squares of the weighted 5th- and 3rd-order error estimates
+/// of a step from `y0` to `y1` (the squared RMS norms of
+/// [`Tolerance::error_norm`], times `N`), in one pass over the scales.
+#[inline(always)]
+fn error_sums<const N: usize>(
+    tol: &Tolerance<N>,
+    e5: &SVector<f64, N>,
+    e3: &SVector<f64, N>,
+    y0: &SVector<f64, N>,
+    y1: &SVector<f64, N>,
+) -> (f64, f64) {
+    let (mut sum5, mut sum3) = (0.0, 0.0);
+    for i in 0..N {
+        let sk = tol.atol[i] + tol.rtol * y0[i].abs().max(y1[i].abs());
+        let ratio = |e: f64| {
+            if sk > 0.0 {
+                e / sk
+            } else if e == 0.0 {
+                0.0
+            } else {
+                f64::INFINITY
+            }
+        };
+        let (r5, r3) = (ratio(e5[i]), ratio(e3[i]));
+        sum5 += r5 * r5;
+        sum3 += r3 * r3;
+    }
+    (sum5, sum3)
+}
+
 /// Hairer's combination of the 5th- and 3rd-order error norms,
-/// `err5^2 / sqrt(err5^2 + 0.01 err3^2)`, which behaves like h^8. Both norms
-/// zero (a zero right-hand side) give 0; an infinite norm (a component with
-/// zero tolerance that moved) gives infinity; NaN stays NaN.
-fn combined_error(err5: f64, err3: f64) -> f64 {
-    let denom = err5.hypot(0.1 * err3);
+/// `err5^2 / sqrt(err5^2 + 0.01 err3^2)`, which behaves like h^8, from the
+/// sums of squares `sum5 = n err5^2`, `sum3 = n err3^2` of `n` components:
+/// `sum5 / sqrt(n (sum5 + 0.01 sum3))`, as in Hairer's code (one root, no
+/// `hypot`). Both zero (a zero right-hand side) give 0; an infinite sum (a
+/// component with zero tolerance that moved) gives infinity; NaN stays NaN.
+fn combined_error(sum5: f64, sum3: f64, n: usize) -> f64 {
+    let denom = (n as f64 * (sum5 + 0.01 * sum3)).sqrt();
     if denom == 0.0 {
         0.0
     } else if denom.is_infinite() {
         f64::INFINITY
     } else {
-        err5 * (err5 / denom)
+        sum5 / denom
     }
+}
+
+/// `err^(-1/8)` by three square roots, which are correctly rounded and far
+/// cheaper than `powf`. 0 gives infinity, infinity gives 0, NaN stays NaN.
+#[inline]
+fn inv_eighth_root(err: f64) -> f64 {
+    1.0 / err.sqrt().sqrt().sqrt()
+}
+
+/// The quintic correction `s^2 (1 - s)^2 (a + b s)` (in step units `s`)
+/// that turns the cubic Hermite interpolant `H` of a step into the one that
+/// also meets `y` and `h f` at an earlier node `s = sp < 0`; `r` and `rs`
+/// are `y - H(sp)` and `h f - H'(sp)` there.
+fn quintic_correction<const N: usize>(
+    sp: f64,
+    r: SVector<f64, N>,
+    rs: SVector<f64, N>,
+) -> [SVector<f64, N>; 2] {
+    let w = sp * sp * (1.0 - sp) * (1.0 - sp);
+    let w_dot = 2.0 * sp * (1.0 - sp) * (1.0 - 2.0 * sp);
+    let inv_w = 1.0 / w;
+    let gamma = r * inv_w;
+    let b = (rs - gamma * w_dot) * inv_w;
+    [gamma - b * sp, b]
 }
 
 /// Dormand-Prince 8(5,3) with 7th-order dense output.
@@ -356,7 +414,16 @@ pub struct Dop853<const N: usize> {
     // Dense output of the last accepted step.
     t0: f64,
     h: f64,
+    /// End of the last accepted step; `NAN` after a reset.
+    t1: f64,
     rcont: [SVector<f64, N>; 8],
+    /// Stages of the last accepted step; the dense-output stages 14-16 and
+    /// `rcont[4..8]` are filled in by `complete_dense` (`dense_ready`).
+    k: [SVector<f64, N>; STAGES_DENSE],
+    dense_ready: bool,
+    /// The quintic correction of the cheap interpolant (`dense_screen`),
+    /// when the step before the last one was of the same ODE.
+    screen: Option<[SVector<f64, N>; 2]>,
     rhs_evals: u64,
 }
 
@@ -367,7 +434,11 @@ impl<const N: usize> Default for Dop853<N> {
             last_rejected: false,
             t0: 0.0,
             h: 0.0,
+            t1: f64::NAN,
             rcont: [SVector::zeros(); 8],
+            k: [SVector::zeros(); STAGES_DENSE],
+            dense_ready: true,
+            screen: None,
             rhs_evals: 0,
         }
     }
@@ -383,6 +454,17 @@ impl<const N: usize> Dop853<N> {
         self.rhs_evals += 1;
         sys.rhs(t, y)
     }
+
+    /// The cubic Hermite part of the dense output (from `y0`, `y1` and the
+    /// derivatives there) at `s` in step units, and its `s`-derivative.
+    fn hermite(&self, s: f64) -> (SVector<f64, N>, SVector<f64, N>) {
+        let s1 = 1.0 - s;
+        let [r1, r2, r3, r4, ..] = &self.rcont;
+        let inner = r3 + r4 * s;
+        let p = r2 + inner * s1;
+        let p_dot = r4 * s1 - inner;
+        (r1 + p * s, p + p_dot * s)
+    }
 }
 
 impl<const N: usize> Integrator<N> for Dop853<N> {
@@ -397,6 +479,7 @@ impl<const N: usize> Integrator<N> for Dop853<N> {
     fn reset(&mut self) {
         self.k1 = None;
         self.last_rejected = false;
+        self.t1 = f64::NAN;
     }
 
     fn initial_step<S: OdeSystem<N>>(
@@ -414,6 +497,19 @@ impl<const N: usize> Integrator<N> for Dop853<N> {
     }
 
     fn try_step<S: OdeSystem<N>>(
+        &mut self,
+        sys: &S,
+        t0: f64,
+        y0: &SVector<f64, N>,
+        t1: f64,
+        tol: &Tolerance<N>,
+    ) -> StepOutcome<N> {
+        let outcome = self.try_step_deferred(sys, t0, y0, t1, tol);
+        self.complete_dense(sys);
+        outcome
+    }
+
+    fn try_step_deferred<S: OdeSystem<N>>(
         &mut self,
         sys: &S,
         t0: f64,
@@ -444,53 +540,88 @@ impl<const N: usize> Integrator<N> for Dop853<N> {
         let y1 = y0 + increment * h;
         let e5 = combine(&ER, &k) * h;
         let e3 = (increment - k[0] * BHH1 - k[8] * BHH9 - k[11] * BHH12) * h;
-        let err = combined_error(tol.error_norm(&e5, y0, &y1), tol.error_norm(&e3, y0, &y1));
+        let (sum5, sum3) = error_sums(tol, &e5, &e3, y0, &y1);
+        let err = combined_error(sum5, sum3, N);
 
         if err <= 1.0 {
             // err = 0 gives an infinite factor, clamped to FAC_MAX.
-            let fac = (SAFETY * err.powf(-EXPO)).clamp(FAC_MIN, FAC_MAX);
+            let fac = (SAFETY * inv_eighth_root(err)).clamp(FAC_MIN, FAC_MAX);
             let mut h_next = h * fac;
             if self.last_rejected {
                 h_next = h_next.min(h);
             }
             self.last_rejected = false;
 
-            // Stage 13 (the next step's first) and the extra stages 14-16.
+            // Stage 13, the next step's first.
             k[STAGES] = self.eval(sys, t1, &y1);
-            macro_rules! extra_stages {
-                ($($j:literal)*) => {$(
-                    let i = STAGES + 1 + $j;
-                    let y = y0 + combine(A_DENSE[$j], &k) * h;
-                    k[i] = self.eval(sys, t0 + C[i] * h, &y);
-                )*};
-            }
-            extra_stages!(0 1 2);
+            // The step before, if it led here in the same ODE and is of a
+            // like length (a node too far makes the estimate poor, one too
+            // near ill-conditioned), for the screening interpolant: its
+            // start (y, h f) in this step's units.
+            let h_before = t0 - self.t0;
+            let before = (self.t1 == t0 && (0.25 * h..=3.0 * h).contains(&h_before)).then(|| {
+                let sp = (self.t0 - t0) / h;
+                (sp, self.rcont[0], self.k[0] * h)
+            });
             let dy = y1 - y0;
             let bspl = k[0] * h - dy;
-            self.rcont = [
-                *y0,
-                dy,
-                bspl,
-                dy - k[STAGES] * h - bspl,
-                combine(&D[0], &k) * h,
-                combine(&D[1], &k) * h,
-                combine(&D[2], &k) * h,
-                combine(&D[3], &k) * h,
-            ];
+            self.rcont[..4].copy_from_slice(&[*y0, dy, bspl, dy - k[STAGES] * h - bspl]);
             self.t0 = t0;
             self.h = h;
+            self.t1 = t1;
+            self.k[..=STAGES].copy_from_slice(&k[..=STAGES]);
+            self.dense_ready = false;
+            self.screen = before.map(|(sp, yp, fp)| {
+                let (hp, hp_dot) = self.hermite(sp);
+                quintic_correction(sp, yp - hp, fp - hp_dot)
+            });
             self.k1 = Some(k[STAGES]);
             StepOutcome::Accepted { y: y1, h_next }
         } else {
             self.last_rejected = true;
             // NaN compares false in `max`, which then keeps FAC_MIN; an
             // infinite error gives 0, also raised to FAC_MIN.
-            let fac = (SAFETY * err.powf(-EXPO)).max(FAC_MIN);
+            let fac = (SAFETY * inv_eighth_root(err)).max(FAC_MIN);
             StepOutcome::Rejected { h_next: h * fac }
         }
     }
 
+    fn complete_dense<S: OdeSystem<N>>(&mut self, sys: &S) {
+        if self.dense_ready {
+            return;
+        }
+        let (t0, h, y0) = (self.t0, self.h, self.rcont[0]);
+        let mut k = self.k;
+        // The extra stages 14-16 of the continuous extension.
+        macro_rules! extra_stages {
+            ($($j:literal)*) => {$(
+                let i = STAGES + 1 + $j;
+                let y = y0 + combine(A_DENSE[$j], &k) * h;
+                k[i] = self.eval(sys, t0 + C[i] * h, &y);
+            )*};
+        }
+        extra_stages!(0 1 2);
+        // Spelled out, so that each row is a constant (see `combine`).
+        self.rcont[4] = combine(&D[0], &k) * h;
+        self.rcont[5] = combine(&D[1], &k) * h;
+        self.rcont[6] = combine(&D[2], &k) * h;
+        self.rcont[7] = combine(&D[3], &k) * h;
+        self.k[STAGES + 1..].copy_from_slice(&k[STAGES + 1..]);
+        self.dense_ready = true;
+    }
+
+    fn dense_screen(&self, t: f64) -> Option<(SVector<f64, N>, SVector<f64, N>)> {
+        let [a, b] = self.screen?;
+        let s = (t - self.t0) / self.h;
+        let w = s * s * (1.0 - s) * (1.0 - s);
+        Some((self.hermite(s).0, (a + b * s) * w))
+    }
+
     fn dense(&self, t: f64) -> SVector<f64, N> {
+        assert!(
+            self.dense_ready,
+            "DOP853: dense output used before complete_dense"
+        );
         let s = (t - self.t0) / self.h;
         let s1 = 1.0 - s;
         let [r1, r2, r3, r4, r5, r6, r7, r8] = &self.rcont;
@@ -629,17 +760,116 @@ mod tests {
         }
     }
 
+    /// Deferred and eager steps agree bit for bit once the dense output is
+    /// completed; the screening interpolant's estimate tracks the cubic's
+    /// actual error against the full dense output, on an oscillator
+    /// stepped at about 0.35 rad a step (the compliant model's regime).
+    #[test]
+    fn deferred_dense_output_and_screen_estimate() {
+        let sys = |_: f64, y: &SVector<f64, 2>| SVector::<f64, 2>::new(y[1], -y[0]);
+        // Loose enough that every fixed step is accepted.
+        let tol = Tolerance {
+            rtol: 1e-6,
+            atol: SVector::<f64, 2>::repeat(1e-12),
+        };
+        let (mut eager, mut lazy) = (Dop853::new(), Dop853::new());
+        let mut y = SVector::<f64, 2>::new(1.0, 0.0);
+        let h = 0.35;
+        for n in 0..20 {
+            let (t0, t1) = (f64::from(n) * h, f64::from(n + 1) * h);
+            let a = eager.try_step(&sys, t0, &y, t1, &tol);
+            let b = lazy.try_step_deferred(&sys, t0, &y, t1, &tol);
+            assert_eq!(a, b);
+            let StepOutcome::Accepted { y: y1, .. } = a else {
+                panic!("rejected at step {n}")
+            };
+            // No earlier step of the same ODE before the second step.
+            assert_eq!(lazy.dense_screen(t0 + 0.5 * h).is_some(), n > 0);
+            let screens: Vec<_> = (1..8)
+                .map(|i| lazy.dense_screen(t0 + f64::from(i) / 8.0 * h))
+                .collect();
+            lazy.complete_dense(&sys);
+            let mut worst = [0.0f64; 2];
+            let mut misses = [0.0f64; 2];
+            for (i, screen) in (1..8).zip(screens) {
+                let t = t0 + f64::from(i) / 8.0 * h;
+                assert_eq!(lazy.dense(t), eager.dense(t));
+                let Some((cubic, estimate)) = screen else {
+                    continue;
+                };
+                let actual = eager.dense(t) - cubic;
+                for c in 0..2 {
+                    worst[c] = worst[c].max(actual[c].abs());
+                    misses[c] = misses[c].max((actual[c] - estimate[c]).abs());
+                }
+            }
+            // Within 25% (11% measured) of the cubic's largest error over the
+            // step (the screen keeps 10 times the estimate clear), which
+            // is some 5e-7 here, far above the dense output's own error.
+            for c in 0..2 {
+                assert!(
+                    misses[c] <= 0.25 * worst[c],
+                    "step {n}: cubic error up to {:e}, estimate off by {:e}",
+                    worst[c],
+                    misses[c]
+                );
+            }
+            y = y1;
+        }
+    }
+
     #[test]
     fn error_combination() {
-        assert_eq!(combined_error(0.0, 0.0), 0.0);
-        assert_eq!(combined_error(f64::INFINITY, 1.0), f64::INFINITY);
-        assert_eq!(combined_error(1.0, f64::INFINITY), f64::INFINITY);
-        assert!(combined_error(f64::NAN, 1.0).is_nan());
-        // err5 alone: err5^2 / err5 = err5.
-        assert_eq!(combined_error(0.5, 0.0), 0.5);
+        assert_eq!(combined_error(0.0, 0.0, 4), 0.0);
+        assert_eq!(combined_error(f64::INFINITY, 1.0, 4), f64::INFINITY);
+        assert_eq!(combined_error(1.0, f64::INFINITY, 4), f64::INFINITY);
+        assert!(combined_error(f64::NAN, 1.0, 4).is_nan());
+        // err5 alone: err5^2 / err5 = err5, here with n = 4, err5 = 0.5.
+        assert_eq!(combined_error(4.0 * 0.25, 0.0, 4), 0.5);
         // err5^2 / sqrt(err5^2 + 0.01 err3^2) with err5 = 3e-3, err3 = 0.4:
         // 9e-6 / sqrt(9e-6 + 1.6e-3).
         let expected = 9e-6 / (9e-6f64 + 1.6e-3).sqrt();
-        assert!((combined_error(3e-3, 0.4) - expected).abs() <= 1e-15 * expected);
+        let got = combined_error(2.0 * 9e-6, 2.0 * 0.16, 2);
+        assert!((got - expected).abs() <= 1e-15 * expected);
+    }
+
+    #[test]
+    fn error_sums_match_the_rms_norms() {
+        let tol = Tolerance {
+            rtol: 1e-3,
+            atol: SVector::<f64, 3>::new(1e-6, 0.0, 1e-6),
+        };
+        let y0 = SVector::<f64, 3>::new(1.0, -2.0, 0.0);
+        let y1 = SVector::<f64, 3>::new(1.5, -1.0, 0.0);
+        let e5 = SVector::<f64, 3>::new(1e-4, -3e-4, 2e-7);
+        let e3 = SVector::<f64, 3>::new(-2e-3, 1e-3, 0.0);
+        let (s5, s3) = error_sums(&tol, &e5, &e3, &y0, &y1);
+        for (sum, e) in [(s5, e5), (s3, e3)] {
+            let norm = tol.error_norm(&e, &y0, &y1);
+            assert!((sum - 3.0 * norm * norm).abs() <= 1e-15 * sum);
+        }
+        // A zero tolerance: zero error is fine, a moved component is not.
+        let zero = Tolerance {
+            rtol: 0.0,
+            atol: SVector::<f64, 3>::zeros(),
+        };
+        let none = SVector::<f64, 3>::zeros();
+        assert_eq!(error_sums(&zero, &none, &none, &y0, &y1), (0.0, 0.0));
+        assert_eq!(error_sums(&zero, &e5, &none, &y0, &y1).0, f64::INFINITY);
+    }
+
+    #[test]
+    fn inverse_eighth_root() {
+        assert_eq!(inv_eighth_root(0.0), f64::INFINITY);
+        assert_eq!(inv_eighth_root(f64::INFINITY), 0.0);
+        assert!(inv_eighth_root(f64::NAN).is_nan());
+        for err in [1e-300f64, 1e-12, 0.3, 1.0, 7.5, 1e250] {
+            let want = err.powf(-1.0 / 8.0);
+            let got = inv_eighth_root(err);
+            assert!(
+                (got - want).abs() <= 4.0 * f64::EPSILON * want,
+                "{err}: {got} vs {want}"
+            );
+        }
     }
 }
