@@ -414,3 +414,63 @@ fn watching_an_exact_run_does_not_change_it() {
         );
     }
 }
+
+/// The two devices on which random soaks (seeds 99) caught the adaptive
+/// engine missing a brief excursion: in both the dip's bottom lay in a
+/// step's last sample interval, where the dip shows only at the next
+/// step's first sample, after this step's dense output is gone.
+fn dip_at_a_step_end(brief_slip: bool) -> Scenario {
+    let mut s = Scenario::table1();
+    s.model = ModelKind::Compliant;
+    s.drive.cycles = 2;
+    if brief_slip {
+        // A 0.22 us slip inside a stick (|F2| passes Fs), at 1.7971 ms.
+        s.masses.m1 = 0.004599053049862659;
+        s.masses.m2 = 0.006053986799810918;
+        s.drive.amplitude = 86.92125219779123;
+        s.piezo.stiffness = 95900785.79236904;
+        s.piezo.damping = 36.69882313402825;
+        s.friction.mu_static = 0.27453999713024907;
+        s.environment.incline = 0.08644677882291295;
+        s.drive.direction = DriveDirection::Backward;
+        s.drive.rise_fraction = 0.027268816237944804;
+    } else {
+        // A 57 ns stick between two backward slips (v2 touches 0), at 1.1673 ms.
+        s.masses.m1 = 0.002626605030082184;
+        s.masses.m2 = 0.007273540626268225;
+        s.drive.amplitude = 110.335511698535;
+        s.piezo.stiffness = 249110561.40788603;
+        s.piezo.damping = 180.6125266110178;
+        s.friction.mu_static = 0.2059198236451469;
+        s.environment.incline = 0.028936052453396883;
+    }
+    s.friction.mu_kinetic = s.friction.mu_static;
+    s
+}
+
+#[test]
+fn a_dip_whose_bottom_ends_a_step_is_found() {
+    // The exact engine isolates both excursions with a proof; the adaptive
+    // engine at rtol 1e-12 and 1e-13 must log the same events (it missed
+    // both pairs before the end-of-step slope check: 58 of 60, 35 of 37).
+    for brief_slip in [true, false] {
+        let s = dip_at_a_step_end(brief_slip);
+        let e = exact(&s);
+        assert_eq!(e.events.len(), if brief_slip { 60 } else { 37 });
+        for rtol in [1e-12, 1e-13] {
+            let mut s = s.clone();
+            s.solver.rtol = rtol;
+            let a = run(&s);
+            assert_eq!(a.events.len(), e.events.len(), "rtol {rtol}");
+            for (x, y) in a.events.iter().zip(&e.events) {
+                assert_eq!(
+                    (x.kind, x.mode),
+                    (y.kind, y.mode),
+                    "rtol {rtol}, t = {}",
+                    x.t
+                );
+                assert!((x.t - y.t).abs() < 1e-11, "rtol {rtol}: {} vs {}", x.t, y.t);
+            }
+        }
+    }
+}

@@ -27,6 +27,12 @@ pub const GUARD_SAMPLES_PER_STEP: usize = 4;
 /// time scale `tau`: steps are at most `2 tau` long and sampled every `tau/4`.
 const TRANSIENT_STEP_TAUS: f64 = 2.0;
 const TRANSIENT_SAMPLE_TAUS: f64 = 0.25;
+/// The screen leaves to `scan` a guard that falls into the step's end and
+/// is within this many of its last falls of the trigger.
+const SCREEN_END_RISES: f64 = 16.0;
+/// A guard's slope at a step's end, by a difference over this fraction of
+/// the last sample interval (far above rounding, far below the interval).
+const END_SLOPE_FRACTION: f64 = 1e-3;
 
 /// A guard sample of the cheap interpolant ([`Integrator::dense_screen`])
 /// counts as clear of the trigger, and of the samples around it, only by
@@ -691,6 +697,39 @@ where
                 margins[k] = 0.0;
             }
         }
+        // A dip whose bottom lies in the step's last sample interval shows
+        // as a dip only at the next step's first sample, when this step's
+        // dense output is gone: where a guard falls into the step's end,
+        // its slope there tells whether it has already turned.
+        for (k, &guard) in guards.iter().enumerate() {
+            let [(ta, ga), (tb, gb)] = history[k];
+            // Rising, level or NaN into the end: no dip can end here.
+            if gb.partial_cmp(&ga) != Some(std::cmp::Ordering::Less) {
+                continue;
+            }
+            let delta = END_SLOPE_FRACTION * (tb - ta);
+            self.stats.guard_evaluations += 1;
+            let before = guard_value(
+                self.model,
+                guard,
+                mode,
+                piece,
+                tb - delta,
+                &self.stepper.dense(tb - delta),
+            );
+            let slope = (gb - before) / delta;
+            if slope <= 0.0 {
+                continue;
+            }
+            // The dip's far side, as the slope at the end projects it.
+            let beyond = (tb + (tb - ta), gb + slope * (tb - ta));
+            if dip_may_trigger((ta, ga), (tb, gb), beyond)
+                && let Some(bottom) =
+                    self.dip_bottom(piece, mode, guard, ta.max(t0), tb, mode_start)
+            {
+                return Some((guard, ta.max(t0), bottom));
+            }
+        }
         self.samples = history;
         self.sample_margins = margins;
         None
@@ -774,7 +813,12 @@ where
             let dip = seq
                 .windows(3)
                 .any(|w| w[1].0 - w[1].1 < w[0].0 + w[0].1 && w[1].0 - w[1].1 < w[2].0 + w[2].1);
-            if !clear || dip {
+            // A guard falling into the step's end may have its dip's bottom
+            // inside the last interval, which `scan` checks from the slope
+            // at the end; near the trigger, that is left to it.
+            let (before, end) = (seq[samples].0, seq[samples + 1].0);
+            let falling_near = end < before && end <= SCREEN_END_RISES * (before - end);
+            if !clear || dip || falling_near {
                 return false;
             }
         }
