@@ -270,6 +270,8 @@ where
                     } else {
                         (piece.t1, piece.t1 - t)
                     };
+                    // Two sub-steps at once where the guards allow it ([`sub_step`]),
+                    // away from a mode start and with `2h` inside the piece.
                     let double = t != mode_start && 2.0 * aug.h < piece.t1 - t;
                     let mut evals = 0;
                     let mut polys = [[0.0; TAYLOR_TERMS]; MAX_GUARDS];
