@@ -56,6 +56,43 @@ impl Observer for Dense {
     }
 }
 
+/// The held slider of the ringing tests: no drive, a static limit far
+/// above the stack force (mu = 10, Fs = 0.72 N against kp A = 0.021 N),
+/// m1 released from x1 = `a` at rest.
+fn held_slider(a: f64) -> Scenario {
+    let mut s = compliant();
+    s.drive.amplitude = 0.0;
+    s.drive.cycles = 1;
+    s.drive.frequency = 5000.0;
+    s.friction.mu_static = 10.0;
+    s.friction.mu_kinetic = 10.0;
+    s.initial = Some(Initial {
+        x1: a,
+        ..Default::default()
+    });
+    s
+}
+
+/// Runs `s`, which must stay in stick with the slider at 0, and returns
+/// the largest `|x1 - closed(t)|` over its dense output (at least `rows` rows).
+fn worst_ringing_error(s: &Scenario, closed: impl Fn(f64) -> f64, rows: usize) -> f64 {
+    let mut dense = Dense::default();
+    let r = stickslip::run_observed(s, &mut dense).unwrap();
+    assert!(r.events.is_empty(), "{:?}", r.events);
+    assert!(dense.rows.len() > rows, "{} rows", dense.rows.len());
+    assert!(
+        dense
+            .rows
+            .iter()
+            .all(|(_, m, x, _)| *m == Mode::Stick && x.x2 == 0.0 && x.v2 == 0.0)
+    );
+    dense
+        .rows
+        .iter()
+        .map(|(t, _, x, _)| (x.x1 - closed(*t)).abs())
+        .fold(0.0, f64::max)
+}
+
 #[test]
 fn held_slider_inertial_mass_rings_at_the_stack_frequency() {
     // Slider held by a large static limit (mu = 10, Fs = 0.72 N, while the
@@ -79,20 +116,11 @@ fn held_slider_inertial_mass_rings_at_the_stack_frequency() {
         })
     {
         let a = 1e-10;
-        let mut s = compliant();
+        let mut s = held_slider(a);
         s.solver.engine = engine;
         s.solver.method = method;
         s.piezo.damping_form = form;
-        s.drive.amplitude = 0.0;
-        s.drive.cycles = 1;
-        s.drive.frequency = 5000.0;
-        s.friction.mu_static = 10.0;
-        s.friction.mu_kinetic = 10.0;
         s.solver.rtol = 1e-11;
-        s.initial = Some(Initial {
-            x1: a,
-            ..Default::default()
-        });
         let (kp, cp, m1) = (s.piezo.stiffness, s.piezo.damping, s.masses.m1);
         let w0 = (kp / m1).sqrt();
         let zeta = cp / (2.0 * (kp * m1).sqrt());
@@ -100,24 +128,10 @@ fn held_slider_inertial_mass_rings_at_the_stack_frequency() {
         let exact = |t: f64| {
             a * (-zeta * w0 * t).exp() * ((wd * t).cos() + zeta * w0 / wd * (wd * t).sin())
         };
-        let mut dense = Dense::default();
-        let r = stickslip::run_observed(&s, &mut dense).unwrap();
-        assert!(r.events.is_empty(), "{:?}", r.events);
-        assert!(dense.rows.len() > 100);
-        let worst = dense
-            .rows
-            .iter()
-            .map(|(t, _, x, _)| (x.x1 - exact(*t)).abs())
-            .fold(0.0, f64::max);
+        let worst = worst_ringing_error(&s, exact, 100);
         assert!(
             worst < bound * a,
             "{form:?} {engine:?}: worst error {worst:e} of amplitude {a:e}"
-        );
-        assert!(
-            dense
-                .rows
-                .iter()
-                .all(|(_, m, x, _)| *m == Mode::Stick && x.x2 == 0.0 && x.v2 == 0.0)
         );
     }
 }
@@ -133,19 +147,10 @@ fn exact_engine_is_exact_through_critical_and_over_damping() {
     // 1.0e-15 and 6.5e-16).
     let a = 1e-10;
     for zeta in [1.0, 2.0] {
-        let mut s = compliant();
+        let mut s = held_slider(a);
         s.solver.engine = EngineKind::Exact;
-        s.drive.amplitude = 0.0;
-        s.drive.cycles = 1;
-        s.drive.frequency = 5000.0;
-        s.friction.mu_static = 10.0;
-        s.friction.mu_kinetic = 10.0;
         let (kp, m1) = (s.piezo.stiffness, s.masses.m1);
         s.piezo.damping = 2.0 * zeta * (kp * m1).sqrt();
-        s.initial = Some(Initial {
-            x1: a,
-            ..Default::default()
-        });
         let w0 = (kp / m1).sqrt();
         let closed = |t: f64| {
             if zeta == 1.0 {
@@ -156,15 +161,7 @@ fn exact_engine_is_exact_through_critical_and_over_damping() {
                 a * (r2 * (r1 * t).exp() - r1 * (r2 * t).exp()) / (r2 - r1)
             }
         };
-        let mut dense = Dense::default();
-        let r = stickslip::run_observed(&s, &mut dense).unwrap();
-        assert!(r.events.is_empty(), "{:?}", r.events);
-        assert!(dense.rows.len() > 20);
-        let worst = dense
-            .rows
-            .iter()
-            .map(|(t, _, x, _)| (x.x1 - closed(*t)).abs())
-            .fold(0.0, f64::max);
+        let worst = worst_ringing_error(&s, closed, 20);
         assert!(
             worst < 1e-13 * a,
             "zeta {zeta}: worst error {worst:e} of {a:e}"

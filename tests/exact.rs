@@ -298,6 +298,22 @@ fn a_sub_step_cut_short_by_rounding_is_not_propagated_in_full() {
     );
 }
 
+/// No two events within `dt` of each other: a run that chatters fails.
+fn assert_apart(events: &[Event], dt: f64) {
+    for w in events.windows(2) {
+        assert!(w[1].t - w[0].t > dt, "events at {} and {}", w[0].t, w[1].t);
+    }
+}
+
+/// `a` logs `e`'s events one for one: kinds and modes, times within `dt`.
+fn assert_one_for_one(a: &[Event], e: &[Event], dt: f64, what: &str) {
+    assert_eq!(a.len(), e.len(), "{what}: event counts");
+    for (x, y) in a.iter().zip(e) {
+        assert_eq!((x.kind, x.mode), (y.kind, y.mode), "{what}: at t = {}", x.t);
+        assert!((x.t - y.t).abs() < dt, "{what}: {} vs {}", x.t, y.t);
+    }
+}
+
 #[test]
 fn a_slip_that_starts_with_zero_acceleration_does_not_chatter() {
     // Compliant Table 1 has mu_static = mu_kinetic, so a stick-to-slip
@@ -310,22 +326,10 @@ fn a_slip_that_starts_with_zero_acceleration_does_not_chatter() {
     s.model = ModelKind::Compliant;
     s.drive.cycles = 3;
     let e = exact(&s);
-    for w in e.events.windows(2) {
-        assert!(
-            w[1].t - w[0].t > 1e-9,
-            "events at {} and {}",
-            w[0].t,
-            w[1].t
-        );
-    }
+    assert_apart(&e.events, 1e-9);
     s.solver.method = Method::Dop853;
     s.solver.rtol = 1e-13;
-    let a = run(&s);
-    assert_eq!(a.events.len(), e.events.len());
-    for (x, y) in a.events.iter().zip(&e.events) {
-        assert_eq!((x.kind, x.mode), (y.kind, y.mode), "at t = {}", x.t);
-        assert!((x.t - y.t).abs() < 1e-14, "{} vs {}", x.t, y.t);
-    }
+    assert_one_for_one(&run(&s).events, &e.events, 1e-14, "DOP853 at rtol 1e-13");
 }
 
 #[test]
@@ -335,25 +339,16 @@ fn a_slip_from_rest_never_leaves_backwards_over_many_cycles() {
     // and the exact engine logged stick/slip/stick/slip within 5e-15 s once
     // a cycle. The transition rule makes a slip from rest leave forwards
     // (g' = (s F - Fk)/m2 >= 0), so over 150 cycles no two events are a
-    // nanosecond apart, and the events are the adaptive engine's, one for one.
+    // nanosecond apart, and the events are the adaptive engine's at rtol
+    // 1e-12, one for one, within 1e-8 of the period (the bound of the dip
+    // test below).
     let mut s = Scenario::table1();
     s.model = ModelKind::Compliant;
     s.drive.cycles = 150;
     let e = exact(&s);
-    for w in e.events.windows(2) {
-        assert!(
-            w[1].t - w[0].t > 1e-9,
-            "events at {} and {}",
-            w[0].t,
-            w[1].t
-        );
-    }
+    assert_apart(&e.events, 1e-9);
     s.solver.rtol = 1e-12;
-    let a = run(&s);
-    assert_eq!(a.events.len(), e.events.len());
-    for (x, y) in a.events.iter().zip(&e.events) {
-        assert_eq!((x.kind, x.mode), (y.kind, y.mode), "at t = {}", x.t);
-    }
+    assert_one_for_one(&run(&s).events, &e.events, 1e-11, "adaptive at rtol 1e-12");
 }
 
 /// Counts what an observer is shown.
@@ -460,17 +455,8 @@ fn a_dip_whose_bottom_ends_a_step_is_found() {
         for rtol in [1e-12, 1e-13] {
             let mut s = s.clone();
             s.solver.rtol = rtol;
-            let a = run(&s);
-            assert_eq!(a.events.len(), e.events.len(), "rtol {rtol}");
-            for (x, y) in a.events.iter().zip(&e.events) {
-                assert_eq!(
-                    (x.kind, x.mode),
-                    (y.kind, y.mode),
-                    "rtol {rtol}, t = {}",
-                    x.t
-                );
-                assert!((x.t - y.t).abs() < 1e-11, "rtol {rtol}: {} vs {}", x.t, y.t);
-            }
+            let what = format!("rtol {rtol}");
+            assert_one_for_one(&run(&s).events, &e.events, 1e-11, &what);
         }
     }
 }
