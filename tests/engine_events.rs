@@ -41,20 +41,23 @@ impl HybridModel<2> for Toy {
             v2: y[1],
         }
     }
-    fn rhs(&self, mode: Mode, _: &Piece, t: f64, y: &SVector<f64, 2>) -> SVector<f64, 2> {
+    // The engine passes piece-local time; the toy's force is a function of
+    // absolute time.
+    fn rhs(&self, mode: Mode, piece: &Piece, s: f64, y: &SVector<f64, 2>) -> SVector<f64, 2> {
         match mode.direction() {
             None => Vector2::zeros(),
             Some(d) => Vector2::new(
                 y[1],
-                (self.force)(t, self.period) - d.sign() * self.friction.kinetic(d) + self.extra,
+                (self.force)(piece.t0 + s, self.period) - d.sign() * self.friction.kinetic(d)
+                    + self.extra,
             ),
         }
     }
     fn slider_velocity(&self, _: Mode, _: &Piece, _: f64, y: &SVector<f64, 2>) -> f64 {
         y[1]
     }
-    fn nonfriction_force(&self, _: Mode, _: &Piece, t: f64, _: &SVector<f64, 2>) -> f64 {
-        (self.force)(t, self.period)
+    fn nonfriction_force(&self, _: Mode, piece: &Piece, s: f64, _: &SVector<f64, 2>) -> f64 {
+        (self.force)(piece.t0 + s, self.period)
     }
     fn apply_jump(&self, x: &PhysState, jump: &Jump) -> Option<PhysState> {
         jump.is_impulse().then_some(PhysState {

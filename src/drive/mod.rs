@@ -67,15 +67,20 @@ pub struct Piece {
 }
 
 impl Piece {
-    /// Stack voltage `V` and its first two derivatives at `t`.
+    /// Stack voltage `V` and its first two derivatives at `s`, the time
+    /// since the piece began (`t - t0`).
     ///
     /// With `x = s/tau`, `e = exp(-x)` and `g = 1 - e`:
     /// `V = v0 + (a - v0) g + b tau (x - g)`, `V' = (a - v0) e / tau + b g`,
     /// `V'' = (b - (a - v0)/tau) e / tau`. Written this way no term cancels
     /// when `s` is tiny or huge against `tau`, and `V(0)` is `v0` to the bit.
+    ///
+    /// Everything on a piece is a function of `s`; the absolute-time forms
+    /// ([`Piece::voltage`] and the like) subtract `t0` and call these. The
+    /// adaptive engine integrates in `s` so that its stage times are not
+    /// rounded to the grid of a large absolute `t`.
     #[inline]
-    pub fn voltage(&self, t: f64) -> (f64, f64, f64) {
-        let s = t - self.t0;
+    pub fn voltage_local(&self, s: f64) -> (f64, f64, f64) {
         if self.tau == 0.0 {
             return (self.a + self.b * s, self.b, 0.0);
         }
@@ -96,13 +101,19 @@ impl Piece {
         (v, v_dot, v_ddot)
     }
 
-    /// Stack voltage `V` alone at `t`, bit for bit as [`Piece::voltage`]
-    /// gives it, but without the exponential where it cannot matter: for
-    /// `x = s/tau >= 38`, `exp(-x) < 2^-54` and `g = 1 - exp(-x)` rounds to
-    /// exactly 1, so `V` no longer depends on it (`V'` still would).
+    /// [`Piece::voltage_local`] at absolute time `t`.
     #[inline]
-    pub fn voltage_value(&self, t: f64) -> f64 {
-        let s = t - self.t0;
+    pub fn voltage(&self, t: f64) -> (f64, f64, f64) {
+        self.voltage_local(t - self.t0)
+    }
+
+    /// Stack voltage `V` alone at local time `s`, bit for bit as
+    /// [`Piece::voltage_local`] gives it, but without the exponential where
+    /// it cannot matter: for `x = s/tau >= 38`, `exp(-x) < 2^-54` and
+    /// `g = 1 - exp(-x)` rounds to exactly 1, so `V` no longer depends on it
+    /// (`V'` still would).
+    #[inline]
+    pub fn voltage_value_local(&self, s: f64) -> f64 {
         if self.tau == 0.0 {
             return self.a + self.b * s;
         }
@@ -110,7 +121,13 @@ impl Piece {
         if x >= SATURATED_X {
             return self.charged(x, 1.0);
         }
-        self.voltage(t).0
+        self.voltage_local(s).0
+    }
+
+    /// [`Piece::voltage_value_local`] at absolute time `t`.
+    #[inline]
+    pub fn voltage_value(&self, t: f64) -> f64 {
+        self.voltage_value_local(t - self.t0)
     }
 
     /// `V = v0 + (a - v0) g + b tau (x - g)` at `x = s/tau`, `g = 1 - exp(-x)`.
@@ -119,10 +136,17 @@ impl Piece {
         self.v0 + (self.a - self.v0) * g + self.b * self.tau * ramp_lag(x, g)
     }
 
-    /// Free elongation `xp` alone at `t`, as [`Piece::kinematics`] gives it.
+    /// Free elongation `xp` alone at local time `s`, as
+    /// [`Piece::kinematics_local`] gives it.
+    #[inline]
+    pub fn elongation_local(&self, s: f64) -> f64 {
+        self.gain * self.voltage_value_local(s)
+    }
+
+    /// [`Piece::elongation_local`] at absolute time `t`.
     #[inline]
     pub fn elongation(&self, t: f64) -> f64 {
-        self.gain * self.voltage_value(t)
+        self.elongation_local(t - self.t0)
     }
 
     /// Generator voltage `u(t)` on this piece.
@@ -130,10 +154,10 @@ impl Piece {
         self.a + self.b * (t - self.t0)
     }
 
-    /// Free elongation and its derivatives at `t`.
+    /// Free elongation and its derivatives at local time `s`.
     #[inline]
-    pub fn kinematics(&self, t: f64) -> Kinematics {
-        let (v, v_dot, v_ddot) = self.voltage(t);
+    pub fn kinematics_local(&self, s: f64) -> Kinematics {
+        let (v, v_dot, v_ddot) = self.voltage_local(s);
         Kinematics {
             xp: self.gain * v,
             xp_dot: self.gain * v_dot,
@@ -141,10 +165,35 @@ impl Piece {
         }
     }
 
-    /// Time over which the piece's exponential transient matters: beyond
-    /// `40 tau` it is below 1e-17 of its start value. Zero when `tau = 0`.
-    pub fn transient_end(&self) -> f64 {
-        self.t0 + 40.0 * self.tau
+    /// [`Piece::kinematics_local`] at absolute time `t`.
+    #[inline]
+    pub fn kinematics(&self, t: f64) -> Kinematics {
+        self.kinematics_local(t - self.t0)
+    }
+
+    /// The piece's length in local time, `t1 - t0` (one rounding).
+    #[inline]
+    pub fn duration(&self) -> f64 {
+        self.t1 - self.t0
+    }
+
+    /// Absolute time of local time `s`: `t0 + s`, one rounding, and `t1`
+    /// exactly at `s = duration()`, so that a piece's end is its
+    /// breakpoint to the bit.
+    #[inline]
+    pub fn absolute_time(&self, s: f64) -> f64 {
+        if s == self.duration() {
+            self.t1
+        } else {
+            self.t0 + s
+        }
+    }
+
+    /// Local time over which the piece's exponential transient matters:
+    /// beyond `40 tau` it is below 1e-17 of its start value. Zero when
+    /// `tau = 0`.
+    pub fn transient_duration(&self) -> f64 {
+        40.0 * self.tau
     }
 }
 

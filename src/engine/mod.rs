@@ -129,7 +129,17 @@ pub struct RunOutput {
     pub stats: Stats,
 }
 
-/// The ODE of one (mode, piece), as the integrator sees it.
+/// The ODE of one (mode, piece), as the integrator sees it: in piece-local
+/// time `s = t - piece.t0`.
+///
+/// Why local: at a late absolute time the stage times `t + c_i h` of a step
+/// are rounded to the ulp of `t` (4.4e-16 s at t = 2 s, against steps of
+/// some 5e-7 s), and the drive terms evaluated there carry that rounding
+/// into the embedded error estimate: long runs took ever more, and more
+/// often rejected, steps. On a piece `s` is at most one period, so stage
+/// times are as precise late in a run as early. Absolute times are formed
+/// once, `piece.absolute_time(s)`, only for events, the trajectory and
+/// errors; event tolerances stay 4 ulp of the absolute time.
 struct ModeOde<'a, M> {
     model: &'a M,
     mode: Mode,
@@ -138,41 +148,41 @@ struct ModeOde<'a, M> {
 
 impl<M: HybridModel<N>, const N: usize> OdeSystem<N> for ModeOde<'_, M> {
     #[inline]
-    fn rhs(&self, t: f64, y: &SVector<f64, N>) -> SVector<f64, N> {
-        self.model.rhs(self.mode, self.piece, t, y)
+    fn rhs(&self, s: f64, y: &SVector<f64, N>) -> SVector<f64, N> {
+        self.model.rhs(self.mode, self.piece, s, y)
     }
 }
 
-/// The value of `guard` in `mode` at `(t, y)`.
+/// The value of `guard` in `mode` at `(s, y)`, `s` local time on `piece`.
 #[inline]
 fn guard_value<M: HybridModel<N>, const N: usize>(
     model: &M,
     guard: Guard,
     mode: Mode,
     piece: &Piece,
-    t: f64,
+    s: f64,
     y: &SVector<f64, N>,
 ) -> f64 {
     match guard {
-        Guard::VelocityZero(dir) => dir.sign() * model.slider_velocity(mode, piece, t, y),
+        Guard::VelocityZero(dir) => dir.sign() * model.slider_velocity(mode, piece, s, y),
         Guard::StaticLimit(dir) => {
             model.friction().static_limit(dir)
-                - dir.sign() * model.nonfriction_force(mode, piece, t, y)
+                - dir.sign() * model.nonfriction_force(mode, piece, s, y)
         }
     }
 }
 
-/// Where a mode goes with the slider at rest: Eq. 13 decides.
+/// Where a mode goes with the slider at rest at local time `s`: Eq. 13 decides.
 fn mode_at_rest<M: HybridModel<N>, const N: usize>(
     model: &M,
     piece: &Piece,
-    t: f64,
+    s: f64,
     x: &PhysState,
 ) -> Mode {
-    let y = model.coords(Mode::Stick, piece, t, x);
+    let y = model.coords(Mode::Stick, piece, s, x);
     match model
         .friction()
-        .stick_test(model.nonfriction_force(Mode::Stick, piece, t, &y))
+        .stick_test(model.nonfriction_force(Mode::Stick, piece, s, &y))
     {
         StickTest::Holds => Mode::Stick,
         StickTest::Slips(dir) => Mode::slip(dir),
@@ -183,10 +193,10 @@ fn mode_at_rest<M: HybridModel<N>, const N: usize>(
 fn mode_of_state<M: HybridModel<N>, const N: usize>(
     model: &M,
     piece: &Piece,
-    t: f64,
+    s: f64,
     x: &PhysState,
 ) -> Mode {
-    Mode::of_velocity(x.v2).unwrap_or_else(|| mode_at_rest(model, piece, t, x))
+    Mode::of_velocity(x.v2).unwrap_or_else(|| mode_at_rest(model, piece, s, x))
 }
 
 /// Whether a dip in three guard samples (the middle one lowest) may reach
@@ -338,9 +348,9 @@ where
             if let Some(after) = jumped {
                 self.observer.record(t, &prev, mode, &state);
                 state = after;
-                mode = mode_of_state(self.model, &piece, t, &state);
+                mode = mode_of_state(self.model, &piece, 0.0, &state);
             } else if mode == Mode::Stick {
-                mode = mode_at_rest(self.model, &piece, t, &state);
+                mode = mode_at_rest(self.model, &piece, 0.0, &state);
             }
             self.log(&mut zeno, t, before, mode, impulse, &state)?;
             // The previous step's end already shows the state unless it jumped or switched.
@@ -406,8 +416,11 @@ where
         4.0 * f64::EPSILON * t.abs().max(1e-6 * self.drive.period())
     }
 
-    /// Switches modes at a located crossing of `guard` at `te` (the far
-    /// side of its bracket), with `state` the old mode's state there.
+    /// Switches modes at a located crossing of `guard` at absolute time
+    /// `te` (the far side of its bracket), local time `se` on `piece` (the
+    /// engine's own, so that the models see the time it integrated to),
+    /// with `state` the old mode's state there.
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn cross(
         &mut self,
         zeno: &mut ZenoGuard,
@@ -415,6 +428,7 @@ where
         mode: Mode,
         guard: Guard,
         te: f64,
+        se: f64,
         mut state: PhysState,
     ) -> Result<Crossed, SimError> {
         let model = self.model;
@@ -422,8 +436,8 @@ where
         let mode = match guard {
             Guard::StaticLimit(dir) => Mode::slip(dir),
             Guard::VelocityZero(_) => {
-                state = model.hold(piece, te, &state);
-                mode_at_rest(model, piece, te, &state)
+                state = model.hold(piece, se, &state);
+                mode_at_rest(model, piece, se, &state)
             }
         };
         if !state.is_finite() {
@@ -502,7 +516,9 @@ where
     }
 
     /// The adaptive [`Stepper::integrate_piece`]: steps with error control,
-    /// guards sampled on the dense output.
+    /// guards sampled on the dense output. It runs in piece-local time `s`
+    /// (see [`ModeOde`] for why); `piece.absolute_time` gives the absolute
+    /// time where events, the trajectory and errors need it.
     fn integrate_adaptive(
         &mut self,
         piece: &Piece,
@@ -511,46 +527,52 @@ where
         zeno: &mut ZenoGuard,
     ) -> Result<PieceEnd, SimError> {
         let model = self.model;
-        let mut t = piece.t0;
-        let mut y = model.coords(mode, piece, t, &state);
-        let mut mode_start = t;
+        let s_end = piece.duration();
+        let transient = piece.transient_duration();
+        let mut s = 0.0;
+        let mut y = model.coords(mode, piece, s, &state);
+        let mut mode_start = s;
         let mut tol = self.tolerance(mode);
         self.stepper.reset();
         let mut h = f64::NAN;
 
-        while t < piece.t1 {
-            let in_transient = piece.tau > 0.0 && t < piece.transient_end();
+        while s < s_end {
+            let in_transient = piece.tau > 0.0 && s < transient;
             let stop = if in_transient {
-                piece.transient_end().min(piece.t1)
+                transient.min(s_end)
             } else {
-                piece.t1
+                s_end
             };
             let h_max = if in_transient {
                 TRANSIENT_STEP_TAUS * piece.tau
             } else {
-                stop - t
+                stop - s
             };
             if h.is_nan() {
                 let ode = ModeOde { model, mode, piece };
                 h = self
                     .stepper
-                    .initial_step(&ode, t, &y, h_max.min(stop - t), &tol);
+                    .initial_step(&ode, s, &y, h_max.min(stop - s), &tol);
             }
             h = h.min(h_max);
             // Land on the stop exactly rather than leave a sliver behind it.
-            let t1 = if t + 1.01 * h >= stop { stop } else { t + h };
+            let s1 = if s + 1.01 * h >= stop { stop } else { s + h };
+            // Steps too short for the absolute time to tell their ends apart
+            // are still an underflow: events and the trajectory are reported
+            // in absolute time.
+            let t = piece.absolute_time(s);
             let min_step = 16.0 * f64::EPSILON * t.abs().max(self.drive.period() * 1e-6);
-            if t1 - t < min_step && t1 < stop {
+            if s1 - s < min_step && s1 < stop {
                 return Err(SimError::StepSizeUnderflow {
                     t,
-                    h: t1 - t,
+                    h: s1 - s,
                     mode,
-                    state: model.physical(mode, piece, t, &y),
+                    state: model.physical(mode, piece, s, &y),
                 });
             }
-            self.check_budget(t, mode, || model.physical(mode, piece, t, &y))?;
+            self.check_budget(t, mode, || model.physical(mode, piece, s, &y))?;
             let ode = ModeOde { model, mode, piece };
-            let (y1, h_next) = match self.stepper.try_step_deferred(&ode, t, &y, t1, &tol) {
+            let (y1, h_next) = match self.stepper.try_step_deferred(&ode, s, &y, s1, &tol) {
                 StepOutcome::Rejected { h_next } => {
                     self.stats.steps_rejected += 1;
                     h = h_next;
@@ -561,67 +583,71 @@ where
             self.stats.steps_accepted += 1;
             if !y1.iter().all(|v| v.is_finite()) {
                 return Err(SimError::NonFinite {
-                    t: t1,
+                    t: piece.absolute_time(s1),
                     mode,
-                    state: model.physical(mode, piece, t1, &y1),
+                    state: model.physical(mode, piece, s1, &y1),
                 });
             }
 
             let samples = if in_transient {
-                (((t1 - t) / (TRANSIENT_SAMPLE_TAUS * piece.tau)).ceil() as usize)
+                (((s1 - s) / (TRANSIENT_SAMPLE_TAUS * piece.tau)).ceil() as usize)
                     .max(GUARD_SAMPLES_PER_STEP)
             } else {
                 GUARD_SAMPLES_PER_STEP
             };
             // Most steps are far from every guard: a cheap interpolant shows
             // it, and the dense output's extra stages are then never needed.
-            let clear = self.screen(piece, mode, mode_start, t, t1, &y1, samples);
+            let clear = self.screen(piece, mode, mode_start, s, s1, &y1, samples);
             if !clear || self.observer.is_recording() {
                 self.stepper.complete_dense(&ode);
             }
             let crossing = if clear {
                 None
             } else {
-                self.scan(piece, mode, mode_start, t, t1, &y1, samples)
+                self.scan(piece, mode, mode_start, s, s1, &y1, samples)
             };
             let Some((guard, lo, hi)) = crossing else {
-                self.record_step(piece, mode, t, t1, &y1);
-                t = t1;
+                self.record_step(piece, mode, s, s1, &y1);
+                s = s1;
                 y = y1;
                 h = h_next;
                 continue;
             };
 
             // A crossing: locate it, switch at the far side of its bracket.
+            // The bracket is as wide as before the switch to local time:
+            // 4 ulp of the absolute time.
             let bracket = {
                 let integrator = &*self.stepper;
                 let g = |s: f64| guard_value(model, guard, mode, piece, s, &integrator.dense(s));
-                locate(lo, hi, self.event_tolerance(hi), g, |s, v| {
+                let width = self.event_tolerance(piece.absolute_time(hi));
+                locate(lo, hi, width, g, |s, v| {
                     guard.is_triggered(v, s == mode_start)
                 })
             };
             self.stats.guard_evaluations += bracket.evaluations;
             // Within the event tolerance of the piece's end, the crossing and
             // the breakpoint are one instant.
-            let at_end = piece.t1 - bracket.hi <= self.event_tolerance(piece.t1);
-            let te = if at_end { piece.t1 } else { bracket.hi };
-            let ye = if te == t1 { y1 } else { self.stepper.dense(te) };
-            self.record_step(piece, mode, t, te, &ye);
-            let at_te = model.physical(mode, piece, te, &ye);
-            (mode, state) = match self.cross(zeno, piece, mode, guard, te, at_te)? {
+            let at_end = s_end - bracket.hi <= self.event_tolerance(piece.t1);
+            let se = if at_end { s_end } else { bracket.hi };
+            let te = piece.absolute_time(se);
+            let ye = if se == s1 { y1 } else { self.stepper.dense(se) };
+            self.record_step(piece, mode, s, se, &ye);
+            let at_te = model.physical(mode, piece, se, &ye);
+            (mode, state) = match self.cross(zeno, piece, mode, guard, te, se, at_te)? {
                 Crossed::AtPieceEnd(end) => return Ok(end),
                 Crossed::Continue { mode, state } => (mode, state),
             };
-            t = te;
-            y = model.coords(mode, piece, t, &state);
-            mode_start = t;
+            s = se;
+            y = model.coords(mode, piece, s, &state);
+            mode_start = s;
             tol = self.tolerance(mode);
             self.stepper.reset();
             // The step that found the event is a fair guess for the new mode;
             // a rejection costs one step, a fresh estimate two evaluations.
             h = h_next;
         }
-        let state = model.physical(mode, piece, piece.t1, &y);
+        let state = model.physical(mode, piece, s_end, &y);
         Ok(PieceEnd {
             mode,
             state,
@@ -629,7 +655,8 @@ where
         })
     }
 
-    /// Samples the mode's guards on `(t0, t1]`; returns the first guard
+    /// Samples the mode's guards on `(t0, t1]` (local times, as all times
+    /// of the adaptive engine); returns the first guard
     /// triggered and an interval that brackets it. Where the samples of a
     /// guard dip (a sample below both neighbours), the dip's bottom is
     /// searched on the dense output too, so that two crossings between
@@ -696,7 +723,7 @@ where
         None
     }
 
-    /// Screens the mode's guards on `(t0, t1]` with the integrator's cheap
+    /// Screens the mode's guards on `(t0, t1]` (local times) with the integrator's cheap
     /// interpolant ([`Integrator::dense_screen`]), before its full dense
     /// output exists. True, with the guard history updated, when every
     /// sample [`Engine::scan`] would take is certainly clear: beyond
@@ -787,7 +814,9 @@ where
     }
 
     /// Golden-section search for the lowest value of `guard` on `[a, b]`
-    /// (the dense output of the last step); the time there if it is triggered.
+    /// (local times on the dense output of the last step); the time there
+    /// if it is triggered. The search stops at 4 ulp of the absolute time,
+    /// as fine as an event is located.
     fn dip_bottom(
         &mut self,
         piece: &Piece,
@@ -824,7 +853,7 @@ where
                 g2 = g(x2);
             }
             evaluations += 1;
-            if hi - lo <= 4.0 * f64::EPSILON * hi.abs() {
+            if hi - lo <= 4.0 * f64::EPSILON * piece.absolute_time(hi).abs() {
                 break;
             }
         }
@@ -832,15 +861,20 @@ where
         None
     }
 
-    /// Hands the observer the interior points and the end of a step.
-    fn record_step(&mut self, piece: &Piece, mode: Mode, t0: f64, t1: f64, y1: &SVector<f64, N>) {
+    /// Hands the observer the interior points and the end of a step over
+    /// local times `[s0, s1]`; the observer sees absolute times.
+    fn record_step(&mut self, piece: &Piece, mode: Mode, s0: f64, s1: f64, y1: &SVector<f64, N>) {
         if !self.observer.is_recording() {
             return;
         }
         let (model, integrator) = (self.model, &*self.stepper);
-        let dense = |t: f64| model.physical(mode, piece, t, &integrator.dense(t));
+        let dense = |t: f64| {
+            let s = t - piece.t0;
+            model.physical(mode, piece, s, &integrator.dense(s))
+        };
+        let (t0, t1) = (piece.absolute_time(s0), piece.absolute_time(s1));
         self.observer.step(piece, mode, t0, t1, &dense);
-        let x = self.model.physical(mode, piece, t1, y1);
+        let x = self.model.physical(mode, piece, s1, y1);
         self.observer.record(t1, piece, mode, &x);
     }
 }

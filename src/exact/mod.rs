@@ -348,7 +348,7 @@ where
                     pending_from: None,
                 });
             };
-            match engine.cross(zeno, piece, mode, guard, te, at_te)? {
+            match engine.cross(zeno, piece, mode, guard, te, te - piece.t0, at_te)? {
                 Crossed::AtPieceEnd(end) => return Ok(end),
                 Crossed::Continue { mode: m, state: s } => {
                     mode = m;
@@ -389,7 +389,8 @@ fn augment<M: LinearModel<N, K>, const N: usize, const K: usize>(
     t: f64,
     state: &PhysState,
 ) -> SVector<f64, K> {
-    let y = model.coords(mode, piece, t, state);
+    // The models take piece-local time.
+    let y = model.coords(mode, piece, t - piece.t0, state);
     let w = drive_terms(piece, t);
     SVector::<f64, K>::from_fn(|i, _| if i < N { y[i] } else { w[i - N] })
 }
@@ -404,7 +405,7 @@ fn physical<M: LinearModel<N, K>, const N: usize, const K: usize>(
 ) -> PhysState {
     let z = aug.unbalance(zt);
     let y = SVector::<f64, N>::from_fn(|i, _| z[i]);
-    model.physical(mode, piece, t, &y)
+    model.physical(mode, piece, t - piece.t0, &y)
 }
 
 #[allow(clippy::too_many_arguments)]

@@ -76,16 +76,16 @@ impl Compliant {
         }
     }
 
-    /// The stack force `P` (> 0 pushes the masses apart) at `t` for the
-    /// stack's length change `d = x2 - x1` and its rate `d' = v2 - v1`.
+    /// The stack force `P` (> 0 pushes the masses apart) at local time `s`
+    /// for the stack's length change `d = x2 - x1` and its rate `d' = v2 - v1`.
     #[inline]
-    pub fn stack_force(&self, piece: &Piece, t: f64, d: f64, d_dot: f64) -> f64 {
+    pub fn stack_force(&self, piece: &Piece, s: f64, d: f64, d_dot: f64) -> f64 {
         // The relative damper needs xp alone, which skips the exponential
         // once the RC transient has died out.
         let (xp, damper) = match self.damping_form {
-            DampingForm::Relative => (piece.elongation(t), -self.cp * d_dot),
+            DampingForm::Relative => (piece.elongation_local(s), -self.cp * d_dot),
             DampingForm::Elastic => {
-                let k = piece.kinematics(t);
+                let k = piece.kinematics_local(s);
                 (k.xp, self.cp * (k.xp_dot - d_dot))
             }
         };
@@ -123,9 +123,9 @@ impl HybridModel<4> for Compliant {
     }
 
     #[inline]
-    fn rhs(&self, mode: Mode, piece: &Piece, t: f64, y: &SVector<f64, 4>) -> SVector<f64, 4> {
+    fn rhs(&self, mode: Mode, piece: &Piece, s: f64, y: &SVector<f64, 4>) -> SVector<f64, 4> {
         let (d, v1, x2, v2) = (y[0], y[1], y[2], y[3]);
-        let p = self.stack_force(piece, t, d, v2 - v1);
+        let p = self.stack_force(piece, s, d, v2 - v1);
         let a1 = (-p - self.k1 * (x2 - d) - self.c1 * v1) * self.inv_m1 - self.g_along;
         match mode.direction() {
             None => Vector4::new(-v1, a1, 0.0, 0.0),
@@ -143,9 +143,9 @@ impl HybridModel<4> for Compliant {
     }
 
     #[inline]
-    fn nonfriction_force(&self, _: Mode, piece: &Piece, t: f64, y: &SVector<f64, 4>) -> f64 {
+    fn nonfriction_force(&self, _: Mode, piece: &Piece, s: f64, y: &SVector<f64, 4>) -> f64 {
         // F2 with the slider held (v2 = 0).
-        let p = self.stack_force(piece, t, y[0], -y[1]);
+        let p = self.stack_force(piece, s, y[0], -y[1]);
         self.slider_force(p, y[2], 0.0)
     }
 

@@ -109,6 +109,11 @@ impl fmt::Display for PhysState {
 ///
 /// Mode coordinates are the model's choice (the rigid model integrates
 /// momentum, not velocity); [`HybridModel::physical`] maps them back.
+///
+/// Every time argument `s` is piece-local, the time since `piece.t0`
+/// (evaluate the drive with [`Piece::kinematics_local`] and the like): the
+/// adaptive engine integrates in it, so that its stage times keep the
+/// precision of `s` rather than of the absolute time.
 pub trait HybridModel<const N: usize> {
     /// Friction limits of the contact.
     fn friction(&self) -> &Friction;
@@ -116,22 +121,22 @@ pub trait HybridModel<const N: usize> {
     /// The state just before t = 0 (before the drive's first jump).
     fn initial_state(&self) -> PhysState;
 
-    /// Mode coordinates of a physical state at `t` on `piece`.
-    fn coords(&self, mode: Mode, piece: &Piece, t: f64, x: &PhysState) -> SVector<f64, N>;
+    /// Mode coordinates of a physical state at local time `s` on `piece`.
+    fn coords(&self, mode: Mode, piece: &Piece, s: f64, x: &PhysState) -> SVector<f64, N>;
 
-    /// Physical state of mode coordinates at `t` on `piece`.
-    fn physical(&self, mode: Mode, piece: &Piece, t: f64, y: &SVector<f64, N>) -> PhysState;
+    /// Physical state of mode coordinates at local time `s` on `piece`.
+    fn physical(&self, mode: Mode, piece: &Piece, s: f64, y: &SVector<f64, N>) -> PhysState;
 
-    /// Right-hand side of the mode's ODE.
-    fn rhs(&self, mode: Mode, piece: &Piece, t: f64, y: &SVector<f64, N>) -> SVector<f64, N>;
+    /// Right-hand side of the mode's ODE in local time `s`.
+    fn rhs(&self, mode: Mode, piece: &Piece, s: f64, y: &SVector<f64, N>) -> SVector<f64, N>;
 
     /// The slider's velocity `v2`.
-    fn slider_velocity(&self, mode: Mode, piece: &Piece, t: f64, y: &SVector<f64, N>) -> f64;
+    fn slider_velocity(&self, mode: Mode, piece: &Piece, s: f64, y: &SVector<f64, N>) -> f64;
 
     /// The force on the slider other than friction, with the slider held
     /// (`v2 = 0`): `-F_req` (rigid) or `F2` (compliant). Stick holds while
     /// it is within the static limit.
-    fn nonfriction_force(&self, mode: Mode, piece: &Piece, t: f64, y: &SVector<f64, N>) -> f64;
+    fn nonfriction_force(&self, mode: Mode, piece: &Piece, s: f64, y: &SVector<f64, N>) -> f64;
 
     /// The state after a drive jump, or `None` when the jump does not move
     /// the state (then it is no `impulse` event). The rigid model keeps
@@ -139,8 +144,9 @@ pub trait HybridModel<const N: usize> {
     /// changes its force.
     fn apply_jump(&self, x: &PhysState, jump: &Jump) -> Option<PhysState>;
 
-    /// The state with the slider brought to rest at `t` (at a `v2 = 0` crossing).
-    fn hold(&self, piece: &Piece, t: f64, x: &PhysState) -> PhysState;
+    /// The state with the slider brought to rest at local time `s` (at a
+    /// `v2 = 0` crossing).
+    fn hold(&self, piece: &Piece, s: f64, x: &PhysState) -> PhysState;
 
     /// Per coordinate, the factor from SI position/velocity to mode
     /// coordinates, so that `atol` keeps its SI meaning.

@@ -66,11 +66,11 @@ impl Rigid {
         self.external_force
     }
 
-    /// The non-friction force on the slider at `(t, x2, v2)`:
+    /// The non-friction force on the slider at `(s, x2, v2)` (local time `s`):
     /// `m1*xp'' - k1*(x2 - xp) - c1*(v2 - xp') - k3*x2 - c3*v2 - F_ext`.
     #[inline]
-    fn drive_force(&self, piece: &Piece, t: f64, x2: f64, v2: f64) -> f64 {
-        let k = piece.kinematics(t);
+    fn drive_force(&self, piece: &Piece, s: f64, x2: f64, v2: f64) -> f64 {
+        let k = piece.kinematics_local(s);
         self.m1 * k.xp_ddot
             - self.k1 * (x2 - k.xp)
             - self.c1 * (v2 - k.xp_dot)
@@ -89,11 +89,11 @@ impl HybridModel<2> for Rigid {
         self.initial
     }
 
-    fn coords(&self, mode: Mode, piece: &Piece, t: f64, x: &PhysState) -> SVector<f64, 2> {
+    fn coords(&self, mode: Mode, piece: &Piece, s: f64, x: &PhysState) -> SVector<f64, 2> {
         match mode {
             Mode::Stick => Vector2::new(x.x2, 0.0),
             Mode::SlipForward | Mode::SlipBackward => {
-                let k = piece.kinematics(t);
+                let k = piece.kinematics_local(s);
                 Vector2::new(
                     self.total_mass * x.x2 - self.m1 * k.xp,
                     self.total_mass * x.v2 - self.m1 * k.xp_dot,
@@ -102,8 +102,8 @@ impl HybridModel<2> for Rigid {
         }
     }
 
-    fn physical(&self, mode: Mode, piece: &Piece, t: f64, y: &SVector<f64, 2>) -> PhysState {
-        let k = piece.kinematics(t);
+    fn physical(&self, mode: Mode, piece: &Piece, s: f64, y: &SVector<f64, 2>) -> PhysState {
+        let k = piece.kinematics_local(s);
         let (x2, v2) = match mode {
             Mode::Stick => (y[0], 0.0),
             Mode::SlipForward | Mode::SlipBackward => (
@@ -120,7 +120,7 @@ impl HybridModel<2> for Rigid {
     }
 
     #[inline]
-    fn rhs(&self, mode: Mode, piece: &Piece, t: f64, y: &SVector<f64, 2>) -> SVector<f64, 2> {
+    fn rhs(&self, mode: Mode, piece: &Piece, s: f64, y: &SVector<f64, 2>) -> SVector<f64, 2> {
         let Some(dir) = mode.direction() else {
             return Vector2::zeros();
         };
@@ -128,7 +128,7 @@ impl HybridModel<2> for Rigid {
         let mut dp = -dir.sign() * self.friction.kinetic(dir) - self.external_force;
         // The supports need the physical state; without them p' is constant.
         if self.k1 != 0.0 || self.c1 != 0.0 || self.k3 != 0.0 || self.c3 != 0.0 {
-            let k = piece.kinematics(t);
+            let k = piece.kinematics_local(s);
             let x2 = (y[0] + self.m1 * k.xp) / m;
             let v2 = (y[1] + self.m1 * k.xp_dot) / m;
             dp += -self.k1 * (x2 - k.xp) - self.c1 * (v2 - k.xp_dot) - self.k3 * x2 - self.c3 * v2;
@@ -137,23 +137,23 @@ impl HybridModel<2> for Rigid {
     }
 
     #[inline]
-    fn slider_velocity(&self, mode: Mode, piece: &Piece, t: f64, y: &SVector<f64, 2>) -> f64 {
+    fn slider_velocity(&self, mode: Mode, piece: &Piece, s: f64, y: &SVector<f64, 2>) -> f64 {
         match mode {
             Mode::Stick => 0.0,
             Mode::SlipForward | Mode::SlipBackward => {
-                let (_, v_dot, _) = piece.voltage(t);
+                let (_, v_dot, _) = piece.voltage_local(s);
                 (y[1] + self.m1 * piece.gain * v_dot) / self.total_mass
             }
         }
     }
 
     #[inline]
-    fn nonfriction_force(&self, mode: Mode, piece: &Piece, t: f64, y: &SVector<f64, 2>) -> f64 {
+    fn nonfriction_force(&self, mode: Mode, piece: &Piece, s: f64, y: &SVector<f64, 2>) -> f64 {
         let x2 = match mode {
             Mode::Stick => y[0],
-            Mode::SlipForward | Mode::SlipBackward => self.physical(mode, piece, t, y).x2,
+            Mode::SlipForward | Mode::SlipBackward => self.physical(mode, piece, s, y).x2,
         };
-        self.drive_force(piece, t, x2, 0.0)
+        self.drive_force(piece, s, x2, 0.0)
     }
 
     fn apply_jump(&self, x: &PhysState, jump: &Jump) -> Option<PhysState> {
@@ -173,8 +173,8 @@ impl HybridModel<2> for Rigid {
         })
     }
 
-    fn hold(&self, piece: &Piece, t: f64, x: &PhysState) -> PhysState {
-        let k = piece.kinematics(t);
+    fn hold(&self, piece: &Piece, s: f64, x: &PhysState) -> PhysState {
+        let k = piece.kinematics_local(s);
         PhysState {
             x1: x.x2 - k.xp,
             v1: -k.xp_dot,
