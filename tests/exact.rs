@@ -167,11 +167,12 @@ fn compliant_device() -> impl Strategy<Value = Scenario> {
                 s.friction.mu_static = mu * ratio;
                 s.friction.mu_kinetic = mu;
                 s.environment.incline = incline;
-                // 1e-13, not the rigid test's 1e-12: an event's time error is
-                // the state error over the guard's slope, and where the force
-                // rises slowly through Fs DOP853 at 1e-12 is off by 2e-9 of
-                // the period (2.1e-12 s, one device in 400; 6.6e-14 s at 1e-13).
-                s.solver.rtol = 1e-13;
+                // The tightest rtol, not the rigid test's 1e-12: an event's
+                // time error is the state error over the guard's slope, and
+                // where the force rises slowly through Fs, or v2 slowly comes
+                // to rest, DOP853 was off by 2.1e-12 s at 1e-12 (one device in
+                // 400) and 1.4e-12 s at 1e-13 (one in 4,000; 8.7e-16 s at 1e-14).
+                s.solver.rtol = 1e-14;
                 s
             },
         )
