@@ -7,7 +7,7 @@ use proptest::prelude::*;
 
 use stickslip::events::{Event, EventKind};
 use stickslip::model::Mode;
-use stickslip::scenario::{DriveDirection, Initial};
+use stickslip::scenario::{DriveDirection, EngineKind, Initial};
 use stickslip::{Report, Scenario, Trajectory};
 
 /// A random device and drive. Kept within physical ranges around Table 1.
@@ -227,9 +227,17 @@ proptest! {
     /// by the same factor changes nothing.
     #[test]
     fn rigid_model_is_invariant_under_mass_scaling(d in free_device(), lambda in 0.2..5.0f64) {
+        // On the exact engine: the adaptive one's event times also carry its
+        // location on the dense output, which a slow come-to-rest amplifies
+        // (a slip ending while the RC tail of a finite rise still pushes:
+        // 2.1e-14 s off, and 2.9e-14 s between the two runs, soak seed 99).
+        let exact = |mut s: Scenario| {
+            s.solver.engine = EngineKind::Exact;
+            run(&s)
+        };
         let scaled = Device { m1: d.m1 * lambda, m2: d.m2 * lambda, ..d.clone() };
-        let a = run(&d.scenario(3));
-        let b = run(&scaled.scenario(3));
+        let a = exact(d.scenario(3));
+        let b = exact(scaled.scenario(3));
         prop_assert_eq!(a.events.len(), b.events.len());
         // Scaling changes the rounding, not the physics. A crossing of v2 = 0
         // moves by dv/|a2|: velocity rounding dv of up to 1e3 ulp of the
