@@ -461,3 +461,28 @@ fn a_dip_whose_bottom_ends_a_step_is_found() {
         }
     }
 }
+
+#[test]
+fn an_rc_time_constant_on_an_eigenvalue_needs_no_special_case() {
+    // Compliant Table 1 with the stack over-damped (zeta = 2 for m1 on the
+    // stack: eigenvalues -w0 (2 -+ sqrt 3) of the stick mode) and the RC
+    // constant set on the slow one, tau = 1 / (w0 (2 - sqrt 3)): the
+    // forcing e^{-s/tau} is then resonant with the stick mode, where a
+    // modal or undetermined-coefficients solution needs an s e^{-s/tau}
+    // term. The matrix exponential needs none: the events are DOP853's at
+    // rtol 1e-14 (an independent integration), one for one, within 1e-13 s
+    // (measured: 6 events, 1.6e-14 s).
+    let mut s = Scenario::table1();
+    s.model = ModelKind::Compliant;
+    s.drive.cycles = 2;
+    let (kp, m1) = (s.piezo.stiffness, s.masses.m1);
+    let w0 = (kp / m1).sqrt();
+    s.piezo.damping = 4.0 * (kp * m1).sqrt();
+    let tau = 1.0 / (w0 * (2.0 - 3.0f64.sqrt()));
+    s.piezo.resistance = tau / s.piezo.capacitance;
+    let e = exact(&s);
+    assert!(e.events.len() >= 4, "{} events", e.events.len());
+    s.solver.method = Method::Dop853;
+    s.solver.rtol = 1e-14;
+    assert_one_for_one(&run(&s).events, &e.events, 1e-13, "DOP853 at rtol 1e-14");
+}
