@@ -142,9 +142,24 @@ fn compliant_device() -> impl Strategy<Value = Scenario> {
             0.0..0.3f64,
             prop_oneof![1 => Just(1.0), 3 => 1.0..1.5f64],
         ),
+        // Supports, a load and backward friction of their own, each in some
+        // of the cases.
+        (
+            prop_oneof![
+                2 => Just([0.0; 4]),
+                1 => (0.0..1e4f64, 0.0..1.0f64, 0.0..1e3f64, 0.0..0.5f64)
+                    .prop_map(|(a, b, c, d)| [a, b, c, d])
+            ],
+            prop_oneof![2 => Just(0.0), 1 => -3e-3..3e-3f64],
+            prop_oneof![2 => Just(None), 1 => (0.15..0.4f64, 1.0..1.3f64).prop_map(Some)],
+        ),
     )
         .prop_map(
-            |((m1, m2, u, kp, zeta), (elastic, back, mu, incline, rise, ratio))| {
+            |(
+                (m1, m2, u, kp, zeta),
+                (elastic, back, mu, incline, rise, ratio),
+                ([k1, c1, k3, c3], load, backward),
+            )| {
                 let mut s = Scenario::table1();
                 s.model = ModelKind::Compliant;
                 s.masses.m1 = m1;
@@ -166,7 +181,13 @@ fn compliant_device() -> impl Strategy<Value = Scenario> {
                 };
                 s.friction.mu_static = mu * ratio;
                 s.friction.mu_kinetic = mu;
+                if let Some((mu_b, ratio_b)) = backward {
+                    s.friction.mu_kinetic_backward = Some(mu_b);
+                    s.friction.mu_static_backward = Some(mu_b * ratio_b);
+                }
                 s.environment.incline = incline;
+                s.environment.load = load;
+                s.supports = stickslip::scenario::Supports { k1, c1, k3, c3 };
                 // The tightest rtol, not the rigid test's 1e-12: an event's
                 // time error is the state error over the guard's slope, and
                 // where the force rises slowly through Fs, or v2 slowly comes
@@ -199,8 +220,9 @@ proptest! {
         }
     }
 
-    /// Compliant devices, both damping forms: the same, the stack's ringing
-    /// included.
+    /// Compliant devices, both damping forms, with supports, load and
+    /// direction-dependent friction in some cases: the same, the stack's
+    /// ringing included.
     #[test]
     fn compliant_adaptive_matches_exact(s in compliant_device()) {
         let (a, e) = (run(&s), exact(&s));
