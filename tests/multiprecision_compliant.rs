@@ -1,0 +1,684 @@
+//! The compliant model (MODEL.md §5) under the ideal sawtooth, integrated in
+//! 320-bit floating point (`astro-float`), against the exact engine's f64
+//! report: event times, the slider's position at each event, and the
+//! cycle steps. `tests/compliant.rs` checks the exact engine against DOP853
+//! at rtol 1e-13/1e-14, whose own error (~2e-15 s) hides the engine's; this
+//! reference has none at that level, so what it measures is the engine's.
+//!
+//! The reference is written from MODEL.md alone (§2 drive and RC, §3
+//! friction, §5 equations, §6 transitions), not from the crate's matrices:
+//! each mode is a linear ODE forced by `1, s, exp(-s/tau)`, and it is
+//! propagated by its own Taylor series (`TERMS` terms over sub-steps of at
+//! most `H`, every step checked to have truncated below 1e-50 of its
+//! largest term). Every guard crossing is bracketed on sub-samples of each
+//! step and refined by safeguarded Newton on the step's guard polynomial to
+//! ~1e-85 of the step; each mode starts from the high-precision state at the
+//! previous event. The reference decides every transition itself (MODEL.md
+//! §6: the first guard to cross, and at `v2 = 0` the force against `Fs`);
+//! the engine's log must name the same sequence of kinds and modes.
+//!
+//! Inputs. The scenario's f64 numbers convert to high precision exactly.
+//! The crate rounds a few derived inputs in f64 before it uses them, and so
+//! does the reference, in the same order, as `tests/multiprecision.rs` does:
+//! `tau = R * C`, `G = n * d33`, `N = (m1 + m2) * g * cos(0) + k_spring * 0`,
+//! `Fs = mu_s * N`, `Fk = mu_k * N` (src/friction/mod.rs) and the edge times
+//! `t_i = (i as f64) / f` (src/drive/mod.rs). Everything else is exact: the
+//! period `T = 1/f`, the ramp's slope `U f`, `V` carried from piece to piece,
+//! and the masses (the crate multiplies by `fl(1/m1)`, `fl(1/m2)`; that
+//! rounding is the engine's, not the scenario's, and is measured with it).
+//!
+//! The start (MODEL.md §5, src/model/compliant.rs): without `initial`, at
+//! rest in static equilibrium, `x1 = -m1 g sin(incline) / (kp + k1)`, which
+//! is 0 on the level: everything at rest at the origin, the slider held.
+
+#[path = "common/hp.rs"]
+mod hp;
+
+use std::time::Instant;
+
+use hp::{Hp, Worst};
+use stickslip::Scenario;
+use stickslip::events::EventKind;
+use stickslip::model::Mode;
+use stickslip::report::Report;
+use stickslip::scenario::{DampingForm, DriveDirection, EngineKind, ModelKind, Shape};
+
+/// Taylor terms per sub-step (powers 0..TERMS-1 of the step).
+const TERMS: usize = 36;
+/// Longest sub-step, s. The stiffest rate is the stack's ringing,
+/// `omega = sqrt(kp (1/m1 + 1/m2)) = 3.4e5 /s` (54 kHz) for Table 1, so
+/// `omega H = 0.34` and the terms fall like `0.34^k / k!`: the last one
+/// (k = 35) at ~4e-57 of the first. Each step asserts its last term is
+/// below `TAIL` of its largest, so a device whose rates are faster fails
+/// loudly rather than being integrated short.
+const H: f64 = 1e-6;
+const TAIL: f64 = 1e-50;
+/// Guard samples per step: a crossing is bracketed between two of them.
+/// A guard that crossed twice between samples (0.25 us apart, against the
+/// ringing's 18.5 us) would be missed here, and the engine, whose isolation
+/// is proven, would then disagree on the event kinds.
+const SAMPLES: usize = 4;
+
+/// The device's parameters in high precision.
+struct Device {
+    m1: Hp,
+    m2: Hp,
+    kp: Hp,
+    cp: Hp,
+    elastic: bool,
+    gain: Hp,
+    tau: Hp,
+    fs: Hp,
+    fk: Hp,
+    period: Hp,
+    /// `u` at a piece's start and its slope (the same every period).
+    a: Hp,
+    b: Hp,
+}
+
+/// The derivation covers this family: the ideal sawtooth, either way, on the
+/// level, without supports, load or spring, one friction per direction.
+fn assert_in_family(s: &Scenario) {
+    assert_eq!(s.model, ModelKind::Compliant);
+    assert_eq!(s.drive.shape, Shape::Sawtooth);
+    assert_eq!(s.drive.rise_fraction, 0.0);
+    let sup = &s.supports;
+    assert_eq!((sup.k1, sup.c1, sup.k3, sup.c3), (0.0, 0.0, 0.0, 0.0));
+    assert_eq!((s.environment.incline, s.environment.load), (0.0, 0.0));
+    assert_eq!(s.friction.spring_compression, 0.0);
+    assert!(s.friction.mu_static_backward.is_none() && s.friction.mu_kinetic_backward.is_none());
+    assert!(s.initial.is_none(), "the derivation starts from rest");
+    assert!(s.piezo.resistance * s.piezo.capacitance > 0.0, "tau > 0");
+}
+
+impl Device {
+    fn new(s: &Scenario) -> Self {
+        assert_in_family(s);
+        // Derived inputs rounded in f64 exactly as the crate forms them.
+        let tau64 = s.piezo.resistance * s.piezo.capacitance;
+        let gain64 = f64::from(s.piezo.layers) * s.piezo.d33;
+        let normal64 = (s.masses.m1 + s.masses.m2) * s.environment.g * s.environment.incline.cos()
+            + s.friction.spring_stiffness * s.friction.spring_compression;
+        assert_eq!((tau64, gain64), (s.tau(), s.gain()));
+        let u = Hp::f(s.drive.amplitude);
+        let f = Hp::f(s.drive.frequency);
+        // MODEL.md §2, ideal edge: forward, u falls from U to 0 over the
+        // period; backward, u rises from 0 to U over it. Either way u jumps
+        // at every period boundary but t = 0 (backward starts at u = 0).
+        let (a, b) = match s.drive.direction {
+            DriveDirection::Forward => (u.clone(), -(&u * &f)),
+            DriveDirection::Backward => (Hp::f(0.0), &u * &f),
+        };
+        Device {
+            m1: Hp::f(s.masses.m1),
+            m2: Hp::f(s.masses.m2),
+            kp: Hp::f(s.piezo.stiffness),
+            cp: Hp::f(s.piezo.damping),
+            elastic: s.piezo.damping_form == DampingForm::Elastic,
+            gain: Hp::f(gain64),
+            tau: Hp::f(tau64),
+            fs: Hp::f(s.friction.mu_static * normal64),
+            fk: Hp::f(s.friction.mu_kinetic * normal64),
+            period: Hp::f(1.0) / f,
+            a,
+            b,
+        }
+    }
+}
+
+/// Physical state `(x1, v1, x2, v2)`.
+#[derive(Clone)]
+struct State {
+    x1: Hp,
+    v1: Hp,
+    x2: Hp,
+    v2: Hp,
+}
+
+/// One drive piece: `u = a + b s` from `V(0) = v_k`, so (MODEL.md §2)
+/// `V(s) = alpha + b s + gamma e^{-s/tau}`, `alpha = a - b tau`, `gamma = v_k - alpha`.
+struct Piece<'d> {
+    dev: &'d Device,
+    alpha: Hp,
+    gamma: Hp,
+}
+
+impl<'d> Piece<'d> {
+    fn new(dev: &'d Device, v_k: &Hp) -> Self {
+        let alpha = &dev.a - &dev.b * &dev.tau;
+        let gamma = v_k - &alpha;
+        Piece { dev, alpha, gamma }
+    }
+
+    fn voltage(&self, s: &Hp) -> Hp {
+        let e = (-(s / &self.dev.tau)).exp();
+        &self.alpha + &self.dev.b * s + &self.gamma * e
+    }
+
+    /// Taylor coefficients of `xp(s0 + u h)` in `u`: with `q_k = gamma
+    /// e^{-s0/tau} (-h/tau)^k / k!`, `xp_0 = G (alpha + b s0 + q_0)`,
+    /// `xp_1 = G (b h + q_1)`, `xp_k = G q_k` beyond.
+    fn elongation_series(&self, s0: &Hp, h: &Hp) -> Vec<Hp> {
+        let dev = self.dev;
+        let mut q = &self.gamma * (-(s0 / &dev.tau)).exp();
+        let r = -(h / &dev.tau);
+        let mut out = Vec::with_capacity(TERMS + 1);
+        out.push(&dev.gain * (&self.alpha + &dev.b * s0 + &q));
+        for k in 1..=TERMS {
+            q = &q * &r / Hp::f(k as f64);
+            let c = if k == 1 { &dev.b * h + &q } else { q.clone() };
+            out.push(&dev.gain * c);
+        }
+        out
+    }
+
+    /// The stack force (MODEL.md §5), `P = kp (xp - d) - cp d'` (relative) or
+    /// `kp (xp - d) + cp (xp' - d')` (elastic), `d = x2 - x1`.
+    fn stack_force(&self, s: &Hp, x: &State) -> Hp {
+        let dev = self.dev;
+        let v = self.voltage(s);
+        let d = &x.x2 - &x.x1;
+        let dd = &x.v2 - &x.v1;
+        let elastic = &dev.kp * (&dev.gain * v - d);
+        if dev.elastic {
+            let vdot = &dev.b - &self.gamma / &dev.tau * (-(s / &dev.tau)).exp();
+            elastic + &dev.cp * (&dev.gain * vdot - dd)
+        } else {
+            elastic - &dev.cp * dd
+        }
+    }
+}
+
+/// Taylor coefficients of one sub-step in `u = (s - s0)/h`, `u` in [0, 1].
+struct Step {
+    x1: Vec<Hp>,
+    v1: Vec<Hp>,
+    x2: Vec<Hp>,
+    v2: Vec<Hp>,
+    /// The stack force `P`.
+    p: Vec<Hp>,
+}
+
+fn horner(c: &[Hp], u: &Hp) -> Hp {
+    let mut acc = c[c.len() - 1].clone();
+    for ck in c[..c.len() - 1].iter().rev() {
+        acc = &acc * u + ck;
+    }
+    acc
+}
+
+/// Value and derivative in `u`.
+fn horner_d(c: &[Hp], u: &Hp) -> (Hp, Hp) {
+    let mut acc = c[c.len() - 1].clone();
+    let mut der = Hp::f(0.0);
+    for ck in c[..c.len() - 1].iter().rev() {
+        der = &der * u + &acc;
+        acc = &acc * u + ck;
+    }
+    (acc, der)
+}
+
+/// Asserts the series has converged: its last term below `TAIL` of its largest.
+fn assert_truncated(name: &str, c: &[Hp], s0: &Hp) {
+    let mut big = Hp::f(0.0);
+    for ck in c {
+        if big.lt(&ck.abs()) {
+            big = ck.abs();
+        }
+    }
+    let last = c[c.len() - 1].abs();
+    assert!(
+        !(&big * &Hp::f(TAIL)).lt(&last),
+        "{name}: Taylor series not converged on the step from s = {}",
+        s0.to_f64()
+    );
+}
+
+impl Step {
+    /// The mode's ODE (MODEL.md §5) as a recursion on Taylor coefficients:
+    /// `x' = v` gives `x_{k+1} = h v_k / (k+1)`, and `m1 a1 = -P`,
+    /// `m2 a2 = P - dir Fk` (slip) give `v_{k+1} = h (force)_k / (m (k+1))`;
+    /// in stick `x2` stays and `v2 = 0`.
+    fn new(piece: &Piece, mode: Mode, s0: &Hp, h: &Hp, x: &State) -> Self {
+        let dev = piece.dev;
+        let xp = piece.elongation_series(s0, h);
+        let zero = Hp::f(0.0);
+        let stick = mode == Mode::Stick;
+        let mut st = Step {
+            x1: vec![x.x1.clone()],
+            v1: vec![x.v1.clone()],
+            x2: vec![x.x2.clone()],
+            v2: vec![if stick { zero.clone() } else { x.v2.clone() }],
+            p: Vec::with_capacity(TERMS),
+        };
+        let friction = match mode {
+            Mode::Stick => zero.clone(),
+            Mode::SlipForward => -dev.fk.clone(),
+            Mode::SlipBackward => dev.fk.clone(),
+        };
+        for k in 0..TERMS {
+            let dd = &st.v2[k] - &st.v1[k];
+            let mut p = &dev.kp * (&xp[k] - (&st.x2[k] - &st.x1[k]));
+            if dev.elastic {
+                // xp' coefficients: (k+1) xp_{k+1} / h.
+                let xpd = Hp::f((k + 1) as f64) * &xp[k + 1] / h;
+                p = p + &dev.cp * (xpd - dd);
+            } else {
+                p = p - &dev.cp * dd;
+            }
+            if k + 1 < TERMS {
+                let hk = h / Hp::f((k + 1) as f64);
+                st.x1.push(&hk * &st.v1[k]);
+                st.v1.push(-(&hk * &p / &dev.m1));
+                if stick {
+                    st.x2.push(zero.clone());
+                    st.v2.push(zero.clone());
+                } else {
+                    let f2 = if k == 0 { &p + &friction } else { p.clone() };
+                    st.x2.push(&hk * &st.v2[k]);
+                    st.v2.push(&hk * f2 / &dev.m2);
+                }
+            }
+            st.p.push(p);
+        }
+        assert_truncated("x1", &st.x1, s0);
+        assert_truncated("v1", &st.v1, s0);
+        if !stick {
+            assert_truncated("x2", &st.x2, s0);
+            assert_truncated("v2", &st.v2, s0);
+        }
+        st
+    }
+
+    fn at(&self, u: &Hp) -> State {
+        State {
+            x1: horner(&self.x1, u),
+            v1: horner(&self.v1, u),
+            x2: horner(&self.x2, u),
+            v2: horner(&self.v2, u),
+        }
+    }
+
+    /// The guards of the mode as polynomials in `u`, each positive while
+    /// the mode holds (MODEL.md §6): in stick `Fs - F2` and `Fs + F2`
+    /// (`F2 = P`, the slider held), in slip `dir * v2`.
+    fn guards(&self, dev: &Device, mode: Mode) -> Vec<(Mode, Vec<Hp>)> {
+        match mode {
+            Mode::Stick => {
+                let mut fwd: Vec<Hp> = self.p.iter().map(|p| -p.clone()).collect();
+                let mut bwd = self.p.clone();
+                fwd[0] = &fwd[0] + &dev.fs;
+                bwd[0] = &bwd[0] + &dev.fs;
+                vec![(Mode::SlipForward, fwd), (Mode::SlipBackward, bwd)]
+            }
+            Mode::SlipForward => vec![(Mode::Stick, self.v2.clone())],
+            Mode::SlipBackward => vec![(Mode::Stick, self.v2.iter().map(|v| -v.clone()).collect())],
+        }
+    }
+}
+
+/// The root of `g` in `[lo, hi]`, `g(lo) > 0 >= g(hi)`: Newton, bisecting
+/// whenever a step would leave the bracket; stops at a step below 1e-85
+/// (of the sub-step: ~1e-91 s).
+fn root(g: &[Hp], mut lo: Hp, mut hi: Hp) -> Hp {
+    let half = Hp::f(0.5);
+    let tiny = Hp::f(1e-85);
+    let mut u = &(&lo + &hi) * &half;
+    for _ in 0..600 {
+        let (v, d) = horner_d(g, &u);
+        if v.is_positive() {
+            lo = u.clone();
+        } else {
+            hi = u.clone();
+        }
+        let newton = &u - &(&v / &d);
+        let next = if lo.lt(&newton) && newton.lt(&hi) {
+            newton
+        } else {
+            &(&lo + &hi) * &half
+        };
+        let step = (&next - &u).abs();
+        u = next;
+        if step.lt(&tiny) || (&hi - &lo).lt(&tiny) {
+            return u;
+        }
+    }
+    panic!("root refinement did not converge");
+}
+
+/// The high-precision run.
+struct Reference {
+    /// Every event: time, kind, mode after, `x2` there.
+    events: Vec<(Hp, EventKind, Mode, Hp)>,
+    /// `x2` at each cycle's start, and at the run's end.
+    x2_at_edges: Vec<Hp>,
+}
+
+/// The transition when the guard of `mode` reaching 0 asks for `to`
+/// (MODEL.md §6): a static limit breaks into slip that way; at `v2 = 0` the
+/// held slider's force decides between stick and slip the other way.
+fn transition(piece: &Piece, mode: Mode, to: Mode, s: &Hp, x: &mut State) -> (EventKind, Mode) {
+    let dev = piece.dev;
+    if mode == Mode::Stick {
+        return (EventKind::StickToSlip, to);
+    }
+    x.v2 = Hp::f(0.0);
+    let f2 = piece.stack_force(s, x);
+    if !dev.fs.lt(&f2.abs()) {
+        (EventKind::SlipToStick, Mode::Stick)
+    } else {
+        let after = if f2.is_positive() {
+            Mode::SlipForward
+        } else {
+            Mode::SlipBackward
+        };
+        assert_ne!(after, mode, "a velocity touch, not expected here");
+        (EventKind::Reversal, after)
+    }
+}
+
+fn reference(s: &Scenario, h_max: f64) -> Reference {
+    let dev = Device::new(s);
+    let zero = Hp::f(0.0);
+    let hmax = Hp::f(h_max);
+    let mut out = Reference {
+        events: Vec::new(),
+        x2_at_edges: Vec::new(),
+    };
+    let mut x = State {
+        x1: zero.clone(),
+        v1: zero.clone(),
+        x2: zero.clone(),
+        v2: zero.clone(),
+    };
+    let mut mode = Mode::Stick;
+    let mut v_k = zero.clone();
+    let samples: Vec<Hp> = (1..=SAMPLES)
+        .map(|j| Hp::f(j as f64 / SAMPLES as f64))
+        .collect();
+    for i in 0..s.drive.cycles {
+        let t0 = Hp::f(i as f64 / s.drive.frequency);
+        let piece = Piece::new(&dev, &v_k);
+        out.x2_at_edges.push(x.x2.clone());
+        let mut s0 = zero.clone();
+        // A stick whose limit is already broken at the piece's start slips
+        // at once (MODEL.md §2).
+        if mode == Mode::Stick {
+            let f2 = piece.stack_force(&s0, &x);
+            if dev.fs.lt(&f2.abs()) {
+                mode = if f2.is_positive() {
+                    Mode::SlipForward
+                } else {
+                    Mode::SlipBackward
+                };
+                out.events
+                    .push((t0.clone(), EventKind::StickToSlip, mode, x.x2.clone()));
+            }
+        }
+        while s0.lt(&dev.period) {
+            let rest = &dev.period - &s0;
+            let last = !hmax.lt(&rest);
+            let h = if last { rest } else { hmax.clone() };
+            let step = Step::new(&piece, mode, &s0, &h, &x);
+            // The first sample (over all guards) at which a guard is no
+            // longer positive, bracketed by the sample before it. A slip's
+            // guard is 0 at its own start (v2 = 0), so only u > 0 counts.
+            let mut hit: Option<(Hp, Mode)> = None;
+            for (to, g) in step.guards(&dev, mode) {
+                let mut prev = zero.clone();
+                for u in &samples {
+                    if !horner(&g, u).is_positive() {
+                        assert!(
+                            !prev.is_zero() || g[0].is_positive(),
+                            "a crossing within the first sample of a mode's start"
+                        );
+                        let r = root(&g, prev.clone(), u.clone());
+                        if hit.as_ref().is_none_or(|(ur, _)| r.lt(ur)) {
+                            hit = Some((r, to));
+                        }
+                        break;
+                    }
+                    prev = u.clone();
+                }
+            }
+            match hit {
+                None => {
+                    x = step.at(&Hp::f(1.0));
+                    if mode == Mode::Stick {
+                        x.v2 = zero.clone();
+                    }
+                    s0 = if last { dev.period.clone() } else { &s0 + &h };
+                }
+                Some((u, to)) => {
+                    let se = &s0 + &(&u * &h);
+                    x = step.at(&u);
+                    let (kind, after) = transition(&piece, mode, to, &se, &mut x);
+                    mode = after;
+                    out.events.push((&t0 + &se, kind, mode, x.x2.clone()));
+                    s0 = se;
+                }
+            }
+        }
+        v_k = piece.voltage(&dev.period);
+    }
+    out.x2_at_edges.push(x.x2.clone());
+    out
+}
+
+#[derive(Debug, Default)]
+struct Measured {
+    /// Event times, relative to `max(t, T)`.
+    times: Worst,
+    /// `x2` at events and cycle starts, relative to the largest `|x2|`.
+    positions: Worst,
+    /// Cycle steps, relative to themselves.
+    steps: Worst,
+    /// The same for the events of cycle 0 alone (see the test's comment).
+    first_cycle: Worst,
+}
+
+/// What a comparison asserts.
+struct Bounds {
+    /// Event times and `x2` at events in cycle 0.
+    first_cycle: f64,
+    times: f64,
+    positions: f64,
+    steps: f64,
+}
+
+/// Compares a report with the reference: kinds and modes exactly, then
+/// every event time, `x2` at every event and cycle start, and every step
+/// within its bound. `MPC_VERBOSE=1` prints each event's differences.
+fn compare(name: &str, report: &Report, want: &Reference, bounds: &Bounds) -> Measured {
+    let mut m = Measured::default();
+    let got: Vec<_> = report.events.iter().map(|e| (e.kind, e.mode)).collect();
+    let expect: Vec<_> = want.events.iter().map(|e| (e.1, e.2)).collect();
+    assert_eq!(got, expect, "{name}: event kinds and modes");
+    assert_eq!(
+        report.cycles.len() + 1,
+        want.x2_at_edges.len(),
+        "{name}: cycles"
+    );
+    let period = report.period;
+    let x_scale = want
+        .events
+        .iter()
+        .map(|e| &e.3)
+        .chain(&want.x2_at_edges)
+        .map(|x| x.to_f64().abs())
+        .fold(0.0, f64::max);
+    let verbose = std::env::var_os("MPC_VERBOSE").is_some();
+    for (k, (e, (t, kind, _, x2))) in report.events.iter().zip(&want.events).enumerate() {
+        let t64 = t.to_f64();
+        let rel_t = m.times.note(e.t, t, t64.max(period));
+        let rel_x = m.positions.note(e.x2, x2, x_scale);
+        if verbose {
+            eprintln!(
+                "{k} {kind:?} t {t64:e}: dt {:e} s, dx2 {:e} m",
+                (&Hp::f(e.t) - t).to_f64(),
+                (&Hp::f(e.x2) - x2).to_f64()
+            );
+        }
+        let in_first = t64 < period;
+        if in_first {
+            m.first_cycle.note(e.t, t, t64.max(period));
+            m.first_cycle.note(e.x2, x2, x_scale);
+        }
+        let (bt, bx) = if in_first {
+            (bounds.first_cycle, bounds.first_cycle)
+        } else {
+            (bounds.times, bounds.positions)
+        };
+        assert!(
+            rel_t <= bt,
+            "{name}: event {k} ({kind:?}) at {} vs {t64}: {rel_t:e} of max(t, T)",
+            e.t
+        );
+        assert!(
+            rel_x <= bx,
+            "{name}: event {k} x2 {} vs {}: {rel_x:e} of the largest",
+            e.x2,
+            x2.to_f64()
+        );
+    }
+    for (i, c) in report.cycles.iter().enumerate() {
+        let (a, b) = (&want.x2_at_edges[i], &want.x2_at_edges[i + 1]);
+        let step = b - a;
+        let rel = m.steps.note(c.step, &step, step.to_f64().abs());
+        assert!(
+            rel <= bounds.steps,
+            "{name}: cycle {i} step {} vs {}: {rel:e} relative",
+            c.step,
+            step.to_f64()
+        );
+        let rel = m.positions.note(c.x2_start, a, x_scale);
+        assert!(
+            rel <= bounds.positions,
+            "{name}: cycle {i} x2_start {} vs {}: {rel:e} of the largest",
+            c.x2_start,
+            a.to_f64()
+        );
+    }
+    eprintln!("{name}: {} events, {m:?}", want.events.len());
+    m
+}
+
+/// Compliant Table 1 (MODEL.md §8: the paper's Table 1 with the stack of
+/// kp = 2.083e8 N/m, cp = 61.1 N s/m), exact engine, 2 cycles.
+fn table1() -> Scenario {
+    let mut s = Scenario::table1();
+    s.model = ModelKind::Compliant;
+    s.solver.engine = EngineKind::Exact;
+    s.drive.cycles = 2;
+    s
+}
+
+fn check(name: &str, s: &Scenario, bounds: &Bounds) -> Measured {
+    let started = Instant::now();
+    let want = reference(s, H);
+    eprintln!(
+        "{name}: reference in {:.2} s",
+        started.elapsed().as_secs_f64()
+    );
+    let report = stickslip::run(s).unwrap();
+    compare(name, &report, &want, bounds)
+}
+
+#[test]
+fn reference_is_converged_and_starts_as_the_small_time_closed_form_says() {
+    let s = table1();
+    let a = reference(&s, H);
+    // The first slip: for s << tau the slider is held and m1 has not yet
+    // moved (its displacement is O(s^3)), so F2 = kp xp = kp G U s / tau
+    // (MODEL.md §2, §5) reaches Fs at s = Fs tau / (kp G U) = 2.0685e-10 s;
+    // the neglected terms are of relative order s / (2 tau) = 1e-5.
+    let (t0, kind, ..) = &a.events[0];
+    assert_eq!(*kind, EventKind::StickToSlip);
+    let fs = 0.3 * ((s.masses.m1 + s.masses.m2) * s.environment.g);
+    let closed = fs * s.tau() / (s.piezo.stiffness * s.gain() * s.drive.amplitude);
+    let t0 = t0.to_f64();
+    assert!((t0 / closed - 1.0).abs() < 2e-5, "{t0} vs {closed}");
+    // Halving the sub-step (twice the steps, each with a smaller tail)
+    // moves no event time or position by more than 1e-40 (measured: 1.1e-58
+    // of T and of the largest |x2|): the reference is converged far beyond
+    // the f64 results it judges.
+    let b = reference(&s, H / 2.0);
+    assert_eq!(a.events.len(), b.events.len());
+    let (period, x_scale) = (Hp::f(1.0 / s.drive.frequency), Hp::f(3.5e-6));
+    for (k, (x, y)) in a.events.iter().zip(&b.events).enumerate() {
+        assert_eq!((x.1, x.2), (y.1, y.2), "event {k}");
+        let dt = ((&x.0 - &y.0).abs() / &period).to_f64();
+        let dx = ((&x.3 - &y.3).abs() / &x_scale).to_f64();
+        assert!(dt < 1e-40 && dx < 1e-40, "event {k}: {dt:e}, {dx:e}");
+    }
+}
+
+// The exact engine does NOT meet the project's 1e-13 on the compliant model
+// beyond a run's first long slip; the bounds below are what it meets, with
+// a margin of 2-3x over the measured maxima (release build; the numbers are
+// deterministic). Measured, relative (event times to max(t, T), positions
+// to the largest |x2|, steps to themselves):
+//
+//   scenario      events  event times  positions  steps    cycle 0 events
+//   table1        82      2.3e-13      1.9e-12    3.6e-12  8.8e-15
+//   elastic       82      1.9e-13      1.1e-12    3.3e-12  1.6e-13
+//   backward      54      1.5e-12      1.8e-12    1.2e-12  1.5e-12
+//
+// (In ulps of the f64 values: up to 45,000 for times, 30,000 for positions
+// and steps. Table 1's 45,000-ulp time is the first stick_to_slip at
+// t = 2.07e-10 s, off by 1.2e-21 s: 5.7e-12 of itself but 1e-18 of T.)
+//
+// Where the error comes from: the slider's long slips (cycle 0's backward
+// slip from 250 us to 1.00007 ms in table1 and elastic; backward's forward
+// slip from 0.65 us to 788 us). Over them the engine's momentum
+// m1 v1 + m2 v2 drifts from the balance d/dt (m1 v1 + m2 v2) = -dir Fk
+// (MODEL.md §5; no reference needed) roughly linearly, to -7.7e-15 m/s
+// times M at t = 1 ms in table1, while d = x2 - x1 stays right (6e-22 m):
+// a common-mode error of v1, v2 (-7.5e-15 m/s) and x1, x2 (-3.2e-18 m).
+// It moves a slow come-to-rest by dv / (Fk/M) (backward's slip_to_stick at
+// 788 us: 1.5e-15 s), and in the ringing that follows the reversal times
+// by dv / a2, growing as the ringing decays (to 3.4e-16 s at the last
+// events of table1's cycle 1).
+
+#[test]
+fn exact_engine_matches_multiprecision_compliant_table1() {
+    let bounds = Bounds {
+        // Before the long slip the 1e-13 claim holds, with a margin of 10x.
+        first_cycle: 1e-13,
+        times: 5e-13,
+        positions: 5e-12,
+        steps: 1e-11,
+    };
+    check("compliant table1", &table1(), &bounds);
+}
+
+#[test]
+fn exact_engine_matches_multiprecision_compliant_elastic() {
+    // The Kelvin-Voigt stack: its damper passes the edge's jump of xp' as a
+    // 30 N jump of force (cp G U / tau), so the slider slips at t = 0, at the
+    // breakpoint itself (MODEL.md §2); the reference finds that too.
+    let mut s = table1();
+    s.piezo.damping_form = DampingForm::Elastic;
+    let bounds = Bounds {
+        first_cycle: 5e-13,
+        times: 5e-13,
+        positions: 5e-12,
+        steps: 1e-11,
+    };
+    check("compliant elastic", &s, &bounds);
+}
+
+#[test]
+fn exact_engine_matches_multiprecision_compliant_backward() {
+    // The slow rise first (one forward slip over most of cycle 0), then the
+    // fast fall at t = T and its ringing.
+    let mut s = table1();
+    s.drive.direction = DriveDirection::Backward;
+    let bounds = Bounds {
+        first_cycle: 5e-12,
+        times: 5e-12,
+        positions: 5e-12,
+        steps: 5e-12,
+    };
+    check("compliant backward", &s, &bounds);
+}
