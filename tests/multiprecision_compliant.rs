@@ -25,7 +25,8 @@
 //! `t_i = (i as f64) / f` (src/drive/mod.rs). Everything else is exact: the
 //! period `T = 1/f`, the ramp's slope `U f`, `V` carried from piece to piece,
 //! and the masses (the crate multiplies by `fl(1/m1)`, `fl(1/m2)`; that
-//! rounding is the engine's, not the scenario's, and is measured with it).
+//! rounding is the engine's, not the scenario's, and is measured with it:
+//! taking those inverses here instead moves every maximum below by < 0.1%).
 //!
 //! The start (MODEL.md §5, src/model/compliant.rs): without `initial`, at
 //! rest in static equilibrium, `x1 = -m1 g sin(incline) / (kp + k1)`, which
@@ -102,9 +103,9 @@ impl Device {
         assert_eq!((tau64, gain64), (s.tau(), s.gain()));
         let u = Hp::f(s.drive.amplitude);
         let f = Hp::f(s.drive.frequency);
-        // MODEL.md §2, ideal edge: forward, u falls from U to 0 over the
-        // period; backward, u rises from 0 to U over it. Either way u jumps
-        // at every period boundary but t = 0 (backward starts at u = 0).
+        // MODEL.md §2, ideal edge: forward, u jumps to U at each period's
+        // start (t = 0 included) and falls to 0 over the period; backward,
+        // u rises from 0 to U over the period and jumps back to 0 at its end.
         let (a, b) = match s.drive.direction {
             DriveDirection::Forward => (u.clone(), -(&u * &f)),
             DriveDirection::Backward => (Hp::f(0.0), &u * &f),
@@ -301,7 +302,8 @@ impl Step {
 
     /// The guards of the mode as polynomials in `u`, each positive while
     /// the mode holds (MODEL.md §6): in stick `Fs - F2` and `Fs + F2`
-    /// (`F2 = P`, the slider held), in slip `dir * v2`.
+    /// (`F2 = P`, the slider held), in slip `dir * v2` (whose target,
+    /// stick or the other slip, [`transition`] decides at the crossing).
     fn guards(&self, dev: &Device, mode: Mode) -> Vec<(Mode, Vec<Hp>)> {
         match mode {
             Mode::Stick => {
@@ -632,13 +634,24 @@ fn reference_is_converged_and_starts_as_the_small_time_closed_form_says() {
 // slip from 250 us to 1.00007 ms in table1 and elastic; backward's forward
 // slip from 0.65 us to 788 us). Over them the engine's momentum
 // m1 v1 + m2 v2 drifts from the balance d/dt (m1 v1 + m2 v2) = -dir Fk
-// (MODEL.md §5; no reference needed) roughly linearly, to -7.7e-15 m/s
+// (MODEL.md §5; measured once on the engine's trajectory rows, which needs
+// no reference) roughly linearly, to -7.7e-15 m/s
 // times M at t = 1 ms in table1, while d = x2 - x1 stays right (6e-22 m):
 // a common-mode error of v1, v2 (-7.5e-15 m/s) and x1, x2 (-3.2e-18 m).
 // It moves a slow come-to-rest by dv / (Fk/M) (backward's slip_to_stick at
 // 788 us: 1.5e-15 s), and in the ringing that follows the reversal times
 // by dv / a2, growing as the ringing decays (to 3.4e-16 s at the last
-// events of table1's cycle 1).
+// events of table1's cycle 1). DOP853 at rtol 1e-14 lands between the two
+// (backward's come-to-rest: exact - DOP853 = -1.0e-15 s, exact - here
+// = -1.5e-15 s). A likely cause, from a one-off look at the propagator
+// (not a test): the momentum row m1 E_v1 + m2 E_v2 of the double sub-step
+// E = D exp(2 B h) D^-1 (h = 1.9 us) should be (0, m1, 0, m2, 2 Fk h, 0, 0)
+// over z = (d, v1, x2, v2, 1, s, w3), and is off by 5.3e-14 N s/m on d
+// (the entries that cancel there are ~2 kp h = 800 N s/m: 1e-16 of them)
+// and by 8.9e-16 N on s. Times the slowly varying d (~2e-6 m) and s
+// (~6e-4 s), over the slip's ~200 double sub-steps, that is ~1e-16 N s,
+// the size of the 5.7e-17 N s measured. The rigid model, which integrates
+// momentum, has no such cancellation.
 
 #[test]
 fn exact_engine_matches_multiprecision_compliant_table1() {
