@@ -575,17 +575,6 @@ fn table1() -> Scenario {
     s
 }
 
-fn check(name: &str, s: &Scenario, bounds: &Bounds) -> Measured {
-    let started = Instant::now();
-    let want = reference(s, H);
-    eprintln!(
-        "{name}: reference in {:.2} s",
-        started.elapsed().as_secs_f64()
-    );
-    let report = stickslip::run(s).unwrap();
-    compare(name, &report, &want, bounds)
-}
-
 #[test]
 fn reference_is_converged_and_starts_as_the_small_time_closed_form_says() {
     let s = table1();
@@ -626,17 +615,23 @@ fn reference_is_converged_and_starts_as_the_small_time_closed_form_says() {
 //   elastic       82      1.9e-13      1.1e-12    3.3e-12  1.6e-13
 //   backward      54      1.5e-12      1.8e-12    1.2e-12  1.5e-12
 //
+// Over 6 cycles (measured once; 2 keep the debug run at ~2 s) table1's and
+// backward's maxima stay, elastic's grow to 4.5e-13 (times), 4.2e-12 (steps).
+//
 // (In ulps of the f64 values: up to 45,000 for times, 30,000 for positions
 // and steps. Table 1's 45,000-ulp time is the first stick_to_slip at
-// t = 2.07e-10 s, off by 1.2e-21 s: 5.7e-12 of itself but 1e-18 of T.)
+// t = 2.07e-10 s, off by 1.2e-21 s: 5.7e-12 of itself but 1e-18 of T;
+// consistent with the engine's V = (a - b tau) w1 + b w2 + w3 there
+// cancelling 151.6 V against 151.6 V to leave U s/tau = 2.9e-3 V, a loss
+// of 5e4 in relative precision.)
 //
 // Where the error comes from: the slider's long slips (cycle 0's backward
 // slip from 250 us to 1.00007 ms in table1 and elastic; backward's forward
 // slip from 0.65 us to 788 us). Over them the engine's momentum
 // m1 v1 + m2 v2 drifts from the balance d/dt (m1 v1 + m2 v2) = -dir Fk
 // (MODEL.md §5; measured once on the engine's trajectory rows, which needs
-// no reference) roughly linearly, to -7.7e-15 m/s
-// times M at t = 1 ms in table1, while d = x2 - x1 stays right (6e-22 m):
+// no reference) roughly linearly, to -7.7e-15 m/s times M at t = 1 ms in
+// table1, while d = x2 - x1 stays right (6e-22 m):
 // a common-mode error of v1, v2 (-7.5e-15 m/s) and x1, x2 (-3.2e-18 m).
 // It moves a slow come-to-rest by dv / (Fk/M) (backward's slip_to_stick at
 // 788 us: 1.5e-15 s), and in the ringing that follows the reversal times
@@ -653,45 +648,52 @@ fn reference_is_converged_and_starts_as_the_small_time_closed_form_says() {
 // the size of the 5.7e-17 N s measured. The rigid model, which integrates
 // momentum, has no such cancellation.
 
-#[test]
-fn exact_engine_matches_multiprecision_compliant_table1() {
-    let bounds = Bounds {
-        // Before the long slip the 1e-13 claim holds, with a margin of 10x.
+/// The scenarios, each with the bounds it is held to (see above).
+fn scenarios() -> Vec<(&'static str, Scenario, Bounds)> {
+    // Table 1: before the long slip the 1e-13 claim holds, with a margin
+    // of 10x.
+    let table1_bounds = Bounds {
         first_cycle: 1e-13,
         times: 5e-13,
         positions: 5e-12,
         steps: 1e-11,
     };
-    check("compliant table1", &table1(), &bounds);
-}
-
-#[test]
-fn exact_engine_matches_multiprecision_compliant_elastic() {
     // The Kelvin-Voigt stack: its damper passes the edge's jump of xp' as a
     // 30 N jump of force (cp G U / tau), so the slider slips at t = 0, at the
     // breakpoint itself (MODEL.md §2); the reference finds that too.
-    let mut s = table1();
-    s.piezo.damping_form = DampingForm::Elastic;
-    let bounds = Bounds {
+    let mut elastic = table1();
+    elastic.piezo.damping_form = DampingForm::Elastic;
+    let elastic_bounds = Bounds {
         first_cycle: 5e-13,
-        times: 5e-13,
-        positions: 5e-12,
-        steps: 1e-11,
+        ..table1_bounds
     };
-    check("compliant elastic", &s, &bounds);
-}
-
-#[test]
-fn exact_engine_matches_multiprecision_compliant_backward() {
     // The slow rise first (one forward slip over most of cycle 0), then the
     // fast fall at t = T and its ringing.
-    let mut s = table1();
-    s.drive.direction = DriveDirection::Backward;
-    let bounds = Bounds {
+    let mut backward = table1();
+    backward.drive.direction = DriveDirection::Backward;
+    let backward_bounds = Bounds {
         first_cycle: 5e-12,
         times: 5e-12,
         positions: 5e-12,
         steps: 5e-12,
     };
-    check("compliant backward", &s, &bounds);
+    vec![
+        ("table1", table1(), table1_bounds),
+        ("elastic", elastic, elastic_bounds),
+        ("backward", backward, backward_bounds),
+    ]
+}
+
+#[test]
+fn exact_engine_matches_multiprecision_compliant() {
+    for (name, s, bounds) in scenarios() {
+        let started = Instant::now();
+        let want = reference(&s, H);
+        eprintln!(
+            "{name}: reference in {:.2} s",
+            started.elapsed().as_secs_f64()
+        );
+        let report = stickslip::run(&s).unwrap();
+        compare(name, &report, &want, &bounds);
+    }
 }
