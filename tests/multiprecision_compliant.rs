@@ -604,59 +604,48 @@ fn reference_is_converged_and_starts_as_the_small_time_closed_form_says() {
     }
 }
 
-// The exact engine does NOT meet the project's 1e-13 on the compliant model
-// beyond a run's first long slip; the bounds below are what it meets, with
-// a margin of 2-3x over the measured maxima (release build; the numbers are
-// deterministic). Measured, relative (event times to max(t, T), positions
-// to the largest |x2|, steps to themselves):
+// The exact engine meets the project's 1e-13 on the compliant model through
+// a run's first cycle, not beyond its first long slip; the bounds below are
+// what it meets, with a margin of 2-4x over the measured maxima (release
+// build; the numbers are deterministic). Measured, relative (event times to
+// max(t, T), positions to the largest |x2|, steps to themselves):
 //
 //   scenario      events  event times  positions  steps    cycle 0 events
-//   table1        82      2.3e-13      1.9e-12    3.6e-12  8.8e-15
-//   elastic       82      1.9e-13      1.1e-12    3.3e-12  1.6e-13
-//   backward      54      1.5e-12      1.8e-12    1.2e-12  1.5e-12
+//   table1        82      2.1e-13      3.5e-13    4.3e-13  1.7e-14
+//   elastic       82      1.7e-13      4.1e-13    9.5e-13  4.3e-14
+//   backward      54      1.6e-13      1.8e-12    1.3e-12  4.4e-14
 //
-// Over 6 cycles (measured once; 2 keep the debug run at ~2 s) table1's and
-// backward's maxima stay, elastic's grow to 4.5e-13 (times), 4.2e-12 (steps).
-//
-// (In ulps of the f64 values: up to 45,000 for times, 30,000 for positions
-// and steps. Table 1's 45,000-ulp time is the first stick_to_slip at
-// t = 2.07e-10 s, off by 1.2e-21 s: 5.7e-12 of itself but 1e-18 of T;
+// (In ulps of the f64 values: up to 38,000 for times, 15,000 for positions
+// and 8,000 for steps. Table 1's 38,000-ulp time is the first stick_to_slip
+// at t = 2.07e-10 s, off by 1e-21 s: 5e-12 of itself but 1e-18 of T;
 // consistent with the engine's V = (a - b tau) w1 + b w2 + w3 there
 // cancelling 151.6 V against 151.6 V to leave U s/tau = 2.9e-3 V, a loss
 // of 5e4 in relative precision.)
 //
-// Where the error comes from: the slider's long slips (cycle 0's backward
-// slip from 250 us to 1.00007 ms in table1 and elastic; backward's forward
-// slip from 0.65 us to 788 us). Over them the engine's momentum
-// m1 v1 + m2 v2 drifts from the balance d/dt (m1 v1 + m2 v2) = -dir Fk
-// (MODEL.md §5; measured once on the engine's trajectory rows, which needs
-// no reference) roughly linearly, to -7.7e-15 m/s times M at t = 1 ms in
-// table1, while d = x2 - x1 stays right (6e-22 m):
-// a common-mode error of v1, v2 (-7.5e-15 m/s) and x1, x2 (-3.2e-18 m).
-// It moves a slow come-to-rest by dv / (Fk/M) (backward's slip_to_stick at
-// 788 us: 1.5e-15 s), and in the ringing that follows the reversal times
-// by dv / a2, growing as the ringing decays (to 3.4e-16 s at the last
-// events of table1's cycle 1). DOP853 at rtol 1e-14 lands between the two
-// (backward's come-to-rest: exact - DOP853 = -1.0e-15 s, exact - here
-// = -1.5e-15 s). A likely cause, from a one-off look at the propagator
-// (not a test): the momentum row m1 E_v1 + m2 E_v2 of the double sub-step
-// E = D exp(2 B h) D^-1 (h = 1.9 us) should be (0, m1, 0, m2, 2 Fk h, 0, 0)
-// over z = (d, v1, x2, v2, 1, s, w3), and is off by 5.3e-14 N s/m on d
-// (the entries that cancel there are ~2 kp h = 800 N s/m: 1e-16 of them)
-// and by 8.9e-16 N on s. Times the slowly varying d (~2e-6 m) and s
-// (~6e-4 s), over the slip's ~200 double sub-steps, that is ~1e-16 N s,
-// the size of the 5.7e-17 N s measured. The rigid model, which integrates
-// momentum, has no such cancellation.
+// Where the error came from, and what is left. This test first found the
+// engine's total momentum m1 v1 + m2 v2 drifting over the slider's long
+// slips (-7.7e-15 m/s times M at t = 1 ms in table1): carried as the two
+// velocities, the stack force had to cancel between m1 v1' and m2 v2', and
+// the double sub-step's propagator kept 1e-16 of ~800 N s/m entries that
+// should cancel. With the momentum as a coordinate (src/model/compliant.rs)
+// the propagators' momentum row is exact, and positions and steps improved
+// 5-8x (table1 was 1.9e-12 and 3.6e-12, backward's times 1.5e-12). What is
+// left grows over the second cycle's slip: reversal times off by amounts
+// that alternate in sign and grow linearly with time (table1: 1e-19 s at
+// its start to 7e-17 s at 1.44 ms), a phase drift of the ringing of about
+// 1.5e-13 of its frequency, and in backward a common-mode drift of x2
+// (-3e-18 m over that slip); not yet explained (the propagators are
+// within an ulp of exp(B h), and their momentum row exact).
 
 /// The scenarios, each with the bounds it is held to (see above).
 fn scenarios() -> Vec<(&'static str, Scenario, Bounds)> {
-    // Table 1: before the long slip the 1e-13 claim holds, with a margin
-    // of 10x.
+    // Table 1: through the first cycle the 1e-13 claim holds, with a
+    // margin of 6x.
     let table1_bounds = Bounds {
         first_cycle: 1e-13,
         times: 5e-13,
-        positions: 5e-12,
-        steps: 1e-11,
+        positions: 1e-12,
+        steps: 1e-12,
     };
     // The Kelvin-Voigt stack: its damper passes the edge's jump of xp' as a
     // 30 N jump of force (cp G U / tau), so the slider slips at t = 0, at the
@@ -664,7 +653,7 @@ fn scenarios() -> Vec<(&'static str, Scenario, Bounds)> {
     let mut elastic = table1();
     elastic.piezo.damping_form = DampingForm::Elastic;
     let elastic_bounds = Bounds {
-        first_cycle: 5e-13,
+        steps: 3e-12,
         ..table1_bounds
     };
     // The slow rise first (one forward slip over most of cycle 0), then the
@@ -672,10 +661,9 @@ fn scenarios() -> Vec<(&'static str, Scenario, Bounds)> {
     let mut backward = table1();
     backward.drive.direction = DriveDirection::Backward;
     let backward_bounds = Bounds {
-        first_cycle: 5e-12,
-        times: 5e-12,
         positions: 5e-12,
         steps: 5e-12,
+        ..table1_bounds
     };
     vec![
         ("table1", table1(), table1_bounds),

@@ -1,10 +1,15 @@
 //! The compliant model (MODEL.md §5, the paper's Eq. 8): the stack is a
 //! spring `kp` with a damper `cp` whose free length follows `xp(t)`.
-//! Coordinates are `(d, v1, x2, v2)` with `d = x2 - x1` the stack's
-//! length change: the stack force `kp (xp - d)` then never suffers the
-//! cancellation of `x2 - x1` far from the origin (after 0.2 m of travel it
-//! would cost 10 digits). In stick `x2` is held and `v2 = 0`, and only `m1`
-//! moves.
+//! Coordinates: `d = x2 - x1`, the stack's length change, in every mode, so
+//! that the stack force `kp (xp - d)` never suffers the cancellation of
+//! `x2 - x1` far from the origin (after 0.2 m of travel it would cost 10
+//! digits); then in stick `(d, v1, x2, 0)`, `x2` held and only `m1` moving,
+//! and in slip `(d, w, x2, q)` with `w = v2 - v1` and the total momentum
+//! `q = m1 v1 + m2 v2`. The stack force is internal, so it drops out of
+//! `q' = -k1 x1 - c1 v1 - k3 x2 - c3 v2 - load - M g sin - s Fk` exactly:
+//! carried as velocities, it had to cancel between `m1 v1'` and `m2 v2'`,
+//! and the exact engine's momentum drifted by the rounding of that
+//! cancellation (7.7e-15 m/s over a 750 us slip, `tests/multiprecision_compliant.rs`).
 
 use nalgebra::{SMatrix, SVector, Vector4};
 
@@ -22,6 +27,8 @@ pub struct Compliant {
     // Reciprocal masses: the right-hand side divides by them in every evaluation.
     inv_m1: f64,
     inv_m2: f64,
+    /// `1 / (m1 + m2)`.
+    inv_total: f64,
     kp: f64,
     cp: f64,
     damping_form: DampingForm,
@@ -62,6 +69,7 @@ impl Compliant {
             m2: s.masses.m2,
             inv_m1: 1.0 / m1,
             inv_m2: 1.0 / s.masses.m2,
+            inv_total: 1.0 / (m1 + s.masses.m2),
             kp,
             cp: s.piezo.damping,
             damping_form: s.piezo.damping_form,
@@ -97,6 +105,19 @@ impl Compliant {
     fn slider_force(&self, p: f64, x2: f64, v2: f64) -> f64 {
         p - self.k3 * x2 - self.c3 * v2 - self.load - self.m2 * self.g_along
     }
+
+    /// The velocities `(v1, v2)` in a mode's coordinates.
+    #[inline]
+    fn velocities(&self, mode: Mode, y: &SVector<f64, 4>) -> (f64, f64) {
+        if mode == Mode::Stick {
+            return (y[1], 0.0);
+        }
+        let (w, q) = (y[1], y[3]);
+        (
+            (q - self.m2 * w) * self.inv_total,
+            (q + self.m1 * w) * self.inv_total,
+        )
+    }
 }
 
 impl HybridModel<4> for Compliant {
@@ -109,43 +130,58 @@ impl HybridModel<4> for Compliant {
     }
 
     fn coords(&self, mode: Mode, _: &Piece, _: f64, x: &PhysState) -> SVector<f64, 4> {
-        let v2 = if mode == Mode::Stick { 0.0 } else { x.v2 };
-        Vector4::new(x.x2 - x.x1, x.v1, x.x2, v2)
+        let d = x.x2 - x.x1;
+        if mode == Mode::Stick {
+            Vector4::new(d, x.v1, x.x2, 0.0)
+        } else {
+            Vector4::new(d, x.v2 - x.v1, x.x2, self.m1 * x.v1 + self.m2 * x.v2)
+        }
     }
 
-    fn physical(&self, _: Mode, _: &Piece, _: f64, y: &SVector<f64, 4>) -> PhysState {
+    fn physical(&self, mode: Mode, _: &Piece, _: f64, y: &SVector<f64, 4>) -> PhysState {
+        let (v1, v2) = self.velocities(mode, y);
         PhysState {
             x1: y[2] - y[0],
-            v1: y[1],
+            v1,
             x2: y[2],
-            v2: y[3],
+            v2,
         }
     }
 
     #[inline]
     fn rhs(&self, mode: Mode, piece: &Piece, s: f64, y: &SVector<f64, 4>) -> SVector<f64, 4> {
-        let (d, v1, x2, v2) = (y[0], y[1], y[2], y[3]);
-        let p = self.stack_force(piece, s, d, v2 - v1);
-        let a1 = (-p - self.k1 * (x2 - d) - self.c1 * v1) * self.inv_m1 - self.g_along;
+        let (d, x2) = (y[0], y[2]);
+        let (v1, v2) = self.velocities(mode, y);
+        let d_dot = if mode == Mode::Stick { -v1 } else { y[1] };
+        let p = self.stack_force(piece, s, d, d_dot);
+        // m1's forces besides the stack's (its weight along the incline apart).
+        let own1 = -self.k1 * (x2 - d) - self.c1 * v1;
+        let a1 = (-p + own1) * self.inv_m1 - self.g_along;
         match mode.direction() {
             None => Vector4::new(-v1, a1, 0.0, 0.0),
             Some(dir) => {
-                let a2 = (self.slider_force(p, x2, v2) - dir.sign() * self.friction.kinetic(dir))
-                    * self.inv_m2;
-                Vector4::new(v2 - v1, a1, v2, a2)
+                let friction = dir.sign() * self.friction.kinetic(dir);
+                // The slider's forces besides the stack's and its weight.
+                let own2 = -self.k3 * x2 - self.c3 * v2 - self.load - friction;
+                // w' = a2 - a1: the weights cancel (both masses fall alike).
+                let w_dot =
+                    p * (self.inv_m1 + self.inv_m2) + own2 * self.inv_m2 - own1 * self.inv_m1;
+                let q_dot = own1 + own2 - (self.m1 + self.m2) * self.g_along;
+                Vector4::new(y[1], w_dot, v2, q_dot)
             }
         }
     }
 
     #[inline]
     fn slider_velocity(&self, mode: Mode, _: &Piece, _: f64, y: &SVector<f64, 4>) -> f64 {
-        if mode == Mode::Stick { 0.0 } else { y[3] }
+        self.velocities(mode, y).1
     }
 
     #[inline]
-    fn nonfriction_force(&self, _: Mode, piece: &Piece, s: f64, y: &SVector<f64, 4>) -> f64 {
+    fn nonfriction_force(&self, mode: Mode, piece: &Piece, s: f64, y: &SVector<f64, 4>) -> f64 {
         // F2 with the slider held (v2 = 0).
-        let p = self.stack_force(piece, s, y[0], -y[1]);
+        let v1 = self.velocities(mode, y).0;
+        let p = self.stack_force(piece, s, y[0], -v1);
         self.slider_force(p, y[2], 0.0)
     }
 
@@ -170,8 +206,14 @@ impl HybridModel<4> for Compliant {
         PhysState { v2: 0.0, ..*x }
     }
 
-    fn error_scale(&self, _: Mode) -> SVector<f64, 4> {
-        Vector4::repeat(1.0)
+    fn error_scale(&self, mode: Mode) -> SVector<f64, 4> {
+        // `atol` is in m and m/s; the momentum's is that times the total mass.
+        let q = if mode == Mode::Stick {
+            1.0
+        } else {
+            self.m1 + self.m2
+        };
+        Vector4::new(1.0, 1.0, 1.0, q)
     }
 }
 
@@ -179,45 +221,63 @@ impl LinearModel<4, 7> for Compliant {
     fn augmented_matrix(&self, mode: Mode, piece: &Piece) -> SMatrix<f64, 7, 7> {
         let mut m = SMatrix::<f64, 7, 7>::zeros();
         drive_block(&mut m, piece);
-        // P = -kp d + cp (v1 - v2) + kp xp (+ cp xp' elastic), as rows.
-        let p = self.stack_force_row(piece);
-        // d' = v2 - v1; m1 v1' = -P - k1 (x2 - d) - c1 v1 - m1 g sin.
-        m[(0, 1)] = -1.0;
-        m[(0, 3)] = 1.0;
-        for j in 0..7 {
-            m[(1, j)] = -p[j] * self.inv_m1;
-        }
-        m[(1, 0)] += self.k1 * self.inv_m1;
-        m[(1, 2)] -= self.k1 * self.inv_m1;
-        m[(1, 1)] -= self.c1 * self.inv_m1;
-        m[(1, 4)] -= self.g_along;
-        if let Some(dir) = mode.direction() {
-            // x2' = v2; m2 v2' = P - k3 x2 - c3 v2 - load - m2 g sin - s Fk.
-            m[(2, 3)] = 1.0;
+        // P = -kp d - cp d' + kp xp (+ cp xp' elastic), as a row.
+        let p = self.stack_force_row(mode, piece);
+        let Some(dir) = mode.direction() else {
+            // Stick, z = (d, v1, x2, 0, w): d' = -v1;
+            // m1 v1' = -P - k1 (x2 - d) - c1 v1 - m1 g sin.
+            m[(0, 1)] = -1.0;
             for j in 0..7 {
-                m[(3, j)] = p[j] * self.inv_m2;
+                m[(1, j)] = -p[j] * self.inv_m1;
             }
-            m[(3, 2)] -= self.k3 * self.inv_m2;
-            m[(3, 3)] -= self.c3 * self.inv_m2;
-            m[(3, 4)] -=
-                (self.load + self.m2 * self.g_along + dir.sign() * self.friction.kinetic(dir))
-                    * self.inv_m2;
+            m[(1, 0)] += self.k1 * self.inv_m1;
+            m[(1, 2)] -= self.k1 * self.inv_m1;
+            m[(1, 1)] -= self.c1 * self.inv_m1;
+            m[(1, 4)] -= self.g_along;
+            return m;
+        };
+        // Slip, z = (d, w, x2, q, w): v1 = (q - m2 w)/M, v2 = (q + m1 w)/M,
+        // x1 = x2 - d. As rows: the forces on m1 and on the slider besides
+        // the stack's and the weights, `own1` and `own2`.
+        let mut own1 = SVector::<f64, 7>::zeros();
+        own1[0] = self.k1;
+        own1[2] = -self.k1;
+        own1[1] = self.c1 * self.m2 * self.inv_total;
+        own1[3] = -self.c1 * self.inv_total;
+        let mut own2 = SVector::<f64, 7>::zeros();
+        own2[2] = -self.k3;
+        own2[1] = -self.c3 * self.m1 * self.inv_total;
+        own2[3] = -self.c3 * self.inv_total;
+        own2[4] = -(self.load + dir.sign() * self.friction.kinetic(dir));
+        // d' = w; w' = P (1/m1 + 1/m2) + own2/m2 - own1/m1 (the weights cancel);
+        // x2' = v2; q' = own1 + own2 - M g sin (the stack force is internal).
+        m[(0, 1)] = 1.0;
+        for j in 0..7 {
+            m[(1, j)] =
+                p[j] * (self.inv_m1 + self.inv_m2) + own2[j] * self.inv_m2 - own1[j] * self.inv_m1;
+            m[(3, j)] = own1[j] + own2[j];
         }
+        m[(3, 4)] -= (self.m1 + self.m2) * self.g_along;
+        m[(2, 1)] = self.m1 * self.inv_total;
+        m[(2, 3)] = self.inv_total;
         m
     }
 
     fn velocity_functional(&self, mode: Mode, _: &Piece) -> SVector<f64, 7> {
+        // v2 = (q + m1 w)/M in slip, 0 in stick.
         let mut c = SVector::<f64, 7>::zeros();
         if mode != Mode::Stick {
-            c[3] = 1.0;
+            c[1] = self.m1 * self.inv_total;
+            c[3] = self.inv_total;
         }
         c
     }
 
-    fn force_functional(&self, _: Mode, piece: &Piece) -> SVector<f64, 7> {
-        // F2 = P(v2 = 0) - k3 x2 - load - m2 g sin.
-        let mut c = self.stack_force_row(piece);
-        c[3] = 0.0;
+    fn force_functional(&self, mode: Mode, piece: &Piece) -> SVector<f64, 7> {
+        // F2 = P - k3 x2 - load - m2 g sin with the slider held: a stick's
+        // guard (its coordinates have v2 = 0).
+        debug_assert_eq!(mode, Mode::Stick, "the static limit guards a stick");
+        let mut c = self.stack_force_row(mode, piece);
         c[2] -= self.k3;
         c[4] -= self.load + self.m2 * self.g_along;
         c
@@ -225,8 +285,9 @@ impl LinearModel<4, 7> for Compliant {
 }
 
 impl Compliant {
-    /// The stack force `P` as a row over `z = (d, v1, x2, v2, w)`.
-    fn stack_force_row(&self, piece: &Piece) -> SVector<f64, 7> {
+    /// The stack force `P = kp (xp - d) - cp d' (+ cp xp')` as a row over the
+    /// mode's `z`: `d' = -v1` in stick, `w` in slip.
+    fn stack_force_row(&self, mode: Mode, piece: &Piece) -> SVector<f64, 7> {
         let (xp, xp_dot) = crate::model::rigid::elongation_rows(piece);
         let elastic = if self.damping_form == DampingForm::Elastic {
             self.cp
@@ -235,8 +296,11 @@ impl Compliant {
         };
         let mut c = SVector::<f64, 7>::zeros();
         c[0] = -self.kp;
-        c[1] = self.cp;
-        c[3] = -self.cp;
+        c[1] = if mode == Mode::Stick {
+            self.cp
+        } else {
+            -self.cp
+        };
         for j in 0..3 {
             c[4 + j] = self.kp * xp[j] + elastic * xp_dot[j];
         }
