@@ -508,3 +508,39 @@ fn an_rc_time_constant_on_an_eigenvalue_needs_no_special_case() {
     s.solver.rtol = 1e-14;
     assert_one_for_one(&run(&s).events, &e.events, 1e-13, "DOP853 at rtol 1e-14");
 }
+
+#[test]
+fn momentum_changes_only_by_friction_between_reversals() {
+    // In slip, with no supports, load or incline, the stack force is
+    // internal: m1 v1 + m2 v2 changes by -s Fk dt alone (MODEL.md §5). Between
+    // two events of one slip (reversal to reversal, the state after each)
+    // the exact engine's momentum must follow that to its rounding, 1e-18
+    // N s (~10 ulps of the momentum scale M x 0.2 m/s). Zeroing v2 on the
+    // far side of each reversal's bracket once took ~1e-17 N s out at each.
+    let mut s = Scenario::table1();
+    s.model = ModelKind::Compliant;
+    s.drive.cycles = 2;
+    let e = exact(&s);
+    let (m1, m2) = (s.masses.m1, s.masses.m2);
+    let fk = s.friction.mu_kinetic * (m1 + m2) * s.environment.g;
+    let mut checked = 0;
+    for w in e.events.windows(2) {
+        let (a, b) = (&w[0], &w[1]);
+        let Some(dir) = a.mode.direction() else {
+            continue;
+        };
+        if b.kind != stickslip::events::EventKind::Reversal {
+            continue;
+        }
+        let dq = m1 * (b.v1 - a.v1) + m2 * (b.v2 - a.v2);
+        let impulse = -dir.sign() * fk * (b.t - a.t);
+        assert!(
+            (dq - impulse).abs() < 1e-18,
+            "{} to {}: dq {dq:e}, friction {impulse:e}",
+            a.t,
+            b.t
+        );
+        checked += 1;
+    }
+    assert!(checked > 50, "{checked} slips checked");
+}

@@ -328,12 +328,13 @@ fn reference_solves_its_own_equations() {
 fn exact_engine_matches_multiprecision() {
     // Measured maxima, relative (in ulps of the f64 value), exact engine:
     //   scenario    event times      t - t_i (*)      steps            positions (**)
-    //   table1      2.7e-15 (14)     2.1e-14 (113)    1.7e-15 (10)     7.2e-16 (10)
-    //   prototype   4.6e-15 (24)     3.6e-14 (193)    1.7e-15 (15)     8.7e-16 (6)
-    //   fast_rc     1.8e-14 (127)    2.7e-14 (208)    3.9e-14 (194)    8.1e-15 (194)
-    //   slow_rc     4.3e-16 (3)      3.7e-15 (23)     1.2e-15 (8)      3.3e-16 (2)
-    // (with the closed-form path's one-pass Newton location; the last digits
-    // move with the engine's brackets.)
+    //   table1      1.2e-15 (6)      9.0e-15 (49)     1.9e-16 (1)      1.3e-16 (1)
+    //   prototype   5.5e-15 (29)     4.5e-14 (241)    1.6e-15 (14)     1.1e-15 (7)
+    //   fast_rc     1.8e-14 (125)    1.9e-14 (144)    3.8e-14 (190)    7.7e-15 (190)
+    //   slow_rc     7.5e-16 (4)      8.8e-15 (57)     9.7e-16 (7)      6.9e-16 (4)
+    // (since a reversal keeps its located state instead of zeroing v2 on
+    // the bracket's far side; the last digits move with the engine's
+    // brackets.)
     // (*) t - t_i relative to itself, not asserted: t_i's rounding is
     // folded in, and the event bracket is as wide as 4 eps max(t, T).
     // (**) relative to the largest position, ulps of the position itself.

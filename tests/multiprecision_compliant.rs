@@ -604,48 +604,51 @@ fn reference_is_converged_and_starts_as_the_small_time_closed_form_says() {
     }
 }
 
-// The exact engine meets the project's 1e-13 on the compliant model through
-// a run's first cycle, not beyond its first long slip; the bounds below are
-// what it meets, with a margin of 2-4x over the measured maxima (release
-// build; the numbers are deterministic). Measured, relative (event times to
-// max(t, T), positions to the largest |x2|, steps to themselves):
+// The exact engine meets the project's 1e-13 on the compliant model for
+// positions and steps, and for event times except at slow crossings of
+// the static limit; the bounds below are what it meets, with a margin of
+// 2-5x over the measured maxima (release build; the numbers are
+// deterministic). Measured, relative (event times to max(t, T), positions
+// to the largest |x2|, steps to themselves):
 //
 //   scenario      events  event times  positions  steps    cycle 0 events
-//   table1        82      2.1e-13      3.5e-13    4.3e-13  1.7e-14
-//   elastic       82      1.7e-13      4.1e-13    9.5e-13  4.3e-14
-//   backward      54      1.6e-13      1.8e-12    1.3e-12  4.4e-14
+//   table1        82      3.7e-13      9.5e-15    2.2e-14  3.9e-15
+//   elastic       82      1.0e-13      4.0e-14    1.2e-13  8.0e-15
+//   backward      54      1.2e-13      1.7e-14    1.9e-14  4.4e-14
 //
-// (In ulps of the f64 values: up to 38,000 for times, 15,000 for positions
-// and 8,000 for steps. Table 1's 38,000-ulp time is the first stick_to_slip
-// at t = 2.07e-10 s, off by 1e-21 s: 5e-12 of itself but 1e-18 of T;
+// The worst times are table1's last stick_to_slip and slip_to_stick events
+// (1.456-1.473 ms, off by 3-5e-16 s): with mu_static = mu_kinetic the force
+// there creeps through Fs, and an event's time error is its state error
+// (v1 off by ~2e-15 m/s) over the guard's slope. (In ulps of the f64
+// values the largest count is table1's first stick_to_slip at
+// t = 2.07e-10 s, off by 1e-21 s: 5e-12 of itself but 1e-18 of T;
 // consistent with the engine's V = (a - b tau) w1 + b w2 + w3 there
-// cancelling 151.6 V against 151.6 V to leave U s/tau = 2.9e-3 V, a loss
-// of 5e4 in relative precision.)
+// cancelling 151.6 V against 151.6 V to leave U s/tau = 2.9e-3 V.)
 //
-// Where the error came from, and what is left. This test first found the
-// engine's total momentum m1 v1 + m2 v2 drifting over the slider's long
-// slips (-7.7e-15 m/s times M at t = 1 ms in table1): carried as the two
-// velocities, the stack force had to cancel between m1 v1' and m2 v2', and
-// the double sub-step's propagator kept 1e-16 of ~800 N s/m entries that
-// should cancel. With the momentum as a coordinate (src/model/compliant.rs)
-// the propagators' momentum row is exact, and positions and steps improved
-// 5-8x (table1 was 1.9e-12 and 3.6e-12, backward's times 1.5e-12). What is
-// left grows over the second cycle's slip: reversal times off by amounts
-// that alternate in sign and grow linearly with time (table1: 1e-19 s at
-// its start to 7e-17 s at 1.44 ms), a phase drift of the ringing of about
-// 1.5e-13 of its frequency, and in backward a common-mode drift of x2
-// (-3e-18 m over that slip); not yet explained (the propagators are
-// within an ulp of exp(B h), and their momentum row exact).
+// What this test found, and what fixed it. The engine's total momentum
+// m1 v1 + m2 v2 drifted over the slider's long slips (-7.7e-15 m/s times M
+// at t = 1 ms in table1), in two ways:
+// - carried as two velocities, the stack force had to cancel between
+//   m1 v1' and m2 v2', and the double sub-step's propagator kept 1e-16 of
+//   ~800 N s/m entries that should cancel: the slip coordinates now carry
+//   the momentum itself (src/model/compliant.rs), whose propagator row is
+//   exact;
+// - at each reversal the engine zeroed v2 at the far side of the event's
+//   bracket, up to an event tolerance past the root, taking m2 v2 (~1e-17
+//   N s) out of the momentum: a reversal now keeps the located state
+//   (src/engine/mod.rs, `cross`).
+// Before: table1 positions 1.9e-12, steps 3.6e-12; backward times 1.5e-12,
+// positions 1.8e-12, steps 1.2e-12.
 
 /// The scenarios, each with the bounds it is held to (see above).
 fn scenarios() -> Vec<(&'static str, Scenario, Bounds)> {
     // Table 1: through the first cycle the 1e-13 claim holds, with a
-    // margin of 6x.
+    // margin of 25x; positions and steps hold it over both.
     let table1_bounds = Bounds {
         first_cycle: 1e-13,
-        times: 5e-13,
-        positions: 1e-12,
-        steps: 1e-12,
+        times: 1e-12,
+        positions: 1e-13,
+        steps: 1e-13,
     };
     // The Kelvin-Voigt stack: its damper passes the edge's jump of xp' as a
     // 30 N jump of force (cp G U / tau), so the slider slips at t = 0, at the
@@ -653,7 +656,8 @@ fn scenarios() -> Vec<(&'static str, Scenario, Bounds)> {
     let mut elastic = table1();
     elastic.piezo.damping_form = DampingForm::Elastic;
     let elastic_bounds = Bounds {
-        steps: 3e-12,
+        times: 5e-13,
+        steps: 5e-13,
         ..table1_bounds
     };
     // The slow rise first (one forward slip over most of cycle 0), then the
@@ -661,8 +665,7 @@ fn scenarios() -> Vec<(&'static str, Scenario, Bounds)> {
     let mut backward = table1();
     backward.drive.direction = DriveDirection::Backward;
     let backward_bounds = Bounds {
-        positions: 5e-12,
-        steps: 5e-12,
+        times: 5e-13,
         ..table1_bounds
     };
     vec![

@@ -442,8 +442,17 @@ where
         let mode = match guard {
             Guard::StaticLimit(dir) => Mode::slip(dir),
             Guard::VelocityZero(_) => {
-                state = model.hold(piece, se, &state);
-                mode_at_rest(model, piece, se, &state)
+                let held = model.hold(piece, se, &state);
+                let after = mode_at_rest(model, piece, se, &held);
+                // A reversal keeps the located state: `te` is up to an event
+                // tolerance past the root, where `v2` already has the new
+                // direction's sign, and zeroing it there would take `m2 v2`
+                // out of the momentum at every reversal (seen: 2.5e-17 N s
+                // at one, against the 320-bit reference). A stick holds.
+                if after.direction().is_none() || after == before {
+                    state = held;
+                }
+                after
             }
         };
         if !state.is_finite() {
