@@ -475,6 +475,14 @@ pub fn first_crossing<const K: usize>(
 ) -> Found {
     *evaluations += 1;
     if exempt {
+        // A reversal starts on the far side of the bracket it was located
+        // in, up to an event tolerance past the root: a value within its
+        // slope's worth of two tolerances is that root's, zero.
+        if matches!(line.guard, Guard::VelocityZero(_))
+            && p[0].abs() <= p[1].abs() * (2.0 * tol / len)
+        {
+            p[0] = 0.0;
+        }
         line.drop_rounding(p, a.z, len);
         if leaves_clear(p) {
             return Found::Clear;
