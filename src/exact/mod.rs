@@ -38,6 +38,10 @@ pub trait LinearModel<const N: usize, const K: usize>: HybridModel<N> {
 
     /// The non-friction force on the held slider as a functional of `z`.
     fn force_functional(&self, mode: Mode, piece: &Piece) -> SVector<f64, K>;
+
+    /// Whether no force depends on where the bodies are (no support
+    /// springs), so that both positions may be measured from any origin.
+    fn translation_invariant(&self) -> bool;
 }
 
 /// The drive terms `w` at `t` on `piece`.
@@ -169,7 +173,16 @@ where
                 })
             }));
             let (aug, lines) = (&cached.aug, &cached.lines);
-            let mut zt = aug.balance(&augment(model, mode, piece, t, &state));
+            // Positions from the slider's place at the mode start where the
+            // forces allow: a long run's x2 (mm) would otherwise be rounded
+            // at its own ulp on every sub-step, and a cycle's step, a
+            // difference of two of them, with it (7e-11 after 2,000 cycles).
+            let origin = if model.translation_invariant() {
+                state.x2
+            } else {
+                0.0
+            };
+            let mut zt = aug.balance(&augment(model, mode, piece, t, &state.shifted(-origin)));
             // Either path ends the piece, or reaches the event at `te` with
             // the state there; the crossing itself is shared.
             let (guard, te, at_te) = 'event: {
@@ -225,7 +238,7 @@ where
                         while a < te {
                             let b = (a + aug.h).min(te);
                             let za = aug.advance_far(&zt, a - t);
-                            record(engine, model, aug, mode, piece, a, &za, b);
+                            record(engine, model, aug, mode, piece, origin, a, &za, b);
                             a = b;
                         }
                     }
@@ -242,7 +255,7 @@ where
                     };
                     engine.stepper.evaluations += 1;
                     engine.stats.steps_accepted += 1;
-                    let at_te = physical(model, aug, mode, piece, te, &zt);
+                    let at_te = physical(model, aug, mode, piece, te, &zt, origin);
                     if !at_te.is_finite() {
                         return Err(SimError::NonFinite {
                             t: te,
@@ -260,7 +273,9 @@ where
                     break 'event (guard, te, at_te);
                 }
                 while t < piece.t1 {
-                    engine.check_budget(t, mode, || physical(model, aug, mode, piece, t, &zt))?;
+                    engine.check_budget(t, mode, || {
+                        physical(model, aug, mode, piece, t, &zt, origin)
+                    })?;
                     // A whole sub-step by exp(B h) only where it fits; the rest of
                     // the piece by Taylor (t + (t1 - t) can fall an ulp short of t1,
                     // so the choice is made on the lengths, never on that sum).
@@ -291,14 +306,14 @@ where
                         engine.stats.steps_accepted += 1;
                         let t2 = t + 2.0 * aug.h;
                         if engine.observer.is_recording() {
-                            record(engine, model, aug, mode, piece, t, &zt, t1);
+                            record(engine, model, aug, mode, piece, origin, t, &zt, t1);
                             let zm = aug.step * zt;
-                            record(engine, model, aug, mode, piece, t1, &zm, t2);
+                            record(engine, model, aug, mode, piece, origin, t1, &zm, t2);
                         }
                         zt = aug.double * zt;
                         t = t2;
                         if !zt.iter().all(|x| x.is_finite()) {
-                            let state = physical(model, aug, mode, piece, t, &zt);
+                            let state = physical(model, aug, mode, piece, t, &zt, origin);
                             return Err(SimError::NonFinite { t, mode, state });
                         }
                         continue;
@@ -326,24 +341,24 @@ where
                     engine.stepper.evaluations += 1;
                     engine.stats.steps_accepted += 1;
                     let Some((guard, bracket)) = found else {
-                        record(engine, model, aug, mode, piece, t, &zt, t1);
+                        record(engine, model, aug, mode, piece, origin, t, &zt, t1);
                         zt = next;
                         t = t1;
                         // The physical state is only needed at the piece's end.
                         if !zt.iter().all(|x| x.is_finite()) {
-                            let state = physical(model, aug, mode, piece, t, &zt);
+                            let state = physical(model, aug, mode, piece, t, &zt, origin);
                             return Err(SimError::NonFinite { t, mode, state });
                         }
                         continue;
                     };
                     let at_end = piece.t1 - bracket.hi <= engine.event_tolerance(piece.t1);
                     let te = if at_end { piece.t1 } else { bracket.hi };
-                    record(engine, model, aug, mode, piece, t, &zt, te);
+                    record(engine, model, aug, mode, piece, origin, t, &zt, te);
                     let ze = aug.advance(&zt, te - t);
-                    let at_te = physical(model, aug, mode, piece, te, &ze);
+                    let at_te = physical(model, aug, mode, piece, te, &ze, origin);
                     break 'event (guard, te, at_te);
                 }
-                state = physical(model, aug, mode, piece, t, &zt);
+                state = physical(model, aug, mode, piece, t, &zt, origin);
                 return Ok(PieceEnd {
                     mode,
                     state,
@@ -397,6 +412,8 @@ fn augment<M: LinearModel<N, K>, const N: usize, const K: usize>(
     SVector::<f64, K>::from_fn(|i, _| if i < N { y[i] } else { w[i - N] })
 }
 
+/// The physical state of balanced `zt`, its positions measured from `origin`.
+#[allow(clippy::too_many_arguments)]
 fn physical<M: LinearModel<N, K>, const N: usize, const K: usize>(
     model: &M,
     aug: &Augmented<K>,
@@ -404,10 +421,13 @@ fn physical<M: LinearModel<N, K>, const N: usize, const K: usize>(
     piece: &Piece,
     t: f64,
     zt: &SVector<f64, K>,
+    origin: f64,
 ) -> PhysState {
     let z = aug.unbalance(zt);
     let y = SVector::<f64, N>::from_fn(|i, _| z[i]);
-    model.physical(mode, piece, t - piece.t0, &y)
+    model
+        .physical(mode, piece, t - piece.t0, &y)
+        .shifted(origin)
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -417,6 +437,7 @@ fn record<M, O, const N: usize, const K: usize>(
     aug: &Augmented<K>,
     mode: Mode,
     piece: &Piece,
+    origin: f64,
     t0: f64,
     zt0: &SVector<f64, K>,
     t1: f64,
@@ -427,7 +448,17 @@ fn record<M, O, const N: usize, const K: usize>(
     if !engine.observer.is_recording() {
         return;
     }
-    let dense = |t: f64| physical(model, aug, mode, piece, t, &aug.advance(zt0, t - t0));
+    let dense = |t: f64| {
+        physical(
+            model,
+            aug,
+            mode,
+            piece,
+            t,
+            &aug.advance(zt0, t - t0),
+            origin,
+        )
+    };
     engine.observer.step(piece, mode, t0, t1, &dense);
     engine.observer.record(t1, piece, mode, &dense(t1));
 }

@@ -273,6 +273,10 @@ impl LinearModel<4, 7> for Compliant {
         c
     }
 
+    fn translation_invariant(&self) -> bool {
+        self.k1 == 0.0 && self.k3 == 0.0
+    }
+
     fn force_functional(&self, mode: Mode, piece: &Piece) -> SVector<f64, 7> {
         // F2 = P - k3 x2 - load - m2 g sin with the slider held: a stick's
         // guard (its coordinates have v2 = 0).

@@ -87,6 +87,15 @@ pub struct PhysState {
 }
 
 impl PhysState {
+    /// Both bodies moved by `dx`.
+    pub fn shifted(&self, dx: f64) -> Self {
+        Self {
+            x1: self.x1 + dx,
+            x2: self.x2 + dx,
+            ..*self
+        }
+    }
+
     /// True when every component is finite.
     pub fn is_finite(&self) -> bool {
         self.x1.is_finite() && self.v1.is_finite() && self.x2.is_finite() && self.v2.is_finite()

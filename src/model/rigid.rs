@@ -231,6 +231,10 @@ impl LinearModel<2, 5> for Rigid {
         c
     }
 
+    fn translation_invariant(&self) -> bool {
+        self.k1 == 0.0 && self.k3 == 0.0
+    }
+
     fn force_functional(&self, mode: Mode, piece: &Piece) -> SVector<f64, 5> {
         // m1 xp'' + k1 xp + c1 xp' - (k1 + k3) x2 - F_ext, x2 from the mode's coordinates.
         let (xp, xp_dot) = elongation_rows(piece);
