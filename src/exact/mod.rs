@@ -301,62 +301,55 @@ where
                     );
                     engine.stats.guard_evaluations += evals;
                     engine.stats.isolation_evaluations += evals;
-                    if cleared {
-                        engine.stepper.evaluations += 1;
-                        engine.stats.steps_accepted += 1;
+                    engine.stepper.evaluations += 1;
+                    engine.stats.steps_accepted += 1;
+                    let (t_next, z_next) = if cleared {
                         let t2 = t + 2.0 * aug.h;
                         if engine.observer.is_recording() {
                             record(engine, model, aug, mode, piece, origin, t, &zt, t1);
                             let zm = aug.step * zt;
                             record(engine, model, aug, mode, piece, origin, t1, &zm, t2);
                         }
-                        zt = aug.double * zt;
-                        t = t2;
-                        if !zt.iter().all(|x| x.is_finite()) {
-                            let state = physical(model, aug, mode, piece, t, &zt, origin);
-                            return Err(SimError::NonFinite { t, mode, state });
-                        }
-                        continue;
-                    }
-                    let next = if whole {
-                        aug.step * zt
+                        (t2, aug.double * zt)
                     } else {
-                        aug.advance(&zt, piece.t1 - t)
-                    };
-                    let tol = engine.event_tolerance(t1);
-                    let mut found: Option<(Guard, Bracket)> = None;
-                    for (line, p) in lines.iter().zip(polys.iter_mut()) {
-                        let mut evals = 0;
-                        let a = End { t, z: &zt };
-                        let hit =
-                            first_crossing(line, p, a, t1, len, t == mode_start, tol, &mut evals);
-                        engine.stats.guard_evaluations += evals;
-                        engine.stats.isolation_evaluations += evals;
-                        if let Found::Crossing(b) = hit
-                            && found.is_none_or(|(_, earlier)| b.hi < earlier.hi)
-                        {
-                            found = Some((line.guard, b));
+                        let tol = engine.event_tolerance(t1);
+                        let mut found: Option<(Guard, Bracket)> = None;
+                        for (line, p) in lines.iter().zip(polys.iter_mut()) {
+                            let mut evals = 0;
+                            let a = End { t, z: &zt };
+                            let exempt = t == mode_start;
+                            let hit = first_crossing(line, p, a, t1, len, exempt, tol, &mut evals);
+                            engine.stats.guard_evaluations += evals;
+                            engine.stats.isolation_evaluations += evals;
+                            if let Found::Crossing(b) = hit
+                                && found.is_none_or(|(_, earlier)| b.hi < earlier.hi)
+                            {
+                                found = Some((line.guard, b));
+                            }
                         }
-                    }
-                    engine.stepper.evaluations += 1;
-                    engine.stats.steps_accepted += 1;
-                    let Some((guard, bracket)) = found else {
+                        if let Some((guard, bracket)) = found {
+                            let at_end = piece.t1 - bracket.hi <= engine.event_tolerance(piece.t1);
+                            let te = if at_end { piece.t1 } else { bracket.hi };
+                            record(engine, model, aug, mode, piece, origin, t, &zt, te);
+                            let ze = aug.advance(&zt, te - t);
+                            let at_te = physical(model, aug, mode, piece, te, &ze, origin);
+                            break 'event (guard, te, at_te);
+                        }
                         record(engine, model, aug, mode, piece, origin, t, &zt, t1);
-                        zt = next;
-                        t = t1;
-                        // The physical state is only needed at the piece's end.
-                        if !zt.iter().all(|x| x.is_finite()) {
-                            let state = physical(model, aug, mode, piece, t, &zt, origin);
-                            return Err(SimError::NonFinite { t, mode, state });
-                        }
-                        continue;
+                        let next = if whole {
+                            aug.step * zt
+                        } else {
+                            aug.advance(&zt, piece.t1 - t)
+                        };
+                        (t1, next)
                     };
-                    let at_end = piece.t1 - bracket.hi <= engine.event_tolerance(piece.t1);
-                    let te = if at_end { piece.t1 } else { bracket.hi };
-                    record(engine, model, aug, mode, piece, origin, t, &zt, te);
-                    let ze = aug.advance(&zt, te - t);
-                    let at_te = physical(model, aug, mode, piece, te, &ze, origin);
-                    break 'event (guard, te, at_te);
+                    zt = z_next;
+                    t = t_next;
+                    // The physical state is only needed at the piece's end.
+                    if !zt.iter().all(|x| x.is_finite()) {
+                        let state = physical(model, aug, mode, piece, t, &zt, origin);
+                        return Err(SimError::NonFinite { t, mode, state });
+                    }
                 }
                 state = physical(model, aug, mode, piece, t, &zt, origin);
                 return Ok(PieceEnd {
