@@ -174,11 +174,12 @@ impl<const K: usize> GuardLine<K> {
     /// negated: the two static limits of a stick, `Fs_f - F` and
     /// `Fs_b + F`, differ in their constants, and the constant drive term
     /// is still under `B` (`w1' = 0`), so `c B^k` differ only in sign.
+    /// (The rows over `h` and `2h` follow: scaling commutes with negation.)
     pub fn mirrors(&self, other: &Self) -> bool {
-        let negated = |a: &SMatrix<f64, TAYLOR_TERMS, K>, b: &SMatrix<f64, TAYLOR_TERMS, K>| {
-            (1..TAYLOR_TERMS).all(|k| a.row(k).iter().zip(b.row(k).iter()).all(|(x, y)| *x == -*y))
-        };
-        negated(&self.rows, &other.rows) && negated(&self.rows_h, &other.rows_h)
+        (1..TAYLOR_TERMS).all(|k| {
+            let (a, b) = (self.rows.row(k), other.rows.row(k));
+            a.iter().zip(b.iter()).all(|(x, y)| *x == -*y)
+        })
     }
 
     /// This guard's polynomial from `p`, the polynomial of a guard it
@@ -319,11 +320,10 @@ pub fn sub_step<const K: usize>(
         return false;
     }
     let size = z0.amax();
-    let clear = lines.iter().zip(polys.iter()).all(|(line, p)| {
-        let mut margin = *p;
-        margin[0] -= DOUBLE_TAIL * line.norm * size;
-        clear_by_bound(&margin)
-    });
+    let clear = lines
+        .iter()
+        .zip(polys.iter())
+        .all(|(line, p)| clear_by_bound(p, p[0] - DOUBLE_TAIL * line.norm * size));
     if clear {
         *evaluations += lines.len() as u64;
         return true;
@@ -350,13 +350,14 @@ fn abs_sum(x: &[f64]) -> f64 {
     (acc[0] + acc[1]) + (acc[2] + acc[3])
 }
 
-/// Whether `p > 0` on `[0, 1]`, from a quadratic lower bound: for `u` in
-/// `[0, 1]`, `u^k <= u^2` (`k >= 2`), so `p(u) >= q0 + q1 u + (q2 - R) u^2`
+/// Whether `p > 0` on `[0, 1]` with its constant term taken as `q0` (at
+/// most `p[0]`: the caller's margin), from a quadratic lower bound: for `u`
+/// in `[0, 1]`, `u^k <= u^2` (`k >= 2`), so `p(u) >= q0 + q1 u + (q2 - R) u^2`
 /// with `R = sum_{k>2} |q_k|`; the quadratic's minimum on `[0, 1]` is at an
 /// end or at its vertex.
 #[inline]
-fn clear_by_bound(p: &[f64; TAYLOR_TERMS]) -> bool {
-    let (q0, q1) = (p[0], p[1]);
+fn clear_by_bound(p: &[f64; TAYLOR_TERMS], q0: f64) -> bool {
+    let q1 = p[1];
     if q0 <= 0.0 {
         return false;
     }
@@ -487,7 +488,7 @@ pub fn first_crossing<const K: usize>(
         if leaves_clear(p) {
             return Found::Clear;
         }
-    } else if clear_by_bound(p) {
+    } else if clear_by_bound(p, p[0]) {
         return Found::Clear;
     }
     let search = Search {
@@ -872,8 +873,11 @@ mod tests {
             p[..3].copy_from_slice(&[0.25 + e, -1.0, 1.0]);
             p
         };
-        assert!(clear_by_bound(&parabola(1e-9)));
-        assert!(!clear_by_bound(&parabola(-1e-9)));
+        let (above, below) = (parabola(1e-9), parabola(-1e-9));
+        assert!(clear_by_bound(&above, above[0]));
+        assert!(!clear_by_bound(&below, below[0]));
+        // A margin taken off the constant term counts: 2e-9 is more than e.
+        assert!(!clear_by_bound(&above, above[0] - 2e-9));
         // The old test, q0 > sum |q_k|, could not settle it: 0.25 < 2.
         assert!(parabola(1e-9)[0] < abs_sum(&parabola(1e-9)[1..]));
     }
@@ -899,7 +903,7 @@ mod tests {
         #[test]
         fn the_quick_tests_never_clear_a_polynomial_that_reaches_zero(p in polynomial()) {
             let samples = (0..=2000).map(|i| i as f64 / 2000.0);
-            if clear_by_bound(&p) {
+            if clear_by_bound(&p, p[0]) {
                 for u in samples.clone() {
                     prop_assert!(value(&p, u) > 0.0, "p({u}) = {} <= 0", value(&p, u));
                 }
