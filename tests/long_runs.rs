@@ -44,8 +44,11 @@ fn late_cycles_cost_what_early_ones_do() {
         growth(late_steps, early_steps).abs() < 0.03,
         "steps per cycle: {early_steps} for 2 cycles, {late_steps} for 20"
     );
+    // DOP853 builds the step map of each step length it meets once and
+    // then steps by it (`integrators::LinearForm`): its evaluations come
+    // early in a run, so a late cycle may cost fewer of them, never more.
     assert!(
-        growth(late_rhs, early_rhs).abs() < 0.03,
+        growth(late_rhs, early_rhs) < 0.03,
         "rhs evaluations per cycle: {early_rhs} for 2 cycles, {late_rhs} for 20"
     );
 }

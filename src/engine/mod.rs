@@ -13,7 +13,7 @@ use crate::drive::{Drive, Piece};
 use crate::error::SimError;
 use crate::events::{Event, EventKind, Guard, locate};
 use crate::friction::StickTest;
-use crate::integrators::{Integrator, OdeSystem, StepOutcome, Tolerance};
+use crate::integrators::{Integrator, LinearForm, OdeSystem, StepOutcome, Tolerance};
 use crate::model::{HybridModel, Mode, PhysState};
 
 use zeno::ZenoGuard;
@@ -146,16 +146,22 @@ pub struct RunOutput {
 /// times are as precise late in a run as early. Absolute times are formed
 /// once, `piece.absolute_time(s)`, only for events, the trajectory and
 /// errors; event tolerances stay 4 ulp of the absolute time.
-struct ModeOde<'a, M> {
+struct ModeOde<'a, M, const N: usize> {
     model: &'a M,
     mode: Mode,
     piece: &'a Piece,
+    /// The model's [`HybridModel::linear_form`] of the mode on the piece.
+    linear: Option<&'a LinearForm<N>>,
 }
 
-impl<M: HybridModel<N>, const N: usize> OdeSystem<N> for ModeOde<'_, M> {
+impl<M: HybridModel<N>, const N: usize> OdeSystem<N> for ModeOde<'_, M, N> {
     #[inline]
     fn rhs(&self, s: f64, y: &SVector<f64, N>) -> SVector<f64, N> {
         self.model.rhs(self.mode, self.piece, s, y)
+    }
+
+    fn linear(&self) -> Option<&LinearForm<N>> {
+        self.linear
     }
 }
 
@@ -548,6 +554,7 @@ where
         let mut y = model.coords(mode, piece, s, &state);
         let mut mode_start = s;
         let mut tol = self.tolerance(mode);
+        let mut form = model.linear_form(mode, piece);
         self.stepper.reset();
         let mut h = f64::NAN;
 
@@ -564,7 +571,12 @@ where
                 stop - s
             };
             if h.is_nan() {
-                let ode = ModeOde { model, mode, piece };
+                let ode = ModeOde {
+                    model,
+                    mode,
+                    piece,
+                    linear: form.as_ref(),
+                };
                 h = self
                     .stepper
                     .initial_step(&ode, s, &y, h_max.min(stop - s), &tol);
@@ -586,7 +598,12 @@ where
                 });
             }
             self.check_budget(t, mode, || model.physical(mode, piece, s, &y))?;
-            let ode = ModeOde { model, mode, piece };
+            let ode = ModeOde {
+                model,
+                mode,
+                piece,
+                linear: form.as_ref(),
+            };
             let (y1, h_next) = match self.stepper.try_step_deferred(&ode, s, &y, s1, &tol) {
                 StepOutcome::Rejected { h_next } => {
                     self.stats.steps_rejected += 1;
@@ -657,6 +674,7 @@ where
             y = model.coords(mode, piece, s, &state);
             mode_start = s;
             tol = self.tolerance(mode);
+            form = model.linear_form(mode, piece);
             self.stepper.reset();
             // The step that found the event is a fair guess for the new mode;
             // a rejection costs one step, a fresh estimate two evaluations.
@@ -791,7 +809,11 @@ where
         samples: usize,
     ) -> bool {
         let history = self.samples;
-        if history[0][1].0 != t0 || t0 == mode_start || samples > SCREEN_MAX_SAMPLES {
+        if !self.stepper.can_screen()
+            || history[0][1].0 != t0
+            || t0 == mode_start
+            || samples > SCREEN_MAX_SAMPLES
+        {
             return false;
         }
         let model = self.model;

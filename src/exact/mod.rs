@@ -18,6 +18,7 @@ use crate::engine::zeno::ZenoGuard;
 use crate::engine::{Crossed, Engine, EngineConfig, Observer, PieceEnd, RunOutput, Stepper};
 use crate::error::SimError;
 use crate::events::{Bracket, Guard};
+use crate::integrators::LinearForm;
 use crate::model::{HybridModel, Mode, PhysState};
 
 use isolate::{End, ExpLinear, Found, GuardLine, MAX_GUARDS, first_crossing, sub_step};
@@ -42,6 +43,26 @@ pub trait LinearModel<const N: usize, const K: usize>: HybridModel<N> {
     /// Whether no force depends on where the bodies are (no support
     /// springs), so that both positions may be measured from any origin.
     fn translation_invariant(&self) -> bool;
+}
+
+/// The mode's ODE on `piece` as a [`LinearForm`]: the state and drive
+/// blocks of [`LinearModel::augmented_matrix`], and the transient's
+/// amplitude (the third drive term at the piece's start).
+pub fn linear_form<M, const N: usize, const K: usize>(
+    model: &M,
+    mode: Mode,
+    piece: &Piece,
+) -> LinearForm<N>
+where
+    M: LinearModel<N, K>,
+{
+    let m = model.augmented_matrix(mode, piece);
+    LinearForm {
+        a: m.fixed_view::<N, N>(0, 0).into_owned(),
+        f: m.fixed_view::<N, 3>(0, N).into_owned(),
+        inv_tau: piece.inv_tau,
+        gamma: drive_terms(piece, piece.t0)[2],
+    }
 }
 
 /// The drive terms `w` at `t` on `piece`.

@@ -22,7 +22,10 @@
 
 use nalgebra::SVector;
 
-use super::{Integrator, OdeSystem, StepOutcome, Tolerance, starting_step};
+use super::{
+    Integrator, Ladder, LinearForm, OdeSystem, StepMapCache, StepOutcome, Tolerance, drive_change,
+    starting_step,
+};
 
 /// Stages that produce the solution and its error estimate.
 const STAGES: usize = 12;
@@ -381,11 +384,147 @@ fn combined_error(sum5: f64, sum3: f64, n: usize) -> f64 {
     }
 }
 
+/// Whether a step with the combined error `err` is accepted (NaN never is).
+#[inline]
+fn meets_tolerance(err: f64) -> bool {
+    err <= 1.0
+}
+
+/// The combined error norm of a step ([`combined_error`] of [`error_sums`]).
+#[inline(always)]
+fn error_norm<const N: usize>(
+    tol: &Tolerance<N>,
+    e5: &SVector<f64, N>,
+    e3: &SVector<f64, N>,
+    y0: &SVector<f64, N>,
+    y1: &SVector<f64, N>,
+) -> f64 {
+    let (sum5, sum3) = error_sums(tol, e5, e3, y0, y1);
+    combined_error(sum5, sum3, N)
+}
+
 /// `err^(-1/8)` by three square roots, which are correctly rounded and far
 /// cheaper than `powf`. 0 gives infinity, infinity gives 0, NaN stays NaN.
 #[inline]
 fn inv_eighth_root(err: f64) -> f64 {
     1.0 / err.sqrt().sqrt().sqrt()
+}
+
+/// Stages 2-12 of a step from `(t0, y0)` to `t1 = t0 + h`, `k[0]` given:
+/// the increment `y1 - y0` and the 5th- and 3rd-order error estimates.
+/// Unrolled, so that each stage's row is a constant (see `combine`).
+#[inline(always)]
+fn solution_stages<S: OdeSystem<N>, const N: usize>(
+    sys: &S,
+    (t0, t1, h): (f64, f64, f64),
+    y0: &SVector<f64, N>,
+    k: &mut [SVector<f64, N>; STAGES_DENSE],
+    evals: &mut u64,
+) -> [SVector<f64, N>; 3] {
+    macro_rules! stages {
+        ($($i:literal)*) => {$(
+            let t = if C[$i] == 1.0 { t1 } else { t0 + C[$i] * h };
+            let y = y0 + combine(A[$i], &k[..]) * h;
+            k[$i] = sys.rhs(t, &y);
+        )*};
+    }
+    stages!(1 2 3 4 5 6 7 8 9 10 11);
+    *evals += 11;
+    let increment = combine(&B, &k[..]);
+    let e5 = combine(&ER, &k[..]) * h;
+    let e3 = (increment - k[0] * BHH1 - k[8] * BHH9 - k[11] * BHH12) * h;
+    [increment * h, e5, e3]
+}
+
+/// The extra stages 14-16 of an accepted step (stages 1-13 in `k`) and the
+/// dense-output coefficients `rcont[4..8]` they give.
+#[inline(always)]
+fn dense_stages<S: OdeSystem<N>, const N: usize>(
+    sys: &S,
+    (t0, h): (f64, f64),
+    y0: &SVector<f64, N>,
+    k: &mut [SVector<f64, N>; STAGES_DENSE],
+    evals: &mut u64,
+) -> [SVector<f64, N>; 4] {
+    macro_rules! extra_stages {
+        ($($j:literal)*) => {$(
+            let i = STAGES + 1 + $j;
+            let y = y0 + combine(A_DENSE[$j], &k[..]) * h;
+            k[i] = sys.rhs(t0 + C[i] * h, &y);
+        )*};
+    }
+    extra_stages!(0 1 2);
+    *evals += 3;
+    // Spelled out, so that each row is a constant (see `combine`).
+    [
+        combine(&D[0], &k[..]) * h,
+        combine(&D[1], &k[..]) * h,
+        combine(&D[2], &k[..]) * h,
+        combine(&D[3], &k[..]) * h,
+    ]
+}
+
+/// What a step yields, in [`StepMaps`]' order: `y1 - y0`, the 5th- and
+/// 3rd-order error estimates, `h f(t1, y1)`, and the dense-output
+/// coefficients `rcont[4..8]`.
+const YIELDS: usize = 8;
+
+/// One DOP853 step of one length on one [`LinearForm`], as a linear map of
+/// the step's start in residual form ([`super::linear`]): of the start's
+/// derivative `f0`, the drive's ramp and its transient `e0`. A step of this
+/// length then costs one product instead of 15 stages.
+#[derive(Debug, Clone)]
+struct StepMaps<const N: usize> {
+    /// Per coordinate of the residual form (the `N` of `f0`, then the
+    /// ramp's and the transient's), its part of each of the step's yields.
+    columns: Vec<[SVector<f64, N>; YIELDS]>,
+}
+
+impl<const N: usize> StepMaps<N> {
+    /// The maps of a step of length `h`, column by column: the stages run
+    /// from rest (`Y_i - y0` for `y0 = 0`) under each basis forcing of the
+    /// residual form: a unit `f0`, the ramp, the transient.
+    fn build(form: &LinearForm<N>, h: f64, evals: &mut u64) -> Self {
+        let rest = SVector::<f64, N>::zeros();
+        let columns = (0..N + 2)
+            .map(|j| {
+                let forcing = |u: f64| {
+                    if j < N {
+                        let mut unit = SVector::<f64, N>::zeros();
+                        unit[j] = 1.0;
+                        unit
+                    } else {
+                        drive_change(form, j - N, u)
+                    }
+                };
+                let sys = |u: f64, y: &SVector<f64, N>| form.a * y + forcing(u);
+                let mut k = [SVector::<f64, N>::zeros(); STAGES_DENSE];
+                k[0] = forcing(0.0);
+                let [dy, e5, e3] = solution_stages(&sys, (0.0, h, h), &rest, &mut k, evals);
+                k[STAGES] = sys(h, &dy);
+                *evals += 2;
+                let [d0, d1, d2, d3] = dense_stages(&sys, (0.0, h), &rest, &mut k, evals);
+                [dy, e5, e3, k[STAGES] * h, d0, d1, d2, d3]
+            })
+            .collect();
+        Self { columns }
+    }
+
+    /// Every yield of the step from a start with derivative `f0` and
+    /// transient `e0`.
+    #[inline]
+    fn apply(&self, f0: &SVector<f64, N>, e0: f64) -> [SVector<f64, N>; YIELDS] {
+        let mut out = self.columns[N];
+        for (o, c) in out.iter_mut().zip(&self.columns[N + 1]) {
+            *o += c * e0;
+        }
+        for (column, &fj) in self.columns[..N].iter().zip(f0.iter()) {
+            for (o, c) in out.iter_mut().zip(column) {
+                *o += c * fj;
+            }
+        }
+        out
+    }
 }
 
 /// The quintic correction `s^2 (1 - s)^2 (a + b s)` (in step units `s`)
@@ -424,6 +563,12 @@ pub struct Dop853<const N: usize> {
     /// The quintic correction of the cheap interpolant (`dense_screen`),
     /// when the step before the last one was of the same ODE.
     screen: Option<[SVector<f64, N>; 2]>,
+    /// Step maps of the linear systems met so far, per form and rung.
+    maps: StepMapCache<N, StepMaps<N>>,
+    /// The cache index of the current system's form; `None` after a reset.
+    form: Option<usize>,
+    /// The rung of the step size last proposed for a linear system.
+    proposed: Option<(i32, f64)>,
     rhs_evals: u64,
 }
 
@@ -439,6 +584,9 @@ impl<const N: usize> Default for Dop853<N> {
             k: [SVector::zeros(); STAGES_DENSE],
             dense_ready: true,
             screen: None,
+            maps: StepMapCache::default(),
+            form: None,
+            proposed: None,
             rhs_evals: 0,
         }
     }
@@ -467,6 +615,130 @@ impl<const N: usize> Dop853<N> {
     }
 }
 
+impl<const N: usize> Dop853<N> {
+    /// Hairer's controller after an accepted step (`err <= 1`): the next
+    /// step size, on the ladder for a linear system.
+    fn accepted_step(&mut self, err: f64, h: f64, linear: bool) -> f64 {
+        // err = 0 gives an infinite factor, clamped to FAC_MAX.
+        let fac = (SAFETY * inv_eighth_root(err)).clamp(FAC_MIN, FAC_MAX);
+        let mut h_next = h * fac;
+        if self.last_rejected {
+            h_next = h_next.min(h);
+        }
+        self.last_rejected = false;
+        self.propose(h_next, linear)
+    }
+
+    /// A proposed step size as it is handed on: for a linear system, the
+    /// ladder's rung below it, which is remembered for the next step.
+    fn propose(&mut self, h: f64, linear: bool) -> f64 {
+        self.proposed = if linear { Ladder::floor(h) } else { None };
+        self.proposed.map_or(h, |(_, hk)| hk)
+    }
+
+    /// The step size to retry a rejected step with (`err > 1`).
+    fn rejected_step(&mut self, err: f64, h: f64, linear: bool) -> f64 {
+        self.last_rejected = true;
+        // NaN compares false in `max`, which then keeps FAC_MIN; an
+        // infinite error gives 0, also raised to FAC_MIN.
+        self.propose(h * (SAFETY * inv_eighth_root(err)).max(FAC_MIN), linear)
+    }
+
+    /// Records an accepted step from `(t0, y0)` to `(t1, y1)` with the
+    /// derivatives `f0` at its start and `h f1` at its end: the cubic part
+    /// of the dense output, and (for a step whose dense output is deferred)
+    /// the screening interpolant's correction.
+    #[allow(clippy::too_many_arguments)]
+    fn accept(
+        &mut self,
+        t0: f64,
+        y0: &SVector<f64, N>,
+        t1: f64,
+        y1: &SVector<f64, N>,
+        f0: SVector<f64, N>,
+        h_f1: SVector<f64, N>,
+        deferred: bool,
+    ) {
+        let h = t1 - t0;
+        // The step before, if it led here in the same ODE and is of a
+        // like length (a node too far makes the estimate poor, one too
+        // near ill-conditioned), for the screening interpolant: its
+        // start (y, h f) in this step's units.
+        let h_before = t0 - self.t0;
+        let like = deferred && self.t1 == t0 && (0.25 * h..=3.0 * h).contains(&h_before);
+        let before = like.then(|| {
+            let sp = (self.t0 - t0) / h;
+            (sp, self.rcont[0], self.k[0] * h)
+        });
+        let dy = y1 - y0;
+        let bspl = f0 * h - dy;
+        self.rcont[..4].copy_from_slice(&[*y0, dy, bspl, dy - h_f1 - bspl]);
+        self.t0 = t0;
+        self.h = h;
+        self.t1 = t1;
+        self.k[0] = f0;
+        self.dense_ready = !deferred;
+        self.screen = before.map(|(sp, yp, fp)| {
+            let (hp, hp_dot) = self.hermite(sp);
+            quintic_correction(sp, yp - hp, fp - hp_dot)
+        });
+    }
+
+    /// A step of a linear system by its maps, where its length is a rung
+    /// of the ladder (to the rounding of `t0 + h`); `None` otherwise, and
+    /// the stages are evaluated as for any system.
+    ///
+    /// The maps are those of the rung's length, which differs from `t1 -
+    /// t0` by at most that rounding: as the stage times `t0 + c_i h` of an
+    /// evaluated step are themselves rounded to the grid of `t0`.
+    fn try_mapped_step(
+        &mut self,
+        form: &LinearForm<N>,
+        t0: f64,
+        y0: &SVector<f64, N>,
+        t1: f64,
+        tol: &Tolerance<N>,
+    ) -> Option<StepOutcome<N>> {
+        let slack = 2.0 * f64::EPSILON * t0.abs().max(t1.abs());
+        // Mostly the step is the rung last proposed.
+        let (rung, h) = match self.proposed {
+            Some((k, hk)) if (t1 - t0 - hk).abs() <= slack => (k, hk),
+            _ => Ladder::rung_near(t1 - t0, slack)?,
+        };
+        let index = match self.form {
+            Some(i) => i,
+            None => {
+                let i = self.maps.form_index(form);
+                self.form = Some(i);
+                i
+            }
+        };
+        let evals = &mut self.rhs_evals;
+        let maps = self
+            .maps
+            .get_or_build(index, rung, || StepMaps::build(form, h, evals))?;
+        let w0 = form.drive_terms(t0);
+        let f0 = form.rhs(y0, &w0);
+        self.rhs_evals += 1;
+        // The dense output comes with the rest: no cheaper interpolant would
+        // pay for screening with it.
+        let [dy, e5, e3, h_f1, d0, d1, d2, d3] = maps.apply(&f0, w0[2]);
+        let y1 = y0 + dy;
+        let err = error_norm(tol, &e5, &e3, y0, &y1);
+        if !meets_tolerance(err) {
+            return Some(StepOutcome::Rejected {
+                h_next: self.rejected_step(err, h, true),
+            });
+        }
+        let h_next = self.accepted_step(err, h, true);
+        self.accept(t0, y0, t1, &y1, f0, h_f1, false);
+        self.rcont[4..].copy_from_slice(&[d0, d1, d2, d3]);
+        // An evaluated step after this one takes its first stage afresh.
+        self.k1 = None;
+        Some(StepOutcome::Accepted { y: y1, h_next })
+    }
+}
+
 impl<const N: usize> Integrator<N> for Dop853<N> {
     fn name(&self) -> &'static str {
         "dop853"
@@ -480,6 +752,7 @@ impl<const N: usize> Integrator<N> for Dop853<N> {
         self.k1 = None;
         self.last_rejected = false;
         self.t1 = f64::NAN;
+        self.form = None;
     }
 
     fn initial_step<S: OdeSystem<N>>(
@@ -518,6 +791,11 @@ impl<const N: usize> Integrator<N> for Dop853<N> {
         tol: &Tolerance<N>,
     ) -> StepOutcome<N> {
         let h = t1 - t0;
+        if let Some(form) = sys.linear()
+            && let Some(outcome) = self.try_mapped_step(form, t0, y0, t1, tol)
+        {
+            return outcome;
+        }
         let mut k = [SVector::<f64, N>::zeros(); STAGES_DENSE];
         k[0] = match self.k1 {
             Some(f) => f,
@@ -527,63 +805,22 @@ impl<const N: usize> Integrator<N> for Dop853<N> {
                 f
             }
         };
-        // Unrolled, so that each stage's row is a constant (see `combine`).
-        macro_rules! stages {
-            ($($i:literal)*) => {$(
-                let t = if C[$i] == 1.0 { t1 } else { t0 + C[$i] * h };
-                let y = y0 + combine(A[$i], &k) * h;
-                k[$i] = self.eval(sys, t, &y);
-            )*};
+        let [dy, e5, e3] = solution_stages(sys, (t0, t1, h), y0, &mut k, &mut self.rhs_evals);
+        let y1 = y0 + dy;
+        let err = error_norm(tol, &e5, &e3, y0, &y1);
+        let linear = sys.linear().is_some();
+        if !meets_tolerance(err) {
+            return StepOutcome::Rejected {
+                h_next: self.rejected_step(err, h, linear),
+            };
         }
-        stages!(1 2 3 4 5 6 7 8 9 10 11);
-        let increment = combine(&B, &k);
-        let y1 = y0 + increment * h;
-        let e5 = combine(&ER, &k) * h;
-        let e3 = (increment - k[0] * BHH1 - k[8] * BHH9 - k[11] * BHH12) * h;
-        let (sum5, sum3) = error_sums(tol, &e5, &e3, y0, &y1);
-        let err = combined_error(sum5, sum3, N);
-
-        if err <= 1.0 {
-            // err = 0 gives an infinite factor, clamped to FAC_MAX.
-            let fac = (SAFETY * inv_eighth_root(err)).clamp(FAC_MIN, FAC_MAX);
-            let mut h_next = h * fac;
-            if self.last_rejected {
-                h_next = h_next.min(h);
-            }
-            self.last_rejected = false;
-
-            // Stage 13, the next step's first.
-            k[STAGES] = self.eval(sys, t1, &y1);
-            // The step before, if it led here in the same ODE and is of a
-            // like length (a node too far makes the estimate poor, one too
-            // near ill-conditioned), for the screening interpolant: its
-            // start (y, h f) in this step's units.
-            let h_before = t0 - self.t0;
-            let before = (self.t1 == t0 && (0.25 * h..=3.0 * h).contains(&h_before)).then(|| {
-                let sp = (self.t0 - t0) / h;
-                (sp, self.rcont[0], self.k[0] * h)
-            });
-            let dy = y1 - y0;
-            let bspl = k[0] * h - dy;
-            self.rcont[..4].copy_from_slice(&[*y0, dy, bspl, dy - k[STAGES] * h - bspl]);
-            self.t0 = t0;
-            self.h = h;
-            self.t1 = t1;
-            self.k[..=STAGES].copy_from_slice(&k[..=STAGES]);
-            self.dense_ready = false;
-            self.screen = before.map(|(sp, yp, fp)| {
-                let (hp, hp_dot) = self.hermite(sp);
-                quintic_correction(sp, yp - hp, fp - hp_dot)
-            });
-            self.k1 = Some(k[STAGES]);
-            StepOutcome::Accepted { y: y1, h_next }
-        } else {
-            self.last_rejected = true;
-            // NaN compares false in `max`, which then keeps FAC_MIN; an
-            // infinite error gives 0, also raised to FAC_MIN.
-            let fac = (SAFETY * inv_eighth_root(err)).max(FAC_MIN);
-            StepOutcome::Rejected { h_next: h * fac }
-        }
+        let h_next = self.accepted_step(err, h, linear);
+        // Stage 13, the next step's first.
+        k[STAGES] = self.eval(sys, t1, &y1);
+        self.accept(t0, y0, t1, &y1, k[0], k[STAGES] * h, true);
+        self.k[..=STAGES].copy_from_slice(&k[..=STAGES]);
+        self.k1 = Some(k[STAGES]);
+        StepOutcome::Accepted { y: y1, h_next }
     }
 
     fn complete_dense<S: OdeSystem<N>>(&mut self, sys: &S) {
@@ -592,22 +829,14 @@ impl<const N: usize> Integrator<N> for Dop853<N> {
         }
         let (t0, h, y0) = (self.t0, self.h, self.rcont[0]);
         let mut k = self.k;
-        // The extra stages 14-16 of the continuous extension.
-        macro_rules! extra_stages {
-            ($($j:literal)*) => {$(
-                let i = STAGES + 1 + $j;
-                let y = y0 + combine(A_DENSE[$j], &k) * h;
-                k[i] = self.eval(sys, t0 + C[i] * h, &y);
-            )*};
-        }
-        extra_stages!(0 1 2);
-        // Spelled out, so that each row is a constant (see `combine`).
-        self.rcont[4] = combine(&D[0], &k) * h;
-        self.rcont[5] = combine(&D[1], &k) * h;
-        self.rcont[6] = combine(&D[2], &k) * h;
-        self.rcont[7] = combine(&D[3], &k) * h;
+        let dense = dense_stages(sys, (t0, h), &y0, &mut k, &mut self.rhs_evals);
         self.k[STAGES + 1..].copy_from_slice(&k[STAGES + 1..]);
+        self.rcont[4..].copy_from_slice(&dense);
         self.dense_ready = true;
+    }
+
+    fn can_screen(&self) -> bool {
+        self.screen.is_some()
     }
 
     fn dense_screen(&self, t: f64) -> Option<(SVector<f64, N>, SVector<f64, N>)> {

@@ -4,9 +4,11 @@
 
 mod dop853;
 mod dopri5;
+mod linear;
 
 pub use dop853::Dop853;
 pub use dopri5::Dopri5;
+pub use linear::{LADDER_PER_OCTAVE, Ladder, LinearForm, StepMapCache, drive_change};
 
 use nalgebra::SVector;
 
@@ -14,6 +16,13 @@ use nalgebra::SVector;
 pub trait OdeSystem<const N: usize> {
     /// The right-hand side.
     fn rhs(&self, t: f64, y: &SVector<f64, N>) -> SVector<f64, N>;
+
+    /// The system as `y' = A y + F w(t)` with drive terms, where it is one
+    /// (and equal to [`OdeSystem::rhs`] to rounding): an integrator may then
+    /// step it by precomputed maps ([`LinearForm`]). `None` by default.
+    fn linear(&self) -> Option<&LinearForm<N>> {
+        None
+    }
 }
 
 impl<const N: usize, F> OdeSystem<N> for F
@@ -140,6 +149,12 @@ pub trait Integrator<const N: usize> {
     fn dense_screen(&self, t: f64) -> Option<(SVector<f64, N>, SVector<f64, N>)> {
         let _ = t;
         None
+    }
+
+    /// Whether [`Integrator::dense_screen`] has an interpolant for the last
+    /// accepted step (so that screening it may pay).
+    fn can_screen(&self) -> bool {
+        false
     }
 
     /// Right-hand-side evaluations so far.

@@ -15,8 +15,9 @@ use nalgebra::{SMatrix, SVector, Vector4};
 
 use super::{HybridModel, Mode, PhysState};
 use crate::drive::{Jump, Piece};
-use crate::exact::{LinearModel, drive_block};
+use crate::exact::{LinearModel, drive_block, linear_form};
 use crate::friction::Friction;
+use crate::integrators::LinearForm;
 use crate::scenario::{DampingForm, Scenario};
 
 /// Compliant-stack model, four coordinates.
@@ -214,6 +215,10 @@ impl HybridModel<4> for Compliant {
             self.m1 + self.m2
         };
         Vector4::new(1.0, 1.0, 1.0, q)
+    }
+
+    fn linear_form(&self, mode: Mode, piece: &Piece) -> Option<LinearForm<4>> {
+        Some(linear_form(self, mode, piece))
     }
 }
 

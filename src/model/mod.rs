@@ -14,6 +14,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::drive::{Jump, Piece};
 use crate::friction::{Direction, Friction};
+use crate::integrators::LinearForm;
 
 /// The slider's mode (MODEL.md §6). Each is its own ODE; the friction
 /// direction is frozen by the mode, never read off the velocity.
@@ -160,4 +161,12 @@ pub trait HybridModel<const N: usize> {
     /// Per coordinate, the factor from SI position/velocity to mode
     /// coordinates, so that `atol` keeps its SI meaning.
     fn error_scale(&self, mode: Mode) -> SVector<f64, N>;
+
+    /// The mode's ODE on `piece` as `y' = A y + F w(s)`, where it is linear
+    /// (equal to [`HybridModel::rhs`] to rounding); integrators may then
+    /// step it by precomputed maps. `None` by default.
+    fn linear_form(&self, mode: Mode, piece: &Piece) -> Option<LinearForm<N>> {
+        let _ = (mode, piece);
+        None
+    }
 }

@@ -12,8 +12,9 @@ use nalgebra::{SMatrix, SVector, Vector2};
 
 use super::{HybridModel, Mode, PhysState};
 use crate::drive::{Jump, Piece};
-use crate::exact::{LinearModel, drive_block};
+use crate::exact::{LinearModel, drive_block, linear_form};
 use crate::friction::Friction;
+use crate::integrators::LinearForm;
 use crate::scenario::Scenario;
 
 /// Rigid-stack model, two mode coordinates.
@@ -190,6 +191,10 @@ impl HybridModel<2> for Rigid {
                 Vector2::new(self.total_mass, self.total_mass)
             }
         }
+    }
+
+    fn linear_form(&self, mode: Mode, piece: &Piece) -> Option<LinearForm<2>> {
+        Some(linear_form(self, mode, piece))
     }
 }
 
