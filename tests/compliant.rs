@@ -378,6 +378,55 @@ fn static_equilibrium_start_on_an_incline() {
     }
 }
 
+#[test]
+fn a_reversal_at_rounding_level_is_not_undone_at_once() {
+    // Soak seed 99 (compliant_invariants): a backward drive whose slider
+    // reverses at 1.1723 ms with v2 = -8.8e-20 m/s, zero to the rounding of
+    // v2 = (q + m1 w)/M, then slips back for 37 ns before it sticks. The
+    // first step's first guard sample was already past the return to rest,
+    // and the search from the mode's start stopped one ulp after it, on
+    // the rounding: a slip that "ended" at once, with v2 = 0 in slip. The
+    // exact engine (an independent method) gives the reference: 29 events,
+    // reversal, slip_to_stick 37 ns later, stick_to_slip.
+    let mut s = compliant();
+    let (m1, m2, kp, zeta) = (
+        0.0037681992557464464,
+        0.005852538388209644,
+        273773926.07415307,
+        0.10457749352531247,
+    );
+    s.masses.m1 = m1;
+    s.masses.m2 = m2;
+    s.drive.amplitude = 57.294821657228155;
+    s.drive.cycles = 2;
+    s.drive.direction = DriveDirection::Backward;
+    s.piezo.stiffness = kp;
+    s.piezo.damping = 2.0 * zeta * (kp * m1 * m2 / (m1 + m2)).sqrt();
+    s.friction.mu_static = 0.395850195113815;
+    s.friction.mu_kinetic = 0.395850195113815;
+    s.environment.incline = -0.08479011213492799;
+    s.solver.rtol = 1e-12;
+    let mut dense = Dense::default();
+    let adaptive = stickslip::run_observed(&s, &mut dense).unwrap();
+    s.solver.engine = EngineKind::Exact;
+    let exact = run(&s);
+    assert_eq!(adaptive.events.len(), exact.events.len());
+    for (a, x) in adaptive.events.iter().zip(&exact.events) {
+        assert_eq!(a.kind, x.kind, "at {}", x.t);
+        assert!((a.t - x.t).abs() < 1e-12, "{} vs {}", a.t, x.t);
+    }
+    // Every slip row off an event instant moves in its direction.
+    let event_times: Vec<f64> = adaptive.events.iter().map(|e| e.t).collect();
+    for (t, mode, x, _) in &dense.rows {
+        let at_event = event_times.binary_search_by(|e| e.total_cmp(t)).is_ok();
+        match mode {
+            Mode::SlipForward => assert!(at_event || x.v2 > 0.0, "v2 = {} at {t}", x.v2),
+            Mode::SlipBackward => assert!(at_event || x.v2 < 0.0, "v2 = {} at {t}", x.v2),
+            Mode::Stick => {}
+        }
+    }
+}
+
 proptest! {
     #![proptest_config(ProptestConfig {
         cases: std::env::var("PROPTEST_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(24),

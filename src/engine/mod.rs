@@ -638,7 +638,7 @@ where
             } else {
                 self.scan(piece, mode, mode_start, s, s1, &y1, samples)
             };
-            let Some((guard, lo, hi)) = crossing else {
+            let Some((guard, mut lo, hi)) = crossing else {
                 self.record_step(piece, mode, s, s1, &y1);
                 s = s1;
                 y = y1;
@@ -646,6 +646,13 @@ where
                 continue;
             };
 
+            // A mode that began at its guard's root (a reversal, a slip from
+            // rest) has that guard at zero to rounding there, and a search
+            // from that end can stop on the rounding: search from the
+            // guard's peak, before which it cannot have crossed.
+            if lo == mode_start {
+                lo = self.guard_peak(piece, mode, guard, lo, hi);
+            }
             // A crossing: locate it, switch at the far side of its bracket.
             // The bracket is as wide as before the switch to local time:
             // 4 ulp of the absolute time.
@@ -934,6 +941,43 @@ where
         }
         self.stats.guard_evaluations += evaluations;
         None
+    }
+
+    /// The time of the highest value of `guard` on `[a, b]` (local times on
+    /// the dense output of the last step, the guard triggered at `b`), by a
+    /// golden-section search to a thousandth of the interval; `a` itself
+    /// where no later point is higher or the highest is triggered. Between
+    /// samples a guard is taken to rise at most once before it falls (the
+    /// sampling's own premise), so it is not triggered before its peak.
+    fn guard_peak(&mut self, piece: &Piece, mode: Mode, guard: Guard, a: f64, b: f64) -> f64 {
+        const INV_PHI: f64 = 0.618_033_988_749_894_8;
+        let (model, stepper) = (self.model, &*self.stepper);
+        let g = |t: f64| guard_value(model, guard, mode, piece, t, &stepper.dense(t));
+        let (mut lo, mut hi) = (a, b);
+        let mut x1 = hi - INV_PHI * (hi - lo);
+        let mut x2 = lo + INV_PHI * (hi - lo);
+        let (mut g1, mut g2) = (g(x1), g(x2));
+        let mut evaluations = 2;
+        while hi - lo > 1e-3 * (b - a) {
+            if g1 > g2 {
+                (hi, x2, g2) = (x2, x1, g1);
+                x1 = hi - INV_PHI * (hi - lo);
+                g1 = g(x1);
+            } else {
+                (lo, x1, g1) = (x1, x2, g2);
+                x2 = lo + INV_PHI * (hi - lo);
+                g2 = g(x2);
+            }
+            evaluations += 1;
+        }
+        let start = g(a);
+        self.stats.guard_evaluations += evaluations + 1;
+        let (peak, value) = if g1 > g2 { (x1, g1) } else { (x2, g2) };
+        if peak > a && !guard.is_triggered(value, false) && value > start {
+            peak
+        } else {
+            a
+        }
     }
 
     /// Hands the observer the interior points and the end of a step over

@@ -20,7 +20,7 @@
 // The literals are the published 30-digit values, kept verbatim.
 #![allow(clippy::excessive_precision)]
 
-use nalgebra::SVector;
+use nalgebra::{SMatrix, SVector};
 
 use super::{
     Integrator, Ladder, LinearForm, OdeSystem, StepMapCache, StepOutcome, Tolerance, drive_change,
@@ -476,8 +476,10 @@ const YIELDS: usize = 8;
 #[derive(Debug, Clone)]
 struct StepMaps<const N: usize> {
     /// Per coordinate of the residual form (the `N` of `f0`, then the
-    /// ramp's and the transient's), its part of each of the step's yields.
-    columns: Vec<[SVector<f64, N>; YIELDS]>,
+    /// ramp's and the transient's), its part of each of the step's yields,
+    /// as the columns of one matrix: a product is then a few contiguous
+    /// multiply-adds that vectorise.
+    columns: Vec<SMatrix<f64, N, YIELDS>>,
 }
 
 impl<const N: usize> StepMaps<N> {
@@ -504,7 +506,7 @@ impl<const N: usize> StepMaps<N> {
                 k[STAGES] = sys(h, &dy);
                 *evals += 2;
                 let [d0, d1, d2, d3] = dense_stages(&sys, (0.0, h), &rest, &mut k, evals);
-                [dy, e5, e3, k[STAGES] * h, d0, d1, d2, d3]
+                SMatrix::from_columns(&[dy, e5, e3, k[STAGES] * h, d0, d1, d2, d3])
             })
             .collect();
         Self { columns }
@@ -515,15 +517,16 @@ impl<const N: usize> StepMaps<N> {
     #[inline]
     fn apply(&self, f0: &SVector<f64, N>, e0: f64) -> [SVector<f64, N>; YIELDS] {
         let mut out = self.columns[N];
-        for (o, c) in out.iter_mut().zip(&self.columns[N + 1]) {
-            *o += c * e0;
-        }
-        for (column, &fj) in self.columns[..N].iter().zip(f0.iter()) {
-            for (o, c) in out.iter_mut().zip(column) {
-                *o += c * fj;
+        let axpy = |out: &mut SMatrix<f64, N, YIELDS>, c: &SMatrix<f64, N, YIELDS>, a: f64| {
+            for (o, c) in out.as_mut_slice().iter_mut().zip(c.as_slice()) {
+                *o += c * a;
             }
+        };
+        axpy(&mut out, &self.columns[N + 1], e0);
+        for (column, &fj) in self.columns[..N].iter().zip(f0.iter()) {
+            axpy(&mut out, column, fj);
         }
-        out
+        std::array::from_fn(|m| out.column(m).into_owned())
     }
 }
 

@@ -135,7 +135,8 @@ impl Ladder {
         let e = ((h.to_bits() >> 52) & 0x7ff) as i32 - 1023;
         let scale = power_of_two(e);
         let m = h / scale;
-        let j = RUNG_MANTISSAS.iter().rposition(|&mj| mj <= m).unwrap_or(0);
+        // The last mantissa not above m (the first is 1 <= m).
+        let j = RUNG_MANTISSAS.partition_point(|&mj| mj <= m) - 1;
         Some((
             e * LADDER_PER_OCTAVE as i32 + j as i32,
             RUNG_MANTISSAS[j] * scale,
