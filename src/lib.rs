@@ -44,11 +44,7 @@ pub fn run_observed<O: Observer>(
 ) -> Result<Report, SimError> {
     scenario.validate()?;
     let drive = Drive::new(scenario);
-    let config = EngineConfig {
-        rtol: scenario.solver.rtol,
-        atol: scenario.solver.atol,
-        max_steps: scenario.solver.max_steps,
-    };
+    let config = EngineConfig::of(&scenario.solver);
     let (output, method) = match (scenario.solver.engine, scenario.model) {
         (EngineKind::Adaptive, ModelKind::Rigid) => {
             with_method(&Rigid::new(scenario), scenario, &drive, observer)?
@@ -87,11 +83,7 @@ fn with_method<M: HybridModel<N>, O: Observer, const N: usize>(
     drive: &Drive,
     observer: &mut O,
 ) -> Result<(RunOutput, &'static str), SimError> {
-    let config = EngineConfig {
-        rtol: scenario.solver.rtol,
-        atol: scenario.solver.atol,
-        max_steps: scenario.solver.max_steps,
-    };
+    let config = EngineConfig::of(&scenario.solver);
     fn go<M: HybridModel<N>, I: Integrator<N>, O: Observer, const N: usize>(
         model: &M,
         drive: &Drive,

@@ -474,12 +474,73 @@ fn printed_scenario_runs_like_the_default() {
     );
 }
 
-// 6. Determinism.
+// 6. Determinism: rigid, and compliant with DOP853's step maps built afresh
+// in each run.
 #[test]
 fn runs_are_deterministic() {
     let a = without_wall_time(report(&["run", "--quiet"]));
     let b = without_wall_time(report(&["run", "--quiet"]));
     assert_eq!(a, b);
+    let compliant = [
+        "run",
+        "--quiet",
+        "--set",
+        "model=compliant",
+        "--set",
+        "drive.cycles=3",
+    ];
+    let a = without_wall_time(report(&compliant));
+    let b = without_wall_time(report(&compliant));
+    assert_eq!(a, b);
+}
+
+#[test]
+fn step_maps_off_evaluates_every_stage_and_agrees() {
+    // `solver.step_maps = false` makes DOP853 evaluate its stages as for a
+    // non-linear model. Both are DOP853 at rtol 1e-12; each lies within
+    // 4e-14 s of the exact engine's event times on compliant Table 1
+    // (measured over 200 cycles), so they must agree to 2e-13 s, event
+    // for event.
+    let args = |maps: &'static str| {
+        [
+            "run",
+            "--quiet",
+            "--set",
+            "model=compliant",
+            "--set",
+            "drive.cycles=3",
+            "--set",
+            "solver.rtol=1e-12",
+            "--set",
+            maps,
+        ]
+    };
+    let mapped = report(&args("solver.step_maps=true"));
+    let evaluated = report(&args("solver.step_maps=false"));
+    let (em, ee) = (
+        mapped["events"].as_array().unwrap(),
+        evaluated["events"].as_array().unwrap(),
+    );
+    assert!(em.len() > 100, "{} events", em.len());
+    assert_eq!(em.len(), ee.len());
+    for (a, b) in em.iter().zip(ee) {
+        assert_eq!(a["kind"], b["kind"]);
+        assert!((f(&a["t"]) - f(&b["t"])).abs() <= 2e-13, "{a} vs {b}");
+    }
+    // Evaluated, every attempted step costs at least DOP853's 11 new stages;
+    // mapped, one derivative a step besides building the maps (16 stages
+    // for each of 6 columns, per mode and step length met: in 3 cycles
+    // still most of the count).
+    let per_step = |r: &Value| {
+        let st = &r["stats"];
+        f(&st["rhs_evaluations"]) / (f(&st["steps_accepted"]) + f(&st["steps_rejected"]))
+    };
+    assert!(per_step(&evaluated) >= 11.0, "{}", per_step(&evaluated));
+    assert!(
+        per_step(&mapped) < 0.5 * per_step(&evaluated),
+        "{}",
+        per_step(&mapped)
+    );
 }
 
 // 7. Bad input: exit 2, one line naming the field, no output.

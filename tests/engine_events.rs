@@ -98,6 +98,7 @@ fn simulate_toy(toy: &Toy, drive: &Drive) -> Result<RunOutput, SimError> {
         rtol: 1e-10,
         atol: 1e-16,
         max_steps: 1_000_000,
+        step_maps: true,
     };
     simulate(toy, drive, &mut Dopri5::new(), &config, &mut NoTrajectory)
 }

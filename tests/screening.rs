@@ -8,9 +8,8 @@
 //!
 //! The models' ODEs are linear, and DOP853 steps them by precomputed maps
 //! whose dense output needs no screen (`integrators::LinearForm`). So both
-//! runs here hide the linear form ([`NotLinear`]): the screen is tested on
-//! the evaluated stages it exists for, as any non-linear model would use
-//! them.
+//! runs here go without (`step_maps: false`): the screen is tested on the
+//! evaluated stages it exists for, as any non-linear model would use them.
 
 use nalgebra::SVector;
 
@@ -20,75 +19,6 @@ use stickslip::integrators::{Dop853, Integrator, OdeSystem, StepOutcome, Toleran
 use stickslip::model::{Compliant, HybridModel, Rigid};
 use stickslip::scenario::{ModelKind, Shape};
 use stickslip::{Scenario, SimError};
-
-/// A system with its linear form hidden: only its right-hand side.
-struct NotLinear<'a, S>(&'a S);
-
-impl<const N: usize, S: OdeSystem<N>> OdeSystem<N> for NotLinear<'_, S> {
-    fn rhs(&self, t: f64, y: &SVector<f64, N>) -> SVector<f64, N> {
-        self.0.rhs(t, y)
-    }
-}
-
-/// DOP853 on the evaluated stages, screened as the engine does it.
-struct Screened<const N: usize>(Dop853<N>);
-
-impl<const N: usize> Integrator<N> for Screened<N> {
-    fn name(&self) -> &'static str {
-        "dop853-screened"
-    }
-    fn order(&self) -> u32 {
-        self.0.order()
-    }
-    fn reset(&mut self) {
-        self.0.reset();
-    }
-    fn initial_step<S: OdeSystem<N>>(
-        &mut self,
-        sys: &S,
-        t: f64,
-        y: &SVector<f64, N>,
-        h_max: f64,
-        tol: &Tolerance<N>,
-    ) -> f64 {
-        self.0.initial_step(&NotLinear(sys), t, y, h_max, tol)
-    }
-    fn try_step<S: OdeSystem<N>>(
-        &mut self,
-        sys: &S,
-        t0: f64,
-        y0: &SVector<f64, N>,
-        t1: f64,
-        tol: &Tolerance<N>,
-    ) -> StepOutcome<N> {
-        self.0.try_step(&NotLinear(sys), t0, y0, t1, tol)
-    }
-    fn try_step_deferred<S: OdeSystem<N>>(
-        &mut self,
-        sys: &S,
-        t0: f64,
-        y0: &SVector<f64, N>,
-        t1: f64,
-        tol: &Tolerance<N>,
-    ) -> StepOutcome<N> {
-        self.0.try_step_deferred(&NotLinear(sys), t0, y0, t1, tol)
-    }
-    fn complete_dense<S: OdeSystem<N>>(&mut self, sys: &S) {
-        self.0.complete_dense(&NotLinear(sys));
-    }
-    fn dense_screen(&self, t: f64) -> Option<(SVector<f64, N>, SVector<f64, N>)> {
-        self.0.dense_screen(t)
-    }
-    fn can_screen(&self) -> bool {
-        self.0.can_screen()
-    }
-    fn dense(&self, t: f64) -> SVector<f64, N> {
-        self.0.dense(t)
-    }
-    fn rhs_evaluations(&self) -> u64 {
-        self.0.rhs_evaluations()
-    }
-}
 
 /// DOP853 with every step's dense output completed at once and no screen.
 struct Unscreened<const N: usize>(Dop853<N>);
@@ -111,7 +41,7 @@ impl<const N: usize> Integrator<N> for Unscreened<N> {
         h_max: f64,
         tol: &Tolerance<N>,
     ) -> f64 {
-        self.0.initial_step(&NotLinear(sys), t, y, h_max, tol)
+        self.0.initial_step(sys, t, y, h_max, tol)
     }
     fn try_step<S: OdeSystem<N>>(
         &mut self,
@@ -121,7 +51,7 @@ impl<const N: usize> Integrator<N> for Unscreened<N> {
         t1: f64,
         tol: &Tolerance<N>,
     ) -> StepOutcome<N> {
-        self.0.try_step(&NotLinear(sys), t0, y0, t1, tol)
+        self.0.try_step(sys, t0, y0, t1, tol)
     }
     fn dense(&self, t: f64) -> SVector<f64, N> {
         self.0.dense(t)
@@ -140,6 +70,7 @@ fn simulate_with<M: HybridModel<N>, I: Integrator<N>, const N: usize>(
         rtol: s.solver.rtol,
         atol: s.solver.atol,
         max_steps: s.solver.max_steps,
+        step_maps: false,
     };
     simulate(
         model,
@@ -158,14 +89,14 @@ fn compare(s: &Scenario) -> (usize, f64) {
         ModelKind::Compliant => {
             let m = Compliant::new(s);
             (
-                simulate_with(&m, s, &mut Screened(Dop853::<4>::new())),
+                simulate_with(&m, s, &mut Dop853::<4>::new()),
                 simulate_with(&m, s, &mut Unscreened(Dop853::<4>::new())),
             )
         }
         ModelKind::Rigid => {
             let m = Rigid::new(s);
             (
-                simulate_with(&m, s, &mut Screened(Dop853::<2>::new())),
+                simulate_with(&m, s, &mut Dop853::<2>::new()),
                 simulate_with(&m, s, &mut Unscreened(Dop853::<2>::new())),
             )
         }

@@ -56,6 +56,21 @@ pub struct EngineConfig {
     pub atol: f64,
     /// Cap on attempted steps.
     pub max_steps: u64,
+    /// Whether the integrator is offered each mode's linear form
+    /// (`solver.step_maps`).
+    pub step_maps: bool,
+}
+
+impl EngineConfig {
+    /// The settings of a scenario's `solver`.
+    pub fn of(solver: &crate::scenario::SolverParams) -> Self {
+        Self {
+            rtol: solver.rtol,
+            atol: solver.atol,
+            max_steps: solver.max_steps,
+            step_maps: solver.step_maps,
+        }
+    }
 }
 
 /// Counters of a run; part of every result.
@@ -554,7 +569,14 @@ where
         let mut y = model.coords(mode, piece, s, &state);
         let mut mode_start = s;
         let mut tol = self.tolerance(mode);
-        let mut form = model.linear_form(mode, piece);
+        let linear_form = |mode| {
+            if self.config.step_maps {
+                model.linear_form(mode, piece)
+            } else {
+                None
+            }
+        };
+        let mut form = linear_form(mode);
         self.stepper.reset();
         let mut h = f64::NAN;
 
@@ -681,7 +703,7 @@ where
             y = model.coords(mode, piece, s, &state);
             mode_start = s;
             tol = self.tolerance(mode);
-            form = model.linear_form(mode, piece);
+            form = linear_form(mode);
             self.stepper.reset();
             // The step that found the event is a fair guess for the new mode;
             // a rejection costs one step, a fresh estimate two evaluations.

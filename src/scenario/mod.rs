@@ -313,6 +313,11 @@ pub struct SolverParams {
     pub atol: f64,
     /// Cap on integrator steps (accepted and rejected) for the whole run.
     pub max_steps: u64,
+    /// Whether an integrator may step a linear mode by precomputed step
+    /// maps (DOP853 does; `integrators::LinearForm`). `false` evaluates
+    /// every stage, as for a non-linear model: the method's own cost, for
+    /// benchmarking integrators against each other.
+    pub step_maps: bool,
 }
 
 impl Default for SolverParams {
@@ -323,6 +328,7 @@ impl Default for SolverParams {
             rtol: 1e-10,
             atol: 1e-16,
             max_steps: 100_000_000,
+            step_maps: true,
         }
     }
 }
