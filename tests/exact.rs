@@ -240,6 +240,46 @@ proptest! {
 }
 
 #[test]
+fn a_long_ramp_with_supports_matches_exact() {
+    // Soak seed 11 of `compliant_adaptive_matches_exact`: elastic damping,
+    // supports, a backward sawtooth whose ramp lasts 0.83 ms, and a 0.68 ms
+    // slip that comes slowly to rest. DOP853's mapped steps had stepped
+    // each rung's length while the clock advanced by the rounded
+    // `s + h`, and the slip ended 3.4e-12 s early (the bound is 1e-12 s);
+    // the evaluated stages were 5e-17 s off.
+    let mut s = Scenario::table1();
+    s.model = ModelKind::Compliant;
+    s.masses.m1 = 0.0038627040784993487;
+    s.masses.m2 = 0.002426803216769507;
+    s.piezo.stiffness = 69393227.34230454;
+    s.piezo.damping = 123.26797168615032;
+    s.piezo.damping_form = DampingForm::Elastic;
+    s.friction.mu_static = 0.38410694244564664;
+    s.friction.mu_kinetic = 0.3064662705225209;
+    s.friction.mu_static_backward = Some(0.2664644745173626);
+    s.friction.mu_kinetic_backward = Some(0.2664644745173626);
+    s.environment.incline = -0.011417209681432314;
+    s.environment.load = 0.0008633418619586784;
+    s.supports = stickslip::scenario::Supports {
+        k1: 8682.601518294785,
+        c1: 0.323580196949022,
+        k3: 961.6131404054153,
+        c3: 0.197263845379509,
+    };
+    s.drive.direction = DriveDirection::Backward;
+    s.drive.amplitude = 40.0;
+    s.drive.rise_fraction = 0.16822548738765286;
+    s.drive.cycles = 2;
+    s.solver.rtol = 1e-14;
+    let (a, e) = (run(&s), exact(&s));
+    assert_eq!(a.events.len(), e.events.len());
+    for (x, y) in a.events.iter().zip(&e.events) {
+        assert_eq!((x.kind, x.mode), (y.kind, y.mode));
+        assert!((x.t - y.t).abs() <= 1e-12, "{} vs {}", x.t, y.t);
+    }
+}
+
+#[test]
 fn adaptive_error_falls_at_the_integrators_order() {
     // The undamped stack ringing with the slider held (mu = 10, released
     // from x1 = 1e-10 m, no drive, tau = 0, one 2 ms piece, 82 periods of

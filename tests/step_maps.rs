@@ -406,3 +406,50 @@ fn a_held_slider_stays_put_bit_for_bit() {
         dop.rhs_evaluations()
     );
 }
+
+#[test]
+fn a_step_covers_its_interval_not_its_rung() {
+    // y' = c from any start: y1 - y0 = c (t1 - t0) exactly, whatever the
+    // method. The engine steps from s0 to s1 = s0 + h for a rung h, and
+    // s1 - s0 differs from h by the rounding of the sum; a map of the rung
+    // alone would integrate h instead, a shift against the clock of up to
+    // an ulp of s a step (it drifted compliant runs 5.8e-15 m off the exact
+    // engine over a 0.7 ms slip). The step's end derivative makes it up.
+    let c = 3.0e3;
+    let mut f = SMatrix::<f64, 2, 3>::zeros();
+    f[(0, 0)] = c;
+    let form = LinearForm {
+        a: SMatrix::zeros(),
+        f,
+        inv_tau: 0.0,
+        gamma: 0.0,
+    };
+    let sys = Formed(|_: f64, _: &Vector2<f64>| Vector2::new(c, 0.0), form);
+    let tol = Tolerance {
+        rtol: 1e-10,
+        atol: Vector2::repeat(1e-16),
+    };
+    let mut off_rung = 0;
+    for (i, s0) in [1.1e-4, 3.3e-4, 6.1e-4, 8.9e-4].into_iter().enumerate() {
+        for k in [-380, -372, -360] {
+            let s1 = s0 + Ladder::length(k);
+            let h = s1 - s0;
+            if h != Ladder::length(k) {
+                off_rung += 1;
+            }
+            let y0 = Vector2::new(1e-6 * i as f64, 0.0);
+            let mut dop = Dop853::<2>::new();
+            let StepOutcome::Accepted { y, .. } = dop.try_step(&sys, s0, &y0, s1, &tol) else {
+                panic!("a constant derivative is integrated exactly");
+            };
+            let expected = c * h;
+            assert!(
+                ((y[0] - y0[0]) - expected).abs() <= 4.0 * f64::EPSILON * (y0[0] + expected),
+                "s0 {s0}, k {k}: {} vs {expected}",
+                y[0] - y0[0]
+            );
+        }
+    }
+    // The case the correction is for did occur.
+    assert!(off_rung >= 4, "{off_rung} steps off their rung");
+}

@@ -723,10 +723,17 @@ impl<const N: usize> Dop853<N> {
         let w0 = form.drive_terms(t0);
         let f0 = form.rhs(y0, &w0);
         self.rhs_evals += 1;
+        let e0 = w0[2];
         // The dense output comes with the rest: no cheaper interpolant would
         // pay for screening with it.
-        let [dy, e5, e3, h_f1, d0, d1, d2, d3] = maps.apply(&f0, w0[2]);
-        let y1 = y0 + dy;
+        let [dy, e5, e3, h_f1, d0, d1, d2, d3] = maps.apply(&f0, e0);
+        // The map covers the rung's length `h`, the step `t1 - t0`, which
+        // differs by the rounding of `t0 + h`; left alone, that would shift
+        // the solution against the drive by up to an ulp of `t` a step, a
+        // drift (seen: 1.4e-15 m/s a step in `w`, late on a 0.8 ms piece,
+        // and a slip's end 3.4e-12 s early, `tests/exact.rs`).
+        // The end's derivative makes up the difference, to its square.
+        let y1 = y0 + dy + h_f1 * ((t1 - t0 - h) / h);
         let err = error_norm(tol, &e5, &e3, y0, &y1);
         if !meets_tolerance(err) {
             return Some(StepOutcome::Rejected {
