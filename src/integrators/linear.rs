@@ -58,18 +58,19 @@ impl<const N: usize> LinearForm<N> {
         self.a * y + self.f * SVector::<f64, 3>::from(*w)
     }
 
-    /// Whether `other` has the same step maps (all but `gamma` equal, bit
-    /// for bit; NaN never equals, so a broken form is never shared).
+    /// Whether `other` has the same step maps: `A`, the ramp's and the
+    /// transient's columns of `F` and `tau` equal, bit for bit (NaN never
+    /// is, so a broken form is never shared). The constant column of `F`
+    /// (friction, load, weight) and `gamma` enter a step through `f0` and
+    /// `e0` only, so a slip's two directions share their maps.
     fn same_maps(&self, other: &Self) -> bool {
-        // The drive columns first: they tell most forms apart (the modes'
-        // friction, the pieces' drives).
         let same = |x: &[f64], y: &[f64]| {
             x.iter()
                 .zip(y)
                 .all(|(a, b)| a.to_bits() == b.to_bits() && !a.is_nan())
         };
         same(&[self.inv_tau], &[other.inv_tau])
-            && same(self.f.as_slice(), other.f.as_slice())
+            && same(&self.f.as_slice()[N..], &other.f.as_slice()[N..])
             && same(self.a.as_slice(), other.a.as_slice())
     }
 }
