@@ -10,6 +10,11 @@
 //! cubic Hermite interpolant of the step, with the quintic through the
 //! previous step's start as its error estimate.
 //!
+//! A system with a linear form ([`OdeSystem::linear`]) is stepped by
+//! precomputed maps ([`super::linear`]) wherever the step's length is a rung
+//! of the ladder: `StepMaps` holds one step of one length on one form, and
+//! a step is then `f0` and one product, its dense output complete.
+//!
 //! Coefficients: transcribed from E. Hairer's `dop853.f` (subroutine
 //! `DP86CO`, version of April 25, 1996 with the corrections of March 4,
 //! 2002), checked digit by digit against SciPy's

@@ -3,13 +3,17 @@
 //! Every mode of both models is a linear ODE with drive terms,
 //! `y' = A y + F w(s)`, `w(s) = (1, s, gamma exp(-s/tau))` (MODEL.md's
 //! pieces; [`crate::exact::drive_terms`]). One Runge-Kutta step of such a
-//! system, of a given length `h`, is a linear map of `(y0, w(s0))`: the
-//! stages are linear combinations of `y0` and of the drive terms at the
-//! stage times, and `w(s0 + u) = Phi(u) w(s0)` with
-//! `Phi(u) w = (w1, w2 + u w1, w3 exp(-u/tau))`. So the map of a step
-//! length, once built (by running the method's stages on the basis
-//! vectors), gives every later step of that length as a matrix product, to
-//! rounding the same result as evaluating the stages.
+//! system, of a given length `h`, is a linear map of its start. It is taken
+//! in residual form: with `w(s0 + u) - w(s0) = (0, u, e0 (exp(-u/tau) - 1))`,
+//! `e0 = w3(s0)`, every stage is
+//! `k_i = f0 + A (Y_i - y0) + F (w(s0 + c_i h) - w(s0))`, so the step is a
+//! linear map of the start's derivative `f0 = A y0 + F w(s0)`, of the ramp
+//! (a constant) and of `e0`. Its columns are the stages run from rest under
+//! a unit `f0`, the ramp and the transient ([`drive_change`]). Once built, a
+//! map gives every later step of that length as a matrix product, to
+//! rounding the same result as evaluating the stages; and a state at rest
+//! (`f0 = 0`) stays at rest, as it does under the stages (the same map
+//! applied to `(y0, w0)` separately would cancel large terms instead).
 //!
 //! For the maps to be reused, step lengths are drawn from a ladder,
 //! [`LADDER_PER_OCTAVE`] rungs per octave ([`Ladder`]). This is a choice
