@@ -199,6 +199,29 @@ fn guard_value<M: HybridModel<N>, const N: usize>(
     }
 }
 
+/// The values of every guard of `mode` at `(s, y)`, in [`Guard::of_mode`]'s
+/// order (a slip's one guard first): bit for bit [`guard_value`]'s, but a
+/// stick's two static limits share one evaluation of the force.
+#[inline]
+fn guard_values<M: HybridModel<N>, const N: usize>(
+    model: &M,
+    mode: Mode,
+    piece: &Piece,
+    s: f64,
+    y: &SVector<f64, N>,
+) -> [f64; 2] {
+    let guards = Guard::of_mode(mode);
+    if mode != Mode::Stick {
+        return [guard_value(model, guards[0], mode, piece, s, y), f64::NAN];
+    }
+    let force = model.nonfriction_force(mode, piece, s, y);
+    let value = |guard: Guard| match guard {
+        Guard::StaticLimit(dir) => model.friction().static_limit(dir) - dir.sign() * force,
+        other => guard_value(model, other, mode, piece, s, y),
+    };
+    [value(guards[0]), value(guards[1])]
+}
+
 /// Where a mode goes with the slider at rest at local time `s`: Eq. 13 decides.
 fn mode_at_rest<M: HybridModel<N>, const N: usize>(
     model: &M,
@@ -569,12 +592,18 @@ where
         let mut y = model.coords(mode, piece, s, &state);
         let mut mode_start = s;
         let mut tol = self.tolerance(mode);
-        let linear_form = |mode| {
-            if self.config.step_maps {
-                model.linear_form(mode, piece)
-            } else {
-                None
-            }
+        // Each mode's linear form on this piece, formed on its first start
+        // (a piece sees some 50 mode starts, three modes).
+        let mut forms: [Option<Option<LinearForm<N>>>; 3] = [None; 3];
+        let step_maps = self.config.step_maps;
+        let mut linear_form = |mode: Mode| {
+            *forms[mode as usize].get_or_insert_with(|| {
+                if step_maps {
+                    model.linear_form(mode, piece)
+                } else {
+                    None
+                }
+            })
         };
         let mut form = linear_form(mode);
         self.stepper.reset();
@@ -742,9 +771,9 @@ where
         if history[0][1].0 != t0 || t0 == mode_start {
             margins = [0.0; 2];
             let y0 = self.stepper.dense(t0);
-            for (k, &guard) in guards.iter().enumerate() {
+            let values = guard_values(self.model, mode, piece, t0, &y0);
+            for (k, &g0) in values.iter().enumerate().take(guards.len()) {
                 self.stats.guard_evaluations += 1;
-                let g0 = guard_value(self.model, guard, mode, piece, t0, &y0);
                 history[k] = [(f64::NAN, f64::NAN), (t0, g0)];
             }
         }
@@ -755,9 +784,10 @@ where
                 let t = t0 + (t1 - t0) * (i as f64 / samples as f64);
                 (t, self.stepper.dense(t))
             };
+            let values = guard_values(self.model, mode, piece, t, &y);
             for (k, &guard) in guards.iter().enumerate() {
                 self.stats.guard_evaluations += 1;
-                let g = guard_value(self.model, guard, mode, piece, t, &y);
+                let g = values[k];
                 let [(ta, ga), (tb, gb)] = history[k];
                 if guard.is_triggered(g, t == mode_start) {
                     return Some((guard, tb, t));
@@ -867,13 +897,19 @@ where
                     None => return false,
                 }
             };
-            for (k, &guard) in guards.iter().enumerate() {
+            let values = match cheap {
+                None => [guard_values(model, mode, piece, t, y1), [f64::NAN; 2]],
+                Some((y, e)) => [
+                    guard_values(model, mode, piece, t, &y),
+                    guard_values(model, mode, piece, t, &(y + e)),
+                ],
+            };
+            for k in 0..guards.len() {
                 let sample = match cheap {
-                    None => (guard_value(model, guard, mode, piece, t, y1), 0.0),
-                    Some((y, e)) => {
+                    None => (values[0][k], 0.0),
+                    Some(_) => {
                         self.stats.guard_evaluations += 1;
-                        let g = guard_value(model, guard, mode, piece, t, &y);
-                        let g_better = guard_value(model, guard, mode, piece, t, &(y + e));
+                        let (g, g_better) = (values[0][k], values[1][k]);
                         let m = SCREEN_MARGIN * (g - g_better).abs();
                         // NaN is not clear.
                         if m.is_nan() {
