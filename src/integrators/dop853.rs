@@ -389,6 +389,55 @@ fn combined_error(sum5: f64, sum3: f64, n: usize) -> f64 {
     }
 }
 
+/// The square of [`combined_error`], without its root: `sum5^2 / (n (sum5 +
+/// 0.01 sum3))`, with the same zero, infinite and NaN cases. `err <= 1`
+/// exactly when this is.
+fn combined_error_squared(sum5: f64, sum3: f64, n: usize) -> f64 {
+    let denom = n as f64 * (sum5 + 0.01 * sum3);
+    if denom == 0.0 {
+        0.0
+    } else if denom.is_infinite() {
+        f64::INFINITY
+    } else {
+        sum5 * sum5 / denom
+    }
+}
+
+/// `16 log2(SAFETY)`: the controller's safety factor in rungs (the f64
+/// nearest, from a 200-bit evaluation).
+const RUNG_SAFETY: f64 = -2.432_049_495_120_799_6;
+/// `floor(16 log2(FAC_MIN))` and `floor(16 log2(FAC_MAX))`: the factor's
+/// clamps in rungs.
+const RUNG_FAC_MIN: i32 = -26;
+const RUNG_FAC_MAX: i32 = 41;
+
+/// `log2(x)` of a positive normal `x` to within 0.0014: the exponent, and a
+/// cubic (least squares on [1, 2)) in the mantissa.
+fn rough_log2(x: f64) -> f64 {
+    let bits = x.to_bits();
+    let e = ((bits >> 52) & 0x7ff) as i64 - 1023;
+    let f = f64::from_bits((bits & ((1 << 52) - 1)) | (1023 << 52)) - 1.0;
+    e as f64
+        + f * (1.423_490_241_072_171_3
+            + f * (-0.587_753_466_195_648_6 + f * 0.165_576_077_560_078_2))
+}
+
+/// Hairer's step factor `SAFETY err^(-1/8)`, clamped to `[FAC_MIN,
+/// FAC_MAX]`, as a whole number of rungs rounded down, from `err^2`:
+/// `floor(16 log2(SAFETY) - log2(err^2))`. For a step on the ladder this
+/// is the rung of Hairer's proposal (to a rung where it falls within 0.0014
+/// of a rung's edge), without the three roots and the search.
+fn rung_offset(err2: f64) -> i32 {
+    if err2.is_nan() || err2 == f64::INFINITY {
+        return RUNG_FAC_MIN;
+    }
+    if !err2.is_normal() {
+        // Zero or subnormal: as small an error as can be.
+        return RUNG_FAC_MAX;
+    }
+    ((RUNG_SAFETY - rough_log2(err2)).floor() as i32).clamp(RUNG_FAC_MIN, RUNG_FAC_MAX)
+}
+
 /// Whether a step with the combined error `err` is accepted (NaN never is).
 #[inline]
 fn meets_tolerance(err: f64) -> bool {
@@ -739,13 +788,27 @@ impl<const N: usize> Dop853<N> {
         // and a slip's end 3.4e-12 s early, `tests/exact.rs`).
         // The end's derivative makes up the difference, to its square.
         let y1 = y0 + dy + h_f1 * ((t1 - t0 - h) / h);
-        let err = error_norm(tol, &e5, &e3, y0, &y1);
-        if !meets_tolerance(err) {
+        let (sum5, sum3) = error_sums(tol, &e5, &e3, y0, &y1);
+        let err2 = combined_error_squared(sum5, sum3, N);
+        // The next rung straight from `err^2`: no roots, no search.
+        let offset = rung_offset(err2);
+        if !meets_tolerance(err2) {
+            self.last_rejected = true;
+            let next = rung + offset;
+            self.proposed = Some((next, Ladder::length(next)));
             return Some(StepOutcome::Rejected {
-                h_next: self.rejected_step(err, h, true),
+                h_next: Ladder::length(next),
             });
         }
-        let h_next = self.accepted_step(err, h, true);
+        let next = rung
+            + if self.last_rejected {
+                offset.min(0)
+            } else {
+                offset
+            };
+        self.last_rejected = false;
+        let h_next = Ladder::length(next);
+        self.proposed = Some((next, h_next));
         self.accept(t0, y0, t1, &y1, f0, h_f1, false);
         self.rcont[4..].copy_from_slice(&[d0, d1, d2, d3]);
         // An evaluated step after this one takes its first stage afresh.
@@ -867,10 +930,15 @@ impl<const N: usize> Integrator<N> for Dop853<N> {
             "DOP853: dense output used before complete_dense"
         );
         let s = (t - self.t0) / self.h;
-        let s1 = 1.0 - s;
+        let p = s * (1.0 - s);
         let [r1, r2, r3, r4, r5, r6, r7, r8] = &self.rcont;
-        let tail = r5 + (r6 + (r7 + r8 * s) * s1) * s;
-        r1 + (r2 + (r3 + (r4 + tail * s1) * s) * s1) * s
+        // Hairer's nested form `r1 + s (r2 + s1 (r3 + s (r4 + s1 (r5 + ...))))`
+        // (`s1 = 1 - s`) regrouped in powers of `p = s s1` (Estrin's scheme):
+        // the four pairs are independent, so the chain of dependent
+        // multiply-adds is three long instead of seven. Still `r1` at `s = 0`
+        // and `r1 + r2` at `s = 1`.
+        let (a0, a1, a2, a3) = (r1 + r2 * s, r3 + r4 * s, r5 + r6 * s, r7 + r8 * s);
+        (a0 + a1 * p) + (a2 + a3 * p) * (p * p)
     }
 
     fn rhs_evaluations(&self) -> u64 {
@@ -1100,6 +1168,36 @@ mod tests {
         let none = SVector::<f64, 3>::zeros();
         assert_eq!(error_sums(&zero, &none, &none, &y0, &y1), (0.0, 0.0));
         assert_eq!(error_sums(&zero, &e5, &none, &y0, &y1).0, f64::INFINITY);
+    }
+
+    #[test]
+    fn rung_constants_and_offsets() {
+        assert!((RUNG_SAFETY - 16.0 * SAFETY.log2()).abs() <= 4.0 * f64::EPSILON);
+        assert_eq!(RUNG_FAC_MIN, (16.0 * FAC_MIN.log2()).floor() as i32);
+        assert_eq!(RUNG_FAC_MAX, (16.0 * FAC_MAX.log2()).floor() as i32);
+        // rough_log2 against log2 over many binades.
+        let mut x = 1e-300;
+        while x < 1e300 {
+            assert!((rough_log2(x) - x.log2()).abs() < 0.0014, "{x}");
+            x *= 1.37;
+        }
+        // The offset is the rung of Hairer's factor, away from rung edges.
+        for err in [1e-9f64, 3.7e-4, 0.02, 0.5, 0.999, 1.0, 1.7, 40.0] {
+            let exact = 16.0 * (SAFETY * err.powf(-0.125)).clamp(FAC_MIN, FAC_MAX).log2();
+            let offset = rung_offset(err * err);
+            assert!(
+                offset == exact.floor() as i32 || (exact - exact.round()).abs() < 0.01,
+                "err {err}: {offset} vs {exact}"
+            );
+        }
+        assert_eq!(rung_offset(0.0), RUNG_FAC_MAX);
+        assert_eq!(rung_offset(f64::INFINITY), RUNG_FAC_MIN);
+        assert_eq!(rung_offset(f64::NAN), RUNG_FAC_MIN);
+        // The squared norm accepts exactly what the norm does.
+        for (s5, s3) in [(0.0, 0.0), (1.0, 3.0), (4.0, 1e-3), (f64::INFINITY, 1.0)] {
+            let (e, e2) = (combined_error(s5, s3, 4), combined_error_squared(s5, s3, 4));
+            assert_eq!(meets_tolerance(e), meets_tolerance(e2), "{s5} {s3}");
+        }
     }
 
     #[test]
