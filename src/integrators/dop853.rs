@@ -435,7 +435,12 @@ fn rung_offset(err2: f64) -> i32 {
         // Zero or subnormal: as small an error as can be.
         return RUNG_FAC_MAX;
     }
-    ((RUNG_SAFETY - rough_log2(err2)).floor() as i32).clamp(RUNG_FAC_MIN, RUNG_FAC_MAX)
+    // Clamped first, so the cast is exact; `floor` by hand, as without
+    // SSE4.1 it is a library call on every step.
+    let x =
+        (RUNG_SAFETY - rough_log2(err2)).clamp(f64::from(RUNG_FAC_MIN), f64::from(RUNG_FAC_MAX));
+    let t = x as i32;
+    if f64::from(t) > x { t - 1 } else { t }
 }
 
 /// Whether a step with the combined error `err` is accepted (NaN never is).
