@@ -239,14 +239,27 @@ proptest! {
     }
 }
 
+/// Events of `s` against the exact engine's: same kinds and modes, times
+/// within `dt`.
+fn assert_events_match(s: &Scenario, dt: f64) {
+    let (a, e) = (run(s), exact(s));
+    assert_eq!(a.events.len(), e.events.len());
+    for (x, y) in a.events.iter().zip(&e.events) {
+        assert_eq!((x.kind, x.mode), (y.kind, y.mode));
+        assert!((x.t - y.t).abs() <= dt, "{} vs {}", x.t, y.t);
+    }
+}
+
 #[test]
 fn a_long_ramp_with_supports_matches_exact() {
-    // Soak seed 11 of `compliant_adaptive_matches_exact`: elastic damping,
-    // supports, a backward sawtooth whose ramp lasts 0.83 ms, and a 0.68 ms
-    // slip that comes slowly to rest. DOP853's mapped steps had stepped
-    // each rung's length while the clock advanced by the rounded
-    // `s + h`, and the slip ended 3.4e-12 s early (the bound is 1e-12 s);
-    // the evaluated stages were 5e-17 s off.
+    // Soak seed 11 of `compliant_adaptive_matches_exact` (3,000 cases):
+    // elastic damping, supports, a backward sawtooth whose ramp lasts
+    // 0.83 ms, and a 0.68 ms slip that comes slowly to rest. Stepped by
+    // maps at this rtol, each mapped step had covered its rung's length
+    // while the clock advanced by the rounded `s + h` (since corrected; see
+    // `tests/step_maps.rs`), and the slip ended 3.4e-12 s early; the
+    // evaluated stages, which an rtol below `MAPPED_MIN_RTOL` now gets,
+    // are within 3e-14 s.
     let mut s = Scenario::table1();
     s.model = ModelKind::Compliant;
     s.masses.m1 = 0.0038627040784993487;
@@ -271,12 +284,42 @@ fn a_long_ramp_with_supports_matches_exact() {
     s.drive.rise_fraction = 0.16822548738765286;
     s.drive.cycles = 2;
     s.solver.rtol = 1e-14;
-    let (a, e) = (run(&s), exact(&s));
-    assert_eq!(a.events.len(), e.events.len());
-    for (x, y) in a.events.iter().zip(&e.events) {
-        assert_eq!((x.kind, x.mode), (y.kind, y.mode));
-        assert!((x.t - y.t).abs() <= 1e-12, "{} vs {}", x.t, y.t);
-    }
+    assert_events_match(&s, 1e-12);
+}
+
+#[test]
+fn reference_tolerances_are_not_stepped_by_maps() {
+    // Soak seed 11 of `compliant_adaptive_matches_exact` (4,000 cases): a
+    // 0.69 ms slip that comes slowly to rest, at rtol 1e-14. By maps, whose
+    // rounding repeats at every step that reuses them, it ended 1.6e-12 s
+    // late (3.8e-15 s with the maps' rounding merely perturbed: the event
+    // is ill-conditioned); the evaluated stages give 3e-14 s. Below
+    // `MAPPED_MIN_RTOL` the stages are evaluated.
+    const { assert!(1e-14 < stickslip::integrators::MAPPED_MIN_RTOL) };
+    let mut s = Scenario::table1();
+    s.model = ModelKind::Compliant;
+    s.masses.m1 = 0.002758941913237618;
+    s.masses.m2 = 0.0029382400191158395;
+    s.piezo.stiffness = 108661606.32831451;
+    s.piezo.damping = 149.3735301619276;
+    s.piezo.damping_form = DampingForm::Elastic;
+    s.friction.mu_static = 0.36234878572276674;
+    s.friction.mu_kinetic = 0.2616867825988945;
+    s.friction.mu_static_backward = Some(0.3341958923167139);
+    s.friction.mu_kinetic_backward = Some(0.3341958923167139);
+    s.environment.incline = 0.0989783809162751;
+    s.environment.load = -0.0008889494431508767;
+    s.supports = stickslip::scenario::Supports {
+        k1: 3756.075913903594,
+        c1: 0.016065514918805587,
+        k3: 24.743870334054915,
+        c3: 0.013304877727160087,
+    };
+    s.drive.amplitude = 118.27847662471991;
+    s.drive.rise_fraction = 0.22296268008918244;
+    s.drive.cycles = 2;
+    s.solver.rtol = 1e-14;
+    assert_events_match(&s, 1e-12);
 }
 
 #[test]

@@ -6,7 +6,7 @@ mod dop853;
 mod dopri5;
 mod linear;
 
-pub use dop853::Dop853;
+pub use dop853::{Dop853, MAPPED_MIN_RTOL};
 pub use dopri5::Dopri5;
 pub use linear::{LADDER_PER_OCTAVE, Ladder, LinearForm, StepMapCache, drive_change};
 
