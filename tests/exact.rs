@@ -223,6 +223,21 @@ proptest! {
     /// Compliant devices, both damping forms, with supports, load and
     /// direction-dependent friction in some cases: the same, the stack's
     /// ringing included.
+    /// The same devices at rtol 1e-12, the tightest at which DOP853 steps
+    /// by maps (`MAPPED_MIN_RTOL`; at 1e-14 above it evaluates its stages):
+    /// the exact engine's events at times within 1e-11 s, five times the
+    /// worst error DOP853 showed at this tolerance with evaluated stages
+    /// (2.1e-12 s, a force rising slowly through Fs, one device in 400).
+    #[test]
+    fn compliant_mapped_matches_exact(s in compliant_device()) {
+        let mut s = s;
+        s.solver.rtol = stickslip::integrators::MAPPED_MIN_RTOL;
+        let (a, e) = (run(&s), exact(&s));
+        prop_assume!(!has_touch(&e.events, 1e-3 * 1e-3));
+        let stroke = s.gain() * s.drive.amplitude;
+        assert_same_events(&a.events, &e.events, 1e-11, 1e-8 * stroke)?;
+    }
+
     #[test]
     fn compliant_adaptive_matches_exact(s in compliant_device()) {
         let (a, e) = (run(&s), exact(&s));
