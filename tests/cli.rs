@@ -497,10 +497,10 @@ fn runs_are_deterministic() {
 #[test]
 fn step_maps_off_evaluates_every_stage_and_agrees() {
     // `solver.step_maps = false` makes DOP853 evaluate its stages as for a
-    // non-linear model. Both are DOP853 at rtol 1e-12; each lies within
-    // 4e-14 s of the exact engine's event times on compliant Table 1
-    // (measured over 200 cycles), so they must agree to 2e-13 s, event
-    // for event.
+    // non-linear model. Both are DOP853 at rtol 1e-11 (the tightest at
+    // which it steps by maps); over 200 cycles of compliant Table 1 they
+    // lie within 1.1e-13 s (maps) and 8e-14 s (stages) of the exact
+    // engine's event times, so they must agree to 4e-13 s, event for event.
     let args = |maps: &'static str| {
         [
             "run",
@@ -510,7 +510,7 @@ fn step_maps_off_evaluates_every_stage_and_agrees() {
             "--set",
             "drive.cycles=3",
             "--set",
-            "solver.rtol=1e-12",
+            "solver.rtol=1e-11",
             "--set",
             maps,
         ]
@@ -525,7 +525,7 @@ fn step_maps_off_evaluates_every_stage_and_agrees() {
     assert_eq!(em.len(), ee.len());
     for (a, b) in em.iter().zip(ee) {
         assert_eq!(a["kind"], b["kind"]);
-        assert!((f(&a["t"]) - f(&b["t"])).abs() <= 2e-13, "{a} vs {b}");
+        assert!((f(&a["t"]) - f(&b["t"])).abs() <= 4e-13, "{a} vs {b}");
     }
     // Evaluated, every attempted step costs at least DOP853's 11 new stages;
     // mapped, one derivative a step besides building the maps (16 stages

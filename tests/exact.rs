@@ -223,21 +223,6 @@ proptest! {
     /// Compliant devices, both damping forms, with supports, load and
     /// direction-dependent friction in some cases: the same, the stack's
     /// ringing included.
-    /// The same devices at rtol 1e-12, the tightest at which DOP853 steps
-    /// by maps (`MAPPED_MIN_RTOL`; at 1e-14 above it evaluates its stages):
-    /// the exact engine's events at times within 1e-11 s, five times the
-    /// worst error DOP853 showed at this tolerance with evaluated stages
-    /// (2.1e-12 s, a force rising slowly through Fs, one device in 400).
-    #[test]
-    fn compliant_mapped_matches_exact(s in compliant_device()) {
-        let mut s = s;
-        s.solver.rtol = stickslip::integrators::MAPPED_MIN_RTOL;
-        let (a, e) = (run(&s), exact(&s));
-        prop_assume!(!has_touch(&e.events, 1e-3 * 1e-3));
-        let stroke = s.gain() * s.drive.amplitude;
-        assert_same_events(&a.events, &e.events, 1e-11, 1e-8 * stroke)?;
-    }
-
     #[test]
     fn compliant_adaptive_matches_exact(s in compliant_device()) {
         let (a, e) = (run(&s), exact(&s));
@@ -335,6 +320,33 @@ fn reference_tolerances_are_not_stepped_by_maps() {
     s.drive.cycles = 2;
     s.solver.rtol = 1e-14;
     assert_events_match(&s, 1e-12);
+
+    // Soak seed 11 of `compliant_mapped_matches_exact` (4,000 cases, then
+    // at rtol 1e-12): the same kind of slow come-to-rest ended 1.6e-10 s
+    // early by maps, within 1e-14 s by the stages (1.1e-12 and 1.9e-14 s by
+    // maps at rtol 1e-10 and 1e-11).
+    const { assert!(1e-12 < stickslip::integrators::MAPPED_MIN_RTOL) };
+    let mut s = Scenario::table1();
+    s.model = ModelKind::Compliant;
+    s.masses.m1 = 0.006454191983990466;
+    s.masses.m2 = 0.004831121083903764;
+    s.piezo.stiffness = 232028759.17967188;
+    s.piezo.damping = 244.50891331570836;
+    s.piezo.damping_form = DampingForm::Elastic;
+    s.friction.mu_static = 0.38800326300469523;
+    s.friction.mu_kinetic = 0.3570396991988508;
+    s.environment.incline = 0.03361354617080166;
+    s.supports = stickslip::scenario::Supports {
+        k1: 5653.370420079533,
+        c1: 0.6711828051549671,
+        k3: 19.476386757970342,
+        c3: 0.2960282519563629,
+    };
+    s.drive.amplitude = 79.61726819005648;
+    s.drive.rise_fraction = 0.13108556082900885;
+    s.drive.cycles = 2;
+    s.solver.rtol = 1e-12;
+    assert_events_match(&s, 1e-11);
 }
 
 #[test]

@@ -279,7 +279,7 @@ fn drive_columns_integrate_a_ramp_and_a_transient() {
         form,
     );
     let tol = Tolerance {
-        rtol: 1e-12,
+        rtol: 1e-11,
         atol: Vector2::repeat(1e-20),
     };
     let (k, h) = Ladder::floor(0.1 * tau).unwrap();
@@ -297,9 +297,9 @@ fn drive_columns_integrate_a_ramp_and_a_transient() {
     let ramp = s * s / 2.0;
     let transient = gamma * tau * -(-s / tau).exp_m1();
     assert!((y[0] - ramp).abs() <= 1e-13 * ramp, "{} vs {ramp}", y[0]);
-    // 200 steps each within 1e-12 of the transient's scale.
+    // 200 steps each within the tolerance (1e-11) of the transient's scale.
     assert!(
-        (y[1] - transient).abs() <= 200.0 * 1e-12 * transient.abs(),
+        (y[1] - transient).abs() <= 200.0 * 1e-11 * transient.abs(),
         "{} vs {transient}",
         y[1]
     );

@@ -526,11 +526,15 @@ fn dense_stages<S: OdeSystem<N>, const N: usize>(
 /// The tightest `rtol` at which steps are taken by maps. A map's rounding
 /// (some tens of ulps of each increment: DOP853's weights cancel) is the
 /// same at every step that reuses it, so it adds up coherently over a run
-/// instead of averaging out; below 1e-12 it is no longer small against the
-/// tolerance, and the stages are evaluated (seen at rtol 1e-14: a slow
-/// come-to-rest after a 0.69 ms slip 1.6e-12 s late by maps, 3e-14 s by
-/// the stages, against the exact engine; `tests/exact.rs`).
-pub const MAPPED_MIN_RTOL: f64 = 1e-12;
+/// instead of averaging out. Where an event is ill-conditioned (a slow
+/// come-to-rest after a long slip, whose time is the velocity's error over
+/// a small deceleration), that can decide it: soak devices ended such a
+/// slip 1.6e-10 s late at rtol 1e-12 and 1.6e-12 s late at 1e-14 by maps,
+/// within 1e-14 and 3e-14 s by the stages (`tests/exact.rs`). Reference
+/// tolerances, 1e-12 and below, therefore evaluate the stages; at 1e-11 and
+/// looser the truncation error dominates (random devices at rtol 1e-10:
+/// worst event 1.4e-12 s off by maps, 2.6e-12 s by the stages).
+pub const MAPPED_MIN_RTOL: f64 = 1e-11;
 
 /// The linear form to step `sys` by maps with, at `tol`.
 fn mapped_form<'a, S: OdeSystem<N>, const N: usize>(
