@@ -269,6 +269,59 @@ fn dip_may_trigger((ta, ga): (f64, f64), (tb, gb): (f64, f64), (tc, gc): (f64, f
     bottom <= 0.5 * gb || gb <= (ga - gb).max(gc - gb)
 }
 
+/// A golden-section search for the lowest value of a function on an
+/// interval: the bracket `[lo, hi]` and its two inner points with their
+/// values. The dip search and the peak search both narrow it.
+struct GoldenSection {
+    lo: f64,
+    hi: f64,
+    x1: f64,
+    f1: f64,
+    x2: f64,
+    f2: f64,
+}
+
+impl GoldenSection {
+    const INV_PHI: f64 = 0.618_033_988_749_894_8;
+
+    /// The search on `[a, b]`, with `f` evaluated at its two inner points.
+    fn new(a: f64, b: f64, f: impl Fn(f64) -> f64) -> Self {
+        let x1 = b - Self::INV_PHI * (b - a);
+        let x2 = a + Self::INV_PHI * (b - a);
+        Self {
+            lo: a,
+            hi: b,
+            x1,
+            f1: f(x1),
+            x2,
+            f2: f(x2),
+        }
+    }
+
+    /// Drops the side of the higher inner point, one new evaluation of `f`
+    /// (NaN drops the left side).
+    fn narrow(&mut self, f: impl Fn(f64) -> f64) {
+        if self.f1 < self.f2 {
+            (self.hi, self.x2, self.f2) = (self.x2, self.x1, self.f1);
+            self.x1 = self.hi - Self::INV_PHI * (self.hi - self.lo);
+            self.f1 = f(self.x1);
+        } else {
+            (self.lo, self.x1, self.f1) = (self.x1, self.x2, self.f2);
+            self.x2 = self.lo + Self::INV_PHI * (self.hi - self.lo);
+            self.f2 = f(self.x2);
+        }
+    }
+
+    /// The lower inner point and its value (the right one on a tie).
+    fn lowest(&self) -> (f64, f64) {
+        if self.f1 < self.f2 {
+            (self.x1, self.f1)
+        } else {
+            (self.x2, self.f2)
+        }
+    }
+}
+
 /// Runs the hybrid system over the whole drive.
 pub fn simulate<M, I, O, const N: usize>(
     model: &M,
@@ -966,34 +1019,20 @@ where
         b: f64,
         mode_start: f64,
     ) -> Option<f64> {
-        const INV_PHI: f64 = 0.618_033_988_749_894_8;
         let (model, stepper) = (self.model, &*self.stepper);
         let g = |t: f64| guard_value(model, guard, mode, piece, t, &stepper.dense(t));
-        let (mut lo, mut hi) = (a, b);
-        let mut x1 = hi - INV_PHI * (hi - lo);
-        let mut x2 = lo + INV_PHI * (hi - lo);
-        let (mut g1, mut g2) = (g(x1), g(x2));
+        let mut search = GoldenSection::new(a, b, g);
         let mut evaluations = 2;
         for _ in 0..60 {
-            if guard.is_triggered(g1, x1 == mode_start) {
-                self.stats.guard_evaluations += evaluations;
-                return Some(x1);
+            for (x, gx) in [(search.x1, search.f1), (search.x2, search.f2)] {
+                if guard.is_triggered(gx, x == mode_start) {
+                    self.stats.guard_evaluations += evaluations;
+                    return Some(x);
+                }
             }
-            if guard.is_triggered(g2, x2 == mode_start) {
-                self.stats.guard_evaluations += evaluations;
-                return Some(x2);
-            }
-            if g1 < g2 {
-                (hi, x2, g2) = (x2, x1, g1);
-                x1 = hi - INV_PHI * (hi - lo);
-                g1 = g(x1);
-            } else {
-                (lo, x1, g1) = (x1, x2, g2);
-                x2 = lo + INV_PHI * (hi - lo);
-                g2 = g(x2);
-            }
+            search.narrow(g);
             evaluations += 1;
-            if hi - lo <= 4.0 * f64::EPSILON * piece.absolute_time(hi).abs() {
+            if search.hi - search.lo <= 4.0 * f64::EPSILON * piece.absolute_time(search.hi).abs() {
                 break;
             }
         }
@@ -1008,29 +1047,20 @@ where
     /// samples a guard is taken to rise at most once before it falls (the
     /// sampling's own premise), so it is not triggered before its peak.
     fn guard_peak(&mut self, piece: &Piece, mode: Mode, guard: Guard, a: f64, b: f64) -> f64 {
-        const INV_PHI: f64 = 0.618_033_988_749_894_8;
         let (model, stepper) = (self.model, &*self.stepper);
         let g = |t: f64| guard_value(model, guard, mode, piece, t, &stepper.dense(t));
-        let (mut lo, mut hi) = (a, b);
-        let mut x1 = hi - INV_PHI * (hi - lo);
-        let mut x2 = lo + INV_PHI * (hi - lo);
-        let (mut g1, mut g2) = (g(x1), g(x2));
+        // The highest value of g is the lowest of -g.
+        let minus_g = |t: f64| -g(t);
+        let mut search = GoldenSection::new(a, b, minus_g);
         let mut evaluations = 2;
-        while hi - lo > 1e-3 * (b - a) {
-            if g1 > g2 {
-                (hi, x2, g2) = (x2, x1, g1);
-                x1 = hi - INV_PHI * (hi - lo);
-                g1 = g(x1);
-            } else {
-                (lo, x1, g1) = (x1, x2, g2);
-                x2 = lo + INV_PHI * (hi - lo);
-                g2 = g(x2);
-            }
+        while search.hi - search.lo > 1e-3 * (b - a) {
+            search.narrow(minus_g);
             evaluations += 1;
         }
         let start = g(a);
         self.stats.guard_evaluations += evaluations + 1;
-        let (peak, value) = if g1 > g2 { (x1, g1) } else { (x2, g2) };
+        let (peak, value) = search.lowest();
+        let value = -value;
         if peak > a && !guard.is_triggered(value, false) && value > start {
             peak
         } else {
