@@ -316,6 +316,45 @@ fn check_dense_order<I: Integrator<2>>(new: impl Fn() -> I) {
     }
 }
 
+/// The dense output along a functional (`dense_along`, which the engine
+/// samples guards by) is the functional of the dense output, on fixed steps
+/// of the oscillator: the same polynomial regrouped, so within 8 ulps of
+/// the functional's terms.
+fn check_dense_along<I: Integrator<2>>(new: impl Fn() -> I) {
+    let (w, t_end) = (2.0, 3.0);
+    let sys = oscillator(w);
+    let functionals = [V::new(1.0, 0.0), V::new(0.0, 1.0), V::new(3.0, -0.25)];
+    let mut checked = 0;
+    fixed_steps(
+        &mut new(),
+        &sys,
+        0.0,
+        V::new(1.0, 0.3),
+        t_end,
+        12,
+        |integ, ta, ya, tb, _| {
+            for c in &functionals {
+                let along = integ.dense_along(c);
+                for theta in THETAS {
+                    let t = ta + theta * (tb - ta);
+                    let want = c.dot(&integ.dense(t));
+                    let scale = c
+                        .abs()
+                        .dot(&integ.dense(t).abs())
+                        .max(c.abs().dot(&ya.abs()));
+                    let got = along.eval(t);
+                    assert!(
+                        (got - want).abs() <= 8.0 * f64::EPSILON * scale,
+                        "c {c:?} at t = {t}: {got} vs {want}"
+                    );
+                    checked += 1;
+                }
+            }
+        },
+    );
+    assert!(checked > 100);
+}
+
 /// Adaptive runs on the oscillator (w = 3, y(0) = (1, 0.5), T = 5): after each
 /// accepted step the dense output at interior points, against the exact local
 /// flow from the step's start, is within 10 of the step's tolerance in the
@@ -864,6 +903,10 @@ macro_rules! conformance {
             #[test]
             fn dense_order() {
                 check_dense_order($new);
+            }
+            #[test]
+            fn dense_along() {
+                check_dense_along($new);
             }
             #[test]
             fn dense_within_tolerance() {

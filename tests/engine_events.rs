@@ -7,7 +7,7 @@ use nalgebra::{SVector, Vector2};
 use stickslip::SimError;
 use stickslip::drive::{Drive, Jump, Piece};
 use stickslip::engine::{EngineConfig, NoTrajectory, RunOutput, simulate};
-use stickslip::events::EventKind;
+use stickslip::events::{EventKind, Guard, GuardForm};
 use stickslip::friction::Friction;
 use stickslip::integrators::Dopri5;
 use stickslip::model::{HybridModel, Mode, PhysState};
@@ -74,6 +74,16 @@ impl HybridModel<2> for Toy {
     }
     fn error_scale(&self, _: Mode) -> SVector<f64, 2> {
         Vector2::new(1.0, 1.0)
+    }
+    // A slip's guard is `s v2`; a stick's force does not depend on the
+    // state, and is no sum of drive terms: the engine asks for it.
+    fn guard_form(&self, mode: Mode, _: &Piece, _: Guard) -> GuardForm<2> {
+        GuardForm {
+            state: mode
+                .direction()
+                .map_or(Vector2::zeros(), |d| Vector2::new(0.0, d.sign())),
+            drive: None,
+        }
     }
 }
 

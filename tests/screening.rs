@@ -15,7 +15,9 @@ use nalgebra::SVector;
 
 use stickslip::drive::Drive;
 use stickslip::engine::{EngineConfig, NoTrajectory, RunOutput, simulate};
-use stickslip::integrators::{Dop853, Integrator, OdeSystem, StepOutcome, Tolerance};
+use stickslip::integrators::{
+    DenseProjection, Dop853, Integrator, OdeSystem, StepOutcome, Tolerance,
+};
 use stickslip::model::{Compliant, HybridModel, Rigid};
 use stickslip::scenario::{ModelKind, Shape};
 use stickslip::{Scenario, SimError};
@@ -55,6 +57,9 @@ impl<const N: usize> Integrator<N> for Unscreened<N> {
     }
     fn dense(&self, t: f64) -> SVector<f64, N> {
         self.0.dense(t)
+    }
+    fn dense_along(&self, c: &SVector<f64, N>) -> DenseProjection {
+        self.0.dense_along(c)
     }
     fn rhs_evaluations(&self) -> u64 {
         self.0.rhs_evaluations()

@@ -199,7 +199,8 @@ impl Piece {
 
 /// From this `x = s/tau` on, `1 - exp(-x)` is exactly 1 in f64:
 /// `exp(-38) = 3.1e-17` is well below `2^-54 = 5.6e-17`, half an ulp under 1.
-const SATURATED_X: f64 = 38.0;
+/// Every form of the drive drops its transient from here on.
+pub const SATURATED_X: f64 = 38.0;
 
 /// `x - (1 - exp(-x))`, the lag of an RC-filtered ramp in units of `tau`,
 /// without the cancellation of the direct form for small `x`.

@@ -2,6 +2,7 @@
 //! its guards on the dense output, locate crossings, switch modes, and
 //! apply the drive's jumps at breakpoints.
 
+mod dense_guards;
 pub(crate) mod zeno;
 
 use std::time::Instant;
@@ -11,11 +12,12 @@ use serde::{Deserialize, Serialize};
 
 use crate::drive::{Drive, Piece};
 use crate::error::SimError;
-use crate::events::{Event, EventKind, Guard, locate};
+use crate::events::{Event, EventKind, Guard, GuardForm, locate};
 use crate::friction::StickTest;
 use crate::integrators::{Integrator, LinearForm, OdeSystem, StepOutcome, Tolerance};
 use crate::model::{HybridModel, Mode, PhysState};
 
+use dense_guards::DenseGuards;
 use zeno::ZenoGuard;
 
 /// Guard samples per step, besides the step's end. The samples, not the
@@ -659,6 +661,17 @@ where
             })
         };
         let mut form = linear_form(mode);
+        // And its guards' forms (a slip's one guard twice).
+        let mut guard_forms: [Option<[GuardForm<N>; 2]>; 3] = [None; 3];
+        let mut guard_form = |mode: Mode| {
+            *guard_forms[mode as usize].get_or_insert_with(|| {
+                let guards = Guard::of_mode(mode);
+                std::array::from_fn(|k| {
+                    model.guard_form(mode, piece, guards[k.min(guards.len() - 1)])
+                })
+            })
+        };
+        let mut guards = guard_form(mode);
         self.stepper.reset();
         let mut h = f64::NAN;
 
@@ -740,9 +753,11 @@ where
             let crossing = if clear {
                 None
             } else {
-                self.scan(piece, mode, mode_start, s, s1, &y1, samples)
+                let along = DenseGuards::new(model, mode, piece, &guards, &*self.stepper);
+                self.scan(piece, &along, mode_start, s, s1, &y1, samples)
+                    .map(|crossing| (crossing, along))
             };
-            let Some((guard, mut lo, hi)) = crossing else {
+            let Some(((guard, mut lo, hi), along)) = crossing else {
                 self.record_step(piece, mode, s, s1, &y1);
                 s = s1;
                 y = y1;
@@ -755,14 +770,13 @@ where
             // from that end can stop on the rounding: search from the
             // guard's peak, before which it cannot have crossed.
             if lo == mode_start {
-                lo = self.guard_peak(piece, mode, guard, lo, hi);
+                lo = self.guard_peak(&along, guard, lo, hi);
             }
             // A crossing: locate it, switch at the far side of its bracket.
             // The bracket is as wide as before the switch to local time:
             // 4 ulp of the absolute time.
             let bracket = {
-                let integrator = &*self.stepper;
-                let g = |s: f64| guard_value(model, guard, mode, piece, s, &integrator.dense(s));
+                let g = |s: f64| along.value(guard, s);
                 let width = self.event_tolerance(piece.absolute_time(hi));
                 locate(lo, hi, width, g, |s, v| {
                     guard.is_triggered(v, s == mode_start)
@@ -786,6 +800,7 @@ where
             mode_start = s;
             tol = self.tolerance(mode);
             form = linear_form(mode);
+            guards = guard_form(mode);
             self.stepper.reset();
             // The step that found the event is a fair guess for the new mode;
             // a rejection costs one step, a fresh estimate two evaluations.
@@ -809,13 +824,14 @@ where
     fn scan(
         &mut self,
         piece: &Piece,
-        mode: Mode,
+        along: &DenseGuards<'_, M, N>,
         mode_start: f64,
         t0: f64,
         t1: f64,
         y1: &SVector<f64, N>,
         samples: usize,
     ) -> Option<(Guard, f64, f64)> {
+        let mode = along.mode();
         let guards = Guard::of_mode(mode);
         // Per guard: the last two samples (time, value), oldest first; the
         // previous step's when it ended here in this mode.
@@ -823,21 +839,20 @@ where
         let mut margins = self.sample_margins;
         if history[0][1].0 != t0 || t0 == mode_start {
             margins = [0.0; 2];
-            let y0 = self.stepper.dense(t0);
-            let values = guard_values(self.model, mode, piece, t0, &y0);
+            let values = along.values(t0);
             for (k, &g0) in values.iter().enumerate().take(guards.len()) {
                 self.stats.guard_evaluations += 1;
                 history[k] = [(f64::NAN, f64::NAN), (t0, g0)];
             }
         }
         for i in 1..=samples {
-            let (t, y) = if i == samples {
-                (t1, *y1)
+            // The step's end from its solution, as the next step starts.
+            let (t, values) = if i == samples {
+                (t1, guard_values(self.model, mode, piece, t1, y1))
             } else {
                 let t = t0 + (t1 - t0) * (i as f64 / samples as f64);
-                (t, self.stepper.dense(t))
+                (t, along.values(t))
             };
-            let values = guard_values(self.model, mode, piece, t, &y);
             for (k, &guard) in guards.iter().enumerate() {
                 self.stats.guard_evaluations += 1;
                 let g = values[k];
@@ -855,7 +870,7 @@ where
                     && gb < g
                     && (may_trigger(ga)
                         || (ma > 0.0 && (may_trigger(ga - ma) || may_trigger(ga + ma))))
-                    && let Some(bottom) = self.dip_bottom(piece, mode, guard, from, t, mode_start)
+                    && let Some(bottom) = self.dip_bottom(piece, along, guard, from, t, mode_start)
                 {
                     return Some((guard, from, bottom));
                 }
@@ -875,14 +890,7 @@ where
             }
             let delta = END_SLOPE_FRACTION * (tb - ta);
             self.stats.guard_evaluations += 1;
-            let before = guard_value(
-                self.model,
-                guard,
-                mode,
-                piece,
-                tb - delta,
-                &self.stepper.dense(tb - delta),
-            );
+            let before = along.value(guard, tb - delta);
             let slope = (gb - before) / delta;
             if slope <= 0.0 {
                 continue;
@@ -891,7 +899,7 @@ where
             let beyond = (tb + (tb - ta), gb + slope * (tb - ta));
             if dip_may_trigger((ta, ga), (tb, gb), beyond)
                 && let Some(bottom) =
-                    self.dip_bottom(piece, mode, guard, ta.max(t0), tb, mode_start)
+                    self.dip_bottom(piece, along, guard, ta.max(t0), tb, mode_start)
             {
                 return Some((guard, ta.max(t0), bottom));
             }
@@ -1013,14 +1021,13 @@ where
     fn dip_bottom(
         &mut self,
         piece: &Piece,
-        mode: Mode,
+        along: &DenseGuards<'_, M, N>,
         guard: Guard,
         a: f64,
         b: f64,
         mode_start: f64,
     ) -> Option<f64> {
-        let (model, stepper) = (self.model, &*self.stepper);
-        let g = |t: f64| guard_value(model, guard, mode, piece, t, &stepper.dense(t));
+        let g = |t: f64| along.value(guard, t);
         let mut search = GoldenSection::new(a, b, g);
         let mut evaluations = 2;
         for _ in 0..60 {
@@ -1046,9 +1053,8 @@ where
     /// where no later point is higher or the highest is triggered. Between
     /// samples a guard is taken to rise at most once before it falls (the
     /// sampling's own premise), so it is not triggered before its peak.
-    fn guard_peak(&mut self, piece: &Piece, mode: Mode, guard: Guard, a: f64, b: f64) -> f64 {
-        let (model, stepper) = (self.model, &*self.stepper);
-        let g = |t: f64| guard_value(model, guard, mode, piece, t, &stepper.dense(t));
+    fn guard_peak(&mut self, along: &DenseGuards<'_, M, N>, guard: Guard, a: f64, b: f64) -> f64 {
+        let g = |t: f64| along.value(guard, t);
         // The highest value of g is the lowest of -g.
         let minus_g = |t: f64| -g(t);
         let mut search = GoldenSection::new(a, b, minus_g);

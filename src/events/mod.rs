@@ -5,8 +5,10 @@ mod locate;
 
 pub use locate::{Bracket, locate, locate_newton};
 
+use nalgebra::SVector;
 use serde::{Deserialize, Serialize};
 
+use crate::drive::SATURATED_X;
 use crate::friction::Direction;
 use crate::model::{Mode, PhysState};
 
@@ -84,6 +86,46 @@ pub enum Guard {
     /// Stick ends where the non-friction force passes the static limit in
     /// this direction: `g = Fs - s*F < 0`.
     StaticLimit(Direction),
+}
+
+/// A guard of one mode on one drive piece, which is affine in the mode's
+/// coordinates: `g(s, y) = c · y + g(s, 0)`
+/// ([`crate::model::HybridModel::guard_form`]). The adaptive engine
+/// samples `c · y` along a step as one scalar polynomial.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GuardForm<const N: usize> {
+    /// `c`, the guard's gradient in the mode's coordinates.
+    pub state: SVector<f64, N>,
+    /// The state-free part `g(s, 0)` as drive terms where it is one (both
+    /// models); `None` where only the model's guard itself gives it.
+    pub drive: Option<DriveTerms>,
+}
+
+/// A guard's state-free part as a functional of the drive terms `w(s) =
+/// (1, s, gamma e^{-s/tau})` of [`crate::integrators::LinearForm`]:
+/// `d1 + d2 s + d3 e^{-s/tau}` (`d3` includes `gamma`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DriveTerms {
+    /// `d`, its third entry times the piece's `gamma`.
+    pub d: [f64; 3],
+    /// `1/tau` of the piece.
+    pub inv_tau: f64,
+}
+
+impl DriveTerms {
+    /// The value at local time `s`. The transient is dropped past
+    /// [`SATURATED_X`], as every form of the drive drops it.
+    #[inline]
+    pub fn value(&self, s: f64) -> f64 {
+        let [d1, d2, d3] = self.d;
+        let x = s * self.inv_tau;
+        let transient = if d3 == 0.0 || x >= SATURATED_X {
+            0.0
+        } else {
+            d3 * (-x).exp()
+        };
+        d1 + d2 * s + transient
+    }
 }
 
 impl Guard {

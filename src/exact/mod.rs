@@ -17,7 +17,7 @@ use crate::drive::Piece;
 use crate::engine::zeno::ZenoGuard;
 use crate::engine::{Crossed, Engine, EngineConfig, Observer, PieceEnd, RunOutput, Stepper};
 use crate::error::SimError;
-use crate::events::{Bracket, Guard};
+use crate::events::{Bracket, DriveTerms, Guard, GuardForm};
 use crate::integrators::LinearForm;
 use crate::model::{HybridModel, Mode, PhysState};
 
@@ -393,6 +393,27 @@ where
 
     fn evaluations(&self) -> u64 {
         self.evaluations
+    }
+}
+
+/// [`guard_functional`] as a [`GuardForm`] ([`HybridModel::guard_form`]).
+pub fn guard_form<M, const N: usize, const K: usize>(
+    model: &M,
+    guard: Guard,
+    mode: Mode,
+    piece: &Piece,
+) -> GuardForm<N>
+where
+    M: LinearModel<N, K>,
+{
+    let c = guard_functional(model, guard, mode, piece);
+    let gamma = drive_terms(piece, piece.t0)[2];
+    GuardForm {
+        state: c.fixed_rows::<N>(0).into_owned(),
+        drive: Some(DriveTerms {
+            d: [c[N], c[N + 1], c[N + 2] * gamma],
+            inv_tau: piece.inv_tau,
+        }),
     }
 }
 

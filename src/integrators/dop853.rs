@@ -28,8 +28,8 @@
 use nalgebra::{SMatrix, SVector};
 
 use super::{
-    Integrator, Ladder, LinearForm, OdeSystem, StepMapCache, StepOutcome, Tolerance, drive_change,
-    starting_step,
+    DenseProjection, Integrator, Ladder, LinearForm, OdeSystem, StepMapCache, StepOutcome,
+    Tolerance, drive_change, starting_step,
 };
 
 /// Stages that produce the solution and its error estimate.
@@ -965,6 +965,14 @@ impl<const N: usize> Integrator<N> for Dop853<N> {
         // and `r1 + r2` at `s = 1`.
         let (a0, a1, a2, a3) = (r1 + r2 * s, r3 + r4 * s, r5 + r6 * s, r7 + r8 * s);
         (a0 + a1 * p) + (a2 + a3 * p) * (p * p)
+    }
+
+    fn dense_along(&self, c: &SVector<f64, N>) -> DenseProjection {
+        assert!(
+            self.dense_ready,
+            "DOP853: dense output used before complete_dense"
+        );
+        DenseProjection::of(self.t0, self.h, &self.rcont, c)
     }
 
     fn rhs_evaluations(&self) -> u64 {

@@ -7,7 +7,7 @@
 
 use nalgebra::SVector;
 
-use super::{Integrator, OdeSystem, StepOutcome, Tolerance, starting_step};
+use super::{DenseProjection, Integrator, OdeSystem, StepOutcome, Tolerance, starting_step};
 
 const C2: f64 = 1.0 / 5.0;
 const C3: f64 = 3.0 / 10.0;
@@ -201,6 +201,10 @@ impl<const N: usize> Integrator<N> for Dopri5<N> {
         let theta1 = 1.0 - theta;
         let [r1, r2, r3, r4, r5] = &self.rcont;
         r1 + (r2 + (r3 + (r4 + r5 * theta1) * theta) * theta1) * theta
+    }
+
+    fn dense_along(&self, c: &SVector<f64, N>) -> DenseProjection {
+        DenseProjection::of(self.t0, self.h, &self.rcont, c)
     }
 
     fn rhs_evaluations(&self) -> u64 {

@@ -22,6 +22,8 @@
 
 use nalgebra::{SMatrix, SVector};
 
+use crate::drive::SATURATED_X;
+
 /// `y' = A y + F w(s)` on a drive piece, `s` piece-local time, with the
 /// drive terms `w(s) = (1, s, gamma exp(-s/tau))`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -37,11 +39,6 @@ pub struct LinearForm<const N: usize> {
     /// alone share their maps.
     pub gamma: f64,
 }
-
-/// From this `x = s/tau` on, the transient term is dropped, as the models
-/// drop it ([`crate::drive::Piece::voltage_value_local`]): `exp(-38)` is
-/// below half an ulp of the charged voltage.
-const SATURATED_X: f64 = 38.0;
 
 impl<const N: usize> LinearForm<N> {
     /// The drive terms `w(s)`.

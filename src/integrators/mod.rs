@@ -2,10 +2,12 @@
 //! engine and passes the same conformance tests (`tests/conformance.rs`):
 //! Dormand-Prince 5(4) (`Dopri5`) and Dormand-Prince 8(5,3) (`Dop853`).
 
+mod dense;
 mod dop853;
 mod dopri5;
 mod linear;
 
+pub use dense::DenseProjection;
 pub use dop853::{Dop853, MAPPED_MIN_RTOL};
 pub use dopri5::Dopri5;
 pub use linear::{LADDER_PER_OCTAVE, Ladder, LinearForm, StepMapCache, drive_change};
@@ -119,6 +121,11 @@ pub trait Integrator<const N: usize> {
 
     /// The dense output of the last accepted step, at `t` inside it.
     fn dense(&self, t: f64) -> SVector<f64, N>;
+
+    /// The dense output of the last accepted step along the functional
+    /// `c`: `c · y(t)` as a scalar polynomial, equal to `c · dense(t)` to
+    /// rounding (after [`Integrator::complete_dense`], as `dense`).
+    fn dense_along(&self, c: &SVector<f64, N>) -> DenseProjection;
 
     /// Like [`Integrator::try_step`], but an accepted step may leave the
     /// stages that only its dense output needs unevaluated: call

@@ -15,7 +15,8 @@ use nalgebra::{SMatrix, SVector, Vector4};
 
 use super::{HybridModel, Mode, PhysState};
 use crate::drive::{Jump, Piece};
-use crate::exact::{LinearModel, drive_block, linear_form};
+use crate::events::{Guard, GuardForm};
+use crate::exact::{LinearModel, drive_block, guard_form, linear_form};
 use crate::friction::Friction;
 use crate::integrators::LinearForm;
 use crate::scenario::{DampingForm, Scenario};
@@ -219,6 +220,10 @@ impl HybridModel<4> for Compliant {
 
     fn linear_form(&self, mode: Mode, piece: &Piece) -> Option<LinearForm<4>> {
         Some(linear_form(self, mode, piece))
+    }
+
+    fn guard_form(&self, mode: Mode, piece: &Piece, guard: Guard) -> GuardForm<4> {
+        guard_form(self, guard, mode, piece)
     }
 }
 

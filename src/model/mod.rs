@@ -13,6 +13,7 @@ use nalgebra::SVector;
 use serde::{Deserialize, Serialize};
 
 use crate::drive::{Jump, Piece};
+use crate::events::{Guard, GuardForm};
 use crate::friction::{Direction, Friction};
 use crate::integrators::LinearForm;
 
@@ -161,6 +162,13 @@ pub trait HybridModel<const N: usize> {
     /// Per coordinate, the factor from SI position/velocity to mode
     /// coordinates, so that `atol` keeps its SI meaning.
     fn error_scale(&self, mode: Mode) -> SVector<f64, N>;
+
+    /// `guard` of `mode` on `piece` as a [`GuardForm`]: its gradient in the
+    /// mode's coordinates (every guard is affine in them: `v2` and the force
+    /// on the slider are linear in positions and velocities) and, where it
+    /// has one, its state-free part as drive terms. The adaptive engine
+    /// samples guards by it along a step.
+    fn guard_form(&self, mode: Mode, piece: &Piece, guard: Guard) -> GuardForm<N>;
 
     /// The mode's ODE on `piece` as `y' = A y + F w(s)`, where it is linear
     /// (equal to [`HybridModel::rhs`] to rounding); integrators may then

@@ -12,7 +12,8 @@ use nalgebra::{SMatrix, SVector, Vector2};
 
 use super::{HybridModel, Mode, PhysState};
 use crate::drive::{Jump, Piece};
-use crate::exact::{LinearModel, drive_block, linear_form};
+use crate::events::{Guard, GuardForm};
+use crate::exact::{LinearModel, drive_block, guard_form, linear_form};
 use crate::friction::Friction;
 use crate::integrators::LinearForm;
 use crate::scenario::Scenario;
@@ -195,6 +196,10 @@ impl HybridModel<2> for Rigid {
 
     fn linear_form(&self, mode: Mode, piece: &Piece) -> Option<LinearForm<2>> {
         Some(linear_form(self, mode, piece))
+    }
+
+    fn guard_form(&self, mode: Mode, piece: &Piece, guard: Guard) -> GuardForm<2> {
+        guard_form(self, guard, mode, piece)
     }
 }
 
