@@ -13,7 +13,9 @@ use std::f64::consts::PI;
 
 use nalgebra::Vector2;
 use stickslip::events::locate;
-use stickslip::integrators::{Dop853, Dopri5, Integrator, OdeSystem, StepOutcome, Tolerance};
+use stickslip::integrators::{
+    Dop853, Dopri5, Integrator, OdeSystem, StepOutcome, Tolerance, Tsit5,
+};
 
 type V = Vector2<f64>;
 
@@ -956,6 +958,10 @@ const DOPRI5: Costs = Costs {
     rejected: 6,
 };
 conformance!(dopri5, Dopri5::<2>::new, DOPRI5);
+
+// Tsitouras 5(4): 7 stages, FSAL, as Dormand-Prince 5(4).
+const TSIT5: Costs = DOPRI5;
+conformance!(tsit5, Tsit5::<2>::new, TSIT5);
 
 // Dormand-Prince 8(5,3): 12 stages for the solution and its error estimate;
 // an accepted step adds f at the new state (stage 13, reused as the next

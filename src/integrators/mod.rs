@@ -1,16 +1,19 @@
 //! Adaptive integrators behind one trait, so each of them runs the same
 //! engine and passes the same conformance tests (`tests/conformance.rs`):
-//! Dormand-Prince 5(4) (`Dopri5`) and Dormand-Prince 8(5,3) (`Dop853`).
+//! Dormand-Prince 5(4) (`Dopri5`), Tsitouras 5(4) (`Tsit5`) and
+//! Dormand-Prince 8(5,3) (`Dop853`).
 
 mod dense;
 mod dop853;
 mod dopri5;
 mod linear;
+mod tsit5;
 
 pub use dense::DenseProjection;
 pub use dop853::{Dop853, MAPPED_MIN_RTOL};
 pub use dopri5::Dopri5;
 pub use linear::{LADDER_PER_OCTAVE, Ladder, LinearForm, StepMapCache, drive_change};
+pub use tsit5::Tsit5;
 
 use nalgebra::SVector;
 

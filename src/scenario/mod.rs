@@ -283,6 +283,8 @@ pub enum Method {
     Auto,
     /// Dormand-Prince 5(4) with its 4th-order dense output.
     Dopri5,
+    /// Tsitouras 5(4) with its 4th-order dense output.
+    Tsit5,
     /// Hairer's DOP853: 8th order, error estimates of orders 5 and 3,
     /// 7th-order dense output.
     Dop853,

@@ -1,0 +1,375 @@
+//! Tsitouras 5(4) (Ch. Tsitouras, "Runge-Kutta pairs of order 5(4)
+//! satisfying only the first column simplifying assumption", Comput. Math.
+//! Appl. 62 (2011) 770-775) with its 4th-order continuous extension, under
+//! the same PI step-size control as [`super::Dopri5`], so that the two
+//! compare as methods, not as controllers.
+//!
+//! Written by hand for the reason `dopri5.rs` gives. The coefficients are
+//! the paper's, as the f64 literals its expansions give (the interpolant's
+//! as polynomials in `theta`); the unit tests check the order conditions.
+
+use nalgebra::SVector;
+
+use super::{DenseProjection, Integrator, OdeSystem, StepOutcome, Tolerance, starting_step};
+
+const C2: f64 = 0.161;
+const C3: f64 = 0.327;
+const C4: f64 = 0.9;
+const C5: f64 = 0.980_025_540_904_509_7;
+const A21: f64 = 0.161;
+const A31: f64 = -0.008_480_655_492_356_989;
+const A32: f64 = 0.335_480_655_492_357;
+const A41: f64 = 2.897_153_057_105_493;
+const A42: f64 = -6.359_448_489_975_075;
+const A43: f64 = 4.362_295_432_869_581_5;
+const A51: f64 = 5.325_864_828_439_257;
+const A52: f64 = -11.748_883_564_062_828;
+const A53: f64 = 7.495_539_342_889_836_5;
+const A54: f64 = -0.092_495_066_361_755_25;
+const A61: f64 = 5.861_455_442_946_42;
+const A62: f64 = -12.920_969_317_847_11;
+const A63: f64 = 8.159_367_898_576_159;
+const A64: f64 = -0.071_584_973_281_401;
+const A65: f64 = -0.028_269_050_394_068_383;
+/// The solution's weights (row 7: the FSAL stage is `f(t1, y1)`).
+const B: [f64; 6] = [
+    0.096_460_766_818_065_23,
+    0.01,
+    0.479_889_650_414_499_6,
+    1.379_008_574_103_742,
+    -3.290_069_515_436_081,
+    2.324_710_524_099_774,
+];
+/// Error weights: the solution's minus the embedded 4th-order ones.
+const E: [f64; 7] = [
+    -0.001_780_011_052_225_777,
+    -0.000_816_434_459_656_746_9,
+    0.007_880_878_010_261_995,
+    -0.144_711_007_173_262_9,
+    0.582_357_165_452_555_2,
+    -0.458_082_105_929_186_97,
+    1.0 / 66.0,
+];
+/// The continuous extension `b_i(theta) = sum_j R[i][j] theta^(j+1)`.
+const R: [[f64; 4]; 7] = [
+    [
+        1.0,
+        -2.763_706_197_274_826,
+        2.913_255_461_821_912_6,
+        -1.053_088_497_729_021_6,
+    ],
+    [0.0, 0.131_699_999_999_999_98, -0.2234, 0.1017],
+    [
+        0.0,
+        3.930_296_236_894_751_6,
+        -5.941_033_872_131_505,
+        2.490_627_285_651_253,
+    ],
+    [
+        0.0,
+        -12.411_077_166_933_676,
+        30.338_188_630_282_32,
+        -16.548_102_889_244_902,
+    ],
+    [
+        0.0,
+        37.509_313_416_511_04,
+        -88.178_904_894_766_4,
+        47.379_521_962_819_28,
+    ],
+    [
+        0.0,
+        -27.896_526_289_197_286,
+        65.091_894_674_793_66,
+        -34.870_657_861_496_61,
+    ],
+    [0.0, 1.5, -4.0, 2.5],
+];
+
+// Step-size controller: Dopri5's (Hairer's defaults).
+const SAFETY: f64 = 0.9;
+const FAC_MIN: f64 = 0.2;
+const FAC_MAX: f64 = 10.0;
+const BETA: f64 = 0.04;
+
+/// Tsitouras 5(4) with dense output.
+#[derive(Debug, Clone)]
+pub struct Tsit5<const N: usize> {
+    /// Derivative at the start of the next step (first same as last).
+    k1: Option<SVector<f64, N>>,
+    /// Error of the last accepted step, for the PI controller.
+    err_old: f64,
+    last_rejected: bool,
+    // Dense output of the last accepted step, in [`DenseProjection`]'s
+    // basis `1, s, p, s p, p^2` (`p = s (1 - s)`).
+    t0: f64,
+    h: f64,
+    rcont: [SVector<f64, N>; 5],
+    rhs_evals: u64,
+}
+
+impl<const N: usize> Default for Tsit5<N> {
+    fn default() -> Self {
+        Self {
+            k1: None,
+            err_old: 1e-4,
+            last_rejected: false,
+            t0: 0.0,
+            h: 0.0,
+            rcont: [SVector::zeros(); 5],
+            rhs_evals: 0,
+        }
+    }
+}
+
+impl<const N: usize> Tsit5<N> {
+    /// A fresh integrator.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    fn eval<S: OdeSystem<N>>(&mut self, sys: &S, t: f64, y: &SVector<f64, N>) -> SVector<f64, N> {
+        self.rhs_evals += 1;
+        sys.rhs(t, y)
+    }
+}
+
+/// The dense output `y0 + q1 s + q2 s^2 + q3 s^3 + q4 s^4` in the basis `1,
+/// s, p, s p, p^2` (`p = s (1 - s)`), its `s` coefficient the step's own
+/// increment `dy` (which `q1 + .. + q4` is to rounding), so that the
+/// interpolant ends on `y1`: `p^2 = s^2 - 2 s^3 + s^4` takes `q4`, `s p =
+/// s^2 - s^3` what is left of `s^3`, `p = s - s^2` what is left of `s^2`.
+fn dense_basis<const N: usize>(
+    y0: &SVector<f64, N>,
+    dy: SVector<f64, N>,
+    [_, q2, q3, q4]: [SVector<f64, N>; 4],
+) -> [SVector<f64, N>; 5] {
+    let c4 = q4;
+    let c3 = -(q3 + c4 * 2.0);
+    let c2 = c3 + c4 - q2;
+    [*y0, dy, c2, c3, c4]
+}
+
+impl<const N: usize> Integrator<N> for Tsit5<N> {
+    fn name(&self) -> &'static str {
+        "tsit5"
+    }
+
+    fn order(&self) -> u32 {
+        5
+    }
+
+    fn reset(&mut self) {
+        self.k1 = None;
+        self.err_old = 1e-4;
+        self.last_rejected = false;
+    }
+
+    fn initial_step<S: OdeSystem<N>>(
+        &mut self,
+        sys: &S,
+        t: f64,
+        y: &SVector<f64, N>,
+        h_max: f64,
+        tol: &Tolerance<N>,
+    ) -> f64 {
+        let order = self.order();
+        let (h, f0) = starting_step(|t, y| self.eval(sys, t, y), t, y, h_max, tol, order);
+        self.k1 = Some(f0);
+        h
+    }
+
+    fn try_step<S: OdeSystem<N>>(
+        &mut self,
+        sys: &S,
+        t0: f64,
+        y0: &SVector<f64, N>,
+        t1: f64,
+        tol: &Tolerance<N>,
+    ) -> StepOutcome<N> {
+        let h = t1 - t0;
+        let k1 = match self.k1 {
+            Some(k) => k,
+            None => {
+                let k = self.eval(sys, t0, y0);
+                self.k1 = Some(k);
+                k
+            }
+        };
+        let k2 = self.eval(sys, t0 + C2 * h, &(y0 + k1 * (h * A21)));
+        let k3 = self.eval(sys, t0 + C3 * h, &(y0 + (k1 * A31 + k2 * A32) * h));
+        let k4 = self.eval(
+            sys,
+            t0 + C4 * h,
+            &(y0 + (k1 * A41 + k2 * A42 + k3 * A43) * h),
+        );
+        let k5 = self.eval(
+            sys,
+            t0 + C5 * h,
+            &(y0 + (k1 * A51 + k2 * A52 + k3 * A53 + k4 * A54) * h),
+        );
+        let k6 = self.eval(
+            sys,
+            t1,
+            &(y0 + (k1 * A61 + k2 * A62 + k3 * A63 + k4 * A64 + k5 * A65) * h),
+        );
+        let k = [k1, k2, k3, k4, k5, k6];
+        let combine = |w: &mut dyn Iterator<Item = f64>, k: &[SVector<f64, N>]| {
+            k.iter()
+                .zip(w)
+                .fold(SVector::<f64, N>::zeros(), |sum, (k, w)| sum + k * w)
+        };
+        let y1 = y0 + combine(&mut B.iter().copied(), &k) * h;
+        let k7 = self.eval(sys, t1, &y1);
+        let k = [k1, k2, k3, k4, k5, k6, k7];
+        let e = combine(&mut E.iter().copied(), &k) * h;
+        let err = tol.error_norm(&e, y0, &y1);
+
+        let expo = 0.2 - BETA * 0.75;
+        let fac11 = err.powf(expo);
+        if err <= 1.0 {
+            // PI controller: damp growth by the previous error.
+            let fac =
+                (fac11 / self.err_old.powf(BETA) / SAFETY).clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN);
+            let mut h_next = h / fac;
+            if self.last_rejected {
+                h_next = h_next.min(h);
+            }
+            self.err_old = err.max(1e-4);
+            self.last_rejected = false;
+            let q: [SVector<f64, N>; 4] =
+                std::array::from_fn(|j| combine(&mut R.iter().map(|r| r[j]), &k) * h);
+            self.rcont = dense_basis(y0, y1 - y0, q);
+            self.t0 = t0;
+            self.h = h;
+            self.k1 = Some(k7);
+            StepOutcome::Accepted { y: y1, h_next }
+        } else {
+            self.last_rejected = true;
+            // NaN compares false in `min`, which then keeps the finite bound.
+            let shrink = (fac11 / SAFETY).min(1.0 / FAC_MIN);
+            StepOutcome::Rejected { h_next: h / shrink }
+        }
+    }
+
+    fn dense(&self, t: f64) -> SVector<f64, N> {
+        let s = (t - self.t0) / self.h;
+        let p = s * (1.0 - s);
+        let [c0, c1, c2, c3, c4] = &self.rcont;
+        (c0 + c1 * s) + (c2 + c3 * s) * p + c4 * (p * p)
+    }
+
+    fn dense_along(&self, c: &SVector<f64, N>) -> DenseProjection {
+        DenseProjection::of(self.t0, self.h, &self.rcont, c)
+    }
+
+    fn rhs_evaluations(&self) -> u64 {
+        self.rhs_evals
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const C: [f64; 7] = [0.0, C2, C3, C4, C5, 1.0, 1.0];
+
+    /// The rows of the stage matrix, the 7th the solution's weights.
+    fn rows() -> [Vec<f64>; 7] {
+        [
+            vec![],
+            vec![A21],
+            vec![A31, A32],
+            vec![A41, A42, A43],
+            vec![A51, A52, A53, A54],
+            vec![A61, A62, A63, A64, A65],
+            B.to_vec(),
+        ]
+    }
+
+    #[test]
+    fn rows_sum_to_their_nodes() {
+        for (i, row) in rows().iter().enumerate() {
+            let sum: f64 = row.iter().sum();
+            assert!((sum - C[i]).abs() <= 1e-14, "row {i}: {sum} vs {}", C[i]);
+        }
+    }
+
+    #[test]
+    fn weights_have_order_five() {
+        // The quadrature conditions sum b_i c_i^q = 1/(q+1), q < 5, and two
+        // of the tree conditions of orders 3 and 4: sum b_i a_ij c_j = 1/6,
+        // sum b_i c_i a_ij c_j = 1/8.
+        let rows = rows();
+        let b = &rows[6];
+        for q in 0..5 {
+            let m: f64 = b.iter().zip(C).map(|(b, c)| b * c.powi(q)).sum();
+            assert!((m - 1.0 / f64::from(q + 1)).abs() <= 1e-13, "q = {q}: {m}");
+        }
+        let ac = |i: usize| -> f64 { rows[i].iter().zip(C).map(|(a, c)| a * c).sum() };
+        let t3: f64 = (0..6).map(|i| b[i] * ac(i)).sum();
+        let t4: f64 = (0..6).map(|i| b[i] * C[i] * ac(i)).sum();
+        assert!((t3 - 1.0 / 6.0).abs() <= 1e-13, "{t3}");
+        assert!((t4 - 1.0 / 8.0).abs() <= 1e-13, "{t4}");
+    }
+
+    #[test]
+    fn embedded_weights_have_order_four_not_five() {
+        // b - E are the embedded weights: quadrature to order 4, not 5.
+        let rows = rows();
+        let bhat: Vec<f64> = (0..7)
+            .map(|i| rows[6].get(i).copied().unwrap_or(0.0) - E[i])
+            .collect();
+        for q in 0..4 {
+            let m: f64 = bhat.iter().zip(C).map(|(b, c)| b * c.powi(q)).sum();
+            assert!((m - 1.0 / f64::from(q + 1)).abs() <= 1e-13, "q = {q}: {m}");
+        }
+        let m5: f64 = bhat.iter().zip(C).map(|(b, c)| b * c.powi(4)).sum();
+        assert!((m5 - 0.2).abs() > 1e-6, "{m5}");
+    }
+
+    #[test]
+    fn interpolant_ends_on_the_weights_and_has_order_four() {
+        // b_i(1) = b_i (b_7(1) = 0), and sum b_i(theta) c_i^q =
+        // theta^(q+1)/(q+1) for q < 4, at every theta.
+        let b = |i: usize, theta: f64| -> f64 {
+            R[i].iter()
+                .enumerate()
+                .map(|(j, r)| r * theta.powi(j as i32 + 1))
+                .sum()
+        };
+        for i in 0..7 {
+            let want = B.get(i).copied().unwrap_or(0.0);
+            assert!(
+                (b(i, 1.0) - want).abs() <= 1e-13,
+                "b_{i}(1) = {}",
+                b(i, 1.0)
+            );
+        }
+        for theta in [0.1, 0.35, 0.5, 0.8] {
+            for q in 0..4 {
+                let m: f64 = (0..7).map(|i| b(i, theta) * C[i].powi(q)).sum();
+                let want = theta.powi(q + 1) / f64::from(q as u32 + 1);
+                assert!(
+                    (m - want).abs() <= 1e-13,
+                    "theta {theta}, q {q}: {m} vs {want}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn dense_basis_reproduces_the_monomials() {
+        // y0 + q1 s + .. + q4 s^4 against its basis form, q1 the rest of dy.
+        type V = SVector<f64, 1>;
+        let (y0, q) = (V::new(0.5), [1.25, -0.75, 2.0, -3.5].map(V::new));
+        let dy = q.iter().fold(V::zeros(), |a, q| a + q);
+        let [c0, c1, c2, c3, c4] = dense_basis(&y0, dy, q);
+        for s in [0.0, 0.2, 0.5, 0.9, 1.0] {
+            let p = s * (1.0 - s);
+            let basis = c0 + c1 * s + (c2 + c3 * s) * p + c4 * (p * p);
+            let mono = y0 + q[0] * s + q[1] * s * s + q[2] * s.powi(3) + q[3] * s.powi(4);
+            assert!((basis - mono).norm() <= 1e-14, "s = {s}");
+        }
+    }
+}
