@@ -18,7 +18,7 @@ pub use scenario::Scenario;
 
 use drive::Drive;
 use engine::{EngineConfig, NoTrajectory, Observer, RunOutput, simulate};
-use integrators::{Dop853, Dopri5, Integrator, Tsit5};
+use integrators::{Dop853, Dopri5, Integrator, Tsit5, Vern7};
 use model::{Compliant, HybridModel, Rigid};
 use scenario::{EngineKind, Method, ModelKind};
 
@@ -97,6 +97,7 @@ fn with_method<M: HybridModel<N>, O: Observer, const N: usize>(
     match scenario.solver.method.resolve(scenario.model) {
         Method::Dopri5 | Method::Auto => go(model, drive, Dopri5::<N>::new(), &config, observer),
         Method::Tsit5 => go(model, drive, Tsit5::<N>::new(), &config, observer),
+        Method::Vern7 => go(model, drive, Vern7::<N>::new(), &config, observer),
         Method::Dop853 => go(model, drive, Dop853::<N>::new(), &config, observer),
     }
 }

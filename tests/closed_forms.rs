@@ -386,5 +386,6 @@ macro_rules! closed_form_suite {
 
 closed_form_suite!(dopri5, EngineKind::Adaptive, Method::Dopri5);
 closed_form_suite!(tsit5, EngineKind::Adaptive, Method::Tsit5);
+closed_form_suite!(vern7, EngineKind::Adaptive, Method::Vern7);
 closed_form_suite!(dop853, EngineKind::Adaptive, Method::Dop853);
 closed_form_suite!(exact, EngineKind::Exact, Method::Auto);

@@ -111,6 +111,7 @@ fn held_slider_inertial_mass_rings_at_the_stack_frequency() {
             [
                 (f, EngineKind::Adaptive, Method::Dopri5, 1e-7),
                 (f, EngineKind::Adaptive, Method::Tsit5, 1e-7),
+                (f, EngineKind::Adaptive, Method::Vern7, 1e-7),
                 (f, EngineKind::Adaptive, Method::Dop853, 1e-7),
                 (f, EngineKind::Exact, Method::Dop853, 1e-13),
             ]

@@ -14,7 +14,7 @@ use std::f64::consts::PI;
 use nalgebra::Vector2;
 use stickslip::events::locate;
 use stickslip::integrators::{
-    Dop853, Dopri5, Integrator, OdeSystem, StepOutcome, Tolerance, Tsit5,
+    Dop853, Dopri5, Integrator, OdeSystem, StepOutcome, Tolerance, Tsit5, Vern7,
 };
 
 type V = Vector2<f64>;
@@ -264,7 +264,8 @@ fn check_adaptive_accuracy<I: Integrator<2>>(new: impl Fn() -> I) {
 /// Fixed steps on the oscillator (w = 1, T = 4), dense output against the
 /// exact local flow from each step's own start, `rotate(w, theta h, y_start)`,
 /// so only the interpolant's error is measured. A continuous extension of
-/// order p - 1 (4 for Dormand-Prince 5(4), 7 for DOP853) has local error
+/// order p - 1 (`dense_order`: 4 for the 5(4) pairs, 7 for DOP853 and
+/// Verner 7(6)) has local error
 /// `D(theta) (w h)^p |y|`: halving h must divide the largest error by about
 /// `2^p` (within `[0.5, 2] * 2^p`, the max over theta being coarser than a
 /// single error). Its size is bounded by the Taylor remainder of `exp` at
@@ -275,7 +276,7 @@ fn check_dense_order<I: Integrator<2>>(new: impl Fn() -> I) {
     let (w, t_end) = (1.0, 4.0);
     let sys = oscillator(w);
     let y0 = V::new(1.0, 0.0);
-    let p = new().order();
+    let p = new().dense_order() + 1;
     let factorial: f64 = (1..=p).map(f64::from).product();
     let mut errors = Vec::new();
     for n in step_counts(p, t_end) {
@@ -962,6 +963,17 @@ conformance!(dopri5, Dopri5::<2>::new, DOPRI5);
 // Tsitouras 5(4): 7 stages, FSAL, as Dormand-Prince 5(4).
 const TSIT5: Costs = DOPRI5;
 conformance!(tsit5, Tsit5::<2>::new, TSIT5);
+
+// Verner 7(6): 10 stages for the solution and its error estimate; an
+// accepted step adds the interpolant's 6, the first of them f at the new
+// state, reused as the next step's first. A rejected attempt costs stages
+// 2-10.
+const VERN7: Costs = Costs {
+    first: 16,
+    accepted: 15,
+    rejected: 9,
+};
+conformance!(vern7, Vern7::<2>::new, VERN7);
 
 // Dormand-Prince 8(5,3): 12 stages for the solution and its error estimate;
 // an accepted step adds f at the new state (stage 13, reused as the next

@@ -3,6 +3,8 @@
 //! by one scalar polynomial instead of a vector dense output and a guard
 //! evaluation, which is most of what scanning a step costs.
 
+use nalgebra::SVector;
+
 /// `c · y(t)` on one accepted step, in the nested form that DOPRI5's and
 /// DOP853's dense outputs share: with `s = (t - t0)/h` and `p = s (1 - s)`,
 ///
@@ -35,8 +37,8 @@ impl DenseProjection {
     pub fn of<const N: usize, const R: usize>(
         t0: f64,
         h: f64,
-        rcont: &[nalgebra::SVector<f64, N>; R],
-        c: &nalgebra::SVector<f64, N>,
+        rcont: &[SVector<f64, N>; R],
+        c: &SVector<f64, N>,
     ) -> Self {
         let mut r = [0.0; 8];
         for (r, coefficient) in r.iter_mut().zip(rcont) {
@@ -58,10 +60,56 @@ impl DenseProjection {
     }
 }
 
+/// The basis of [`DenseProjection`], `phi_2j = p^j`, `phi_2j+1 = s p^j`
+/// (`p = s (1 - s)`), in powers of `s`: row `k` is `phi_k`, of degree `k`
+/// with leading coefficient +1 or -1.
+const BASIS: [[f64; 8]; 8] = [
+    [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [0.0, 1.0, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [0.0, 0.0, 1.0, -1.0, 0.0, 0.0, 0.0, 0.0],
+    [0.0, 0.0, 1.0, -2.0, 1.0, 0.0, 0.0, 0.0],
+    [0.0, 0.0, 0.0, 1.0, -2.0, 1.0, 0.0, 0.0],
+    [0.0, 0.0, 0.0, 1.0, -3.0, 3.0, -1.0, 0.0],
+    [0.0, 0.0, 0.0, 0.0, 1.0, -3.0, 3.0, -1.0],
+];
+
+/// A dense output given in powers of `s`, `sum_n m[n] s^n` (degree at most
+/// 7), as coefficients of [`DenseProjection`]'s basis: back-substitution
+/// from the highest power, each `phi_k` taking what is left of `s^k`.
+pub(crate) fn from_monomials<const N: usize>(mut m: [SVector<f64, N>; 8]) -> [SVector<f64, N>; 8] {
+    let mut c = [SVector::zeros(); 8];
+    for k in (0..8).rev() {
+        // The leading coefficient is +-1: the division is a sign.
+        c[k] = m[k] * BASIS[k][k];
+        for (n, &b) in BASIS[k].iter().enumerate().take(k + 1) {
+            m[n] -= c[k] * b;
+        }
+    }
+    c
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::Vector2;
+    use nalgebra::{Vector1, Vector2};
+
+    #[test]
+    fn monomials_convert_to_the_basis() {
+        // sum m_n s^n against the basis form, at points across the step.
+        let m: [f64; 8] = [0.5, 1.25, -0.75, 2.0, -3.5, 0.3, 1.7, -0.9];
+        let c = from_monomials(m.map(Vector1::new)).map(|v| v[0]);
+        let poly = DenseProjection::new(0.0, 1.0, c);
+        for s in [0.0f64, 0.2, 0.5, 0.9, 1.0] {
+            let mono: f64 = m
+                .iter()
+                .enumerate()
+                .map(|(n, m)| m * s.powi(n as i32))
+                .sum();
+            let value = poly.eval(s);
+            assert!((value - mono).abs() <= 1e-14, "s = {s}: {value} vs {mono}");
+        }
+    }
 
     #[test]
     fn dopri5_form_is_the_shared_form_with_three_zero_coefficients() {

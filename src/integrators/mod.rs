@@ -1,19 +1,21 @@
 //! Adaptive integrators behind one trait, so each of them runs the same
 //! engine and passes the same conformance tests (`tests/conformance.rs`):
-//! Dormand-Prince 5(4) (`Dopri5`), Tsitouras 5(4) (`Tsit5`) and
-//! Dormand-Prince 8(5,3) (`Dop853`).
+//! Dormand-Prince 5(4) (`Dopri5`), Tsitouras 5(4) (`Tsit5`), Verner 7(6)
+//! (`Vern7`) and Dormand-Prince 8(5,3) (`Dop853`).
 
 mod dense;
 mod dop853;
 mod dopri5;
 mod linear;
 mod tsit5;
+mod vern7;
 
 pub use dense::DenseProjection;
 pub use dop853::{Dop853, MAPPED_MIN_RTOL};
 pub use dopri5::Dopri5;
 pub use linear::{LADDER_PER_OCTAVE, Ladder, LinearForm, StepMapCache, drive_change};
 pub use tsit5::Tsit5;
+pub use vern7::Vern7;
 
 use nalgebra::SVector;
 
@@ -97,6 +99,12 @@ pub trait Integrator<const N: usize> {
 
     /// Order of the propagated solution.
     fn order(&self) -> u32;
+
+    /// Order of the dense output (its local error is `O(h^(dense_order + 1))`):
+    /// one below [`Integrator::order`] unless the method says otherwise.
+    fn dense_order(&self) -> u32 {
+        self.order() - 1
+    }
 
     /// Forgets state carried between steps (FSAL derivative, controller
     /// memory): call it when the ODE changes (new mode or drive piece).

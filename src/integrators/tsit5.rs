@@ -10,6 +10,7 @@
 
 use nalgebra::SVector;
 
+use super::dense::from_monomials;
 use super::{DenseProjection, Integrator, OdeSystem, StepOutcome, Tolerance, starting_step};
 
 const C2: f64 = 0.161;
@@ -134,22 +135,6 @@ impl<const N: usize> Tsit5<N> {
     }
 }
 
-/// The dense output `y0 + q1 s + q2 s^2 + q3 s^3 + q4 s^4` in the basis `1,
-/// s, p, s p, p^2` (`p = s (1 - s)`), its `s` coefficient the step's own
-/// increment `dy` (which `q1 + .. + q4` is to rounding), so that the
-/// interpolant ends on `y1`: `p^2 = s^2 - 2 s^3 + s^4` takes `q4`, `s p =
-/// s^2 - s^3` what is left of `s^3`, `p = s - s^2` what is left of `s^2`.
-fn dense_basis<const N: usize>(
-    y0: &SVector<f64, N>,
-    dy: SVector<f64, N>,
-    [_, q2, q3, q4]: [SVector<f64, N>; 4],
-) -> [SVector<f64, N>; 5] {
-    let c4 = q4;
-    let c3 = -(q3 + c4 * 2.0);
-    let c2 = c3 + c4 - q2;
-    [*y0, dy, c2, c3, c4]
-}
-
 impl<const N: usize> Integrator<N> for Tsit5<N> {
     fn name(&self) -> &'static str {
         "tsit5"
@@ -237,9 +222,17 @@ impl<const N: usize> Integrator<N> for Tsit5<N> {
             }
             self.err_old = err.max(1e-4);
             self.last_rejected = false;
-            let q: [SVector<f64, N>; 4] =
-                std::array::from_fn(|j| combine(&mut R.iter().map(|r| r[j]), &k) * h);
-            self.rcont = dense_basis(y0, y1 - y0, q);
+            // y0 + sum_j q_j s^j, q_j = h sum_i R[i][j-1] k_i, in the
+            // projection's basis; its `s` coefficient the step's own
+            // increment (which the q_j sum to, to rounding), so that the
+            // interpolant ends on y1.
+            let mut q = [SVector::<f64, N>::zeros(); 8];
+            q[0] = *y0;
+            for (j, q) in q[1..5].iter_mut().enumerate() {
+                *q = combine(&mut R.iter().map(|r| r[j]), &k) * h;
+            }
+            let c = from_monomials(q);
+            self.rcont = [c[0], y1 - y0, c[2], c[3], c[4]];
             self.t0 = t0;
             self.h = h;
             self.k1 = Some(k7);
@@ -355,21 +348,6 @@ mod tests {
                     "theta {theta}, q {q}: {m} vs {want}"
                 );
             }
-        }
-    }
-
-    #[test]
-    fn dense_basis_reproduces_the_monomials() {
-        // y0 + q1 s + .. + q4 s^4 against its basis form, q1 the rest of dy.
-        type V = SVector<f64, 1>;
-        let (y0, q) = (V::new(0.5), [1.25, -0.75, 2.0, -3.5].map(V::new));
-        let dy = q.iter().fold(V::zeros(), |a, q| a + q);
-        let [c0, c1, c2, c3, c4] = dense_basis(&y0, dy, q);
-        for s in [0.0, 0.2, 0.5, 0.9, 1.0] {
-            let p = s * (1.0 - s);
-            let basis = c0 + c1 * s + (c2 + c3 * s) * p + c4 * (p * p);
-            let mono = y0 + q[0] * s + q[1] * s * s + q[2] * s.powi(3) + q[3] * s.powi(4);
-            assert!((basis - mono).norm() <= 1e-14, "s = {s}");
         }
     }
 }

@@ -285,6 +285,8 @@ pub enum Method {
     Dopri5,
     /// Tsitouras 5(4) with its 4th-order dense output.
     Tsit5,
+    /// Verner's 7(6) pair with its 7th-order interpolant.
+    Vern7,
     /// Hairer's DOP853: 8th order, error estimates of orders 5 and 3,
     /// 7th-order dense output.
     Dop853,
