@@ -480,6 +480,42 @@ fn check_event_time<I: Integrator<2>>(new: impl Fn() -> I) {
     }
 }
 
+/// The declared stability radius `r`: one step of `y' = lambda y` (as the
+/// rotation-scaling `[[a, -b], [b, a]]` from (1, 0), h = 1, every step
+/// accepted) multiplies `|y|` by `|R(h lambda)|`, which must be at most 1
+/// (to a growth of 1e-9, as declared) on the left half-disc of radius `r`,
+/// and above it somewhere on the half-disc of radius `1.05 r`, so that `r`
+/// is not needlessly small.
+fn check_stability_radius<I: Integrator<2>>(new: impl Fn() -> I) {
+    let r = new().stability_radius();
+    let growth = |z: f64, angle: f64| {
+        let (a, b) = (z * angle.cos(), z * angle.sin());
+        let sys = move |_t: f64, y: &V| V::new(a * y[0] - b * y[1], b * y[0] + a * y[1]);
+        accepted(&mut new(), &sys, 0.0, &V::new(1.0, 0.0), 1.0, &accept_all())
+            .0
+            .norm()
+    };
+    // Angles from the positive imaginary axis round to the negative real one.
+    let angles = (0..=90).map(|k| PI / 2.0 + f64::from(k) * PI / 180.0);
+    for angle in angles.clone() {
+        for fraction in [0.25, 0.5, 0.75, 1.0] {
+            let g = growth(fraction * r, angle);
+            assert!(
+                g <= 1.0 + 1e-9,
+                "|R| = {g} at |z| = {}, angle {angle}",
+                fraction * r
+            );
+        }
+    }
+    let beyond = angles
+        .map(|angle| growth(1.05 * r, angle))
+        .fold(0.0, f64::max);
+    assert!(
+        beyond > 1.0 + 1e-9,
+        "stable on the half-disc of 1.05 r too: {beyond}"
+    );
+}
+
 // ---------------------------------------------------------------------------
 // 4. Restart after a mode switch.
 
@@ -910,6 +946,10 @@ macro_rules! conformance {
             #[test]
             fn dense_along() {
                 check_dense_along($new);
+            }
+            #[test]
+            fn stability_radius() {
+                check_stability_radius($new);
             }
             #[test]
             fn dense_within_tolerance() {

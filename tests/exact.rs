@@ -288,6 +288,45 @@ fn a_long_ramp_with_supports_matches_exact() {
 }
 
 #[test]
+fn dead_modes_stay_inside_the_stability_region() {
+    // The fixed seed of a mapped cross-validation proptest (1,500 cases, rtol
+    // 1e-10): elastic damping, supports, a backward sawtooth. During the
+    // second cycle's 0.53 ms slip the stack's ringing had died out, and
+    // DOP853 grew its steps to 37 us, `h |lambda|` = 12.7 against its
+    // stability radius 5.96: the dead mode's rounding grew unseen by the
+    // error estimate, `v2` was off by 1.3e-9 m/s and the final reversal
+    // 1.3e-12 s early. With steps capped at the radius it is 1e-17 s off.
+    // The reversal is well conditioned (v2' = 877 m/s^2): its time is off by
+    // the velocity's error over that slope, some n rtol v = 500 x 1e-10 x
+    // 1.7e-3 m/s, over 877 m/s^2: 1e-13 s.
+    let mut s = Scenario::table1();
+    s.model = ModelKind::Compliant;
+    s.masses.m1 = 0.004362277062571075;
+    s.masses.m2 = 0.0020935960613055805;
+    s.piezo.stiffness = 236216522.60787246;
+    s.piezo.damping = 222.96550275858186;
+    s.piezo.damping_form = DampingForm::Elastic;
+    s.friction.mu_static = 0.4719170823638956;
+    s.friction.mu_kinetic = 0.3887527962160187;
+    s.friction.mu_static_backward = Some(0.2625254351557702);
+    s.friction.mu_kinetic_backward = Some(0.2625254351557702);
+    s.environment.incline = -0.08074239864131001;
+    s.supports = stickslip::scenario::Supports {
+        k1: 9512.185515053021,
+        c1: 0.8217709501951076,
+        k3: 379.99212330593787,
+        c3: 0.49474993647918974,
+    };
+    s.drive.direction = DriveDirection::Backward;
+    s.drive.amplitude = 73.39918525043139;
+    s.drive.rise_fraction = 0.2355612340139225;
+    s.drive.cycles = 2;
+    s.solver.method = Method::Dop853;
+    s.solver.rtol = 1e-10;
+    assert_events_match(&s, 1e-13);
+}
+
+#[test]
 fn reference_tolerances_are_not_stepped_by_maps() {
     // Soak seed 11 of `compliant_adaptive_matches_exact` (4,000 cases): a
     // 0.69 ms slip that comes slowly to rest, at rtol 1e-14. By maps, whose

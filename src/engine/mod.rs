@@ -3,18 +3,19 @@
 //! apply the drive's jumps at breakpoints.
 
 mod dense_guards;
+mod stability;
 pub(crate) mod zeno;
 
 use std::time::Instant;
 
-use nalgebra::SVector;
+use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};
 
 use crate::drive::{Drive, Piece};
 use crate::error::SimError;
 use crate::events::{Event, EventKind, Guard, GuardForm, locate};
 use crate::friction::StickTest;
-use crate::integrators::{Integrator, LinearForm, OdeSystem, StepOutcome, Tolerance};
+use crate::integrators::{Integrator, Ladder, LinearForm, OdeSystem, StepOutcome, Tolerance};
 use crate::model::{HybridModel, Mode, PhysState};
 
 use dense_guards::DenseGuards;
@@ -357,6 +358,9 @@ pub struct Engine<'a, M, S, O, const N: usize> {
     /// Per guard, the error bound of the older of those samples: 0 unless
     /// it came from the cheap interpolant of a screened step.
     sample_margins: [f64; 2],
+    /// Per mode, its matrix `A` and the longest step that keeps `A`'s modes
+    /// stable ([`stability::stable_step`]): `A` is the same on every piece.
+    stable_steps: [Option<(SMatrix<f64, N, N>, f64)>; 3],
 }
 
 /// How a mode is carried across one drive piece, crossings included.
@@ -421,6 +425,7 @@ where
             events: Vec::new(),
             samples: [[(f64::NAN, f64::NAN); 2]; 2],
             sample_margins: [0.0; 2],
+            stable_steps: [None; 3],
         }
     }
 
@@ -622,6 +627,27 @@ where
     I: Integrator<N>,
     O: Observer,
 {
+    /// The longest step that keeps the mode's ODE on `piece` stable for the
+    /// integrator, on the ladder of step maps (a cap between rungs would
+    /// make every capped step miss its maps); infinite for a model with no
+    /// linear form.
+    fn stable_step(&mut self, piece: &Piece, mode: Mode) -> f64 {
+        let Some(form) = self.model.linear_form(mode, piece) else {
+            return f64::INFINITY;
+        };
+        let radius = self.stepper.stability_radius();
+        let cached = &mut self.stable_steps[mode as usize];
+        match cached {
+            Some((a, h)) if *a == form.a => *h,
+            _ => {
+                let h = stability::stable_step(&form.a, radius);
+                let h = Ladder::floor(h).map_or(h, |(_, rung)| rung);
+                *cached = Some((form.a, h));
+                h
+            }
+        }
+    }
+
     fn tolerance(&self, mode: Mode) -> Tolerance<N> {
         Tolerance {
             rtol: self.config.rtol,
@@ -661,6 +687,7 @@ where
             })
         };
         let mut form = linear_form(mode);
+        let mut stable = self.stable_step(piece, mode);
         // And its guards' forms (a slip's one guard twice).
         let mut guard_forms: [Option<[GuardForm<N>; 2]>; 3] = [None; 3];
         let mut guard_form = |mode: Mode| {
@@ -686,7 +713,8 @@ where
                 TRANSIENT_STEP_TAUS * piece.tau
             } else {
                 stop - s
-            };
+            }
+            .min(stable);
             if h.is_nan() {
                 let ode = ModeOde {
                     model,
@@ -801,6 +829,7 @@ where
             tol = self.tolerance(mode);
             form = linear_form(mode);
             guards = guard_form(mode);
+            stable = self.stable_step(piece, mode);
             self.stepper.reset();
             // The step that found the event is a fair guess for the new mode;
             // a rejection costs one step, a fresh estimate two evaluations.

@@ -975,6 +975,12 @@ impl<const N: usize> Integrator<N> for Dop853<N> {
         DenseProjection::of(self.t0, self.h, &self.rcont, c)
     }
 
+    fn stability_radius(&self) -> f64 {
+        // Measured by stepping y' = lambda y (tests/conformance.rs):
+        // the imaginary axis bounds it, at `y = 5.96`.
+        5.95
+    }
+
     fn rhs_evaluations(&self) -> u64 {
         self.rhs_evals
     }

@@ -207,6 +207,12 @@ impl<const N: usize> Integrator<N> for Dopri5<N> {
         DenseProjection::of(self.t0, self.h, &self.rcont, c)
     }
 
+    fn stability_radius(&self) -> f64 {
+        // Measured by stepping y' = lambda y (tests/conformance.rs):
+        // on the imaginary axis `|R(iy)| > 1` from `y = 0.997`.
+        0.99
+    }
+
     fn rhs_evaluations(&self) -> u64 {
         self.rhs_evals
     }

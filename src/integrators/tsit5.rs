@@ -256,6 +256,12 @@ impl<const N: usize> Integrator<N> for Tsit5<N> {
         DenseProjection::of(self.t0, self.h, &self.rcont, c)
     }
 
+    fn stability_radius(&self) -> f64 {
+        // Measured by stepping y' = lambda y (tests/conformance.rs):
+        // on the imaginary axis `|R(iy)|` grows by more than 1e-9 a step from `y = 0.478`.
+        0.47
+    }
+
     fn rhs_evaluations(&self) -> u64 {
         self.rhs_evals
     }
