@@ -480,40 +480,54 @@ fn check_event_time<I: Integrator<2>>(new: impl Fn() -> I) {
     }
 }
 
-/// The declared stability radius `r`: one step of `y' = lambda y` (as the
-/// rotation-scaling `[[a, -b], [b, a]]` from (1, 0), h = 1, every step
-/// accepted) multiplies `|y|` by `|R(h lambda)|`, which must be at most 1
-/// (to a growth of 1e-9, as declared) on the left half-disc of radius `r`,
-/// and above it somewhere on the half-disc of radius `1.05 r`, so that `r`
-/// is not needlessly small.
-fn check_stability_radius<I: Integrator<2>>(new: impl Fn() -> I) {
-    let r = new().stability_radius();
-    let growth = |z: f64, angle: f64| {
+/// The declared trusted radius `r` (`Integrator::trusted_radius`), on
+/// `y' = lambda y` as the rotation-scaling `[[a, -b], [b, a]]` from (1, 0)
+/// with h = 1 (so `z = a + i b`): on the left half-disc of radius `r`,
+/// - one step multiplies `|y|` by `|R(z)|`, at most 1 (to a growth of
+///   1e-9);
+/// - a step whose true error, against `e^z`, exceeds the tolerance (an
+///   `atol` just below it in the RMS norm) is rejected: the estimate sees it.
+///
+/// And on the half-disc of radius `1.05 r` one of the two fails somewhere,
+/// so that `r` is not needlessly small.
+fn check_trusted_radius<I: Integrator<2>>(new: impl Fn() -> I) {
+    let r = new().trusted_radius();
+    // (growth, whether the estimate catches the true error) at z.
+    let probe = |z: f64, angle: f64| {
         let (a, b) = (z * angle.cos(), z * angle.sin());
         let sys = move |_t: f64, y: &V| V::new(a * y[0] - b * y[1], b * y[0] + a * y[1]);
-        accepted(&mut new(), &sys, 0.0, &V::new(1.0, 0.0), 1.0, &accept_all())
-            .0
-            .norm()
+        let y0 = V::new(1.0, 0.0);
+        let y1 = accepted(&mut new(), &sys, 0.0, &y0, 1.0, &accept_all()).0;
+        let exact = V::new(a.exp() * b.cos(), a.exp() * b.sin());
+        let error_rms = (y1 - exact).norm() / 2f64.sqrt();
+        let tol = tolerance(0.0, 0.999 * error_rms);
+        let caught = matches!(
+            new().try_step(&sys, 0.0, &y0, 1.0, &tol),
+            StepOutcome::Rejected { .. }
+        );
+        (y1.norm(), caught)
     };
     // Angles from the positive imaginary axis round to the negative real one.
-    let angles = (0..=90).map(|k| PI / 2.0 + f64::from(k) * PI / 180.0);
-    for angle in angles.clone() {
+    let angles = || (0..=90).map(|k| PI / 2.0 + f64::from(k) * PI / 180.0);
+    for angle in angles() {
         for fraction in [0.25, 0.5, 0.75, 1.0] {
-            let g = growth(fraction * r, angle);
+            let z = fraction * r;
+            let (growth, caught) = probe(z, angle);
             assert!(
-                g <= 1.0 + 1e-9,
-                "|R| = {g} at |z| = {}, angle {angle}",
-                fraction * r
+                growth <= 1.0 + 1e-9,
+                "|R| = {growth} at |z| = {z}, angle {angle}"
+            );
+            assert!(
+                caught,
+                "an error above tolerance accepted at |z| = {z}, angle {angle}"
             );
         }
     }
-    let beyond = angles
-        .map(|angle| growth(1.05 * r, angle))
-        .fold(0.0, f64::max);
-    assert!(
-        beyond > 1.0 + 1e-9,
-        "stable on the half-disc of 1.05 r too: {beyond}"
-    );
+    let fails_beyond = angles().any(|angle| {
+        let (growth, caught) = probe(1.05 * r, angle);
+        growth > 1.0 + 1e-9 || !caught
+    });
+    assert!(fails_beyond, "trusted on the half-disc of 1.05 r too");
 }
 
 // ---------------------------------------------------------------------------
@@ -948,8 +962,8 @@ macro_rules! conformance {
                 check_dense_along($new);
             }
             #[test]
-            fn stability_radius() {
-                check_stability_radius($new);
+            fn trusted_radius() {
+                check_trusted_radius($new);
             }
             #[test]
             fn dense_within_tolerance() {

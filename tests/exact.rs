@@ -5,7 +5,9 @@ mod common;
 
 use proptest::prelude::*;
 
-use stickslip::events::Event;
+use stickslip::drive::Drive;
+use stickslip::events::{Event, Guard};
+use stickslip::model::{Compliant, HybridModel, Mode, PhysState};
 use stickslip::scenario::{DampingForm, DriveDirection, EngineKind, Initial, Method, ModelKind};
 use stickslip::{Report, Scenario};
 
@@ -220,6 +222,24 @@ proptest! {
         }
     }
 
+    /// The compliant devices below at the default rtol 1e-10, which DOP853
+    /// steps by maps (`solver.step_maps`, the default): within bounds
+    /// derived from the tolerance ([`assert_matches_by_tolerance`]). Soaked:
+    /// seeds 1, 2, 5, 11, 99, 777, 4242 and 31337 at 4,000 cases; before the
+    /// step cap was cut from DOP853's stability radius (5.96) to its trusted
+    /// radius (5.0), four of them failed on slow come-to-rests (2-7 times
+    /// the bound), and with the evaluated stages two.
+    #[test]
+    fn compliant_mapped_matches_exact(s in compliant_device()) {
+        let mut s = s;
+        s.solver.rtol = 1e-10;
+        s.solver.method = Method::Dop853;
+        const { assert!(1e-10 >= stickslip::integrators::MAPPED_MIN_RTOL) };
+        let (a, e) = (run(&s), exact(&s));
+        prop_assume!(!has_touch(&e.events, 1e-3 * 1e-3));
+        assert_matches_by_tolerance(&s, &a, &e)?;
+    }
+
     /// Compliant devices, both damping forms, with supports, load and
     /// direction-dependent friction in some cases: the same, the stack's
     /// ringing included.
@@ -237,6 +257,114 @@ proptest! {
             prop_assert!((x.step - y.step).abs() <= 1e-8 * stroke, "step {} vs {}", x.step, y.step);
         }
     }
+}
+
+/// The slope `g'` of the guard that ended `before` at the exact engine's
+/// event `e`: `c · y' + d/ds (drive part)`, from the model's ODE in that
+/// mode at the event's state. An event's time is off by its guard's error
+/// over this slope, so slow crossings are ill-conditioned.
+fn guard_slope(model: &Compliant, drive: &Drive, before: Mode, e: &Event) -> f64 {
+    let guard = match (before.direction(), e.mode.direction()) {
+        (Some(dir), _) => Guard::VelocityZero(dir),
+        (None, Some(dir)) => Guard::StaticLimit(dir),
+        (None, None) => return f64::INFINITY,
+    };
+    let mut piece = drive.first_piece();
+    while piece.t1 <= e.t {
+        match drive.next_piece(&piece) {
+            Some(next) => piece = next,
+            None => break,
+        }
+    }
+    let s = e.t - piece.t0;
+    let x = PhysState {
+        x1: e.x1,
+        v1: e.v1,
+        x2: e.x2,
+        v2: 0.0,
+    };
+    let y = model.coords(before, &piece, s, &x);
+    let form = model.guard_form(before, &piece, guard);
+    let [_, d2, d3] = form.drive.expect("drive terms").d;
+    let transient = -d3 * piece.inv_tau * (-s * piece.inv_tau).exp();
+    form.state.dot(&model.rhs(before, &piece, s, &y)) + d2 + if d3 == 0.0 { 0.0 } else { transient }
+}
+
+/// The adaptive run `a` of `s` against the exact run `e`, with bounds
+/// derived from the tolerance: a run of `n` accepted steps, each with a
+/// local error within `rtol` of the state (which the estimate vouches for
+/// inside the integrator's trusted radius, where the engine keeps every
+/// mode), is off by at most `eps = n rtol` of the state's scale (errors
+/// add; these damped modes do not amplify them over a few cycles). So,
+/// after dropping grazes:
+/// - the same kinds and modes;
+/// - `x2` within `eps` of the position scale at every event, where the
+///   slider is at rest and `x2` does not depend on the event's time;
+/// - times within the guard's error over its slope ([`guard_slope`]):
+///   `eps` of the velocity scale for a slip's end, `eps` of the force the
+///   state's error makes (`kp dx + cp dv`) for a stick's.
+fn assert_matches_by_tolerance(s: &Scenario, a: &Report, e: &Report) -> Result<(), TestCaseError> {
+    let model = Compliant::new(s);
+    let drive = Drive::new(s);
+    let eps = a.stats.steps_accepted as f64 * s.solver.rtol;
+    let stroke = s.gain() * s.drive.amplitude;
+    let x_scale = e
+        .events
+        .iter()
+        .fold(stroke, |m, x| m.max(x.x1.abs()).max(x.x2.abs()));
+    let v_scale = e
+        .events
+        .iter()
+        .fold(0.0f64, |m, x| m.max(x.v1.abs()).max(x.v2.abs()));
+    let dx = eps * x_scale;
+    let dv = eps * v_scale;
+    let df = s.piezo.stiffness * dx + s.piezo.damping * dv;
+    // Grazes below the time resolution (1e-6 of the period) are dropped.
+    let resolution = 1e-6 / s.drive.frequency;
+    let (ae, ee) = (
+        without_grazes(&a.events, resolution),
+        without_grazes(&e.events, resolution),
+    );
+    prop_assert_eq!(ae.len(), ee.len(), "event counts differ");
+    let mut before = Mode::Stick;
+    for (x, y) in ae.iter().zip(&ee) {
+        prop_assert_eq!(
+            (x.kind, x.mode),
+            (y.kind, y.mode),
+            "at t = {} / {}",
+            x.t,
+            y.t
+        );
+        prop_assert!(
+            (x.x2 - y.x2).abs() <= dx,
+            "x2 {} vs {} at t = {} (bound {dx:e})",
+            x.x2,
+            y.x2,
+            y.t
+        );
+        let slope = guard_slope(&model, &drive, before, y).abs();
+        let dg = if before == Mode::Stick { df } else { dv };
+        // The located crossing itself is within 4 ulps of t.
+        let dt = 8.0 * f64::EPSILON * y.t.abs() + dg / slope;
+        prop_assert!(
+            (x.t - y.t).abs() <= dt,
+            "{:?} at t = {} vs {}: off {:e} s, bound {dt:e} s (slope {slope:e})",
+            y.kind,
+            x.t,
+            y.t,
+            (x.t - y.t).abs()
+        );
+        before = y.mode;
+    }
+    for (x, y) in a.cycles.iter().zip(&e.cycles) {
+        prop_assert!(
+            (x.step - y.step).abs() <= 2.0 * dx,
+            "step {} vs {}",
+            x.step,
+            y.step
+        );
+    }
+    Ok(())
 }
 
 /// Events of `s` against the exact engine's: same kinds and modes, times
@@ -295,7 +423,8 @@ fn dead_modes_stay_inside_the_stability_region() {
     // DOP853 grew its steps to 37 us, `h |lambda|` = 12.7 against its
     // stability radius 5.96: the dead mode's rounding grew unseen by the
     // error estimate, `v2` was off by 1.3e-9 m/s and the final reversal
-    // 1.3e-12 s early. With steps capped at the radius it is 1e-17 s off.
+    // 1.3e-12 s early. With steps capped at its trusted radius (5.0) it is
+    // 1e-17 s off.
     // The reversal is well conditioned (v2' = 877 m/s^2): its time is off by
     // the velocity's error over that slope, some n rtol v = 500 x 1e-10 x
     // 1.7e-3 m/s, over 877 m/s^2: 1e-13 s.

@@ -61,8 +61,8 @@ impl<const N: usize> Integrator<N> for Unscreened<N> {
     fn dense_along(&self, c: &SVector<f64, N>) -> DenseProjection {
         self.0.dense_along(c)
     }
-    fn stability_radius(&self) -> f64 {
-        self.0.stability_radius()
+    fn trusted_radius(&self) -> f64 {
+        self.0.trusted_radius()
     }
     fn rhs_evaluations(&self) -> u64 {
         self.0.rhs_evaluations()

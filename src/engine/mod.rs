@@ -635,7 +635,7 @@ where
         let Some(form) = self.model.linear_form(mode, piece) else {
             return f64::INFINITY;
         };
-        let radius = self.stepper.stability_radius();
+        let radius = self.stepper.trusted_radius();
         let cached = &mut self.stable_steps[mode as usize];
         match cached {
             Some((a, h)) if *a == form.a => *h,

@@ -1,5 +1,6 @@
 //! The step-size cap that keeps every mode of a linear ODE inside the
-//! integrator's region of absolute stability.
+//! integrator's trusted region: stable, and with an error estimate that
+//! sees the step's error.
 //!
 //! The error estimate of a step is proportional to what the step carries of
 //! each mode of `y' = A y`. A mode that has died out (the stack's ringing
@@ -9,12 +10,14 @@
 //! mode only once it has grown to the tolerance, and by then the solution
 //! has taken it in. Seen: a compliant slip stepped at `h |lambda|` up to
 //! 12.7 against DOP853's 5.96 ended with `v2` off by 1.3e-9 m/s, its
-//! reversal 1.3e-12 s late (`tests/exact.rs`).
+//! reversal 1.3e-12 s late (`tests/exact.rs`). Near the stability boundary
+//! DOP853's estimate also falls below the true error (68 times at the
+//! boundary), so its cap is the smaller trusted radius.
 
 use nalgebra::{DMatrix, SMatrix};
 
 /// The longest step with `h |lambda| <= radius` for every eigenvalue of
-/// `a` (`radius` the integrator's [`crate::integrators::Integrator::stability_radius`]):
+/// `a` (`radius` the integrator's [`crate::integrators::Integrator::trusted_radius`]):
 /// infinite where `a` has no non-zero eigenvalue, or its eigenvalues do not
 /// converge (then no cap is better than a wrong one).
 pub(super) fn stable_step<const N: usize>(a: &SMatrix<f64, N, N>, radius: f64) -> f64 {

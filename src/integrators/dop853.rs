@@ -975,10 +975,15 @@ impl<const N: usize> Integrator<N> for Dop853<N> {
         DenseProjection::of(self.t0, self.h, &self.rcont, c)
     }
 
-    fn stability_radius(&self) -> f64 {
-        // Measured by stepping y' = lambda y (tests/conformance.rs):
-        // the imaginary axis bounds it, at `y = 5.96`.
-        5.95
+    fn trusted_radius(&self) -> f64 {
+        // Measured by stepping y' = lambda y (tests/conformance.rs): stable
+        // to `|z| = 5.96` (the imaginary axis bounds it), but from `|z| =
+        // 5.06` on (on the negative real axis first) its estimate can pass
+        // a step whose true error is above the tolerance; at 5.96 the
+        // estimate is 68 times below the error. Trusted to the stability
+        // radius, slow slips ended up to 5e-10 s off at rtol 1e-10 against
+        // 1e-10 s allowed (`tests/exact.rs`).
+        5.0
     }
 
     fn rhs_evaluations(&self) -> u64 {

@@ -207,9 +207,10 @@ impl<const N: usize> Integrator<N> for Dopri5<N> {
         DenseProjection::of(self.t0, self.h, &self.rcont, c)
     }
 
-    fn stability_radius(&self) -> f64 {
-        // Measured by stepping y' = lambda y (tests/conformance.rs):
-        // on the imaginary axis `|R(iy)| > 1` from `y = 0.997`.
+    fn trusted_radius(&self) -> f64 {
+        // Measured by stepping y' = lambda y (tests/conformance.rs): on the
+        // imaginary axis `|R(iy)| > 1` from `y = 0.997`; the estimate is at
+        // least 1.6 times the true error inside.
         0.99
     }
 

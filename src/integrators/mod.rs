@@ -100,12 +100,14 @@ pub trait Integrator<const N: usize> {
     /// Order of the propagated solution.
     fn order(&self) -> u32;
 
-    /// The radius `r` of the largest half-disc `{|z| <= r, Re z <= 0}`
-    /// inside the method's region of absolute stability, `|R(z)| <= 1` (to
-    /// a growth of 1e-9 a step): the engine keeps `h |lambda| <= r` for
-    /// every eigenvalue of a linear mode, so that no dead mode regrows
-    /// unseen. `tests/conformance.rs` checks it.
-    fn stability_radius(&self) -> f64;
+    /// The radius `r` of the largest left half-disc `{|z| <= r, Re z <= 0}`
+    /// on which the method, applied to `y' = lambda y` with `z = h lambda`,
+    /// is stable (`|R(z)| <= 1`, to a growth of 1e-9 a step) and its error
+    /// estimate is no smaller than the step's true error. The engine keeps
+    /// `h |lambda| <= r` for every eigenvalue of a linear mode: beyond it a
+    /// dead mode's rounding regrows, or a live mode's error passes unseen.
+    /// `tests/conformance.rs` checks it.
+    fn trusted_radius(&self) -> f64;
 
     /// Order of the dense output (its local error is `O(h^(dense_order + 1))`):
     /// one below [`Integrator::order`] unless the method says otherwise.

@@ -256,9 +256,10 @@ impl<const N: usize> Integrator<N> for Tsit5<N> {
         DenseProjection::of(self.t0, self.h, &self.rcont, c)
     }
 
-    fn stability_radius(&self) -> f64 {
-        // Measured by stepping y' = lambda y (tests/conformance.rs):
-        // on the imaginary axis `|R(iy)|` grows by more than 1e-9 a step from `y = 0.478`.
+    fn trusted_radius(&self) -> f64 {
+        // Measured by stepping y' = lambda y (tests/conformance.rs): on the
+        // imaginary axis `|R(iy)|` grows by more than 1e-9 a step from `y =
+        // 0.478`; the estimate is at least 5.8 times the true error inside.
         0.47
     }
 

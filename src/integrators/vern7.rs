@@ -533,9 +533,11 @@ impl<const N: usize> Integrator<N> for Vern7<N> {
         DenseProjection::of(self.t0, self.h, &self.rcont, c)
     }
 
-    fn stability_radius(&self) -> f64 {
-        // Measured by stepping y' = lambda y (tests/conformance.rs):
-        // on the imaginary axis `|R(iy)|` grows by more than 1e-9 a step from `y = 0.468`, though only by 1e-6 up to 1.08 and elsewhere the region reaches 4.4.
+    fn trusted_radius(&self) -> f64 {
+        // Measured by stepping y' = lambda y (tests/conformance.rs): on the
+        // imaginary axis `|R(iy)|` grows by more than 1e-9 a step from `y =
+        // 0.468` (by 1e-6 only up to 1.08; elsewhere the region reaches 4.4);
+        // the estimate is at least 60 times the true error inside.
         0.46
     }
 
