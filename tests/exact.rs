@@ -234,7 +234,6 @@ proptest! {
         let mut s = s;
         s.solver.rtol = 1e-10;
         s.solver.method = Method::Dop853;
-        const { assert!(1e-10 >= stickslip::integrators::MAPPED_MIN_RTOL) };
         let (a, e) = (run(&s), exact(&s));
         prop_assume!(!has_touch(&e.events, 1e-3 * 1e-3));
         assert_matches_by_tolerance(&s, &a, &e)?;
@@ -385,9 +384,8 @@ fn a_long_ramp_with_supports_matches_exact() {
     // 0.83 ms, and a 0.68 ms slip that comes slowly to rest. Stepped by
     // maps at this rtol, each mapped step had covered its rung's length
     // while the clock advanced by the rounded `s + h` (since corrected; see
-    // `tests/step_maps.rs`), and the slip ended 3.4e-12 s early; the
-    // evaluated stages, which an rtol below `MAPPED_MIN_RTOL` now gets,
-    // are within 3e-14 s.
+    // `tests/step_maps.rs`), and the slip ended 3.4e-12 s early. Now every
+    // event is within 3.5e-16 s by maps (6.7e-15 s by the stages).
     let mut s = Scenario::table1();
     s.model = ModelKind::Compliant;
     s.masses.m1 = 0.0038627040784993487;
@@ -456,14 +454,13 @@ fn dead_modes_stay_inside_the_stability_region() {
 }
 
 #[test]
-fn reference_tolerances_are_not_stepped_by_maps() {
+fn reference_tolerances_by_maps_match_exact() {
     // Soak seed 11 of `compliant_adaptive_matches_exact` (4,000 cases): a
     // 0.69 ms slip that comes slowly to rest, at rtol 1e-14. By maps, whose
     // rounding repeats at every step that reuses them, it ended 1.6e-12 s
-    // late (3.8e-15 s with the maps' rounding merely perturbed: the event
-    // is ill-conditioned); the evaluated stages give 3e-14 s. Below
-    // `MAPPED_MIN_RTOL` the stages are evaluated.
-    const { assert!(1e-14 < stickslip::integrators::MAPPED_MIN_RTOL) };
+    // late, with steps beyond DOP853's trusted radius; maps were then kept
+    // to rtol >= 1e-11. Within the radius every event is 3.8e-16 s off by
+    // maps (7.6e-17 s by the stages).
     let mut s = Scenario::table1();
     s.model = ModelKind::Compliant;
     s.masses.m1 = 0.002758941913237618;
@@ -489,11 +486,9 @@ fn reference_tolerances_are_not_stepped_by_maps() {
     s.solver.rtol = 1e-14;
     assert_events_match(&s, 1e-12);
 
-    // Soak seed 11 of `compliant_mapped_matches_exact` (4,000 cases, then
+    // Soak seed 11 of a mapped cross-validation proptest (4,000 cases, then
     // at rtol 1e-12): the same kind of slow come-to-rest ended 1.6e-10 s
-    // early by maps, within 1e-14 s by the stages (1.1e-12 and 1.9e-14 s by
-    // maps at rtol 1e-10 and 1e-11).
-    const { assert!(1e-12 < stickslip::integrators::MAPPED_MIN_RTOL) };
+    // early by maps; now 9.5e-17 s (1.5e-15 s by the stages).
     let mut s = Scenario::table1();
     s.model = ModelKind::Compliant;
     s.masses.m1 = 0.006454191983990466;

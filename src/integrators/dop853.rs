@@ -523,27 +523,6 @@ fn dense_stages<S: OdeSystem<N>, const N: usize>(
     ]
 }
 
-/// The tightest `rtol` at which steps are taken by maps. A map's rounding
-/// (some tens of ulps of each increment: DOP853's weights cancel) is the
-/// same at every step that reuses it, so it adds up coherently over a run
-/// instead of averaging out. Where an event is ill-conditioned (a slow
-/// come-to-rest after a long slip, whose time is the velocity's error over
-/// a small deceleration), that can decide it: soak devices ended such a
-/// slip 1.6e-10 s late at rtol 1e-12 and 1.6e-12 s late at 1e-14 by maps,
-/// within 1e-14 and 3e-14 s by the stages (`tests/exact.rs`). Reference
-/// tolerances, 1e-12 and below, therefore evaluate the stages; at 1e-11 and
-/// looser the truncation error dominates (random devices at rtol 1e-10:
-/// worst event 1.4e-12 s off by maps, 2.6e-12 s by the stages).
-pub const MAPPED_MIN_RTOL: f64 = 1e-11;
-
-/// The linear form to step `sys` by maps with, at `tol`.
-fn mapped_form<'a, S: OdeSystem<N>, const N: usize>(
-    sys: &'a S,
-    tol: &Tolerance<N>,
-) -> Option<&'a LinearForm<N>> {
-    sys.linear().filter(|_| tol.rtol >= MAPPED_MIN_RTOL)
-}
-
 /// What a step yields, in [`StepMaps`]' order: `y1 - y0`, the 5th- and
 /// 3rd-order error estimates, `h f(t1, y1)`, and the dense-output
 /// coefficients `rcont[4..8]`.
@@ -895,7 +874,7 @@ impl<const N: usize> Integrator<N> for Dop853<N> {
         tol: &Tolerance<N>,
     ) -> StepOutcome<N> {
         let h = t1 - t0;
-        if let Some(form) = mapped_form(sys, tol)
+        if let Some(form) = sys.linear()
             && let Some(outcome) = self.try_mapped_step(form, t0, y0, t1, tol)
         {
             return outcome;
@@ -912,7 +891,7 @@ impl<const N: usize> Integrator<N> for Dop853<N> {
         let [dy, e5, e3] = solution_stages(sys, (t0, t1, h), y0, &mut k, &mut self.rhs_evals);
         let y1 = y0 + dy;
         let err = error_norm(tol, &e5, &e3, y0, &y1);
-        let linear = mapped_form(sys, tol).is_some();
+        let linear = sys.linear().is_some();
         if !meets_tolerance(err) {
             return StepOutcome::Rejected {
                 h_next: self.rejected_step(err, h, linear),

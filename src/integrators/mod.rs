@@ -11,7 +11,7 @@ mod tsit5;
 mod vern7;
 
 pub use dense::DenseProjection;
-pub use dop853::{Dop853, MAPPED_MIN_RTOL};
+pub use dop853::Dop853;
 pub use dopri5::Dopri5;
 pub use linear::{LADDER_PER_OCTAVE, Ladder, LinearForm, StepMapCache, drive_change};
 pub use tsit5::Tsit5;
