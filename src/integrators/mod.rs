@@ -7,14 +7,16 @@ mod dense;
 mod dop853;
 mod dopri5;
 mod linear;
+mod rk54;
 mod tsit5;
 mod vern7;
 
 pub use dense::DenseProjection;
 pub use dop853::Dop853;
-pub use dopri5::Dopri5;
+pub use dopri5::{Dopri5, DormandPrince};
 pub use linear::{LADDER_PER_OCTAVE, Ladder, LinearForm, StepMapCache, drive_change};
-pub use tsit5::Tsit5;
+pub use rk54::{Pair54, Rk54};
+pub use tsit5::{Tsit5, Tsitouras};
 pub use vern7::Vern7;
 
 use nalgebra::SVector;

@@ -1,17 +1,23 @@
 //! Tsitouras 5(4) (Ch. Tsitouras, "Runge-Kutta pairs of order 5(4)
 //! satisfying only the first column simplifying assumption", Comput. Math.
-//! Appl. 62 (2011) 770-775) with its 4th-order continuous extension, under
-//! the same PI step-size control as [`super::Dopri5`], so that the two
-//! compare as methods, not as controllers.
+//! Appl. 62 (2011) 770-775) with its 4th-order continuous extension,
+//! stepped by [`super::rk54`] under DOPRI5's controller.
 //!
-//! Written by hand for the reason `dopri5.rs` gives. The coefficients are
-//! the paper's, as the f64 literals its expansions give (the interpolant's
-//! as polynomials in `theta`); the unit tests check the order conditions.
+//! The coefficients are the paper's, as the f64 literals its expansions
+//! give (the interpolant's as polynomials in `theta`); the unit tests check
+//! the order conditions.
 
 use nalgebra::SVector;
 
 use super::dense::from_monomials;
-use super::{DenseProjection, Integrator, OdeSystem, StepOutcome, Tolerance, starting_step};
+use super::rk54::{Pair54, Rk54, combine};
+
+/// Tsitouras 5(4) with dense output.
+pub type Tsit5<const N: usize> = Rk54<Tsitouras, N>;
+
+/// Tsitouras's 5(4) tableau.
+#[derive(Debug, Clone, Copy)]
+pub struct Tsitouras;
 
 const C2: f64 = 0.161;
 const C3: f64 = 0.327;
@@ -87,184 +93,39 @@ const R: [[f64; 4]; 7] = [
     [0.0, 1.5, -4.0, 2.5],
 ];
 
-// Step-size controller: Dopri5's (Hairer's defaults).
-const SAFETY: f64 = 0.9;
-const FAC_MIN: f64 = 0.2;
-const FAC_MAX: f64 = 10.0;
-const BETA: f64 = 0.04;
+impl Pair54 for Tsitouras {
+    const NAME: &'static str = "tsit5";
+    const C: [f64; 6] = [0.0, C2, C3, C4, C5, 1.0];
+    const A: [[f64; 6]; 7] = [
+        [0.0; 6],
+        [A21, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [A31, A32, 0.0, 0.0, 0.0, 0.0],
+        [A41, A42, A43, 0.0, 0.0, 0.0],
+        [A51, A52, A53, A54, 0.0, 0.0],
+        [A61, A62, A63, A64, A65, 0.0],
+        B,
+    ];
+    const E: [f64; 7] = E;
+    // Measured by stepping y' = lambda y (tests/conformance.rs): on the
+    // imaginary axis `|R(iy)|` grows by more than 1e-9 a step from `y =
+    // 0.478`; the estimate is at least 5.8 times the true error inside.
+    const TRUSTED_RADIUS: f64 = 0.47;
 
-/// Tsitouras 5(4) with dense output.
-#[derive(Debug, Clone)]
-pub struct Tsit5<const N: usize> {
-    /// Derivative at the start of the next step (first same as last).
-    k1: Option<SVector<f64, N>>,
-    /// Error of the last accepted step, for the PI controller.
-    err_old: f64,
-    last_rejected: bool,
-    // Dense output of the last accepted step, in [`DenseProjection`]'s
-    // basis `1, s, p, s p, p^2` (`p = s (1 - s)`).
-    t0: f64,
-    h: f64,
-    rcont: [SVector<f64, N>; 5],
-    rhs_evals: u64,
-}
-
-impl<const N: usize> Default for Tsit5<N> {
-    fn default() -> Self {
-        Self {
-            k1: None,
-            err_old: 1e-4,
-            last_rejected: false,
-            t0: 0.0,
-            h: 0.0,
-            rcont: [SVector::zeros(); 5],
-            rhs_evals: 0,
-        }
-    }
-}
-
-impl<const N: usize> Tsit5<N> {
-    /// A fresh integrator.
-    pub fn new() -> Self {
-        Self::default()
-    }
-
-    fn eval<S: OdeSystem<N>>(&mut self, sys: &S, t: f64, y: &SVector<f64, N>) -> SVector<f64, N> {
-        self.rhs_evals += 1;
-        sys.rhs(t, y)
-    }
-}
-
-impl<const N: usize> Integrator<N> for Tsit5<N> {
-    fn name(&self) -> &'static str {
-        "tsit5"
-    }
-
-    fn order(&self) -> u32 {
-        5
-    }
-
-    fn reset(&mut self) {
-        self.k1 = None;
-        self.err_old = 1e-4;
-        self.last_rejected = false;
-    }
-
-    fn initial_step<S: OdeSystem<N>>(
-        &mut self,
-        sys: &S,
-        t: f64,
-        y: &SVector<f64, N>,
-        h_max: f64,
-        tol: &Tolerance<N>,
-    ) -> f64 {
-        let order = self.order();
-        let (h, f0) = starting_step(|t, y| self.eval(sys, t, y), t, y, h_max, tol, order);
-        self.k1 = Some(f0);
-        h
-    }
-
-    fn try_step<S: OdeSystem<N>>(
-        &mut self,
-        sys: &S,
-        t0: f64,
+    /// `y0 + sum_j q_j s^j`, `q_j = h sum_i R[i][j-1] k_i`, in the basis.
+    fn dense<const N: usize>(
         y0: &SVector<f64, N>,
-        t1: f64,
-        tol: &Tolerance<N>,
-    ) -> StepOutcome<N> {
-        let h = t1 - t0;
-        let k1 = match self.k1 {
-            Some(k) => k,
-            None => {
-                let k = self.eval(sys, t0, y0);
-                self.k1 = Some(k);
-                k
-            }
-        };
-        let k2 = self.eval(sys, t0 + C2 * h, &(y0 + k1 * (h * A21)));
-        let k3 = self.eval(sys, t0 + C3 * h, &(y0 + (k1 * A31 + k2 * A32) * h));
-        let k4 = self.eval(
-            sys,
-            t0 + C4 * h,
-            &(y0 + (k1 * A41 + k2 * A42 + k3 * A43) * h),
-        );
-        let k5 = self.eval(
-            sys,
-            t0 + C5 * h,
-            &(y0 + (k1 * A51 + k2 * A52 + k3 * A53 + k4 * A54) * h),
-        );
-        let k6 = self.eval(
-            sys,
-            t1,
-            &(y0 + (k1 * A61 + k2 * A62 + k3 * A63 + k4 * A64 + k5 * A65) * h),
-        );
-        let k = [k1, k2, k3, k4, k5, k6];
-        let combine = |w: &mut dyn Iterator<Item = f64>, k: &[SVector<f64, N>]| {
-            k.iter()
-                .zip(w)
-                .fold(SVector::<f64, N>::zeros(), |sum, (k, w)| sum + k * w)
-        };
-        let y1 = y0 + combine(&mut B.iter().copied(), &k) * h;
-        let k7 = self.eval(sys, t1, &y1);
-        let k = [k1, k2, k3, k4, k5, k6, k7];
-        let e = combine(&mut E.iter().copied(), &k) * h;
-        let err = tol.error_norm(&e, y0, &y1);
-
-        let expo = 0.2 - BETA * 0.75;
-        let fac11 = err.powf(expo);
-        if err <= 1.0 {
-            // PI controller: damp growth by the previous error.
-            let fac =
-                (fac11 / self.err_old.powf(BETA) / SAFETY).clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN);
-            let mut h_next = h / fac;
-            if self.last_rejected {
-                h_next = h_next.min(h);
-            }
-            self.err_old = err.max(1e-4);
-            self.last_rejected = false;
-            // y0 + sum_j q_j s^j, q_j = h sum_i R[i][j-1] k_i, in the
-            // projection's basis; its `s` coefficient the step's own
-            // increment (which the q_j sum to, to rounding), so that the
-            // interpolant ends on y1.
-            let mut q = [SVector::<f64, N>::zeros(); 8];
-            q[0] = *y0;
-            for (j, q) in q[1..5].iter_mut().enumerate() {
-                *q = combine(&mut R.iter().map(|r| r[j]), &k) * h;
-            }
-            let c = from_monomials(q);
-            self.rcont = [c[0], y1 - y0, c[2], c[3], c[4]];
-            self.t0 = t0;
-            self.h = h;
-            self.k1 = Some(k7);
-            StepOutcome::Accepted { y: y1, h_next }
-        } else {
-            self.last_rejected = true;
-            // NaN compares false in `min`, which then keeps the finite bound.
-            let shrink = (fac11 / SAFETY).min(1.0 / FAC_MIN);
-            StepOutcome::Rejected { h_next: h / shrink }
+        y1: &SVector<f64, N>,
+        h: f64,
+        k: &[SVector<f64, N>; 7],
+    ) -> [SVector<f64, N>; 5] {
+        let mut q = [SVector::<f64, N>::zeros(); 8];
+        q[0] = *y0;
+        for (j, q) in q[1..5].iter_mut().enumerate() {
+            let weights: [f64; 7] = std::array::from_fn(|i| R[i][j]);
+            *q = combine(&weights, k) * h;
         }
-    }
-
-    fn dense(&self, t: f64) -> SVector<f64, N> {
-        let s = (t - self.t0) / self.h;
-        let p = s * (1.0 - s);
-        let [c0, c1, c2, c3, c4] = &self.rcont;
-        (c0 + c1 * s) + (c2 + c3 * s) * p + c4 * (p * p)
-    }
-
-    fn dense_along(&self, c: &SVector<f64, N>) -> DenseProjection {
-        DenseProjection::of(self.t0, self.h, &self.rcont, c)
-    }
-
-    fn trusted_radius(&self) -> f64 {
-        // Measured by stepping y' = lambda y (tests/conformance.rs): on the
-        // imaginary axis `|R(iy)|` grows by more than 1e-9 a step from `y =
-        // 0.478`; the estimate is at least 5.8 times the true error inside.
-        0.47
-    }
-
-    fn rhs_evaluations(&self) -> u64 {
-        self.rhs_evals
+        let c = from_monomials(q);
+        [c[0], y1 - y0, c[2], c[3], c[4]]
     }
 }
 
