@@ -31,11 +31,11 @@ fn table1_cycles(c: &mut Criterion) {
     group.finish();
 
     // The compliant stack rings at ~54 kHz through every cycle: far fewer
-    // cycles per run, both integrators side by side.
+    // cycles per run, every integrator side by side.
     let mut group = c.benchmark_group("table1_compliant");
     group.throughput(Throughput::Elements(COMPLIANT_CYCLES));
     group.sample_size(20);
-    for method in [Method::Dopri5, Method::Dop853] {
+    for method in [Method::Dopri5, Method::Tsit5, Method::Vern7, Method::Dop853] {
         let mut s = Scenario::table1();
         s.model = ModelKind::Compliant;
         s.drive.cycles = COMPLIANT_CYCLES;
