@@ -627,12 +627,12 @@ where
     I: Integrator<N>,
     O: Observer,
 {
-    /// The longest step that keeps the mode's ODE on `piece` stable for the
-    /// integrator, on the ladder of step maps (a cap between rungs would
-    /// make every capped step miss its maps); infinite for a model with no
-    /// linear form.
-    fn stable_step(&mut self, piece: &Piece, mode: Mode) -> f64 {
-        let Some(form) = self.model.linear_form(mode, piece) else {
+    /// The longest step that keeps the mode's ODE (its linear form `form`)
+    /// stable for the integrator, on the ladder of step maps (a cap between
+    /// rungs would make every capped step miss its maps); infinite for a
+    /// model with no linear form.
+    fn stable_step(&mut self, mode: Mode, form: Option<&LinearForm<N>>) -> f64 {
+        let Some(form) = form else {
             return f64::INFINITY;
         };
         let radius = self.stepper.trusted_radius();
@@ -674,20 +674,16 @@ where
         let mut mode_start = s;
         let mut tol = self.tolerance(mode);
         // Each mode's linear form on this piece, formed on its first start
-        // (a piece sees some 50 mode starts, three modes).
+        // (a piece sees some 50 mode starts, three modes). It sets the step
+        // cap; the integrator gets it, for step maps, where
+        // `solver.step_maps` asks.
         let mut forms: [Option<Option<LinearForm<N>>>; 3] = [None; 3];
         let step_maps = self.config.step_maps;
         let mut linear_form = |mode: Mode| {
-            *forms[mode as usize].get_or_insert_with(|| {
-                if step_maps {
-                    model.linear_form(mode, piece)
-                } else {
-                    None
-                }
-            })
+            *forms[mode as usize].get_or_insert_with(|| model.linear_form(mode, piece))
         };
         let mut form = linear_form(mode);
-        let mut stable = self.stable_step(piece, mode);
+        let mut stable = self.stable_step(mode, form.as_ref());
         // And its guards' forms (a slip's one guard twice).
         let mut guard_forms: [Option<[GuardForm<N>; 2]>; 3] = [None; 3];
         let mut guard_form = |mode: Mode| {
@@ -720,7 +716,7 @@ where
                     model,
                     mode,
                     piece,
-                    linear: form.as_ref(),
+                    linear: form.as_ref().filter(|_| step_maps),
                 };
                 h = self
                     .stepper
@@ -747,7 +743,7 @@ where
                 model,
                 mode,
                 piece,
-                linear: form.as_ref(),
+                linear: form.as_ref().filter(|_| step_maps),
             };
             let (y1, h_next) = match self.stepper.try_step_deferred(&ode, s, &y, s1, &tol) {
                 StepOutcome::Rejected { h_next } => {
@@ -829,7 +825,7 @@ where
             tol = self.tolerance(mode);
             form = linear_form(mode);
             guards = guard_form(mode);
-            stable = self.stable_step(piece, mode);
+            stable = self.stable_step(mode, form.as_ref());
             self.stepper.reset();
             // The step that found the event is a fair guess for the new mode;
             // a rejection costs one step, a fresh estimate two evaluations.
