@@ -50,14 +50,24 @@ impl DenseProjection {
     /// `c · y(t)` at `t` inside the step.
     #[inline]
     pub fn eval(&self, t: f64) -> f64 {
-        let s = (t - self.t0) * self.inv_h;
-        let p = s * (1.0 - s);
-        let [r1, r2, r3, r4, r5, r6, r7, r8] = self.r;
-        // Estrin's scheme, as DOP853's vector dense output: the pairs are
-        // independent, so the chain of dependent multiply-adds is short.
-        let (a0, a1, a2, a3) = (r1 + r2 * s, r3 + r4 * s, r5 + r6 * s, r7 + r8 * s);
-        (a0 + a1 * p) + (a2 + a3 * p) * (p * p)
+        basis_value(&self.r, (t - self.t0) * self.inv_h)
     }
+}
+
+/// The basis form with coefficients `r` at `s` in step units, for a scalar
+/// or a state: `(r1 + r2 s) + (r3 + r4 s) p + ((r5 + r6 s) + (r7 + r8 s) p)
+/// p^2`, `p = s (1 - s)`. Estrin's scheme: the four pairs are independent,
+/// so the chain of dependent multiply-adds is three long, not seven; `r1`
+/// at `s = 0` and `r1 + r2` at `s = 1` exactly.
+#[inline]
+pub(crate) fn basis_value<T>(r: &[T; 8], s: f64) -> T
+where
+    T: Copy + std::ops::Add<Output = T> + std::ops::Mul<f64, Output = T>,
+{
+    let p = s * (1.0 - s);
+    let [r1, r2, r3, r4, r5, r6, r7, r8] = *r;
+    let (a0, a1, a2, a3) = (r1 + r2 * s, r3 + r4 * s, r5 + r6 * s, r7 + r8 * s);
+    (a0 + a1 * p) + (a2 + a3 * p) * (p * p)
 }
 
 /// The basis of [`DenseProjection`], `phi_2j = p^j`, `phi_2j+1 = s p^j`

@@ -27,9 +27,10 @@
 
 use nalgebra::{SMatrix, SVector};
 
+use super::dense::basis_value;
 use super::{
     DenseProjection, Integrator, Ladder, LinearForm, OdeSystem, StepMapCache, StepOutcome,
-    Tolerance, drive_change, starting_step,
+    Tolerance, combine, drive_change, starting_step,
 };
 
 /// Stages that produce the solution and its error estimate.
@@ -324,23 +325,9 @@ const D: [[f64; STAGES_DENSE]; 4] = [
 ];
 
 // Step-size controller (Hairer's defaults for DOP853; no PI term, beta = 0).
-const SAFETY: f64 = 0.9;
-const FAC_MIN: f64 = 0.333;
-const FAC_MAX: f64 = 6.0;
-
-/// `sum_j w[j] k[j]` over the stages that `w` covers, skipping zero weights.
-/// Always inlined: with a constant row the loop unrolls and the zero tests
-/// fold away.
-#[inline(always)]
-fn combine<const N: usize>(w: &[f64], k: &[SVector<f64, N>]) -> SVector<f64, N> {
-    let mut acc = SVector::zeros();
-    for (&wj, kj) in w.iter().zip(k) {
-        if wj != 0.0 {
-            acc += kj * wj;
-        }
-    }
-    acc
-}
+pub(super) const SAFETY: f64 = 0.9;
+pub(super) const FAC_MIN: f64 = 0.333;
+pub(super) const FAC_MAX: f64 = 6.0;
 
 /// The sums of squares of the weighted 5th- and 3rd-order error estimates
 /// of a step from `y0` to `y1` (the squared RMS norms of
@@ -934,16 +921,9 @@ impl<const N: usize> Integrator<N> for Dop853<N> {
             self.dense_ready,
             "DOP853: dense output used before complete_dense"
         );
-        let s = (t - self.t0) / self.h;
-        let p = s * (1.0 - s);
-        let [r1, r2, r3, r4, r5, r6, r7, r8] = &self.rcont;
         // Hairer's nested form `r1 + s (r2 + s1 (r3 + s (r4 + s1 (r5 + ...))))`
-        // (`s1 = 1 - s`) regrouped in powers of `p = s s1` (Estrin's scheme):
-        // the four pairs are independent, so the chain of dependent
-        // multiply-adds is three long instead of seven. Still `r1` at `s = 0`
-        // and `r1 + r2` at `s = 1`.
-        let (a0, a1, a2, a3) = (r1 + r2 * s, r3 + r4 * s, r5 + r6 * s, r7 + r8 * s);
-        (a0 + a1 * p) + (a2 + a3 * p) * (p * p)
+        // (`s1 = 1 - s`) is the projection's basis form in powers of `p = s s1`.
+        basis_value(&self.rcont, (t - self.t0) / self.h)
     }
 
     fn dense_along(&self, c: &SVector<f64, N>) -> DenseProjection {

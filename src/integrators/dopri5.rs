@@ -4,7 +4,8 @@
 
 use nalgebra::SVector;
 
-use super::rk54::{Pair54, Rk54, combine};
+use super::combine;
+use super::rk54::{Pair54, Rk54};
 
 /// Dormand-Prince 5(4) with dense output.
 pub type Dopri5<const N: usize> = Rk54<DormandPrince, N>;

@@ -21,6 +21,21 @@ pub use vern7::Vern7;
 
 use nalgebra::SVector;
 
+/// `sum_j w[j] k[j]` over the stages that `w` covers, in stage order,
+/// skipping zero weights (a stage a row does not use cannot spoil it).
+/// Always inlined: with a constant row the loop unrolls and the zero tests
+/// fold away. Every Runge-Kutta stepper here forms its stages by it.
+#[inline(always)]
+pub(crate) fn combine<const N: usize>(w: &[f64], k: &[SVector<f64, N>]) -> SVector<f64, N> {
+    let mut acc = SVector::zeros();
+    for (&wj, kj) in w.iter().zip(k) {
+        if wj != 0.0 {
+            acc += kj * wj;
+        }
+    }
+    acc
+}
+
 /// An ODE `y' = f(t, y)` on one (mode, drive piece).
 pub trait OdeSystem<const N: usize> {
     /// The right-hand side.

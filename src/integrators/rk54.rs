@@ -11,7 +11,9 @@ use std::marker::PhantomData;
 
 use nalgebra::SVector;
 
-use super::{DenseProjection, Integrator, OdeSystem, StepOutcome, Tolerance, starting_step};
+use super::{
+    DenseProjection, Integrator, OdeSystem, StepOutcome, Tolerance, combine, starting_step,
+};
 
 /// A 7-stage FSAL 5(4) pair: stage 7 is `f(t1, y1)`, the next step's first.
 pub trait Pair54 {
@@ -36,13 +38,6 @@ pub trait Pair54 {
         h: f64,
         k: &[SVector<f64, N>; 7],
     ) -> [SVector<f64, N>; 5];
-}
-
-/// `sum_j w[j] k[j]`, in stage order.
-pub(super) fn combine<const N: usize>(w: &[f64], k: &[SVector<f64, N>]) -> SVector<f64, N> {
-    w.iter()
-        .zip(k)
-        .fold(SVector::zeros(), |sum, (w, k)| sum + k * *w)
 }
 
 // Step-size controller (Hairer's defaults for DOPRI5).

@@ -9,8 +9,9 @@
 
 use nalgebra::SVector;
 
+use super::combine;
 use super::dense::from_monomials;
-use super::rk54::{Pair54, Rk54, combine};
+use super::rk54::{Pair54, Rk54};
 
 /// Tsitouras 5(4) with dense output.
 pub type Tsit5<const N: usize> = Rk54<Tsitouras, N>;

@@ -10,8 +10,12 @@
 
 use nalgebra::SVector;
 
-use super::dense::from_monomials;
-use super::{DenseProjection, Integrator, OdeSystem, StepOutcome, Tolerance, starting_step};
+use super::dense::{basis_value, from_monomials};
+// Step-size control is DOP853's: its factors, the exponent of a 6th-order estimate.
+use super::dop853::{FAC_MAX, FAC_MIN, SAFETY};
+use super::{
+    DenseProjection, Integrator, OdeSystem, StepOutcome, Tolerance, combine, starting_step,
+};
 
 /// Stages of the solution and its error estimate.
 const STAGES: usize = 10;
@@ -321,18 +325,6 @@ const R: [[f64; 7]; STAGES_DENSE] = [
     ],
 ];
 
-// Step-size controller: DOP853's factors, the exponent of a 6th-order estimate.
-const SAFETY: f64 = 0.9;
-const FAC_MIN: f64 = 0.333;
-const FAC_MAX: f64 = 6.0;
-
-/// `sum_i w[i] k[i]` over the stages `w` has weights for.
-fn combine<const N: usize>(w: &[f64], k: &[SVector<f64, N>]) -> SVector<f64, N> {
-    w.iter()
-        .zip(k)
-        .fold(SVector::zeros(), |sum, (w, k)| sum + k * *w)
-}
-
 /// Verner 7(6) with its 7th-order interpolant.
 #[derive(Debug, Clone)]
 pub struct Vern7<const N: usize> {
@@ -518,11 +510,7 @@ impl<const N: usize> Integrator<N> for Vern7<N> {
             self.dense_ready,
             "Vern7: dense output used before complete_dense"
         );
-        let s = (t - self.t0) / self.h;
-        let p = s * (1.0 - s);
-        let [r1, r2, r3, r4, r5, r6, r7, r8] = &self.rcont;
-        let (a0, a1, a2, a3) = (r1 + r2 * s, r3 + r4 * s, r5 + r6 * s, r7 + r8 * s);
-        (a0 + a1 * p) + (a2 + a3 * p) * (p * p)
+        basis_value(&self.rcont, (t - self.t0) / self.h)
     }
 
     fn dense_along(&self, c: &SVector<f64, N>) -> DenseProjection {
