@@ -3,14 +3,15 @@
 //! Exit codes: 0 success, 2 bad input (file, JSON, field, usage),
 //! 1 a simulation that fails or output that cannot be written.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::{Context, anyhow};
 use clap::{Parser, Subcommand};
 
-use stickslip::scenario::{TABLE1_JSON, apply_override};
-use stickslip::{Scenario, report::write_atomic};
+use stickslip::Scenario;
+
+mod load;
+mod run;
 
 #[derive(Parser)]
 #[command(
@@ -48,7 +49,7 @@ enum Command {
 }
 
 /// A failure and the exit code it maps to.
-enum Failure {
+pub(crate) enum Failure {
     BadInput(anyhow::Error),
     Failed(anyhow::Error),
 }
@@ -62,7 +63,7 @@ pub fn main() -> ExitCode {
             out,
             trajectory,
             quiet,
-        } => run(
+        } => run::run(
             scenario.as_deref(),
             &set,
             out.as_deref(),
@@ -87,58 +88,4 @@ pub fn main() -> ExitCode {
             ExitCode::from(1)
         }
     }
-}
-
-fn load_scenario(path: Option<&Path>, set: &[String]) -> anyhow::Result<Scenario> {
-    let text = match path {
-        Some(p) => std::fs::read_to_string(p)
-            .with_context(|| format!("cannot read scenario file {}", p.display()))?,
-        None => TABLE1_JSON.to_string(),
-    };
-    let mut value: serde_json::Value = serde_json::from_str(&text)
-        .map_err(stickslip::ScenarioError::json)
-        .map_err(|e| anyhow!(e))?;
-    for item in set {
-        let (key, raw) = item
-            .split_once('=')
-            .ok_or_else(|| anyhow!("--set {item}: expected PATH=VALUE"))?;
-        apply_override(&mut value, key.trim(), raw.trim())?;
-    }
-    Ok(Scenario::from_value(value)?)
-}
-
-fn run(
-    path: Option<&Path>,
-    set: &[String],
-    out: Option<&Path>,
-    trajectory: Option<&Path>,
-    quiet: bool,
-) -> Result<(), Failure> {
-    let scenario = load_scenario(path, set).map_err(Failure::BadInput)?;
-    let (report, traj) = if trajectory.is_some() {
-        let (r, t) =
-            stickslip::run_with_trajectory(&scenario).map_err(|e| Failure::Failed(e.into()))?;
-        (r, Some(t))
-    } else {
-        (
-            stickslip::run(&scenario).map_err(|e| Failure::Failed(e.into()))?,
-            None,
-        )
-    };
-    let json = serde_json::to_string_pretty(&report).expect("a report serialises");
-    if let (Some(p), Some(t)) = (trajectory, traj) {
-        write_atomic(p, t.to_csv().as_bytes())
-            .with_context(|| format!("cannot write trajectory {}", p.display()))
-            .map_err(Failure::Failed)?;
-    }
-    match out {
-        Some(p) => write_atomic(p, format!("{json}\n").as_bytes())
-            .with_context(|| format!("cannot write report {}", p.display()))
-            .map_err(Failure::Failed)?,
-        None => println!("{json}"),
-    }
-    if !quiet {
-        eprintln!("{}", report.summary());
-    }
-    Ok(())
 }
