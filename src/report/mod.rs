@@ -4,7 +4,7 @@
 mod output;
 mod trajectory;
 
-pub use output::write_atomic;
+pub use output::{AtomicFile, write_atomic};
 pub use trajectory::{Trajectory, TrajectoryRow};
 
 use serde::{Deserialize, Serialize};

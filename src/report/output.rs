@@ -2,33 +2,85 @@
 //! never half of a new one.
 
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
-/// Writes `bytes` to a temporary file beside `path`, then renames it over
-/// `path`. A symlink is followed, so its target is replaced and the link
-/// kept. An existing path that is not a regular file (`/dev/null`, a FIFO,
+/// An output file written in pieces and made visible whole: bytes go to a
+/// temporary file beside the target, and [`AtomicFile::commit`] renames it
+/// over the target. Dropped uncommitted, the temporary is removed. A
+/// symlink is followed, so its target is replaced and the link kept. An
+/// existing path that is not a regular file (`/dev/null`, a FIFO,
 /// `/dev/stdout`) is written in place: a rename would replace the device
 /// itself with a regular file, and there is no half-written file to avoid.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    let target = std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf());
-    if std::fs::metadata(&target).is_ok_and(|m| !m.is_file()) {
-        return std::fs::OpenOptions::new()
-            .write(true)
-            .open(&target)?
-            .write_all(bytes);
+pub struct AtomicFile {
+    sink: Sink,
+}
+
+enum Sink {
+    Temporary {
+        tmp: tempfile::NamedTempFile,
+        target: PathBuf,
+    },
+    InPlace(std::fs::File),
+}
+
+impl AtomicFile {
+    /// Opens the temporary file beside `path` (or `path` itself, in place).
+    pub fn create(path: &Path) -> std::io::Result<Self> {
+        let target = std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf());
+        if std::fs::metadata(&target).is_ok_and(|m| !m.is_file()) {
+            let file = std::fs::OpenOptions::new().write(true).open(&target)?;
+            return Ok(Self {
+                sink: Sink::InPlace(file),
+            });
+        }
+        let dir = match target.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d,
+            _ => Path::new("."),
+        };
+        let tmp = tempfile::Builder::new()
+            .prefix(".stickslip-")
+            .suffix(".tmp")
+            .tempfile_in(dir)?;
+        Ok(Self {
+            sink: Sink::Temporary { tmp, target },
+        })
     }
-    let dir = match target.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
-    let mut tmp = tempfile::Builder::new()
-        .prefix(".stickslip-")
-        .suffix(".tmp")
-        .tempfile_in(dir)?;
-    tmp.write_all(bytes)?;
-    tmp.as_file().sync_all()?;
-    tmp.persist(&target).map_err(|e| e.error)?;
-    Ok(())
+
+    /// Flushes the bytes to disk and puts the file in place of the target.
+    pub fn commit(self) -> std::io::Result<()> {
+        match self.sink {
+            Sink::Temporary { tmp, target } => {
+                tmp.as_file().sync_all()?;
+                tmp.persist(&target).map_err(|e| e.error)?;
+                Ok(())
+            }
+            Sink::InPlace(mut file) => file.flush(),
+        }
+    }
+
+    fn file(&mut self) -> &mut std::fs::File {
+        match &mut self.sink {
+            Sink::Temporary { tmp, .. } => tmp.as_file_mut(),
+            Sink::InPlace(file) => file,
+        }
+    }
+}
+
+impl Write for AtomicFile {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.file().write(buf)
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.file().flush()
+    }
+}
+
+/// Writes `bytes` to `path` whole or not at all (see [`AtomicFile`]).
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let mut file = AtomicFile::create(path)?;
+    file.write_all(bytes)?;
+    file.commit()
 }
 
 #[cfg(test)]
