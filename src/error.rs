@@ -103,6 +103,14 @@ pub enum SimError {
         /// State there.
         state: PhysState,
     },
+    /// The exact engine cannot carry this scenario: a range of its domain was left.
+    #[error("outside the exact engine's domain: {reason}; {remedy}")]
+    ExactDomain {
+        /// Which range was left, with the numbers.
+        reason: String,
+        /// What to change.
+        remedy: String,
+    },
     /// The state or a guard became NaN or infinite.
     #[error("non-finite state at t = {t:e} s, mode {mode}, state {state}")]
     NonFinite {

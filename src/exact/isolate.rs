@@ -625,6 +625,26 @@ impl ExpLinear {
         })
     }
 
+    /// The closed form of `line` from balanced state `zt` where the
+    /// transient is split off ([`GuardLine`] on the smooth part, whose `c B^2`
+    /// is zero): `A + B s` from the smooth part's value and slope, each a
+    /// product of its own (no term of size `C/tau` to cancel), and `C`, the
+    /// transient term `kappa w3` there.
+    pub fn split<const K: usize>(
+        line: &GuardLine<K>,
+        zt: &SVector<f64, K>,
+        c: f64,
+        tau: f64,
+    ) -> Self {
+        Self {
+            a: line.value(zt),
+            b: line.c1.dot(zt),
+            c,
+            tau,
+            inv_tau: 1.0 / tau,
+        }
+    }
+
     /// The guard's value and slope at `s`, from one exponential.
     #[inline]
     pub fn value_slope(&self, s: f64) -> (f64, f64) {

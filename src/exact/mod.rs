@@ -67,7 +67,11 @@ where
 
 /// The drive terms `w` at `t` on `piece`.
 pub fn drive_terms(piece: &Piece, t: f64) -> [f64; 3] {
-    let s = t - piece.t0;
+    drive_terms_local(piece, t - piece.t0)
+}
+
+/// The drive terms `w` at local time `s` on `piece`.
+pub fn drive_terms_local(piece: &Piece, s: f64) -> [f64; 3] {
     if piece.tau == 0.0 {
         return [1.0, s, 0.0];
     }
@@ -97,6 +101,8 @@ pub struct Exact<const K: usize> {
 struct ModePiece<const K: usize> {
     aug: Augmented<K>,
     lines: Vec<GuardLine<K>>,
+    /// The RC transient, where it is taken out of the matrix.
+    pulse: Option<Pulse<K>>,
     /// Whether every guard is an [`ExpLinear`] (a property of the
     /// functionals, not of the state).
     closed: bool,
@@ -106,6 +112,223 @@ struct ModePiece<const K: usize> {
     /// Whether the second guard [mirrors](GuardLine::mirrors) the first
     /// (a stick's two static limits): one polynomial serves both.
     mirrored: bool,
+}
+
+/// The RC transient `w3 = gamma e^{-s/tau}` split off a mode whose own
+/// dynamics are slow against `tau` (`tau |A| <= 1/2`, [`Pulse::split`]).
+///
+/// Why: in the augmented matrix the transient's rate `1/tau` sets the norm,
+/// so the sub-step is `tau` long on the whole piece (a cost of the piece's
+/// length over `tau`), and the closed form's slope `B = g' + C/tau` is the
+/// difference of two terms of size `C/tau`, all rounding once `tau` is
+/// small (at `tau = 1e-12` s its error is 1e3 m/s^2 against friction's
+/// 3 m/s^2). With `y = y~ + v w3`, `(I + tau A) v = -tau f3`, the state
+/// `y~` obeys the mode's ODE without the transient, whose norm is `|A|`,
+/// and `w3` itself is the exact exponential; each guard is then a smooth
+/// part on `y~` plus `kappa w3`.
+#[derive(Debug)]
+struct Pulse<const K: usize> {
+    /// `v` (unbalanced; zero in the drive rows).
+    v: SVector<f64, K>,
+    /// Per guard line, `kappa`: the guard's share of `w3` (unbalanced).
+    kappa: [f64; MAX_GUARDS],
+}
+
+/// A transient term below this fraction of a guard's scale is its rounding.
+const PULSE_NEGLIGIBLE: f64 = 1.0 / (1u64 << 60) as f64;
+
+impl<const K: usize> Pulse<K> {
+    /// `Some((M~, v))`, `M~` the augmented matrix with the transient's row
+    /// and column cleared, where the transient is fast against both the
+    /// mode (`tau |A| <= 1/2`: `I + tau A` is then well conditioned) and
+    /// the piece (`2^10 tau` within it: a slower transient is walked as the
+    /// coupled system, whose sub-step it sets anyway).
+    fn split<const N: usize>(
+        m: &SMatrix<f64, K, K>,
+        piece: &Piece,
+    ) -> Option<(SMatrix<f64, K, K>, SVector<f64, K>)> {
+        let tau = piece.tau;
+        if tau == 0.0 || tau * SPLIT_PIECE_TAUS > piece.duration() {
+            return None;
+        }
+        let mut a = m.fixed_view::<N, N>(0, 0).into_owned();
+        let d = nalgebra::linalg::balancing::balance_parlett_reinsch(&mut a);
+        let norm = (0..N)
+            .map(|i| a.row(i).iter().map(|x| x.abs()).sum::<f64>())
+            .fold(0.0, f64::max);
+        if !(tau * norm <= 0.5) {
+            return None;
+        }
+        // (I + tau A_b) (D^-1 v) = -tau D^-1 f3, A_b = D^-1 A D.
+        let f3 = SVector::<f64, N>::from_fn(|i, _| m[(i, K - 1)]);
+        let rhs = -f3.component_div(&d) * tau;
+        // A dynamic copy: nalgebra's LU needs a dimension it can name.
+        let lhs = SMatrix::<f64, N, N>::identity() + a * tau;
+        let u = nalgebra::DMatrix::from_iterator(N, N, lhs.iter().copied())
+            .lu()
+            .solve(&nalgebra::DVector::from_iterator(N, rhs.iter().copied()))?;
+        let mut v = SVector::<f64, K>::zeros();
+        for i in 0..N {
+            v[i] = u[i] * d[i];
+        }
+        if !v.iter().all(|x| x.is_finite()) {
+            return None;
+        }
+        let mut smooth = *m;
+        smooth.column_mut(K - 1).fill(0.0);
+        Some((smooth, v))
+    }
+}
+
+/// A transient is split off a piece only if the piece is this many `tau` long.
+const SPLIT_PIECE_TAUS: f64 = 1024.0;
+
+/// Most sub-steps a piece may need: beyond `2^50` the count of sub-steps
+/// in a jump of [`Augmented::advance_far`] is no longer exact in `f64`.
+const MAX_SUB_STEPS: f64 = (1u64 << 50) as f64;
+
+impl<const K: usize> ModePiece<K> {
+    /// The mode's propagator and guards on `piece`; an error where the
+    /// piece needs more sub-steps than the propagation can count.
+    fn new<M, const N: usize>(model: &M, mode: Mode, piece: &Piece) -> Result<Self, SimError>
+    where
+        M: LinearModel<N, K>,
+    {
+        let m = model.augmented_matrix(mode, piece);
+        let (matrix, v) = match Pulse::split::<N>(&m, piece) {
+            Some((smooth, v)) => (smooth, Some(v)),
+            None => (m, None),
+        };
+        let aug = Augmented::new(matrix, piece.duration(), piece.tau);
+        let sub_steps = piece.duration() / aug.h;
+        if !(sub_steps <= MAX_SUB_STEPS) {
+            return Err(SimError::ExactDomain {
+                reason: format!(
+                    "a drive piece of {:e} s needs {sub_steps:e} sub-steps of {:e} s \
+                     (1 over the norm of mode {mode}'s balanced matrix), more than 2^50",
+                    piece.duration(),
+                    aug.h
+                ),
+                remedy: "use solver.engine = \"adaptive\", a higher drive.frequency, \
+                         or a softer device"
+                    .to_string(),
+            });
+        }
+        let mut kappa = [0.0; MAX_GUARDS];
+        let lines = Guard::of_mode(mode)
+            .iter()
+            .enumerate()
+            .map(|(i, &g)| {
+                let mut c = guard_functional(model, g, mode, piece);
+                if let Some(v) = &v {
+                    kappa[i] = c.fixed_rows::<N>(0).dot(&v.fixed_rows::<N>(0)) + c[K - 1];
+                    c[K - 1] = 0.0;
+                }
+                GuardLine::new(g, aug.balance_functional(&c), &aug)
+            })
+            .collect::<Vec<_>>();
+        let closed = if v.is_some() {
+            lines.iter().all(|l| l.c2.iter().all(|&x| x == 0.0))
+        } else {
+            let zero = SVector::<f64, K>::zeros();
+            lines
+                .iter()
+                .all(|l| ExpLinear::of(l, &zero, piece.tau).is_some())
+        };
+        let still = (0..N).all(|i| aug.b.row(i).iter().all(|&x| x == 0.0));
+        let mirrored = matches!(&lines[..], [a, b] if b.mirrors(a));
+        Ok(Self {
+            aug,
+            lines,
+            pulse: v.map(|v| Pulse { v, kappa }),
+            closed,
+            still,
+            mirrored,
+        })
+    }
+
+    /// The balanced augmented state of `state` at local time `s`.
+    fn augment<M, const N: usize>(
+        &self,
+        model: &M,
+        mode: Mode,
+        piece: &Piece,
+        s: f64,
+        state: &PhysState,
+    ) -> SVector<f64, K>
+    where
+        M: LinearModel<N, K>,
+    {
+        let y = model.coords(mode, piece, s, state);
+        let w = drive_terms_local(piece, s);
+        let mut z = SVector::<f64, K>::from_fn(|i, _| if i < N { y[i] } else { w[i - N] });
+        if let Some(pulse) = &self.pulse {
+            z -= pulse.v * w[2];
+            z[K - 1] = 0.0;
+        }
+        self.aug.balance(&z)
+    }
+
+    /// The physical state of balanced `zt` at local time `s`, its positions
+    /// measured from `origin`.
+    #[allow(clippy::too_many_arguments)]
+    fn physical<M, const N: usize>(
+        &self,
+        model: &M,
+        mode: Mode,
+        piece: &Piece,
+        s: f64,
+        zt: &SVector<f64, K>,
+        origin: f64,
+    ) -> PhysState
+    where
+        M: LinearModel<N, K>,
+    {
+        let mut z = self.aug.unbalance(zt);
+        if let Some(pulse) = &self.pulse {
+            z += pulse.v * drive_terms_local(piece, s)[2];
+        }
+        let y = SVector::<f64, N>::from_fn(|i, _| z[i]);
+        model.physical(mode, piece, s, &y).shifted(origin)
+    }
+
+    /// Guard `i`'s transient term `kappa w3` at local time `s` (0 unsplit).
+    fn pulse_term(&self, i: usize, piece: &Piece, s: f64) -> f64 {
+        match &self.pulse {
+            Some(pulse) if pulse.kappa[i] != 0.0 => pulse.kappa[i] * drive_terms_local(piece, s)[2],
+            _ => 0.0,
+        }
+    }
+
+    /// Whether some guard's transient term at `s` is above the rounding of
+    /// the guard's value from `zt`.
+    fn pulse_matters(&self, piece: &Piece, s: f64, zt: &SVector<f64, K>) -> bool {
+        self.pulse.is_some()
+            && self.lines.iter().enumerate().any(|(i, line)| {
+                let scale = line.c.abs().dot(&zt.abs());
+                self.pulse_term(i, piece, s).abs() > PULSE_NEGLIGIBLE * scale
+            })
+    }
+
+    /// Guard `i` as an [`ExpLinear`] from balanced `zt` at local time `s`.
+    fn exp_linear(
+        &self,
+        i: usize,
+        zt: &SVector<f64, K>,
+        piece: &Piece,
+        s: f64,
+    ) -> Option<ExpLinear> {
+        let line = &self.lines[i];
+        if self.pulse.is_some() {
+            return Some(ExpLinear::split(
+                line,
+                zt,
+                self.pulse_term(i, piece, s),
+                piece.tau,
+            ));
+        }
+        ExpLinear::of(line, zt, piece.tau)
+    }
 }
 
 /// The cache index of (mode, segment).
@@ -126,6 +349,28 @@ impl<const K: usize> Exact<K> {
             evaluations: 0,
         }
     }
+
+    /// The cached propagation of `mode` on `piece`'s segment.
+    fn mode_piece<M, const N: usize>(
+        &mut self,
+        model: &M,
+        mode: Mode,
+        piece: &Piece,
+    ) -> Result<Rc<ModePiece<K>>, SimError>
+    where
+        M: LinearModel<N, K>,
+    {
+        let slot = cache_slot(mode, piece.segment);
+        if self.cache.len() <= slot {
+            self.cache.resize(slot + 1, None);
+        }
+        if let Some(cached) = &self.cache[slot] {
+            return Ok(Rc::clone(cached));
+        }
+        let built = Rc::new(ModePiece::new(model, mode, piece)?);
+        self.cache[slot] = Some(Rc::clone(&built));
+        Ok(built)
+    }
 }
 
 /// Runs the hybrid system with the exact engine.
@@ -144,10 +389,24 @@ where
     Engine::new(model, drive, &mut stepper, config, observer).run()
 }
 
+/// The transient term's Taylor polynomial, `e (-u len/tau)^k / k!`, added
+/// to a guard's polynomial over a sub-step of length `len <= tau`.
+fn add_pulse(p: &mut [f64; TAYLOR_TERMS], e: f64, len: f64, inv_tau: f64) {
+    let ratio = -len * inv_tau;
+    let mut term = e;
+    for (k, pk) in p.iter_mut().enumerate() {
+        *pk += term;
+        term *= ratio / (k + 1) as f64;
+    }
+}
+
 impl<M, const N: usize, const K: usize> Stepper<M, N> for Exact<K>
 where
     M: LinearModel<N, K>,
 {
+    // The stepper works in piece-local time `s` (as the adaptive engine
+    // does): a transient shorter than the ulp of the absolute time is then
+    // still resolved, and absolute times are formed only for events.
     fn integrate_piece<O: Observer>(
         engine: &mut Engine<'_, M, Self, O, N>,
         piece: &Piece,
@@ -156,43 +415,11 @@ where
         zeno: &mut ZenoGuard,
     ) -> Result<PieceEnd, SimError> {
         let model = engine.model;
-        let mut t = piece.t0;
-        let mut mode_start = t;
+        let dur = piece.duration();
+        let mut s = 0.0;
+        let mut mode_start = s;
         loop {
-            let slot = cache_slot(mode, piece.segment);
-            if engine.stepper.cache.len() <= slot {
-                engine.stepper.cache.resize(slot + 1, None);
-            }
-            let cached = Rc::clone(engine.stepper.cache[slot].get_or_insert_with(|| {
-                let aug = Augmented::new(
-                    model.augmented_matrix(mode, piece),
-                    piece.t1 - piece.t0,
-                    piece.tau,
-                );
-                let lines = Guard::of_mode(mode)
-                    .iter()
-                    .map(|&g| {
-                        GuardLine::new(
-                            g,
-                            aug.balance_functional(&guard_functional(model, g, mode, piece)),
-                            &aug,
-                        )
-                    })
-                    .collect::<Vec<_>>();
-                let zero = SVector::<f64, K>::zeros();
-                let closed = lines
-                    .iter()
-                    .all(|l| ExpLinear::of(l, &zero, piece.tau).is_some());
-                let still = (0..N).all(|i| aug.b.row(i).iter().all(|&x| x == 0.0));
-                let mirrored = matches!(&lines[..], [a, b] if b.mirrors(a));
-                Rc::new(ModePiece {
-                    aug,
-                    lines,
-                    closed,
-                    still,
-                    mirrored,
-                })
-            }));
+            let cached = engine.stepper.mode_piece(model, mode, piece)?;
             let (aug, lines) = (&cached.aug, &cached.lines);
             // Positions from the slider's place at the mode start where the
             // forces allow: a long run's x2 (mm) would otherwise be rounded
@@ -203,10 +430,10 @@ where
             } else {
                 0.0
             };
-            let mut zt = aug.balance(&augment(model, mode, piece, t, &state.shifted(-origin)));
-            // Either path ends the piece, or reaches the event at `te` with
+            let mut zt = cached.augment(model, mode, piece, s, &state.shifted(-origin));
+            // Either path ends the piece, or reaches the event at `se` with
             // the state there; the crossing itself is shared.
-            let (guard, te, at_te) = 'event: {
+            let (guard, se, at_se) = 'event: {
                 if cached.closed {
                     // Every guard has a closed form on the rest of the piece:
                     // locate the first crossing on it directly, then refine it on
@@ -214,25 +441,24 @@ where
                     // jump (the mode start's carry the rounding of terms that
                     // have long cancelled, ~1e-13 of a late event's time).
                     let tol = engine.event_tolerance(piece.t1);
-                    let exempt_at = mode_start;
                     let mut found: Option<(Guard, Bracket, f64, SVector<f64, K>)> = None;
-                    for line in lines {
-                        let Some(form) = ExpLinear::of(line, &zt, piece.tau) else {
+                    for (i, line) in lines.iter().enumerate() {
+                        let Some(form) = cached.exp_linear(i, &zt, piece, s) else {
                             continue;
                         };
                         let mut evals = 0;
-                        let hit = form.crossing_stretch(line.guard, t, piece.t1 - t, &mut evals);
+                        let hit = form.crossing_stretch(line.guard, s, dur - s, &mut evals);
                         if let Some(segment) = hit {
-                            let near = form.estimate(t, segment, tol, &mut evals);
-                            let zn = aug.advance_far(&zt, near - t);
-                            if let Some(local) = ExpLinear::of(line, &zn, piece.tau) {
+                            let near = form.estimate(s, segment, tol, &mut evals);
+                            let zn = aug.advance_far(&zt, near - s);
+                            if let Some(local) = cached.exp_linear(i, &zn, piece, near) {
                                 let b = local.locate(
                                     line.guard,
                                     near,
                                     segment,
                                     near,
-                                    exempt_at,
-                                    engine.event_tolerance(near),
+                                    mode_start,
+                                    engine.event_tolerance(piece.absolute_time(near)),
                                     &mut evals,
                                 );
                                 if found.is_none_or(|(_, earlier, _, _)| b.hi < earlier.hi) {
@@ -243,103 +469,109 @@ where
                         engine.stats.guard_evaluations += evals;
                         engine.stats.isolation_evaluations += evals;
                     }
-                    engine.check_budget(t, mode, || state)?;
-                    let te = match found {
-                        Some((_, b, _, _))
-                            if piece.t1 - b.hi > engine.event_tolerance(piece.t1) =>
-                        {
-                            b.hi
-                        }
-                        _ => piece.t1,
+                    engine.check_budget(piece.absolute_time(s), mode, || state)?;
+                    let se = match found {
+                        Some((_, b, _, _)) if dur - b.hi > engine.event_tolerance(piece.t1) => b.hi,
+                        _ => dur,
                     };
                     if engine.observer.is_recording() {
                         // An observer sees the way in sub-steps, each taken from
                         // the jump's start, so watching does not change the run.
-                        let mut a = t;
-                        while a < te {
-                            let b = (a + aug.h).min(te);
-                            let za = aug.advance_far(&zt, a - t);
-                            record(engine, model, aug, mode, piece, origin, a, &za, b);
+                        let mut a = s;
+                        while a < se {
+                            let b = (a + aug.h).min(se);
+                            let za = aug.advance_far(&zt, a - s);
+                            record(engine, &cached, mode, piece, origin, a, &za, b);
                             a = b;
                         }
                     }
                     zt = match found {
                         // The event is within a few tolerances of the refinement's
                         // state (the piece's end within one more).
-                        Some((_, _, near, zn)) if (te - near).abs() <= aug.h => {
-                            aug.advance(&zn, te - near)
+                        Some((_, _, near, zn)) if (se - near).abs() <= aug.h => {
+                            aug.advance(&zn, se - near)
                         }
                         // Only `y` is read at the piece's end (the drive terms are
                         // taken afresh at the next mode start).
                         None if cached.still => zt,
-                        _ => aug.advance_far(&zt, te - t),
+                        _ => aug.advance_far(&zt, se - s),
                     };
                     engine.stepper.evaluations += 1;
                     engine.stats.steps_accepted += 1;
-                    let at_te = physical(model, aug, mode, piece, te, &zt, origin);
-                    if !at_te.is_finite() {
+                    let at_se = cached.physical(model, mode, piece, se, &zt, origin);
+                    if !at_se.is_finite() {
                         return Err(SimError::NonFinite {
-                            t: te,
+                            t: piece.absolute_time(se),
                             mode,
-                            state: at_te,
+                            state: at_se,
                         });
                     }
                     let Some((guard, ..)) = found else {
                         return Ok(PieceEnd {
                             mode,
-                            state: at_te,
+                            state: at_se,
                             pending_from: None,
                         });
                     };
-                    break 'event (guard, te, at_te);
+                    break 'event (guard, se, at_se);
                 }
-                while t < piece.t1 {
-                    engine.check_budget(t, mode, || {
-                        physical(model, aug, mode, piece, t, &zt, origin)
+                while s < dur {
+                    engine.check_budget(piece.absolute_time(s), mode, || {
+                        cached.physical(model, mode, piece, s, &zt, origin)
                     })?;
+                    // Inside a split-off transient that still shows in a guard,
+                    // sub-steps are at most `tau` long, where its Taylor series
+                    // joins the guard's polynomial.
+                    let pulse = cached.pulse_matters(piece, s, &zt);
+                    let h = if pulse { aug.h.min(piece.tau) } else { aug.h };
                     // A whole sub-step by exp(B h) only where it fits; the rest of
-                    // the piece by Taylor (t + (t1 - t) can fall an ulp short of t1,
-                    // so the choice is made on the lengths, never on that sum).
-                    let whole = aug.h < piece.t1 - t;
-                    let (t1, len) = if whole {
-                        (t + aug.h, aug.h)
-                    } else {
-                        (piece.t1, piece.t1 - t)
-                    };
+                    // the piece by Taylor (s + (dur - s) can fall an ulp short of
+                    // dur, so the choice is made on the lengths, never on that sum).
+                    let whole = h < dur - s;
+                    let (s1, len) = if whole { (s + h, h) } else { (dur, dur - s) };
                     // Two sub-steps at once where the guards allow it ([`sub_step`]),
                     // away from a mode start and with `2h` inside the piece.
-                    let double = t != mode_start && 2.0 * aug.h < piece.t1 - t;
+                    let double = !pulse && s != mode_start && 2.0 * aug.h < dur - s;
                     let mut evals = 0;
                     let mut polys = [[0.0; TAYLOR_TERMS]; MAX_GUARDS];
-                    let cleared = sub_step(
-                        lines,
-                        cached.mirrored,
-                        &zt,
-                        len,
-                        double,
-                        &mut polys,
-                        &mut evals,
-                    );
+                    let cleared = if pulse {
+                        for (i, (line, p)) in lines.iter().zip(polys.iter_mut()).enumerate() {
+                            *p = line.polynomial(&zt, len);
+                            let e = cached.pulse_term(i, piece, s);
+                            add_pulse(p, e, len, piece.inv_tau);
+                        }
+                        false
+                    } else {
+                        sub_step(
+                            lines,
+                            cached.mirrored,
+                            &zt,
+                            len,
+                            double,
+                            &mut polys,
+                            &mut evals,
+                        )
+                    };
                     engine.stats.guard_evaluations += evals;
                     engine.stats.isolation_evaluations += evals;
                     engine.stepper.evaluations += 1;
                     engine.stats.steps_accepted += 1;
-                    let (t_next, z_next) = if cleared {
-                        let t2 = t + 2.0 * aug.h;
+                    let (s_next, z_next) = if cleared {
+                        let s2 = s + 2.0 * aug.h;
                         if engine.observer.is_recording() {
-                            record(engine, model, aug, mode, piece, origin, t, &zt, t1);
+                            record(engine, &cached, mode, piece, origin, s, &zt, s1);
                             let zm = aug.step * zt;
-                            record(engine, model, aug, mode, piece, origin, t1, &zm, t2);
+                            record(engine, &cached, mode, piece, origin, s1, &zm, s2);
                         }
-                        (t2, aug.double * zt)
+                        (s2, aug.double * zt)
                     } else {
-                        let tol = engine.event_tolerance(t1);
+                        let tol = engine.event_tolerance(piece.absolute_time(s1));
                         let mut found: Option<(Guard, Bracket)> = None;
                         for (line, p) in lines.iter().zip(polys.iter_mut()) {
                             let mut evals = 0;
-                            let a = End { t, z: &zt };
-                            let exempt = t == mode_start;
-                            let hit = first_crossing(line, p, a, t1, len, exempt, tol, &mut evals);
+                            let a = End { t: s, z: &zt };
+                            let exempt = s == mode_start;
+                            let hit = first_crossing(line, p, a, s1, len, exempt, tol, &mut evals);
                             engine.stats.guard_evaluations += evals;
                             engine.stats.isolation_evaluations += evals;
                             if let Found::Crossing(b) = hit
@@ -349,43 +581,48 @@ where
                             }
                         }
                         if let Some((guard, bracket)) = found {
-                            let at_end = piece.t1 - bracket.hi <= engine.event_tolerance(piece.t1);
-                            let te = if at_end { piece.t1 } else { bracket.hi };
-                            record(engine, model, aug, mode, piece, origin, t, &zt, te);
-                            let ze = aug.advance(&zt, te - t);
-                            let at_te = physical(model, aug, mode, piece, te, &ze, origin);
-                            break 'event (guard, te, at_te);
+                            let at_end = dur - bracket.hi <= engine.event_tolerance(piece.t1);
+                            let se = if at_end { dur } else { bracket.hi };
+                            record(engine, &cached, mode, piece, origin, s, &zt, se);
+                            let ze = aug.advance(&zt, se - s);
+                            let at_se = cached.physical(model, mode, piece, se, &ze, origin);
+                            break 'event (guard, se, at_se);
                         }
-                        record(engine, model, aug, mode, piece, origin, t, &zt, t1);
-                        let next = if whole {
+                        record(engine, &cached, mode, piece, origin, s, &zt, s1);
+                        let next = if whole && h == aug.h {
                             aug.step * zt
                         } else {
-                            aug.advance(&zt, piece.t1 - t)
+                            aug.advance(&zt, len)
                         };
-                        (t1, next)
+                        (s1, next)
                     };
                     zt = z_next;
-                    t = t_next;
+                    s = s_next;
                     // The physical state is only needed at the piece's end.
                     if !zt.iter().all(|x| x.is_finite()) {
-                        let state = physical(model, aug, mode, piece, t, &zt, origin);
-                        return Err(SimError::NonFinite { t, mode, state });
+                        let state = cached.physical(model, mode, piece, s, &zt, origin);
+                        return Err(SimError::NonFinite {
+                            t: piece.absolute_time(s),
+                            mode,
+                            state,
+                        });
                     }
                 }
-                state = physical(model, aug, mode, piece, t, &zt, origin);
+                state = cached.physical(model, mode, piece, dur, &zt, origin);
                 return Ok(PieceEnd {
                     mode,
                     state,
                     pending_from: None,
                 });
             };
-            match engine.cross(zeno, piece, mode, guard, te, te - piece.t0, at_te)? {
+            let te = piece.absolute_time(se);
+            match engine.cross(zeno, piece, mode, guard, te, se, at_se)? {
                 Crossed::AtPieceEnd(end) => return Ok(end),
-                Crossed::Continue { mode: m, state: s } => {
+                Crossed::Continue { mode: m, state: st } => {
                     mode = m;
-                    state = s;
-                    t = te;
-                    mode_start = te;
+                    state = st;
+                    s = se;
+                    mode_start = se;
                 }
             }
         }
@@ -434,6 +671,8 @@ fn guard_functional<M: LinearModel<N, K>, const N: usize, const K: usize>(
     }
 }
 
+/// The augmented state (unbalanced) at absolute time `t`, coupled form.
+#[cfg(test)]
 fn augment<M: LinearModel<N, K>, const N: usize, const K: usize>(
     model: &M,
     mode: Mode,
@@ -447,35 +686,18 @@ fn augment<M: LinearModel<N, K>, const N: usize, const K: usize>(
     SVector::<f64, K>::from_fn(|i, _| if i < N { y[i] } else { w[i - N] })
 }
 
-/// The physical state of balanced `zt`, its positions measured from `origin`.
-#[allow(clippy::too_many_arguments)]
-fn physical<M: LinearModel<N, K>, const N: usize, const K: usize>(
-    model: &M,
-    aug: &Augmented<K>,
-    mode: Mode,
-    piece: &Piece,
-    t: f64,
-    zt: &SVector<f64, K>,
-    origin: f64,
-) -> PhysState {
-    let z = aug.unbalance(zt);
-    let y = SVector::<f64, N>::from_fn(|i, _| z[i]);
-    model
-        .physical(mode, piece, t - piece.t0, &y)
-        .shifted(origin)
-}
-
+/// Hands the observer the sub-step from local time `s0` (balanced state
+/// `zt0`) to `s1`, in absolute times.
 #[allow(clippy::too_many_arguments)]
 fn record<M, O, const N: usize, const K: usize>(
     engine: &mut Engine<'_, M, Exact<K>, O, N>,
-    model: &M,
-    aug: &Augmented<K>,
+    cached: &ModePiece<K>,
     mode: Mode,
     piece: &Piece,
     origin: f64,
-    t0: f64,
+    s0: f64,
     zt0: &SVector<f64, K>,
-    t1: f64,
+    s1: f64,
 ) where
     M: LinearModel<N, K>,
     O: Observer,
@@ -483,19 +705,21 @@ fn record<M, O, const N: usize, const K: usize>(
     if !engine.observer.is_recording() {
         return;
     }
-    let dense = |t: f64| {
-        physical(
+    let model = engine.model;
+    let at = |s: f64| {
+        cached.physical(
             model,
-            aug,
             mode,
             piece,
-            t,
-            &aug.advance(zt0, t - t0),
+            s,
+            &cached.aug.advance(zt0, s - s0),
             origin,
         )
     };
+    let dense = |t: f64| at(t - piece.t0);
+    let (t0, t1) = (piece.absolute_time(s0), piece.absolute_time(s1));
     engine.observer.step(piece, mode, t0, t1, &dense);
-    engine.observer.record(t1, piece, mode, &dense(t1));
+    engine.observer.record(t1, piece, mode, &at(s1));
 }
 
 #[cfg(test)]
@@ -567,7 +791,7 @@ mod tests {
         let (mut tried, mut cleared) = (0, 0);
         for (t, piece, x) in sticks.0.iter().step_by(3) {
             let (lines, aug) = stick_lines_on(&model, piece);
-            let z = aug.balance(&augment(&model, Mode::Stick, piece, *t, x));
+            let z = aug.balance(&augment::<_, 4, 7>(&model, Mode::Stick, piece, *t, x));
             let mut evaluations = 0;
             tried += 1;
             let mut polys = [[0.0; TAYLOR_TERMS]; MAX_GUARDS];
