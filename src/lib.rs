@@ -45,6 +45,9 @@ pub fn run_observed<O: Observer>(
     scenario.validate()?;
     let drive = Drive::new(scenario);
     let config = EngineConfig::of(&scenario.solver);
+    if scenario.solver.engine == EngineKind::Exact {
+        exact::domain::check(scenario)?;
+    }
     let (output, method) = match (scenario.solver.engine, scenario.model) {
         (EngineKind::Adaptive, ModelKind::Rigid) => {
             with_method(&Rigid::new(scenario), scenario, &drive, observer)?

@@ -5,6 +5,7 @@
 //! It shares the hybrid loop (breakpoints, transitions, events) with the
 //! adaptive engine through [`Stepper`].
 
+pub mod domain;
 pub mod isolate;
 pub mod linear;
 
@@ -389,6 +390,26 @@ where
     Engine::new(model, drive, &mut stepper, config, observer).run()
 }
 
+/// The width to which a crossing near local time `s` is located: the
+/// engine's (4 ulp of the absolute time), or where a transient is split
+/// off (it may be shorter than that ulp) 4 ulp of the local time, and of
+/// `tau` at least.
+fn tolerance<M, O, const N: usize, const K: usize>(
+    engine: &Engine<'_, M, Exact<K>, O, N>,
+    cached: &ModePiece<K>,
+    piece: &Piece,
+    s: f64,
+) -> f64
+where
+    M: LinearModel<N, K>,
+    O: Observer,
+{
+    match cached.pulse {
+        Some(_) => 4.0 * f64::EPSILON * s.abs().max(piece.tau),
+        None => engine.event_tolerance(piece.absolute_time(s)),
+    }
+}
+
 /// The transient term's Taylor polynomial, `e (-u len/tau)^k / k!`, added
 /// to a guard's polynomial over a sub-step of length `len <= tau`.
 fn add_pulse(p: &mut [f64; TAYLOR_TERMS], e: f64, len: f64, inv_tau: f64) {
@@ -440,7 +461,7 @@ where
                     // coefficients re-taken from the state carried there in one
                     // jump (the mode start's carry the rounding of terms that
                     // have long cancelled, ~1e-13 of a late event's time).
-                    let tol = engine.event_tolerance(piece.t1);
+                    let tol = tolerance(engine, &cached, piece, dur);
                     let mut found: Option<(Guard, Bracket, f64, SVector<f64, K>)> = None;
                     for (i, line) in lines.iter().enumerate() {
                         let Some(form) = cached.exp_linear(i, &zt, piece, s) else {
@@ -458,7 +479,7 @@ where
                                     segment,
                                     near,
                                     mode_start,
-                                    engine.event_tolerance(piece.absolute_time(near)),
+                                    tolerance(engine, &cached, piece, near),
                                     &mut evals,
                                 );
                                 if found.is_none_or(|(_, earlier, _, _)| b.hi < earlier.hi) {
@@ -565,7 +586,7 @@ where
                         }
                         (s2, aug.double * zt)
                     } else {
-                        let tol = engine.event_tolerance(piece.absolute_time(s1));
+                        let tol = tolerance(engine, &cached, piece, s1);
                         let mut found: Option<(Guard, Bracket)> = None;
                         for (line, p) in lines.iter().zip(polys.iter_mut()) {
                             let mut evals = 0;

@@ -1,0 +1,102 @@
+//! What the exact engine refuses before it runs.
+//!
+//! At an ideal edge (a jump of `u`, `tau > 0`) the rigid slider's velocity
+//! jumps by `dv = m1 n d33 |du| / (M tau)`, and the state crosses the
+//! breakpoint as `(x2, v2)`: the slider's own velocity is kept only to the
+//! rounding of `v2` and of the momentum `M v2 - m1 xp'` formed from it,
+//! a few ulps of `dv`. That error `e` moves the slider until friction takes
+//! it out, by `e^2 / (2 a)` with `a` the weakest deceleration of a slide
+//! (`(Fk -+ F_ext) / M`), or, where a slide need not stop (a steep incline,
+//! a load beyond friction, support springs), by up to `e T` a cycle. The
+//! engine refuses a scenario where that reaches [`EDGE_ROUNDING`] of the
+//! edge's own step `m1 n d33 |du| / M`.
+
+use crate::drive::Drive;
+use crate::error::SimError;
+use crate::friction::{Direction, Friction};
+use crate::scenario::{ModelKind, Scenario};
+
+/// The largest share of an edge's step that its rounding may move the slider.
+pub const EDGE_ROUNDING: f64 = 1e-6;
+
+/// Ulps of the edge's velocity jump to which the slider's own velocity is
+/// kept: `v2`'s rounding, the momentum's two products and their difference.
+const EDGE_ULPS: f64 = 4.0;
+
+/// Refuses a rigid scenario whose ideal edges are so sharp against the
+/// period (`tau` against `T`) that the rounding at the edge shows in a step.
+pub fn check(s: &Scenario) -> Result<(), SimError> {
+    let tau = s.tau();
+    if s.model != ModelKind::Rigid || tau == 0.0 {
+        return Ok(());
+    }
+    let du = largest_edge(&Drive::new(s));
+    if du == 0.0 {
+        return Ok(());
+    }
+    let (m1, total) = (s.masses.m1, s.masses.m1 + s.masses.m2);
+    let step = m1 * s.gain() * du / total;
+    let jump = step / tau;
+    let error = EDGE_ULPS * f64::EPSILON * jump;
+    let period = 1.0 / s.drive.frequency;
+    let (moved, scaling) = match stopping_deceleration(s, total) {
+        Some(a) => (error * error / (2.0 * a), 2),
+        None => (error * period, 1),
+    };
+    if moved <= EDGE_ROUNDING * step {
+        return Ok(());
+    }
+    // The moved distance falls as 1/tau (a slide) or 1/tau^2 (a stop).
+    let ratio = moved / (EDGE_ROUNDING * step);
+    let tau_min = if scaling == 2 {
+        tau * ratio.sqrt()
+    } else {
+        tau * ratio
+    };
+    Err(SimError::ExactDomain {
+        reason: format!(
+            "at an ideal edge the rigid slider's velocity jumps by {jump:e} m/s \
+             (m1 n d33 |du| / (M tau), tau = {tau:e} s against the period {period:e} s); \
+             its own velocity is kept to {error:e} m/s there, which moves it by up to \
+             {moved:e} m a cycle, more than {EDGE_ROUNDING:e} of the edge's step {step:e} m"
+        ),
+        remedy: format!(
+            "raise tau (piezo.resistance * piezo.capacitance) to {tau_min:e} s or more, \
+             or give the edge a finite rise (drive.rise_fraction > 0)"
+        ),
+    })
+}
+
+/// The largest jump of `u` at a breakpoint of one period (and from rest).
+fn largest_edge(drive: &Drive) -> f64 {
+    let mut prev = drive.rest_piece();
+    let mut piece = drive.first_piece();
+    let mut largest = 0.0f64;
+    loop {
+        largest = largest.max((piece.a - prev.u_end).abs());
+        if piece.period > 1 {
+            break largest;
+        }
+        match drive.next_piece(&piece) {
+            Some(next) => (prev, piece) = (piece, next),
+            None => break largest,
+        }
+    }
+}
+
+/// The weakest deceleration of a slide in either direction, if friction
+/// stops every slide (no supports, whose springs can keep one going).
+fn stopping_deceleration(s: &Scenario, total: f64) -> Option<f64> {
+    let sp = &s.supports;
+    if sp.k1 != 0.0 || sp.k3 != 0.0 || sp.c1 != 0.0 || sp.c3 != 0.0 {
+        return None;
+    }
+    let friction = Friction::new(s);
+    let env = &s.environment;
+    // F_ext pushes towards -: it slows a forward slide and drives a backward one.
+    let external = env.load + total * env.g * env.incline.sin();
+    let forward = friction.kinetic(Direction::Forward) + external;
+    let backward = friction.kinetic(Direction::Backward) - external;
+    let a = forward.min(backward) / total;
+    (a > 0.0).then_some(a)
+}
