@@ -104,6 +104,8 @@ struct ModePiece<const K: usize> {
     lines: Vec<GuardLine<K>>,
     /// The RC transient, where it is taken out of the matrix.
     pulse: Option<Pulse<K>>,
+    /// The norm of the mode's own balanced matrix `A`, 1/s (for messages).
+    rate: f64,
     /// Whether every guard is an [`ExpLinear`] (a property of the
     /// functionals, not of the state).
     closed: bool,
@@ -152,11 +154,7 @@ impl<const K: usize> Pulse<K> {
         if tau == 0.0 || tau * SPLIT_PIECE_TAUS > piece.duration() {
             return None;
         }
-        let mut a = m.fixed_view::<N, N>(0, 0).into_owned();
-        let d = nalgebra::linalg::balancing::balance_parlett_reinsch(&mut a);
-        let norm = (0..N)
-            .map(|i| a.row(i).iter().map(|x| x.abs()).sum::<f64>())
-            .fold(0.0, f64::max);
+        let (a, d, norm) = state_block::<N, K>(m);
         if !(tau * norm <= 0.5) {
             return None;
         }
@@ -181,6 +179,19 @@ impl<const K: usize> Pulse<K> {
     }
 }
 
+/// The state block `A` of `m`, balanced, with its scales and its norm
+/// (the mode's own rate, without the drive's).
+fn state_block<const N: usize, const K: usize>(
+    m: &SMatrix<f64, K, K>,
+) -> (SMatrix<f64, N, N>, SVector<f64, N>, f64) {
+    let mut a = m.fixed_view::<N, N>(0, 0).into_owned();
+    let d = nalgebra::linalg::balancing::balance_parlett_reinsch(&mut a);
+    let norm = (0..N)
+        .map(|i| a.row(i).iter().map(|x| x.abs()).sum::<f64>())
+        .fold(0.0, f64::max);
+    (a, d, norm)
+}
+
 /// A transient is split off a piece only if the piece is this many `tau` long.
 const SPLIT_PIECE_TAUS: f64 = 1024.0;
 
@@ -196,6 +207,7 @@ impl<const K: usize> ModePiece<K> {
         M: LinearModel<N, K>,
     {
         let m = model.augmented_matrix(mode, piece);
+        let rate = state_block::<N, K>(&m).2;
         let (matrix, v) = match Pulse::split::<N>(&m, piece) {
             Some((smooth, v)) => (smooth, Some(v)),
             None => (m, None),
@@ -242,10 +254,42 @@ impl<const K: usize> ModePiece<K> {
             aug,
             lines,
             pulse: v.map(|v| Pulse { v, kappa }),
+            rate,
             closed,
             still,
             mirrored,
         })
+    }
+
+    /// `err` from the step budget, with its cause: the sub-step, what sets
+    /// it, and how many of them the piece takes.
+    fn over_budget(&self, err: SimError, mode: Mode, piece: &Piece) -> SimError {
+        let SimError::TooManySteps { steps, t, .. } = err else {
+            return err;
+        };
+        let source = match (&self.pulse, piece.tau) {
+            (None, tau) if tau > 0.0 && 1.0 / tau > self.rate => {
+                format!("the RC rate 1/tau = {:e} 1/s", 1.0 / tau)
+            }
+            _ => format!(
+                "mode {mode}'s own rate (the stack's or the supports' frequency and damping), {:e} 1/s",
+                self.rate
+            ),
+        };
+        SimError::ExactDomain {
+            reason: format!(
+                "too many steps ({steps}) at t = {t:e} s: the exact engine walks mode {mode} \
+                 in sub-steps of {:e} s, 1 over the norm {:e} 1/s of its balanced matrix, set by \
+                 {source}; a drive piece of {:e} s takes {:e} of them",
+                self.aug.h,
+                self.aug.norm,
+                piece.duration(),
+                piece.duration() / self.aug.h
+            ),
+            remedy: "raise solver.max_steps, run fewer drive.cycles, or use \
+                     solver.engine = \"adaptive\""
+                .to_string(),
+        }
     }
 
     /// The balanced augmented state of `state` at local time `s`.
@@ -490,7 +534,9 @@ where
                         engine.stats.guard_evaluations += evals;
                         engine.stats.isolation_evaluations += evals;
                     }
-                    engine.check_budget(piece.absolute_time(s), mode, || state)?;
+                    engine
+                        .check_budget(piece.absolute_time(s), mode, || state)
+                        .map_err(|e| cached.over_budget(e, mode, piece))?;
                     let se = match found {
                         Some((_, b, _, _)) if dur - b.hi > engine.event_tolerance(piece.t1) => b.hi,
                         _ => dur,
@@ -537,9 +583,11 @@ where
                     break 'event (guard, se, at_se);
                 }
                 while s < dur {
-                    engine.check_budget(piece.absolute_time(s), mode, || {
-                        cached.physical(model, mode, piece, s, &zt, origin)
-                    })?;
+                    engine
+                        .check_budget(piece.absolute_time(s), mode, || {
+                            cached.physical(model, mode, piece, s, &zt, origin)
+                        })
+                        .map_err(|e| cached.over_budget(e, mode, piece))?;
                     // Inside a split-off transient that still shows in a guard,
                     // sub-steps are at most `tau` long, where its Taylor series
                     // joins the guard's polynomial.
