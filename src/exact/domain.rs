@@ -16,12 +16,14 @@ use crate::error::SimError;
 use crate::friction::{Direction, Friction};
 use crate::scenario::{ModelKind, Scenario};
 
-/// The largest share of an edge's step that its rounding may move the slider.
-pub const EDGE_ROUNDING: f64 = 1e-6;
+/// The largest share of an edge's step that its rounding may move the slider a cycle.
+pub const EDGE_ROUNDING: f64 = 1e-5;
 
 /// Ulps of the edge's velocity jump to which the slider's own velocity is
-/// kept: `v2`'s rounding, the momentum's two products and their difference.
-const EDGE_ULPS: f64 = 4.0;
+/// kept, a bound: `v2 + dv` rounds (1/2), the momentum `M v2 - m1 xp'` its
+/// two products and their difference (3/2), `xp'` after the edge and `dv`
+/// itself are each a few ulps (the closed form's products); 4 are seen.
+pub const EDGE_ULPS: f64 = 16.0;
 
 /// Refuses a rigid scenario whose ideal edges are so sharp against the
 /// period (`tau` against `T`) that the rounding at the edge shows in a step.
