@@ -71,7 +71,11 @@ fn startup_cycles(s: &Scenario) -> usize {
 }
 
 fn assert_edge_steps(s: &Scenario, r: &Report) -> Result<(), TestCaseError> {
-    let x2_max = r.cycles.iter().map(|c| c.x2_start.abs()).fold(0.0, f64::max)
+    let x2_max = r
+        .cycles
+        .iter()
+        .map(|c| c.x2_start.abs())
+        .fold(0.0, f64::max)
         + r.final_state.x2.abs();
     let (step, bound) = edge_bound(s, x2_max);
     for c in &r.cycles[startup_cycles(s)..] {

@@ -347,12 +347,18 @@ impl<const K: usize> ModePiece<K> {
 
     /// Whether some guard's transient term at `s` is above the rounding of
     /// the guard's value from `zt`.
+    #[inline]
     fn pulse_matters(&self, piece: &Piece, s: f64, zt: &SVector<f64, K>) -> bool {
-        self.pulse.is_some()
-            && self.lines.iter().enumerate().any(|(i, line)| {
-                let scale = line.c.abs().dot(&zt.abs());
-                self.pulse_term(i, piece, s).abs() > PULSE_NEGLIGIBLE * scale
-            })
+        self.pulse.is_some() && self.pulse_shows(piece, s, zt)
+    }
+
+    /// [`ModePiece::pulse_matters`] for a split piece (kept out of line).
+    #[inline(never)]
+    fn pulse_shows(&self, piece: &Piece, s: f64, zt: &SVector<f64, K>) -> bool {
+        self.lines.iter().enumerate().any(|(i, line)| {
+            let scale = line.c.abs().dot(&zt.abs());
+            self.pulse_term(i, piece, s).abs() > PULSE_NEGLIGIBLE * scale
+        })
     }
 
     /// Guard `i` as an [`ExpLinear`] from balanced `zt` at local time `s`.
@@ -396,6 +402,7 @@ impl<const K: usize> Exact<K> {
     }
 
     /// The cached propagation of `mode` on `piece`'s segment.
+    #[inline]
     fn mode_piece<M, const N: usize>(
         &mut self,
         model: &M,
@@ -406,11 +413,11 @@ impl<const K: usize> Exact<K> {
         M: LinearModel<N, K>,
     {
         let slot = cache_slot(mode, piece.segment);
+        if let Some(Some(cached)) = self.cache.get(slot) {
+            return Ok(Rc::clone(cached));
+        }
         if self.cache.len() <= slot {
             self.cache.resize(slot + 1, None);
-        }
-        if let Some(cached) = &self.cache[slot] {
-            return Ok(Rc::clone(cached));
         }
         let built = Rc::new(ModePiece::new(model, mode, piece)?);
         self.cache[slot] = Some(Rc::clone(&built));
