@@ -229,3 +229,64 @@ fn a_long_period_costs_what_the_dynamics_need() {
         );
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 32, ..common::fixed_seed() })]
+
+    /// Compliant variants with `tau` from 1e-15 to 1e-6 s (the transient
+    /// split off the stack's dynamics, and where it is not), edges ideal
+    /// or ramped, level or steep: the exact engine matches the adaptive one
+    /// at rtol 1e-12, whose error is below its distance to the run at 1e-10
+    /// (it falls with rtol), over the run.
+    #[test]
+    fn compliant_runs_at_small_tau_match_the_adaptive_engine(
+        log_tau in -15.0..-6.0f64,
+        m1 in 1e-3..1e-2f64,
+        m2 in 1e-3..1e-2f64,
+        amplitude in 30.0..150.0f64,
+        mu in 0.1..0.5f64,
+        rise in prop::sample::select(vec![0.0, 0.05, 0.3]),
+        incline in prop::sample::select(vec![0.0, 0.2, -0.5]),
+    ) {
+        let mut s = Scenario::table1();
+        s.model = ModelKind::Compliant;
+        s.piezo.resistance = 1.0;
+        s.piezo.capacitance = 10f64.powf(log_tau);
+        s.masses.m1 = m1;
+        s.masses.m2 = m2;
+        s.drive.amplitude = amplitude;
+        s.friction.mu_static = mu;
+        s.friction.mu_kinetic = mu;
+        s.drive.rise_fraction = rise;
+        s.environment.incline = incline;
+        s.drive.cycles = 3;
+        let adaptive = |rtol: f64| {
+            let mut a = s.clone();
+            a.solver.rtol = rtol;
+            run(&a)
+        };
+        let (loose, tight) = (adaptive(1e-10), adaptive(1e-12));
+        let mut e = s.clone();
+        e.solver.engine = EngineKind::Exact;
+        let exact = run(&e);
+        let x2_max = tight.cycles.iter().map(|c| c.x2_start.abs()).fold(0.0, f64::max)
+            + tight.final_state.x2.abs();
+        let spread = tight
+            .cycles
+            .iter()
+            .zip(&loose.cycles)
+            .map(|(t, l)| (t.step - l.step).abs())
+            .fold(0.0, f64::max);
+        let bound = spread + 16.0 * f64::EPSILON * x2_max;
+        for (x, t) in exact.cycles.iter().zip(&tight.cycles) {
+            prop_assert!(
+                (x.step - t.step).abs() <= bound,
+                "tau = {:e}, cycle {}: exact {:e}, adaptive {:e} +- {bound:e}",
+                s.tau(),
+                x.index,
+                x.step,
+                t.step
+            );
+        }
+    }
+}
