@@ -290,3 +290,50 @@ proptest! {
         }
     }
 }
+
+/// The compliant device (`tau = 1.8 ns`) at `frequency`, on the exact engine.
+fn slow_compliant(frequency: f64, max_steps: u64) -> Scenario {
+    let mut s = Scenario::table1();
+    s.model = ModelKind::Compliant;
+    s.piezo.resistance = 0.01;
+    s.drive.frequency = frequency;
+    s.drive.cycles = 2;
+    s.solver.engine = EngineKind::Exact;
+    s.solver.max_steps = max_steps;
+    s
+}
+
+#[test]
+fn a_run_that_cannot_finish_is_refused_before_it_starts_with_its_cause() {
+    // At 1 Hz the stick's sub-step is 2.2 us (the stack's 54 kHz mode):
+    // two periods take at least 4.5e5 double sub-steps, so a budget of 2e5
+    // cannot be met; it used to run it out, then say only "too many steps".
+    match stickslip::run(&slow_compliant(1.0, 200_000)) {
+        Err(e @ SimError::ExactDomain { .. }) => {
+            let m = e.to_string();
+            assert!(m.contains("at least"), "{m}");
+            assert!(m.contains("solver.max_steps = 2e5"), "{m}");
+            assert!(m.contains("frequency"), "{m}");
+        }
+        other => panic!("expected a refusal, got {other:?}"),
+    }
+}
+
+#[test]
+fn a_run_out_of_steps_says_what_set_its_sub_step() {
+    // One step short of what the run takes (just above the fewest it can
+    // take, 4.5e5): it runs, and at the budget says why.
+    let steps = run(&slow_compliant(1.0, 100_000_000)).stats.steps_accepted;
+    match stickslip::run(&slow_compliant(1.0, steps - 1)) {
+        Err(e @ SimError::ExactDomain { .. }) => {
+            let m = e.to_string();
+            assert!(
+                m.contains(&format!("too many steps ({})", steps - 1)),
+                "{m}"
+            );
+            assert!(m.contains("sub-steps of"), "{m}");
+            assert!(m.contains("own rate"), "{m}");
+        }
+        other => panic!("expected the budget's error, got {other:?}"),
+    }
+}

@@ -95,6 +95,9 @@ pub struct Exact<const K: usize> {
     /// Indexed by [`cache_slot`]: a lookup per mode start, so no hashing.
     cache: Vec<Option<Rc<ModePiece<K>>>>,
     evaluations: u64,
+    /// Over the first period's pieces so far, the fewest sub-steps they can
+    /// take ([`Exact::least_steps`]).
+    least_steps: f64,
 }
 
 /// The exact propagation of one mode on one segment, with its guards.
@@ -398,7 +401,28 @@ impl<const K: usize> Exact<K> {
         Self {
             cache: Vec::new(),
             evaluations: 0,
+            least_steps: 0.0,
         }
+    }
+
+    /// The fewest sub-steps `piece` takes whatever its modes: none if some
+    /// mode is closed (a jump over the piece), else its length over twice
+    /// the longest sub-step of its modes (double sub-steps). A mode that
+    /// cannot be built is left out (it only shortens the longest).
+    fn least_steps<M, const N: usize>(&mut self, model: &M, piece: &Piece) -> (f64, f64)
+    where
+        M: LinearModel<N, K>,
+    {
+        let mut longest = 0.0f64;
+        for mode in [Mode::Stick, Mode::SlipForward, Mode::SlipBackward] {
+            if let Ok(cached) = self.mode_piece(model, mode, piece) {
+                if cached.closed {
+                    return (0.0, f64::INFINITY);
+                }
+                longest = longest.max(cached.aug.h);
+            }
+        }
+        (piece.duration() / (2.0 * longest), longest)
     }
 
     /// The cached propagation of `mode` on `piece`'s segment.
@@ -439,6 +463,39 @@ where
     assert_eq!(K, N + 3, "the augmented state has three drive terms");
     let mut stepper = Exact::<K>::new();
     Engine::new(model, drive, &mut stepper, config, observer).run()
+}
+
+/// Refuses, on the first period, a run that cannot finish within
+/// `solver.max_steps`: its pieces' fewest sub-steps ([`Exact::least_steps`])
+/// over all cycles exceed it. (Later pieces repeat the first period's.)
+fn refuse_unfinishable<M, O, const N: usize, const K: usize>(
+    engine: &mut Engine<'_, M, Exact<K>, O, N>,
+    piece: &Piece,
+) -> Result<(), SimError>
+where
+    M: LinearModel<N, K>,
+    O: Observer,
+{
+    let (least, longest) = engine.stepper.least_steps(engine.model, piece);
+    engine.stepper.least_steps += least;
+    let cycles = engine.drive.cycles() as f64;
+    let needed = engine.stepper.least_steps * cycles;
+    let budget = engine.config.max_steps as f64;
+    if needed <= budget {
+        return Ok(());
+    }
+    Err(SimError::ExactDomain {
+        reason: format!(
+            "the run needs at least {needed:e} sub-steps, more than solver.max_steps = {budget:e}: \
+             the exact engine walks this device in sub-steps of at most {longest:e} s \
+             (1 over the norm of its modes' balanced matrices: the stack's or the supports' \
+             frequency, or 1/tau), and a drive piece is {:e} s long, over {cycles:e} cycles",
+            piece.duration()
+        ),
+        remedy: "raise solver.max_steps, run fewer drive.cycles or at a higher drive.frequency, \
+                 or use solver.engine = \"adaptive\""
+            .to_string(),
+    })
 }
 
 /// The width to which a crossing near local time `s` is located: the
@@ -488,6 +545,9 @@ where
     ) -> Result<PieceEnd, SimError> {
         let model = engine.model;
         let dur = piece.duration();
+        if piece.period == 0 {
+            refuse_unfinishable(engine, piece)?;
+        }
         let mut s = 0.0;
         let mut mode_start = s;
         loop {
