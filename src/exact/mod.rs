@@ -158,7 +158,8 @@ impl<const K: usize> Pulse<K> {
             return None;
         }
         let (a, d, norm) = state_block::<N, K>(m);
-        if !(tau * norm <= 0.5) {
+        // NaN (an overflowed norm) is no split.
+        if tau * norm > 0.5 || norm.is_nan() {
             return None;
         }
         // (I + tau A_b) (D^-1 v) = -tau D^-1 f3, A_b = D^-1 A D.
@@ -217,7 +218,7 @@ impl<const K: usize> ModePiece<K> {
         };
         let aug = Augmented::new(matrix, piece.duration(), piece.tau);
         let sub_steps = piece.duration() / aug.h;
-        if !(sub_steps <= MAX_SUB_STEPS) {
+        if sub_steps > MAX_SUB_STEPS || sub_steps.is_nan() {
             return Err(SimError::ExactDomain {
                 reason: format!(
                     "a drive piece of {:e} s needs {sub_steps:e} sub-steps of {:e} s \
@@ -951,6 +952,68 @@ mod tests {
         }
         // Not vacuous: most of a stick is far from its limits.
         assert!(cleared * 2 > tried, "{cleared} of {tried} cleared");
+    }
+
+    #[test]
+    fn a_split_transient_propagates_as_the_coupled_system_does() {
+        // The compliant device with tau = 1 ns: the transient split off
+        // (y = y~ + v w3) gives the state the coupled augmented system gives
+        // by sub-steps of at most 1/|M| (some tau), at 50 tau (the
+        // transient's end) and at 2 us (the stack's ringing), to rounding.
+        let mut s = device();
+        s.piezo.resistance = 1.0;
+        s.piezo.capacitance = 1e-9;
+        let model = Compliant::new(&s);
+        let piece = Drive::new(&s).first_piece();
+        let mode = Mode::SlipForward;
+        let split = ModePiece::new(&model, mode, &piece).unwrap();
+        assert!(split.pulse.is_some(), "tau |A| is small: split");
+        let coupled = Augmented::new(
+            model.augmented_matrix(mode, &piece),
+            piece.duration(),
+            piece.tau,
+        );
+        assert!(coupled.h < 2.0 * piece.tau && split.aug.h > 100.0 * piece.tau);
+        let start = PhysState {
+            x1: 1e-7,
+            v1: -0.3,
+            x2: 2e-7,
+            v2: 0.2,
+        };
+        let zs = split.augment(&model, mode, &piece, 0.0, &start);
+        let mut zc = coupled.balance(&augment::<_, 4, 7>(&model, mode, &piece, piece.t0, &start));
+        let mut s0 = 0.0;
+        for target in [50.0 * piece.tau, 2e-6] {
+            while s0 + coupled.h < target {
+                zc = coupled.step * zc;
+                s0 += coupled.h;
+            }
+            zc = coupled.advance(&zc, target - s0);
+            s0 = target;
+            let y = coupled.unbalance(&zc);
+            let by_coupled =
+                model.physical(mode, &piece, target, &y.fixed_rows::<4>(0).into_owned());
+            let by_split = split.physical(
+                &model,
+                mode,
+                &piece,
+                target,
+                &split.aug.advance_far(&zs, target),
+                0.0,
+            );
+            for (a, b, scale) in [
+                (by_split.x1, by_coupled.x1, 1e-6),
+                (by_split.x2, by_coupled.x2, 1e-6),
+                (by_split.v1, by_coupled.v1, 1.0),
+                (by_split.v2, by_coupled.v2, 1.0),
+            ] {
+                // The coupled walk's rounding: some 2e3 sub-steps of a few ulps.
+                assert!(
+                    (a - b).abs() <= 1e-12 * scale,
+                    "at {target:e}: {a:e} vs {b:e}"
+                );
+            }
+        }
     }
 
     #[test]
