@@ -196,6 +196,9 @@ fn state_block<const N: usize, const K: usize>(
     (a, d, norm)
 }
 
+/// Trajectory points over a split piece walked in one jump.
+const TRAJECTORY_POINTS: f64 = 64.0;
+
 /// A transient is split off a piece only if the piece is this many `tau` long.
 const SPLIT_PIECE_TAUS: f64 = 1024.0;
 
@@ -612,9 +615,15 @@ where
                     if engine.observer.is_recording() {
                         // An observer sees the way in sub-steps, each taken from
                         // the jump's start, so watching does not change the run.
+                        // A split piece's sub-step can be the whole piece: a
+                        // trajectory still gets some 64 points of it.
+                        let grid = match cached.pulse {
+                            Some(_) => aug.h.min(dur / TRAJECTORY_POINTS),
+                            None => aug.h,
+                        };
                         let mut a = s;
                         while a < se {
-                            let b = (a + aug.h).min(se);
+                            let b = (a + grid).min(se);
                             let za = aug.advance_far(&zt, a - s);
                             record(engine, &cached, mode, piece, origin, a, &za, b);
                             a = b;
