@@ -17,9 +17,10 @@ pub use report::{Report, Trajectory};
 pub use scenario::Scenario;
 
 use drive::Drive;
-use engine::{EngineConfig, NoTrajectory, Observer, RunOutput, simulate};
+use engine::{EngineConfig, NoTrajectory, Observer, RunEnd, Tee, simulate_streamed};
 use integrators::{Dop853, Dopri5, Integrator, Tsit5, Vern7};
 use model::{Compliant, HybridModel, Rigid};
+use report::{Header, Keep, ReportBuilder};
 use scenario::{EngineKind, Method, ModelKind};
 
 /// Simulates a validated scenario and returns its report.
@@ -42,38 +43,74 @@ pub fn run_observed<O: Observer>(
     scenario: &Scenario,
     observer: &mut O,
 ) -> Result<Report, SimError> {
+    run_kept(scenario, Keep::default(), observer)
+}
+
+/// [`run_observed`] with a report that keeps only what `keep` asks (a
+/// thinned report says what it left out). The report is held in memory:
+/// for long runs, stream it ([`report::ReportWriter`], [`run_streamed`]).
+pub fn run_kept<O: Observer>(
+    scenario: &Scenario,
+    keep: Keep,
+    observer: &mut O,
+) -> Result<Report, SimError> {
+    let mut builder = ReportBuilder::in_memory(header(scenario)?, keep);
+    let end = run_streamed(scenario, &mut Tee(&mut builder, observer))?;
+    Ok(builder.finish(end))
+}
+
+/// What the report of `scenario` says before it runs (model, engine,
+/// method, period); validates the scenario.
+pub fn header(scenario: &Scenario) -> Result<Header, SimError> {
+    scenario.validate()?;
+    let method = match scenario.solver.engine {
+        EngineKind::Exact => "closed_form",
+        EngineKind::Adaptive => match scenario.solver.method.resolve(scenario.model) {
+            Method::Dopri5 | Method::Auto => Dopri5::<2>::new().name(),
+            Method::Tsit5 => Tsit5::<2>::new().name(),
+            Method::Vern7 => Vern7::<2>::new().name(),
+            Method::Dop853 => Dop853::<2>::new().name(),
+        },
+    };
+    Ok(Header {
+        model: scenario.model,
+        engine: scenario.solver.engine,
+        method,
+        period: Drive::new(scenario).period(),
+    })
+}
+
+/// Simulates a validated scenario, handing its trajectory, events and
+/// cycle boundaries to `observer` as they happen: nothing of the run's
+/// length is held (a [`report::ReportWriter`] observer writes the report
+/// as it goes). The scenario is validated again first.
+pub fn run_streamed<O: Observer>(
+    scenario: &Scenario,
+    observer: &mut O,
+) -> Result<RunEnd, SimError> {
     scenario.validate()?;
     let drive = Drive::new(scenario);
     let config = EngineConfig::of(&scenario.solver);
-    let (output, method) = match (scenario.solver.engine, scenario.model) {
+    match (scenario.solver.engine, scenario.model) {
         (EngineKind::Adaptive, ModelKind::Rigid) => {
-            with_method(&Rigid::new(scenario), scenario, &drive, observer)?
+            with_method(&Rigid::new(scenario), scenario, &drive, observer)
         }
         (EngineKind::Adaptive, ModelKind::Compliant) => {
-            with_method(&Compliant::new(scenario), scenario, &drive, observer)?
+            with_method(&Compliant::new(scenario), scenario, &drive, observer)
         }
-        (EngineKind::Exact, ModelKind::Rigid) => {
-            let model = Rigid::new(scenario);
-            (
-                exact::simulate_exact::<_, _, 2, 5>(&model, &drive, &config, observer)?,
-                "closed_form",
-            )
-        }
-        (EngineKind::Exact, ModelKind::Compliant) => {
-            let model = Compliant::new(scenario);
-            (
-                exact::simulate_exact::<_, _, 4, 7>(&model, &drive, &config, observer)?,
-                "closed_form",
-            )
-        }
-    };
-    Ok(Report::new(
-        scenario.model,
-        scenario.solver.engine,
-        method,
-        drive.period(),
-        output,
-    ))
+        (EngineKind::Exact, ModelKind::Rigid) => exact::simulate_exact_streamed::<_, _, 2, 5>(
+            &Rigid::new(scenario),
+            &drive,
+            &config,
+            observer,
+        ),
+        (EngineKind::Exact, ModelKind::Compliant) => exact::simulate_exact_streamed::<_, _, 4, 7>(
+            &Compliant::new(scenario),
+            &drive,
+            &config,
+            observer,
+        ),
+    }
 }
 
 /// Runs `model` with the integrator that `solver.method` names.
@@ -82,22 +119,16 @@ fn with_method<M: HybridModel<N>, O: Observer, const N: usize>(
     scenario: &Scenario,
     drive: &Drive,
     observer: &mut O,
-) -> Result<(RunOutput, &'static str), SimError> {
+) -> Result<RunEnd, SimError> {
     let config = EngineConfig::of(&scenario.solver);
-    fn go<M: HybridModel<N>, I: Integrator<N>, O: Observer, const N: usize>(
-        model: &M,
-        drive: &Drive,
-        mut integrator: I,
-        config: &EngineConfig,
-        observer: &mut O,
-    ) -> Result<(RunOutput, &'static str), SimError> {
-        let output = simulate(model, drive, &mut integrator, config, observer)?;
-        Ok((output, integrator.name()))
-    }
     match scenario.solver.method.resolve(scenario.model) {
-        Method::Dopri5 | Method::Auto => go(model, drive, Dopri5::<N>::new(), &config, observer),
-        Method::Tsit5 => go(model, drive, Tsit5::<N>::new(), &config, observer),
-        Method::Vern7 => go(model, drive, Vern7::<N>::new(), &config, observer),
-        Method::Dop853 => go(model, drive, Dop853::<N>::new(), &config, observer),
+        Method::Dopri5 | Method::Auto => {
+            simulate_streamed(model, drive, &mut Dopri5::<N>::new(), &config, observer)
+        }
+        Method::Tsit5 => simulate_streamed(model, drive, &mut Tsit5::<N>::new(), &config, observer),
+        Method::Vern7 => simulate_streamed(model, drive, &mut Vern7::<N>::new(), &config, observer),
+        Method::Dop853 => {
+            simulate_streamed(model, drive, &mut Dop853::<N>::new(), &config, observer)
+        }
     }
 }

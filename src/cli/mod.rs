@@ -40,6 +40,26 @@ enum Command {
         /// Write the trajectory (t,u,V,xp,x1,x2,v1,v2,mode) as CSV here.
         #[arg(long, value_name = "TRAJ.csv")]
         trajectory: Option<PathBuf>,
+        /// Which events the report (or --events-file) keeps; stats.events
+        /// counts them all.
+        #[arg(long, value_enum, default_value = "all")]
+        events: run::EventsArg,
+        /// Which cycles the report lists; the summary fields cover all.
+        #[arg(long, value_enum, default_value = "all")]
+        cycles: run::CyclesArg,
+        /// Write the kept events here instead of into the report: CSV
+        /// (.csv) or one JSON object a line (.ndjson, .jsonl).
+        #[arg(long, value_name = "EVENTS.csv")]
+        events_file: Option<PathBuf>,
+        /// Trajectory from cycle C0 on (cycle i spans t_i..t_{i+1}); default 0.
+        #[arg(long, value_name = "C0")]
+        from: Option<u64>,
+        /// Trajectory up to, not including, cycle C1; default: to the end.
+        #[arg(long, value_name = "C1")]
+        to: Option<u64>,
+        /// Trajectory of one cycle in K (C0, C0+K, ...); default 1.
+        #[arg(long, value_name = "K")]
+        every: Option<u64>,
         /// No human summary on stderr.
         #[arg(long)]
         quiet: bool,
@@ -62,14 +82,26 @@ pub fn main() -> ExitCode {
             set,
             out,
             trajectory,
+            events,
+            cycles,
+            events_file,
+            from,
+            to,
+            every,
             quiet,
-        } => run::run(
-            scenario.as_deref(),
-            &set,
-            out.as_deref(),
-            trajectory.as_deref(),
+        } => run::run(&run::RunArgs {
+            scenario: scenario.as_deref(),
+            set: &set,
+            out: out.as_deref(),
+            trajectory: trajectory.as_deref(),
+            events,
+            cycles,
+            events_file: events_file.as_deref(),
+            from,
+            to,
+            every,
             quiet,
-        ),
+        }),
         Command::Scenario => {
             let text =
                 serde_json::to_string_pretty(&Scenario::table1()).expect("a scenario serialises");

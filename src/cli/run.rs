@@ -1,46 +1,361 @@
-//! `stickslip run`: simulate, write the report and trajectory, summarise.
+//! `stickslip run`: check the outputs, simulate while writing the report,
+//! trajectory and events as they come, then put the files in place and
+//! summarise.
 
-use std::path::Path;
+use std::fs::File;
+use std::io::{self, BufWriter, Seek, Write};
+use std::path::{Path, PathBuf};
 
-use anyhow::Context;
+use anyhow::{Context, anyhow};
 
-use stickslip::report::write_atomic;
+use stickslip::engine::{NoTrajectory, Observer, Tee};
+use stickslip::report::{
+    AtomicFile, CyclesKept, EventFile, EventFormat, EventsKept, Keep, ReportWriter,
+    TrajectoryWriter, Window, summary_line,
+};
 
 use super::Failure;
 use super::load::load_scenario;
 
-pub(crate) fn run(
-    path: Option<&Path>,
-    set: &[String],
-    out: Option<&Path>,
-    trajectory: Option<&Path>,
-    quiet: bool,
-) -> Result<(), Failure> {
-    let scenario = load_scenario(path, set).map_err(Failure::BadInput)?;
-    let (report, traj) = if trajectory.is_some() {
-        let (r, t) =
-            stickslip::run_with_trajectory(&scenario).map_err(|e| Failure::Failed(e.into()))?;
-        (r, Some(t))
-    } else {
-        (
-            stickslip::run(&scenario).map_err(|e| Failure::Failed(e.into()))?,
-            None,
-        )
+/// Which events the report (or events file) keeps.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub(crate) enum EventsArg {
+    /// Every event.
+    All,
+    /// Mode transitions only: no impulse events.
+    Transitions,
+    /// None (`stats.events` still counts them).
+    None,
+}
+
+/// Which cycles the report lists.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub(crate) enum CyclesArg {
+    /// Every cycle.
+    All,
+    /// None: the summary fields only (over every cycle).
+    Summary,
+}
+
+/// The options of `stickslip run`.
+pub(crate) struct RunArgs<'a> {
+    pub scenario: Option<&'a Path>,
+    pub set: &'a [String],
+    pub out: Option<&'a Path>,
+    pub trajectory: Option<&'a Path>,
+    pub events: EventsArg,
+    pub cycles: CyclesArg,
+    pub events_file: Option<&'a Path>,
+    pub from: Option<u64>,
+    pub to: Option<u64>,
+    pub every: Option<u64>,
+    pub quiet: bool,
+}
+
+impl RunArgs<'_> {
+    fn keep(&self) -> Keep {
+        Keep {
+            cycles: match self.cycles {
+                CyclesArg::All => CyclesKept::All,
+                CyclesArg::Summary => CyclesKept::Summary,
+            },
+            events: match self.events {
+                EventsArg::All => EventsKept::All,
+                EventsArg::Transitions => EventsKept::Transitions,
+                EventsArg::None => EventsKept::None,
+            },
+        }
+    }
+
+    /// The output files with their options, in the order they are checked.
+    fn outputs(&self) -> Vec<(&'static str, &Path)> {
+        [
+            ("--out", self.out),
+            ("--trajectory", self.trajectory),
+            ("--events-file", self.events_file),
+        ]
+        .into_iter()
+        .filter_map(|(opt, p)| p.map(|p| (opt, p)))
+        .collect()
+    }
+}
+
+pub(crate) fn run(args: &RunArgs<'_>) -> Result<(), Failure> {
+    let scenario = load_scenario(args.scenario, args.set).map_err(Failure::BadInput)?;
+    let window = window(args, scenario.drive.cycles).map_err(Failure::BadInput)?;
+    check_outputs(args).map_err(Failure::BadInput)?;
+    let header = stickslip::header(&scenario).map_err(|e| Failure::BadInput(e.into()))?;
+    // Every output is opened before the work: a path that cannot be
+    // written fails now, not after the run.
+    let opened = Opened::open(args, window).map_err(Failure::BadInput)?;
+    let Opened {
+        report,
+        trajectory,
+        events_file,
+        spill_dir,
+    } = opened;
+    let mut writer = ReportWriter::streaming(header, args.keep(), report, &spill_dir, events_file)
+        .map_err(|e| Failure::Failed(report_error(args, e)))?;
+    let end = match trajectory {
+        Some(mut t) => {
+            let end = simulate(&scenario, &mut writer, &mut t)?;
+            let file = t
+                .finish()
+                .and_then(|w| w.into_inner().map_err(|e| e.into_error()))
+                .and_then(AtomicFile::commit);
+            file.with_context(|| cannot_write("trajectory", args.trajectory))
+                .map_err(Failure::Failed)?;
+            end
+        }
+        None => simulate(&scenario, &mut writer, &mut NoTrajectory)?,
     };
-    let json = serde_json::to_string_pretty(&report).expect("a report serialises");
-    if let (Some(p), Some(t)) = (trajectory, traj) {
-        write_atomic(p, t.to_csv().as_bytes())
-            .with_context(|| format!("cannot write trajectory {}", p.display()))
+    let written = writer
+        .finish(end)
+        .map_err(|e| Failure::Failed(report_error(args, e)))?;
+    if let Some(f) = written.events_file {
+        f.commit()
+            .with_context(|| cannot_write("events file", args.events_file))
             .map_err(Failure::Failed)?;
     }
-    match out {
-        Some(p) => write_atomic(p, format!("{json}\n").as_bytes())
-            .with_context(|| format!("cannot write report {}", p.display()))
-            .map_err(Failure::Failed)?,
-        None => println!("{json}"),
-    }
-    if !quiet {
-        eprintln!("{}", report.summary());
+    written
+        .out
+        .complete()
+        .map_err(|e| Failure::Failed(report_error(args, e)))?;
+    if !args.quiet {
+        eprintln!("{}", summary_line(&written.summary, &written.stats));
     }
     Ok(())
+}
+
+fn simulate<O: Observer>(
+    scenario: &stickslip::Scenario,
+    writer: &mut ReportWriter<ReportOut>,
+    trajectory: &mut O,
+) -> Result<stickslip::engine::RunEnd, Failure> {
+    stickslip::run_streamed(scenario, &mut Tee(writer, trajectory))
+        .map_err(|e| Failure::Failed(e.into()))
+}
+
+fn cannot_write(what: &str, path: Option<&Path>) -> String {
+    match path {
+        Some(p) => format!("cannot write {what} {}", p.display()),
+        None => format!("cannot write {what}"),
+    }
+}
+
+fn report_error(args: &RunArgs<'_>, e: io::Error) -> anyhow::Error {
+    let what = match args.out {
+        Some(p) => format!("cannot write report {}", p.display()),
+        None => "cannot write report to stdout".to_string(),
+    };
+    anyhow::Error::new(e).context(what)
+}
+
+/// The trajectory window of `--from`, `--to`, `--every` (cycle indices).
+fn window(args: &RunArgs<'_>, cycles: u64) -> anyhow::Result<Window> {
+    let given = [
+        ("--from", args.from),
+        ("--to", args.to),
+        ("--every", args.every),
+    ];
+    if args.trajectory.is_none()
+        && let Some((opt, _)) = given.iter().find(|(_, v)| v.is_some())
+    {
+        return Err(anyhow!(
+            "{opt} selects trajectory cycles: it needs --trajectory"
+        ));
+    }
+    let w = Window {
+        from: args.from.unwrap_or(0),
+        to: args.to.unwrap_or(cycles),
+        every: args.every.unwrap_or(1),
+    };
+    if w.every == 0 {
+        return Err(anyhow!("--every 0: keep one cycle in K, K at least 1"));
+    }
+    if w.to > cycles {
+        return Err(anyhow!(
+            "--to {}: past the run's end (drive.cycles = {cycles})",
+            w.to
+        ));
+    }
+    if w.from >= w.to {
+        return Err(anyhow!(
+            "--from {} --to {}: the trajectory window is empty (cycles from <= i < to of {cycles})",
+            w.from,
+            w.to
+        ));
+    }
+    Ok(w)
+}
+
+/// What a path will be once written: its canonical form, or its canonical
+/// directory and name when it does not exist yet.
+fn identity(path: &Path) -> Option<PathBuf> {
+    if let Ok(p) = std::fs::canonicalize(path) {
+        return Some(p);
+    }
+    let dir = parent(path);
+    Some(std::fs::canonicalize(dir).ok()?.join(path.file_name()?))
+}
+
+fn parent(path: &Path) -> &Path {
+    match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    }
+}
+
+/// The checks on output paths that need no file opened: each has a
+/// directory, none is the input scenario, no two are the same file.
+fn check_outputs(args: &RunArgs<'_>) -> anyhow::Result<()> {
+    let outputs = args.outputs();
+    let mut seen: Vec<(&str, &Path, PathBuf)> = Vec::new();
+    for &(opt, path) in &outputs {
+        let dir = parent(path);
+        if !dir.is_dir() {
+            return Err(anyhow!(
+                "{opt} {}: directory {} does not exist",
+                path.display(),
+                dir.display()
+            ));
+        }
+        if path.is_dir() {
+            return Err(anyhow!("{opt} {}: is a directory", path.display()));
+        }
+        let Some(id) = identity(path) else {
+            return Err(anyhow!("{opt} {}: not a file name", path.display()));
+        };
+        if let Some(input) = args.scenario
+            && identity(input).as_ref() == Some(&id)
+        {
+            return Err(anyhow!(
+                "{opt} {}: is the input scenario {}",
+                path.display(),
+                input.display()
+            ));
+        }
+        if let Some((other, other_path, _)) = seen.iter().find(|(_, _, p)| *p == id) {
+            return Err(anyhow!(
+                "{opt} {} and {other} {}: the same file",
+                path.display(),
+                other_path.display()
+            ));
+        }
+        seen.push((opt, path, id));
+    }
+    if let Some(p) = args.events_file
+        && EventFormat::of_path(p).is_none()
+    {
+        return Err(anyhow!(
+            "--events-file {}: name it .csv, .ndjson or .jsonl (the extension sets the format)",
+            p.display()
+        ));
+    }
+    Ok(())
+}
+
+/// The report's output: a file put in place whole at the end, or stdout,
+/// which gets the report only once it is complete (spooled to an unnamed
+/// file meanwhile), so that a failed run prints nothing.
+pub(crate) enum ReportOut {
+    File(BufWriter<AtomicFile>),
+    Stdout(BufWriter<File>),
+}
+
+impl Write for ReportOut {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        match self {
+            ReportOut::File(w) => w.write(buf),
+            ReportOut::Stdout(w) => w.write(buf),
+        }
+    }
+
+    fn write_all(&mut self, buf: &[u8]) -> io::Result<()> {
+        match self {
+            ReportOut::File(w) => w.write_all(buf),
+            ReportOut::Stdout(w) => w.write_all(buf),
+        }
+    }
+
+    fn flush(&mut self) -> io::Result<()> {
+        match self {
+            ReportOut::File(w) => w.flush(),
+            ReportOut::Stdout(w) => w.flush(),
+        }
+    }
+}
+
+impl ReportOut {
+    /// Puts the complete report in place (or copies it to stdout).
+    fn complete(self) -> io::Result<()> {
+        match self {
+            ReportOut::File(w) => w.into_inner().map_err(|e| e.into_error())?.commit(),
+            ReportOut::Stdout(w) => {
+                let mut spool = w.into_inner().map_err(|e| e.into_error())?;
+                spool.rewind()?;
+                let mut stdout = io::stdout().lock();
+                io::copy(&mut spool, &mut stdout)?;
+                stdout.flush()
+            }
+        }
+    }
+}
+
+/// The outputs, opened before the run.
+struct Opened {
+    report: ReportOut,
+    trajectory: Option<TrajectoryWriter<BufWriter<AtomicFile>>>,
+    events_file: Option<EventFile>,
+    /// Where the report's spill files go: beside the report (so on the
+    /// same disk), else the temporary directory.
+    spill_dir: PathBuf,
+}
+
+const BUFFER: usize = 1 << 16;
+
+impl Opened {
+    fn open(args: &RunArgs<'_>, window: Window) -> anyhow::Result<Self> {
+        let fail = |opt: &str, p: &Path| format!("{opt} {}: cannot write there", p.display());
+        let spill_dir = args
+            .out
+            .map_or_else(std::env::temp_dir, |p| parent(p).to_path_buf());
+        let report = match args.out {
+            Some(p) => ReportOut::File(BufWriter::with_capacity(
+                BUFFER,
+                AtomicFile::create(p).with_context(|| fail("--out", p))?,
+            )),
+            None => ReportOut::Stdout(BufWriter::with_capacity(
+                BUFFER,
+                tempfile::tempfile_in(&spill_dir).with_context(|| {
+                    format!(
+                        "cannot spool the report in {} (set TMPDIR, or use --out)",
+                        spill_dir.display()
+                    )
+                })?,
+            )),
+        };
+        let trajectory = match args.trajectory {
+            Some(p) => {
+                let file = AtomicFile::create(p).with_context(|| fail("--trajectory", p))?;
+                let w = TrajectoryWriter::new(BufWriter::with_capacity(BUFFER, file), window)
+                    .with_context(|| fail("--trajectory", p))?;
+                Some(w)
+            }
+            None => None,
+        };
+        let events_file = match args.events_file {
+            Some(p) => {
+                let format = EventFormat::of_path(p).ok_or_else(|| anyhow!("--events-file"))?;
+                Some(EventFile::create(p, format).with_context(|| fail("--events-file", p))?)
+            }
+            None => None,
+        };
+        Ok(Self {
+            report,
+            trajectory,
+            events_file,
+            spill_dir,
+        })
+    }
 }

@@ -3,6 +3,7 @@
 //! apply the drive's jumps at breakpoints.
 
 mod dense_guards;
+mod observer;
 mod stability;
 pub(crate) mod zeno;
 
@@ -19,6 +20,7 @@ use crate::integrators::{Integrator, Ladder, LinearForm, OdeSystem, StepOutcome,
 use crate::model::{HybridModel, Mode, PhysState};
 
 use dense_guards::DenseGuards;
+pub use observer::{Collect, NoTrajectory, Observer, RunEnd, RunOutput, Tee};
 use zeno::ZenoGuard;
 
 /// Guard samples per step, besides the step's end. The samples, not the
@@ -95,62 +97,6 @@ pub struct Stats {
     pub events: u64,
     /// Wall-clock time of the run, s (the one field that varies between runs).
     pub wall_time_s: f64,
-}
-
-/// Receives the trajectory as the engine produces it.
-pub trait Observer {
-    /// One instant: a step's end, or either side of a jump or mode switch.
-    fn record(&mut self, t: f64, piece: &Piece, mode: Mode, x: &PhysState);
-
-    /// Whether the observer wants step ends and dense output at all; the
-    /// engines skip computing them when not.
-    fn is_recording(&self) -> bool {
-        true
-    }
-
-    /// An accepted step over `[t0, t1]` in one mode on one piece, with its
-    /// dense output (the step's end is then passed to [`Observer::record`]).
-    /// The default ignores it.
-    fn step(
-        &mut self,
-        piece: &Piece,
-        mode: Mode,
-        t0: f64,
-        t1: f64,
-        dense: &dyn Fn(f64) -> PhysState,
-    ) {
-        let _ = (piece, mode, t0, t1, dense);
-    }
-}
-
-/// An observer that records nothing.
-#[derive(Debug, Default, Clone, Copy)]
-pub struct NoTrajectory;
-
-impl Observer for NoTrajectory {
-    #[inline]
-    fn record(&mut self, _: f64, _: &Piece, _: Mode, _: &PhysState) {}
-
-    fn is_recording(&self) -> bool {
-        false
-    }
-}
-
-/// What a run produces besides its trajectory.
-#[derive(Debug, Clone, PartialEq)]
-pub struct RunOutput {
-    /// Every event in time order.
-    pub events: Vec<Event>,
-    /// `x2` just before each `t_i = i*T`, for `i = 0..=cycles`.
-    pub cycle_x2: Vec<f64>,
-    /// Cycle start times `t_i`, for `i = 0..=cycles`.
-    pub cycle_t: Vec<f64>,
-    /// Mode at the end.
-    pub final_mode: Mode,
-    /// State at the end.
-    pub final_state: PhysState,
-    /// Counters.
-    pub stats: Stats,
 }
 
 /// The ODE of one (mode, piece), as the integrator sees it: in piece-local
@@ -325,7 +271,8 @@ impl GoldenSection {
     }
 }
 
-/// Runs the hybrid system over the whole drive.
+/// Runs the hybrid system over the whole drive, its events and cycles
+/// collected in memory.
 pub fn simulate<M, I, O, const N: usize>(
     model: &M,
     drive: &Drive,
@@ -333,6 +280,26 @@ pub fn simulate<M, I, O, const N: usize>(
     config: &EngineConfig,
     observer: &mut O,
 ) -> Result<RunOutput, SimError>
+where
+    M: HybridModel<N>,
+    I: Integrator<N>,
+    O: Observer,
+{
+    let mut collect = Collect::new(observer);
+    let end = simulate_streamed(model, drive, integrator, config, &mut collect)?;
+    Ok(collect.finish(end))
+}
+
+/// Runs the hybrid system over the whole drive, handing its events and
+/// cycle boundaries to `observer` as they happen (memory does not grow
+/// with the run).
+pub fn simulate_streamed<M, I, O, const N: usize>(
+    model: &M,
+    drive: &Drive,
+    integrator: &mut I,
+    config: &EngineConfig,
+    observer: &mut O,
+) -> Result<RunEnd, SimError>
 where
     M: HybridModel<N>,
     I: Integrator<N>,
@@ -351,7 +318,9 @@ pub struct Engine<'a, M, S, O, const N: usize> {
     pub(crate) config: &'a EngineConfig,
     pub(crate) observer: &'a mut O,
     pub(crate) stats: Stats,
-    events: Vec<Event>,
+    /// Right-hand-side evaluations made only for the observer's dense
+    /// output: not the run's work, so not in its `rhs_evaluations`.
+    observer_evaluations: u64,
     /// The last two guard samples of the previous step of the current mode
     /// (per guard), so that a dip right at a step boundary is seen.
     samples: [[(f64, f64); 2]; 2],
@@ -422,14 +391,14 @@ where
             config,
             observer,
             stats: Stats::default(),
-            events: Vec::new(),
+            observer_evaluations: 0,
             samples: [[(f64::NAN, f64::NAN); 2]; 2],
             sample_margins: [0.0; 2],
             stable_steps: [None; 3],
         }
     }
 
-    pub(crate) fn run(mut self) -> Result<RunOutput, SimError> {
+    pub(crate) fn run(mut self) -> Result<RunEnd, SimError> {
         let started = Instant::now();
         let drive = self.drive;
         let period = drive.period();
@@ -441,15 +410,12 @@ where
         let mut pending_from = None;
         let mut prev = drive.rest_piece();
         let mut piece = drive.first_piece();
-        let mut cycle_x2 = Vec::with_capacity(drive.cycles() as usize + 1);
-        let mut cycle_t = Vec::with_capacity(drive.cycles() as usize + 1);
 
         loop {
             let t = piece.t0;
             let run_start = piece.period == 0 && piece.segment == 0;
             if piece.segment == 0 {
-                cycle_x2.push(state.x2);
-                cycle_t.push(t);
+                self.observer.cycle_boundary(t, state.x2);
             }
             // The breakpoint: drive jump, then the mode the state implies.
             let before = pending_from.take().unwrap_or(mode);
@@ -485,16 +451,11 @@ where
         if let Some(before) = pending_from {
             self.log(&mut zeno, t_end, before, mode, false, &state)?;
         }
-        cycle_x2.push(state.x2);
-        cycle_t.push(t_end);
+        self.observer.cycle_boundary(t_end, state.x2);
 
-        self.stats.rhs_evaluations = self.stepper.evaluations();
-        self.stats.events = self.events.len() as u64;
+        self.stats.rhs_evaluations = self.stepper.evaluations() - self.observer_evaluations;
         self.stats.wall_time_s = started.elapsed().as_secs_f64();
-        Ok(RunOutput {
-            events: self.events,
-            cycle_x2,
-            cycle_t,
+        Ok(RunEnd {
             final_mode: mode,
             final_state: state,
             stats: self.stats,
@@ -515,7 +476,8 @@ where
             zeno.switch(t, after, state)?;
         }
         if let Some(kind) = EventKind::of_transition(before, after, impulse) {
-            self.events.push(Event::new(t, kind, after, state));
+            self.stats.events += 1;
+            self.observer.event(&Event::new(t, kind, after, state));
         }
         Ok(())
     }
@@ -771,8 +733,12 @@ where
             // Most steps are far from every guard: a cheap interpolant shows
             // it, and the dense output's extra stages are then never needed.
             let clear = self.screen(piece, mode, mode_start, s, s1, &y1, samples);
-            if !clear || self.observer.is_recording() {
+            if !clear {
                 self.stepper.complete_dense(&ode);
+            } else if self.observer.is_recording() {
+                let before = self.stepper.rhs_evaluations();
+                self.stepper.complete_dense(&ode);
+                self.observer_evaluations += self.stepper.rhs_evaluations() - before;
             }
             let crossing = if clear {
                 None

@@ -15,7 +15,9 @@ use nalgebra::{SMatrix, SVector};
 use crate::drive::Drive;
 use crate::drive::Piece;
 use crate::engine::zeno::ZenoGuard;
-use crate::engine::{Crossed, Engine, EngineConfig, Observer, PieceEnd, RunOutput, Stepper};
+use crate::engine::{
+    Collect, Crossed, Engine, EngineConfig, Observer, PieceEnd, RunEnd, RunOutput, Stepper,
+};
 use crate::error::SimError;
 use crate::events::{Bracket, DriveTerms, Guard, GuardForm};
 use crate::integrators::LinearForm;
@@ -128,13 +130,31 @@ impl<const K: usize> Exact<K> {
     }
 }
 
-/// Runs the hybrid system with the exact engine.
+/// Runs the hybrid system with the exact engine, its events and cycles
+/// collected in memory.
 pub fn simulate_exact<M, O, const N: usize, const K: usize>(
     model: &M,
     drive: &Drive,
     config: &EngineConfig,
     observer: &mut O,
 ) -> Result<RunOutput, SimError>
+where
+    M: LinearModel<N, K>,
+    O: Observer,
+{
+    let mut collect = Collect::new(observer);
+    let end = simulate_exact_streamed(model, drive, config, &mut collect)?;
+    Ok(collect.finish(end))
+}
+
+/// Runs the hybrid system with the exact engine, handing its events and
+/// cycle boundaries to `observer` as they happen.
+pub fn simulate_exact_streamed<M, O, const N: usize, const K: usize>(
+    model: &M,
+    drive: &Drive,
+    config: &EngineConfig,
+    observer: &mut O,
+) -> Result<RunEnd, SimError>
 where
     M: LinearModel<N, K>,
     O: Observer,

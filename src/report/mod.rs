@@ -1,15 +1,26 @@
 //! The report (MODEL.md §10) with the observables of §7, the trajectory,
-//! and atomic output files.
+//! and atomic output files; each built in memory or written as the run
+//! goes, in memory that does not grow with the run.
 
+mod events_file;
+mod json;
+mod observables;
 mod output;
+mod sink;
 mod trajectory;
 
+pub use events_file::{EventFile, EventFormat};
+pub use observables::{
+    CyclesKept, EventsKept, Header, Keep, Observables, StepSpill, Summary, Thinned,
+    transient_cycles,
+};
 pub use output::{AtomicFile, write_atomic};
-pub use trajectory::{Trajectory, TrajectoryRow};
+pub use sink::{Memory, ReportBuilder, ReportWriter, Sink, Store, Stream, Written};
+pub use trajectory::{CSV_HEADER, Trajectory, TrajectoryRow, TrajectoryWriter, Window};
 
 use serde::{Deserialize, Serialize};
 
-use crate::engine::{RunOutput, Stats};
+use crate::engine::Stats;
 use crate::events::Event;
 use crate::model::{Mode, PhysState};
 use crate::scenario::{EngineKind, ModelKind};
@@ -61,6 +72,9 @@ pub struct Report {
     pub final_state: PhysState,
     /// Counters and wall time.
     pub stats: Stats,
+    /// What the report left out; absent when it keeps everything.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub thinned: Option<Thinned>,
 }
 
 /// Whether two steps agree to `SETTLE_RTOL` relative (both zero agree).
@@ -69,72 +83,47 @@ pub fn steps_agree(a: f64, b: f64) -> bool {
 }
 
 impl Report {
-    /// Builds the report of a finished run.
-    pub fn new(
-        model: ModelKind,
-        engine: EngineKind,
-        method: &str,
-        period: f64,
-        run: RunOutput,
-    ) -> Self {
-        let n = run.cycle_x2.len() - 1;
-        let cycles: Vec<Cycle> = (0..n)
-            .map(|i| Cycle {
-                index: i as u64,
-                t_start: run.cycle_t[i],
-                x2_start: run.cycle_x2[i],
-                step: run.cycle_x2[i + 1] - run.cycle_x2[i],
-            })
-            .collect();
-        let total_time = run.cycle_t[n] - run.cycle_t[0];
-        let travel = run.cycle_x2[n] - run.cycle_x2[0];
-        let last = cycles.last().map_or(0.0, |c| c.step);
-        let settled = n >= 2 && steps_agree(cycles[n - 1].step, cycles[n - 2].step);
-        let transient_cycles = cycles
-            .iter()
-            .take_while(|c| !steps_agree(c.step, last))
-            .count() as u64;
-        Self {
-            model,
-            engine,
-            method: method.to_string(),
-            period,
-            cycles,
-            mean_velocity: travel / total_time,
-            steady_velocity: last / period,
-            steady_step: last,
-            settled,
-            transient_cycles,
-            events: run.events,
-            final_mode: run.final_mode,
-            final_state: run.final_state,
-            stats: run.stats,
-        }
+    /// Cycles run (listed or not).
+    pub fn cycle_count(&self) -> u64 {
+        self.cycles.len() as u64 + self.thinned.as_ref().map_or(0, |t| t.cycles_left_out)
     }
 
     /// Mean number of events per cycle.
     pub fn events_per_cycle(&self) -> f64 {
-        self.events.len() as f64 / self.cycles.len().max(1) as f64
+        self.stats.events as f64 / self.cycle_count().max(1) as f64
+    }
+
+    /// The summary fields.
+    pub fn summary_fields(&self) -> Summary {
+        Summary {
+            cycles: self.cycle_count(),
+            mean_velocity: self.mean_velocity,
+            steady_velocity: self.steady_velocity,
+            steady_step: self.steady_step,
+            settled: self.settled,
+            transient_cycles: self.transient_cycles,
+        }
     }
 
     /// A short human summary (for stderr).
     pub fn summary(&self) -> String {
-        format!(
-            "{} cycles: steady step {:.6} um, steady velocity {:.6} mm/s, mean velocity {:.6} mm/s, \
-             {} ({} transient cycles), {:.2} events/cycle, {} steps, {:.3} s",
-            self.cycles.len(),
-            self.steady_step * 1e6,
-            self.steady_velocity * 1e3,
-            self.mean_velocity * 1e3,
-            if self.settled {
-                "settled"
-            } else {
-                "not settled"
-            },
-            self.transient_cycles,
-            self.events_per_cycle(),
-            self.stats.steps_accepted,
-            self.stats.wall_time_s,
-        )
+        summary_line(&self.summary_fields(), &self.stats)
     }
+}
+
+/// A short human summary of a run (for stderr).
+pub fn summary_line(s: &Summary, stats: &Stats) -> String {
+    format!(
+        "{} cycles: steady step {:.6} um, steady velocity {:.6} mm/s, mean velocity {:.6} mm/s, \
+         {} ({} transient cycles), {:.2} events/cycle, {} steps, {:.3} s",
+        s.cycles,
+        s.steady_step * 1e6,
+        s.steady_velocity * 1e3,
+        s.mean_velocity * 1e3,
+        if s.settled { "settled" } else { "not settled" },
+        s.transient_cycles,
+        stats.events as f64 / s.cycles.max(1) as f64,
+        stats.steps_accepted,
+        stats.wall_time_s,
+    )
 }
