@@ -4,6 +4,7 @@
 use std::io::{self, BufWriter, Write};
 use std::path::Path;
 
+use super::json::kind_name;
 use super::output::AtomicFile;
 use crate::events::Event;
 
@@ -62,7 +63,7 @@ impl EventFile {
                 self.out,
                 "{:e},{},{},{:e},{:e},{:e},{:e}",
                 e.t,
-                kind_name(e),
+                kind_name(e.kind),
                 e.mode,
                 e.x1,
                 e.v1,
@@ -79,15 +80,5 @@ impl EventFile {
     /// Flushes the file to disk and puts it in place.
     pub fn commit(self) -> io::Result<()> {
         self.out.into_inner().map_err(|e| e.into_error())?.commit()
-    }
-}
-
-fn kind_name(e: &Event) -> &'static str {
-    use crate::events::EventKind::*;
-    match e.kind {
-        Impulse => "impulse",
-        StickToSlip => "stick_to_slip",
-        SlipToStick => "slip_to_stick",
-        Reversal => "reversal",
     }
 }

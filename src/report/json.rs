@@ -105,6 +105,108 @@ pub(crate) fn write_field<W: Write, T: Serialize + ?Sized>(
     write_at(w, 1, value)
 }
 
+/// An element of a top-level array, written by hand as serde_json's
+/// pretty printer writes it two levels deep (the hot path of a streamed
+/// report: one a cycle, one an event).
+pub(crate) trait Element {
+    /// Writes the element.
+    fn write_element<W: Write>(&self, w: &mut W) -> io::Result<()>;
+}
+
+/// A number as serde_json writes it: shortest round-trip digits, `null`
+/// where not finite.
+fn write_f64<W: Write>(w: &mut W, v: f64) -> io::Result<()> {
+    if v.is_finite() {
+        w.write_all(zmij::Buffer::new().format_finite(v).as_bytes())
+    } else {
+        w.write_all(b"null")
+    }
+}
+
+/// An event kind's name, as serde names it (snake case).
+pub(crate) fn kind_name(kind: crate::events::EventKind) -> &'static str {
+    use crate::events::EventKind::*;
+    match kind {
+        Impulse => "impulse",
+        StickToSlip => "stick_to_slip",
+        SlipToStick => "slip_to_stick",
+        Reversal => "reversal",
+    }
+}
+
+/// Writes `"key": value` lines of an object two levels deep.
+struct Fields<'w, W> {
+    w: &'w mut W,
+    first: bool,
+}
+
+impl<'w, W: Write> Fields<'w, W> {
+    fn open(w: &'w mut W) -> io::Result<Self> {
+        w.write_all(b"{")?;
+        Ok(Self { w, first: true })
+    }
+
+    /// The key (plain ASCII, no escapes needed) up to the value.
+    fn key(&mut self, key: &str) -> io::Result<&mut W> {
+        self.w.write_all(if self.first {
+            b"\n      \""
+        } else {
+            b",\n      \""
+        })?;
+        self.first = false;
+        self.w.write_all(key.as_bytes())?;
+        self.w.write_all(b"\": ")?;
+        Ok(self.w)
+    }
+
+    fn f64(&mut self, key: &str, v: f64) -> io::Result<()> {
+        let w = self.key(key)?;
+        write_f64(w, v)
+    }
+
+    fn u64(&mut self, key: &str, v: u64) -> io::Result<()> {
+        let w = self.key(key)?;
+        w.write_all(itoa::Buffer::new().format(v).as_bytes())
+    }
+
+    /// A string that needs no escapes (an enum's name).
+    fn name(&mut self, key: &str, v: &str) -> io::Result<()> {
+        let w = self.key(key)?;
+        w.write_all(b"\"")?;
+        w.write_all(v.as_bytes())?;
+        w.write_all(b"\"")
+    }
+
+    fn close(self) -> io::Result<()> {
+        self.w.write_all(b"\n    }")
+    }
+}
+
+impl Element for crate::report::Cycle {
+    fn write_element<W: Write>(&self, w: &mut W) -> io::Result<()> {
+        let mut f = Fields::open(w)?;
+        f.u64("index", self.index)?;
+        f.f64("t_start", self.t_start)?;
+        f.f64("x2_start", self.x2_start)?;
+        f.f64("step", self.step)?;
+        f.close()
+    }
+}
+
+impl Element for crate::events::Event {
+    fn write_element<W: Write>(&self, w: &mut W) -> io::Result<()> {
+        let mut f = Fields::open(w)?;
+        f.f64("t", self.t)?;
+        f.name("kind", kind_name(self.kind))?;
+        f.name("mode", self.mode.as_str())?;
+        f.f64("x1", self.x1)?;
+        f.f64("v1", self.v1)?;
+        f.f64("x2", self.x2)?;
+        f.f64("v2", self.v2)?;
+        f.close()
+    }
+}
+
 /// An array of the top-level object written element by element.
 pub(crate) struct ArrayWriter {
     len: u64,
@@ -131,14 +233,82 @@ impl ArrayWriter {
     }
 
     /// Appends one element.
-    pub(crate) fn push<W: Write, T: Serialize>(&mut self, w: &mut W, value: &T) -> io::Result<()> {
+    pub(crate) fn push<W: Write, T: Element>(&mut self, w: &mut W, value: &T) -> io::Result<()> {
         w.write_all(if self.len == 0 { b"\n    " } else { b",\n    " })?;
         self.len += 1;
-        write_at(w, 2, value)
+        value.write_element(w)
     }
 
     /// Closes the array.
     pub(crate) fn close<W: Write>(self, w: &mut W) -> io::Result<()> {
         w.write_all(if self.len == 0 { b"]" } else { b"\n  ]" })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::events::{Event, EventKind};
+    use crate::model::Mode;
+    use crate::report::Cycle;
+
+    /// `value` as serde_json pretty-prints it two levels deep.
+    fn by_serde<T: Serialize>(value: &T) -> String {
+        let mut out = Vec::new();
+        write_at(&mut out, 2, value).unwrap();
+        String::from_utf8(out).unwrap()
+    }
+
+    fn by_hand<T: Element>(value: &T) -> String {
+        let mut out = Vec::new();
+        value.write_element(&mut out).unwrap();
+        String::from_utf8(out).unwrap()
+    }
+
+    #[test]
+    fn hand_written_elements_are_serde_json_s() {
+        // Integers, subnormals, extremes, signed zeros, non-finite (null).
+        let values = [
+            0.0,
+            -0.0,
+            1.0,
+            0.1,
+            1e-7,
+            1.5e16,
+            1e21,
+            -2.3e-310,
+            f64::MAX,
+            f64::MIN_POSITIVE,
+            f64::NAN,
+            f64::INFINITY,
+            2.068460095203223e-10,
+        ];
+        for (i, &v) in values.iter().enumerate() {
+            let w = values[(i + 3) % values.len()];
+            let c = Cycle {
+                index: u64::MAX - i as u64,
+                t_start: v,
+                x2_start: w,
+                step: -v,
+            };
+            assert_eq!(by_hand(&c), by_serde(&c));
+            for kind in [
+                EventKind::Impulse,
+                EventKind::StickToSlip,
+                EventKind::SlipToStick,
+                EventKind::Reversal,
+            ] {
+                for mode in [Mode::Stick, Mode::SlipForward, Mode::SlipBackward] {
+                    let state = crate::model::PhysState {
+                        x1: v,
+                        v1: w,
+                        x2: -w,
+                        v2: v * 3.0,
+                    };
+                    let e = Event::new(w, kind, mode, &state);
+                    assert_eq!(by_hand(&e), by_serde(&e));
+                }
+            }
+        }
     }
 }
