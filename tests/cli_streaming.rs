@@ -373,6 +373,8 @@ fn a_bad_trajectory_window_is_refused() {
 /// Peak resident set of `stickslip ARGS`, bytes (from `wait4`).
 #[cfg(target_os = "linux")]
 fn peak_rss(args: &[&str], dir: &Path) -> u64 {
+    // Reaped by wait4 below, for the child's own rusage.
+    #[allow(clippy::zombie_processes)]
     let child = Command::new(env!("CARGO_BIN_EXE_stickslip"))
         .args(args)
         .current_dir(dir)

@@ -65,7 +65,7 @@ impl<S: Store> Sink<S> {
     /// What was left out, if anything was (`events_file` where the kept
     /// events went instead).
     fn thinned(&self, events_file: Option<String>) -> Option<Thinned> {
-        (self.keep != Keep::default() || events_file.is_some()).then(|| Thinned {
+        (self.keep != Keep::default() || events_file.is_some()).then_some(Thinned {
             cycles: self.keep.cycles,
             cycles_left_out: self.cycles_left_out,
             events: self.keep.events,

@@ -127,7 +127,7 @@ impl Default for Window {
 impl Window {
     /// Whether cycle `i` is kept.
     pub fn keeps(&self, i: u64) -> bool {
-        i >= self.from && i < self.to && (i - self.from) % self.every.max(1) == 0
+        i >= self.from && i < self.to && (i - self.from).is_multiple_of(self.every.max(1))
     }
 }
 
