@@ -379,13 +379,14 @@ fn out_and_trajectory_files() {
     );
 }
 
-// 3b. An output that cannot be written is a failure (exit 1), not a panic.
+// 3b. An output that cannot be written is refused before the run (exit 2,
+// issue 11 item 12), not a panic.
 #[test]
 fn unwritable_out_fails_cleanly() {
     let dir = tempfile::tempdir().unwrap();
     let target = dir.path().join("no-such-dir").join("report.json");
     let out = stickslip(&["run", "--quiet", "--out", target.to_str().unwrap()], None);
-    assert_eq!(out.code, Some(1), "{:?}", out.stderr);
+    assert_eq!(out.code, Some(2), "{:?}", out.stderr);
     assert!(out.stdout.is_empty());
     assert!(out.stderr.starts_with("error: "), "{:?}", out.stderr);
     assert_eq!(out.stderr.trim_end().lines().count(), 1, "{:?}", out.stderr);
