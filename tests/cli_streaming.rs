@@ -3,9 +3,12 @@
 //! run, output paths checked before the work, and observing that changes
 //! nothing.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
+use proptest::prelude::*;
 use serde_json::Value;
 use stickslip::Scenario;
 use stickslip::scenario::{EngineKind, Method, ModelKind};
@@ -188,6 +191,53 @@ fn thinning_changes_no_kept_figure() {
                 "{what} {extra:?}"
             );
         }
+    }
+}
+
+/// A report's figures as bits: everything but `wall_time_s` and what
+/// thinning removes.
+fn figures(r: &stickslip::Report) -> Value {
+    let mut v = serde_json::to_value(r).unwrap();
+    let o = v.as_object_mut().unwrap();
+    o["stats"].as_object_mut().unwrap().remove("wall_time_s");
+    for key in ["cycles", "events", "thinned"] {
+        o.remove(key);
+    }
+    v
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 48, ..common::fixed_seed() })]
+
+    // Item 17, generalised: on varied devices, drives and ways to run,
+    // a trajectory (all of it or a window) and thinning change no figure.
+    #[test]
+    fn observing_changes_no_figure_on_any_device(
+        way in 0usize..10,
+        amplitude in 40.0f64..200.0,
+        frequency in 300.0f64..3000.0,
+        rise in prop_oneof![Just(0.0), 0.01f64..0.5],
+        m1 in 1e-3f64..8e-3,
+        every in 1u64..4,
+    ) {
+        let (_, mut s) = every_way(4).swap_remove(way);
+        s.drive.amplitude = amplitude;
+        s.drive.frequency = frequency;
+        s.drive.rise_fraction = rise;
+        s.masses.m1 = m1;
+        let plain = stickslip::run(&s).unwrap();
+        let (traced, _) = stickslip::run_with_trajectory(&s).unwrap();
+        prop_assert_eq!(figures(&traced), figures(&plain));
+        prop_assert_eq!(&traced.cycles, &plain.cycles);
+        prop_assert_eq!(&traced.events, &plain.events);
+        let window = stickslip::report::Window { from: 1, to: 4, every };
+        let mut writer = stickslip::report::TrajectoryWriter::new(std::io::sink(), window).unwrap();
+        let keep = stickslip::report::Keep {
+            cycles: stickslip::report::CyclesKept::Summary,
+            events: stickslip::report::EventsKept::Transitions,
+        };
+        let thinned = stickslip::run_kept(&s, keep, &mut writer).unwrap();
+        prop_assert_eq!(figures(&thinned), figures(&plain));
     }
 }
 
