@@ -736,6 +736,8 @@ where
             if !clear {
                 self.stepper.complete_dense(&ode);
             } else if self.observer.is_recording() {
+                // Stages for the observer alone: kept out of the run's
+                // count, so that watching changes no figure of the report.
                 let before = self.stepper.rhs_evaluations();
                 self.stepper.complete_dense(&ode);
                 self.observer_evaluations += self.stepper.rhs_evaluations() - before;
