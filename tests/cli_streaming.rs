@@ -374,6 +374,11 @@ fn output_paths_are_checked_before_the_work() {
     assert_eq!(std::fs::read_to_string(&path).unwrap(), before);
     let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
     assert_eq!(names.len(), 1, "files left behind: {names:?}");
+    // A hard link to the scenario is the scenario.
+    std::fs::hard_link(&path, dir.path().join("link.json")).unwrap();
+    let out = stickslip(&["run", scenario, "--out", "link.json"], dir.path());
+    assert_refused(&out, "--out", "link.json");
+    assert_eq!(std::fs::read_to_string(&path).unwrap(), before);
 }
 
 // Item 12: a directory that cannot be written is refused before the work.

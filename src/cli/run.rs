@@ -199,6 +199,22 @@ fn identity(path: &Path) -> Option<PathBuf> {
     Some(std::fs::canonicalize(dir).ok()?.join(path.file_name()?))
 }
 
+/// Whether two paths name the same file: the same canonical path, or
+/// (both existing) the same inode, as hard links are.
+fn same_file(a: &Path, id_a: &Path, b: &Path) -> bool {
+    if identity(b).as_deref() == Some(id_a) {
+        return true;
+    }
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt;
+        if let (Ok(x), Ok(y)) = (std::fs::metadata(a), std::fs::metadata(b)) {
+            return x.is_file() && x.dev() == y.dev() && x.ino() == y.ino();
+        }
+    }
+    false
+}
+
 fn parent(path: &Path) -> &Path {
     match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
@@ -210,7 +226,7 @@ fn parent(path: &Path) -> &Path {
 /// directory, none is the input scenario, no two are the same file.
 fn check_outputs(args: &RunArgs<'_>) -> anyhow::Result<()> {
     let outputs = args.outputs();
-    let mut seen: Vec<(&str, &Path, PathBuf)> = Vec::new();
+    let mut seen: Vec<(&str, &Path)> = Vec::new();
     for &(opt, path) in &outputs {
         let dir = parent(path);
         if !dir.is_dir() {
@@ -227,7 +243,7 @@ fn check_outputs(args: &RunArgs<'_>) -> anyhow::Result<()> {
             return Err(anyhow!("{opt} {}: not a file name", path.display()));
         };
         if let Some(input) = args.scenario
-            && identity(input).as_ref() == Some(&id)
+            && same_file(path, &id, input)
         {
             return Err(anyhow!(
                 "{opt} {}: is the input scenario {}",
@@ -235,14 +251,14 @@ fn check_outputs(args: &RunArgs<'_>) -> anyhow::Result<()> {
                 input.display()
             ));
         }
-        if let Some((other, other_path, _)) = seen.iter().find(|(_, _, p)| *p == id) {
+        if let Some((other, other_path)) = seen.iter().find(|(_, p)| same_file(path, &id, p)) {
             return Err(anyhow!(
                 "{opt} {} and {other} {}: the same file",
                 path.display(),
                 other_path.display()
             ));
         }
-        seen.push((opt, path, id));
+        seen.push((opt, path));
     }
     if let Some(p) = args.events_file
         && EventFormat::of_path(p).is_none()
