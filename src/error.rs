@@ -4,24 +4,34 @@ use thiserror::Error;
 
 use crate::model::{Mode, PhysState};
 
-/// A scenario that cannot be run: malformed JSON, an unknown or mistyped
-/// field, or a value out of range. Every variant names the field.
+/// A scenario that cannot be run: an unreadable file, malformed JSON, an
+/// unknown or mistyped field, or a value out of range. Every variant names
+/// the field or the text it comes from; quoted input is escaped and clipped
+/// (`scenario::text`), so a message is one bounded line.
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum ScenarioError {
+    /// The scenario file cannot be read.
+    #[error("cannot read scenario file {file}: {message}")]
+    Read {
+        /// The file, as given.
+        file: String,
+        /// Why it cannot be read.
+        message: String,
+    },
     /// The text is not JSON.
-    #[error("malformed JSON: {message}")]
+    #[error("malformed JSON at line {line}, column {column}: {message}")]
     Json {
-        /// What the parser said, with the position.
+        /// What is wrong, and the field being read.
         message: String,
         /// 1-based line.
         line: usize,
-        /// 1-based column.
+        /// 1-based column, in characters.
         column: usize,
     },
-    /// A field is unknown, missing or of the wrong type.
+    /// A field is unknown, missing, repeated or of the wrong type.
     #[error("{field}: {message}")]
     Field {
-        /// Dotted path of the field (`.` for the top level).
+        /// Dotted path of the field (`the top level` for the whole scenario).
         field: String,
         /// What is wrong with it.
         message: String,
@@ -44,15 +54,32 @@ pub enum ScenarioError {
         /// Why it cannot be applied.
         message: String,
     },
+    /// An error in the text that `origin` names: a file, `the embedded
+    /// default scenario`, or `--set PATH`.
+    #[error("{origin}: {error}")]
+    In {
+        /// Where the text came from.
+        origin: String,
+        /// What is wrong in it.
+        error: Box<ScenarioError>,
+    },
 }
 
 impl ScenarioError {
     /// Wraps a `serde_json` syntax error with its position.
     pub fn json(e: serde_json::Error) -> Self {
         Self::Json {
-            message: e.to_string(),
+            message: crate::scenario::text::clean(&e.to_string()),
             line: e.line(),
             column: e.column(),
+        }
+    }
+
+    /// This error, said to come from `origin`.
+    pub fn within(self, origin: impl Into<String>) -> Self {
+        Self::In {
+            origin: origin.into(),
+            error: Box::new(self),
         }
     }
 }

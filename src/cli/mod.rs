@@ -1,8 +1,13 @@
 //! Command-line interface: `stickslip run` and `stickslip scenario`.
 //!
 //! Exit codes: 0 success, 2 bad input (file, JSON, field, usage),
-//! 1 a simulation that fails or output that cannot be written.
+//! 1 a simulation that fails or output that cannot be written. A reader
+//! that closes stdout or stderr early (`stickslip run | head -c1`) ends the
+//! command quietly with 0: it took what it wanted, and a pipeline's status
+//! is then the reader's. SIGINT, SIGTERM and SIGHUP remove the temporary
+//! output files and end the process by the signal (status 130, 143, 129).
 
+use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -50,12 +55,55 @@ enum Command {
 
 /// A failure and the exit code it maps to.
 pub(crate) enum Failure {
+    /// Exit 2.
     BadInput(anyhow::Error),
+    /// Exit 1.
     Failed(anyhow::Error),
+    /// The reader of stdout or stderr is gone: a quiet end, exit 0.
+    Closed,
+}
+
+impl Failure {
+    /// An error writing `what` (`stdout`, `report out.json`): a closed pipe
+    /// is a quiet end, anything else (a full disk) a failure that says so.
+    pub(crate) fn output(e: std::io::Error, what: &str) -> Failure {
+        if e.kind() == std::io::ErrorKind::BrokenPipe {
+            Failure::Closed
+        } else {
+            Failure::Failed(anyhow::Error::new(e).context(format!("cannot write {what}")))
+        }
+    }
+}
+
+/// Writes `text` and a newline to stdout and flushes it, errors returned
+/// (`println!` would panic on them).
+pub(crate) fn print_stdout(text: &str) -> Result<(), Failure> {
+    let mut out = std::io::stdout().lock();
+    writeln!(out, "{text}")
+        .and_then(|()| out.flush())
+        .map_err(|e| Failure::output(e, "stdout"))
+}
+
+/// Writes `text` and a newline to stderr, errors returned (`eprintln!`
+/// would panic on them).
+pub(crate) fn print_stderr(text: &str) -> Result<(), Failure> {
+    let mut err = std::io::stderr().lock();
+    writeln!(err, "{text}")
+        .and_then(|()| err.flush())
+        .map_err(|e| Failure::output(e, "stderr"))
 }
 
 pub fn main() -> ExitCode {
-    let cli = Cli::parse();
+    // Without the handler an interrupted run would leave its temporaries.
+    if let Err(e) = stickslip::report::AtomicFile::remove_temporaries_on_signals() {
+        return exit(Failure::Failed(
+            anyhow::Error::new(e).context("cannot install the signal handlers"),
+        ));
+    }
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => return usage(&e),
+    };
     let result = match cli.command {
         Command::Run {
             scenario,
@@ -73,19 +121,31 @@ pub fn main() -> ExitCode {
         Command::Scenario => {
             let text =
                 serde_json::to_string_pretty(&Scenario::table1()).expect("a scenario serialises");
-            println!("{text}");
-            Ok(())
+            print_stdout(&text)
         }
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
-        Err(Failure::BadInput(e)) => {
-            eprintln!("error: {e:#}");
-            ExitCode::from(2)
-        }
-        Err(Failure::Failed(e)) => {
-            eprintln!("error: {e:#}");
-            ExitCode::from(1)
-        }
+        Err(failure) => exit(failure),
     }
+}
+
+/// Clap's help, version or usage error, printed without panicking.
+fn usage(e: &clap::Error) -> ExitCode {
+    match e.print() {
+        Ok(()) => ExitCode::from(u8::try_from(e.exit_code()).unwrap_or(2)),
+        Err(io) => exit(Failure::output(io, "the help text")),
+    }
+}
+
+/// The exit code of `failure`, its message (if any) on stderr. A message
+/// that cannot be written is dropped: there is nowhere left to say it.
+fn exit(failure: Failure) -> ExitCode {
+    let (code, e) = match failure {
+        Failure::Closed => return ExitCode::SUCCESS,
+        Failure::BadInput(e) => (2, e),
+        Failure::Failed(e) => (1, e),
+    };
+    let _ = print_stderr(&format!("error: {e:#}"));
+    ExitCode::from(code)
 }

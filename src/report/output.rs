@@ -3,12 +3,17 @@
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::sync::{Mutex, MutexGuard};
 
 /// An output file written in pieces and made visible whole: bytes go to a
 /// temporary file beside the target, and [`AtomicFile::commit`] renames it
-/// over the target. Dropped uncommitted, the temporary is removed. A
-/// symlink is followed, so its target is replaced and the link kept. An
-/// existing path that is not a regular file (`/dev/null`, a FIFO,
+/// over the target. Dropped uncommitted, the temporary is removed, and
+/// after [`AtomicFile::remove_temporaries_on_signals`] so it is on SIGINT, SIGTERM and
+/// SIGHUP (SIGKILL cannot be caught: it leaves `.stickslip-*.tmp` beside
+/// the target). A new file gets the mode `0666` less the umask, as any
+/// file a program creates; a replaced file keeps its mode. A symlink is
+/// followed, dangling or not, so its target is written and the link kept.
+/// An existing path that is not a regular file (`/dev/null`, a FIFO,
 /// `/dev/stdout`) is written in place: a rename would replace the device
 /// itself with a regular file, and there is no half-written file to avoid.
 pub struct AtomicFile {
@@ -19,15 +24,20 @@ enum Sink {
     Temporary {
         tmp: tempfile::NamedTempFile,
         target: PathBuf,
+        _live: Live,
     },
     InPlace(std::fs::File),
 }
 
+/// Most symlinks followed from an output path, as the kernel's own limit.
+const MAX_LINKS: usize = 40;
+
 impl AtomicFile {
-    /// Opens the temporary file beside `path` (or `path` itself, in place).
+    /// Opens the temporary file beside `path`'s target (or the target itself, in place).
     pub fn create(path: &Path) -> std::io::Result<Self> {
-        let target = std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf());
-        if std::fs::metadata(&target).is_ok_and(|m| !m.is_file()) {
+        let target = follow_links(path)?;
+        let existing = std::fs::metadata(&target).ok();
+        if existing.as_ref().is_some_and(|m| !m.is_file()) {
             let file = std::fs::OpenOptions::new().write(true).open(&target)?;
             return Ok(Self {
                 sink: Sink::InPlace(file),
@@ -37,21 +47,41 @@ impl AtomicFile {
             Some(d) if !d.as_os_str().is_empty() => d,
             _ => Path::new("."),
         };
-        let tmp = tempfile::Builder::new()
-            .prefix(".stickslip-")
-            .suffix(".tmp")
-            .tempfile_in(dir)?;
+        let mut builder = tempfile::Builder::new();
+        builder.prefix(".stickslip-").suffix(".tmp");
+        #[cfg(unix)]
+        {
+            // Created with 0666, so the umask applies as to any new file
+            // (tempfile's default is 0600, for secrets).
+            use std::os::unix::fs::PermissionsExt;
+            builder.permissions(std::fs::Permissions::from_mode(0o666));
+        }
+        let mut registry = live();
+        let tmp = builder.tempfile_in(dir)?;
+        if let Some(m) = existing {
+            tmp.as_file().set_permissions(m.permissions())?;
+        }
+        registry.push(tmp.path().to_path_buf());
+        let live = Live(tmp.path().to_path_buf());
         Ok(Self {
-            sink: Sink::Temporary { tmp, target },
+            sink: Sink::Temporary {
+                tmp,
+                target,
+                _live: live,
+            },
         })
     }
 
     /// Flushes the bytes to disk and puts the file in place of the target.
     pub fn commit(self) -> std::io::Result<()> {
         match self.sink {
-            Sink::Temporary { tmp, target } => {
+            Sink::Temporary { tmp, target, _live } => {
                 tmp.as_file().sync_all()?;
+                // Under the registry's lock, so a signal's cleanup sees the
+                // temporary either before the rename or not at all.
+                let _registry = live();
                 tmp.persist(&target).map_err(|e| e.error)?;
+                drop(_registry);
                 Ok(())
             }
             Sink::InPlace(mut file) => file.flush(),
@@ -81,6 +111,76 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     let mut file = AtomicFile::create(path)?;
     file.write_all(bytes)?;
     file.commit()
+}
+
+/// `path` with every symlink at its end followed, even to a target that
+/// does not exist yet (which is then created, and the link kept).
+fn follow_links(path: &Path) -> std::io::Result<PathBuf> {
+    let mut p = path.to_path_buf();
+    for _ in 0..MAX_LINKS {
+        match std::fs::symlink_metadata(&p) {
+            Ok(m) if m.file_type().is_symlink() => {
+                let next = std::fs::read_link(&p)?;
+                p = match p.parent() {
+                    Some(dir) if next.is_relative() => dir.join(next),
+                    _ => next,
+                };
+            }
+            _ => return Ok(p),
+        }
+    }
+    Err(std::io::Error::other(format!(
+        "{}: more than {MAX_LINKS} symbolic links in a row",
+        path.display()
+    )))
+}
+
+/// The temporaries not yet committed or removed, for the signal handler.
+static LIVE: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+
+fn live() -> MutexGuard<'static, Vec<PathBuf>> {
+    LIVE.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
+/// A temporary's entry in [`LIVE`], removed with it.
+struct Live(PathBuf);
+
+impl Drop for Live {
+    fn drop(&mut self) {
+        live().retain(|p| p != &self.0);
+    }
+}
+
+impl AtomicFile {
+    /// Removes every uncommitted temporary when SIGINT, SIGTERM or SIGHUP
+    /// arrives, then ends the process by that signal (exit status 128 + n,
+    /// as the shell expects of an interrupted program). For the binary: a
+    /// library that installed handlers on its own would take them from its caller.
+    #[cfg(unix)]
+    pub fn remove_temporaries_on_signals() -> std::io::Result<()> {
+        use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
+        let mut signals = signal_hook::iterator::Signals::new([SIGINT, SIGTERM, SIGHUP])?;
+        std::thread::Builder::new()
+            .name("stickslip-signals".into())
+            .spawn(move || {
+                if let Some(signal) = signals.forever().next() {
+                    let registry = live();
+                    for path in registry.iter() {
+                        let _ = std::fs::remove_file(path);
+                    }
+                    // Dies by the signal itself, so a shell loop sees an interrupt.
+                    let _ = signal_hook::low_level::emulate_default_handler(signal);
+                    std::process::exit(128 + signal);
+                }
+            })?;
+        Ok(())
+    }
+
+    /// Does nothing where there are no Unix signals.
+    #[cfg(not(unix))]
+    pub fn remove_temporaries_on_signals() -> std::io::Result<()> {
+        Ok(())
+    }
 }
 
 #[cfg(test)]
@@ -116,6 +216,76 @@ mod tests {
                 .is_symlink()
         );
         assert_eq!(std::fs::read_to_string(&file).unwrap(), "new");
+    }
+
+    /// The process's umask, from the kernel's report of it.
+    #[cfg(target_os = "linux")]
+    fn umask() -> u32 {
+        let status = std::fs::read_to_string("/proc/self/status").unwrap();
+        let line = status.lines().find(|l| l.starts_with("Umask:")).unwrap();
+        u32::from_str_radix(line["Umask:".len()..].trim(), 8).unwrap()
+    }
+
+    #[cfg(target_os = "linux")]
+    #[test]
+    fn new_files_follow_the_umask_and_replaced_files_keep_their_mode() {
+        use std::os::unix::fs::PermissionsExt;
+        let mode = |p: &Path| std::fs::metadata(p).unwrap().permissions().mode() & 0o7777;
+        let dir = tempfile::tempdir().unwrap();
+        let new = dir.path().join("new.json");
+        write_atomic(&new, b"x").unwrap();
+        assert_eq!(mode(&new), 0o666 & !umask(), "umask {:o}", umask());
+        let old = dir.path().join("old.json");
+        std::fs::write(&old, "old").unwrap();
+        for kept in [0o664, 0o600, 0o640] {
+            std::fs::set_permissions(&old, std::fs::Permissions::from_mode(kept)).unwrap();
+            write_atomic(&old, b"new").unwrap();
+            assert_eq!(mode(&old), kept);
+        }
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_dangling_symlink_is_kept_and_its_target_created() {
+        let dir = tempfile::tempdir().unwrap();
+        let sub = dir.path().join("sub");
+        std::fs::create_dir(&sub).unwrap();
+        let link = dir.path().join("link.json");
+        // Relative to the link's directory, through a second link.
+        std::os::unix::fs::symlink("sub/hop.json", &link).unwrap();
+        std::os::unix::fs::symlink("target.json", sub.join("hop.json")).unwrap();
+        write_atomic(&link, b"new").unwrap();
+        assert!(
+            std::fs::symlink_metadata(&link)
+                .unwrap()
+                .file_type()
+                .is_symlink()
+        );
+        assert_eq!(
+            std::fs::read_to_string(sub.join("target.json")).unwrap(),
+            "new"
+        );
+        let looped = dir.path().join("loop.json");
+        std::os::unix::fs::symlink("loop.json", &looped).unwrap();
+        assert!(write_atomic(&looped, b"x").is_err());
+    }
+
+    #[test]
+    fn live_temporaries_are_registered_until_committed_or_dropped() {
+        let dir = tempfile::tempdir().unwrap();
+        let a = AtomicFile::create(&dir.path().join("a")).unwrap();
+        let b = AtomicFile::create(&dir.path().join("b")).unwrap();
+        let here = || {
+            live()
+                .iter()
+                .filter(|t| t.parent() == Some(dir.path()))
+                .count()
+        };
+        assert_eq!(here(), 2);
+        a.commit().unwrap();
+        assert_eq!(here(), 1);
+        drop(b);
+        assert_eq!(here(), 0);
     }
 
     #[cfg(unix)]

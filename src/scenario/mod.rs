@@ -1,13 +1,19 @@
 //! The scenario file (MODEL.md §9): what is simulated, in SI units.
 //!
 //! Parsing is strict: every section but `initial` has the defaults of the
-//! contract, an unknown field is an error, and [`Scenario::validate`] checks
-//! every value, naming the field and the value in its error.
+//! contract, an unknown or repeated field is an error, a section must be an
+//! object (not an array read by position), and [`Scenario::validate`]
+//! checks every value, naming the field and the value in its error.
 
+mod json;
+mod load;
 mod overrides;
+pub mod text;
 mod validate;
 
-pub use overrides::apply_override;
+pub use json::{MAX_NESTING, parse as parse_json};
+pub use load::{EMBEDDED_ORIGIN, MAX_FILE_BYTES, load, load_text, read_file};
+pub use overrides::{MAX_PATH_KEYS, apply_override, apply_set};
 
 use serde::{Deserialize, Serialize};
 
@@ -343,19 +349,21 @@ impl Scenario {
         Self::from_json_str(TABLE1_JSON).expect("the embedded Table 1 scenario is valid")
     }
 
-    /// Parses and validates a scenario from JSON text.
+    /// Parses and validates a scenario from JSON text (strictly: see [`parse_json`]).
     pub fn from_json_str(text: &str) -> Result<Self, ScenarioError> {
-        let value: serde_json::Value = serde_json::from_str(text).map_err(ScenarioError::json)?;
-        Self::from_value(value)
+        Self::from_value(json::parse(text)?)
     }
 
     /// Builds and validates a scenario from a JSON value (after overrides).
     pub fn from_value(value: serde_json::Value) -> Result<Self, ScenarioError> {
-        let scenario: Scenario =
-            serde_path_to_error::deserialize(value).map_err(|e| ScenarioError::Field {
-                field: e.path().to_string(),
-                message: e.inner().to_string(),
-            })?;
+        check_shape(&value, template(), &mut String::new())?;
+        let scenario: Scenario = serde_path_to_error::deserialize(value).map_err(|e| {
+            let path = e.path().to_string();
+            ScenarioError::Field {
+                field: field_name(&path),
+                message: explain(&e.inner().to_string()),
+            }
+        })?;
         scenario.validate()?;
         Ok(scenario)
     }
@@ -373,5 +381,99 @@ impl Scenario {
     /// Free elongation per volt, `n * d33`, in m/V (Eq. 3-4).
     pub fn gain(&self) -> f64 {
         f64::from(self.piezo.layers) * self.piezo.d33
+    }
+}
+
+/// A field path for messages: clipped, and the root called by its name.
+fn field_name(path: &str) -> String {
+    if path.is_empty() || path == "." {
+        "the top level".to_string()
+    } else {
+        text::clip_to(path, text::NAME_CHARS)
+    }
+}
+
+/// The deserializer's message, clipped, with a reason where a number is
+/// refused for an integer field.
+fn explain(message: &str) -> String {
+    let float = message
+        .strip_prefix("invalid type: floating point `")
+        .and_then(|rest| rest.split_once("`, expected "));
+    match float {
+        Some((x, ty @ ("u64" | "u32"))) => {
+            let whole = x.parse::<f64>().is_ok_and(|v| v.fract() == 0.0);
+            let why = if whole {
+                "is beyond the range of this integer field"
+            } else {
+                "is not a whole number, and this field counts"
+            };
+            text::clean(&format!("{x} {why} (an integer {ty})"))
+        }
+        _ => text::clean(message),
+    }
+}
+
+/// Every section and option filled in: the shapes a scenario may have.
+fn template() -> &'static serde_json::Value {
+    static TEMPLATE: std::sync::OnceLock<serde_json::Value> = std::sync::OnceLock::new();
+    TEMPLATE.get_or_init(|| {
+        // Not `table1()`, which checks its shape against this template.
+        let mut s: Scenario = serde_json::from_str(TABLE1_JSON).expect("Table 1 parses");
+        s.initial = Some(Initial::default());
+        s.friction.mu_static_backward = Some(0.0);
+        s.friction.mu_kinetic_backward = Some(0.0);
+        s.drive.points = Some(vec![[0.0, 0.0], [1.0, 1.0]]);
+        serde_json::to_value(s).expect("a scenario serialises")
+    })
+}
+
+/// Refuses an array where a section (an object) belongs, and anything but
+/// a string where a name belongs: serde would read a struct from an array
+/// by position and an enum from a one-key object. The rest is typed by serde.
+fn check_shape(
+    input: &serde_json::Value,
+    template: &serde_json::Value,
+    path: &mut String,
+) -> Result<(), ScenarioError> {
+    use serde_json::Value;
+    let found = |v: &Value| match v {
+        Value::Null => "null",
+        Value::Bool(_) => "a boolean",
+        Value::Number(_) => "a number",
+        Value::String(_) => "a string",
+        Value::Array(_) => "an array",
+        Value::Object(_) => "an object",
+    };
+    let wrong = |path: &str, expected: &str| ScenarioError::Field {
+        field: field_name(path),
+        message: format!("expected {expected}, found {}", found(input)),
+    };
+    match (template, input) {
+        (_, Value::Null) => Ok(()),
+        (Value::Object(fields), Value::Object(given)) => {
+            for (key, value) in given {
+                let Some(inner) = fields.get(key) else {
+                    continue;
+                };
+                let len = path.len();
+                if !path.is_empty() {
+                    path.push('.');
+                }
+                path.push_str(key);
+                check_shape(value, inner, path)?;
+                path.truncate(len);
+            }
+            Ok(())
+        }
+        (Value::Object(_), _) => Err(wrong(
+            path,
+            "an object of named fields (a section is read by name, not by position)",
+        )),
+        (Value::String(_), Value::String(_)) => Ok(()),
+        (Value::String(name), _) => Err(wrong(
+            path,
+            &format!("a name in quotes, such as \"{name}\""),
+        )),
+        _ => Ok(()),
     }
 }

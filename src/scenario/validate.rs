@@ -89,10 +89,7 @@ impl Scenario {
         }
         non_negative("piezo.capacitance", p.capacitance)?;
         non_negative("piezo.resistance", p.resistance)?;
-        finite(
-            "piezo.resistance * piezo.capacitance",
-            p.resistance * p.capacitance,
-        )?;
+        self.validate_tau()?;
         positive("piezo.stiffness", p.stiffness)?;
         non_negative("piezo.damping", p.damping)?;
 
@@ -169,6 +166,47 @@ impl Scenario {
         within("solver.atol", sv.atol, 0.0, 1.0)?;
         if sv.max_steps == 0 {
             return Err(invalid("solver.max_steps", "must be >= 1", sv.max_steps));
+        }
+        Ok(())
+    }
+
+    /// `tau = R*C` is 0 (an ideal edge) or a normal f64 with `U/tau`
+    /// finite: a subnormal or underflowed product has lost its digits, and
+    /// the charging current `U/tau` must be a number.
+    fn validate_tau(&self) -> Result<(), ScenarioError> {
+        const FIELD: &str = "piezo.resistance * piezo.capacitance";
+        let p = &self.piezo;
+        let tau = finite(FIELD, p.resistance * p.capacitance)?;
+        if tau == 0.0 && p.resistance > 0.0 && p.capacitance > 0.0 {
+            return Err(invalid(
+                FIELD,
+                &format!(
+                    "underflows to 0 (below {:e} s); set piezo.resistance = 0 for an ideal edge",
+                    f64::MIN_POSITIVE
+                ),
+                format!("{} * {}", num(p.resistance), num(p.capacitance)),
+            ));
+        }
+        if tau > 0.0 && tau < f64::MIN_POSITIVE {
+            return Err(invalid(
+                FIELD,
+                &format!(
+                    "must be 0 (an ideal edge) or at least {:e} s (the smallest normal f64)",
+                    f64::MIN_POSITIVE
+                ),
+                num(tau),
+            ));
+        }
+        if tau > 0.0 && !(self.drive.amplitude / tau).is_finite() {
+            return Err(invalid(
+                FIELD,
+                &format!(
+                    "must be 0 or at least |drive.amplitude| / {:e} = {} s, so that U/tau is finite",
+                    f64::MAX,
+                    num(self.drive.amplitude.abs() / f64::MAX)
+                ),
+                num(tau),
+            ));
         }
         Ok(())
     }
@@ -297,6 +335,26 @@ mod tests {
         assert!(message(&p).contains("drive.points[1][0]"));
         p.drive.points = Some(vec![[0.0, 0.0], [0.0, 1.0], [1.0, 0.0]]);
         assert!(p.validate().is_ok(), "a repeated phase is a jump");
+    }
+
+    #[test]
+    fn subnormal_or_underflowed_tau_is_refused_with_its_range() {
+        let mut s = Scenario::table1();
+        s.piezo.resistance = 1.0;
+        s.piezo.capacitance = 1e-320;
+        let m = message(&s);
+        assert!(
+            m.contains("at least 2.2250738585072014e-308 s") && m.contains("1e-320"),
+            "{m}"
+        );
+        s.piezo.resistance = 1e-200;
+        s.piezo.capacitance = 1e-200;
+        assert!(message(&s).contains("underflows to 0"), "{}", message(&s));
+        s.piezo.resistance = 1.0;
+        s.piezo.capacitance = 1e-307;
+        assert!(message(&s).contains("U/tau is finite"), "{}", message(&s));
+        s.piezo.capacitance = 0.0;
+        assert!(s.validate().is_ok(), "tau = 0 is the ideal edge");
     }
 
     #[test]
