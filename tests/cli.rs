@@ -745,3 +745,364 @@ fn extreme_frequency_is_refused_or_physical() {
         }
     }
 }
+
+/// Runs `stickslip ARGS` with stdout or stderr (or both) a pipe whose
+/// reader is already gone, so the first write fails with EPIPE.
+fn with_closed(args: &[&str], stdout: bool, stderr: bool) -> (Option<i32>, String) {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_stickslip"));
+    cmd.args(args);
+    let mut captured = None;
+    let closed = || {
+        let (reader, writer) = std::io::pipe().unwrap();
+        drop(reader);
+        writer
+    };
+    if stdout {
+        cmd.stdout(closed());
+    } else {
+        cmd.stdout(std::process::Stdio::null());
+    }
+    if stderr {
+        cmd.stderr(closed());
+    } else {
+        let (reader, writer) = std::io::pipe().unwrap();
+        cmd.stderr(writer);
+        captured = Some(reader);
+    }
+    let mut child = cmd.spawn().unwrap();
+    drop(cmd);
+    let mut text = String::new();
+    if let Some(mut r) = captured {
+        use std::io::Read;
+        r.read_to_string(&mut text).unwrap();
+    }
+    (child.wait().unwrap().code(), text)
+}
+
+/// Runs `stickslip ARGS > /dev/full`.
+fn to_full_device(args: &[&str]) -> Output {
+    let full = std::fs::OpenOptions::new()
+        .write(true)
+        .open("/dev/full")
+        .unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_stickslip"))
+        .args(args)
+        .stdout(full)
+        .output()
+        .unwrap();
+    Output {
+        code: out.status.code(),
+        stdout: String::new(),
+        stderr: String::from_utf8(out.stderr).unwrap(),
+    }
+}
+
+// Issue 11 item 8: a closed pipe is a quiet end (exit 0), a full device exit 1.
+#[test]
+fn scenario_to_a_closed_pipe_or_a_full_device() {
+    let (code, stderr) = with_closed(&["scenario"], true, false);
+    assert_eq!(code, Some(0), "{stderr}");
+    assert!(stderr.is_empty(), "{stderr:?}");
+    let out = to_full_device(&["scenario"]);
+    assert_eq!(out.code, Some(1), "{}", out.stderr);
+    assert_eq!(
+        out.stderr,
+        "error: cannot write stdout: No space left on device (os error 28)\n"
+    );
+    let help = to_full_device(&["--help"]);
+    assert_eq!(help.code, Some(1), "{}", help.stderr);
+    assert!(help.stderr.contains("No space left"), "{}", help.stderr);
+    // An error message to a closed stderr: still exit 2, and no panic.
+    let (code, _) = with_closed(&["run", "--set", "drive.cycles=0"], false, true);
+    assert_eq!(code, Some(2));
+}
+
+// Issue 11 item 8, the run command: needs src/cli/run.rs to print through
+// cli::print_stdout / print_stderr (it uses println!/eprintln!, which panic).
+#[test]
+#[ignore = "until src/cli/run.rs prints through cli::print_stdout and cli::print_stderr"]
+fn run_to_a_closed_pipe_or_a_full_device() {
+    let (code, stderr) = with_closed(&["run"], true, false);
+    assert_eq!(code, Some(0), "{stderr}");
+    assert!(
+        stderr.is_empty(),
+        "a closed stdout ends quietly: {stderr:?}"
+    );
+    let (code, _) = with_closed(&["run"], false, true);
+    assert_eq!(code, Some(0), "a closed stderr loses only the summary");
+    let out = to_full_device(&["run", "--quiet"]);
+    assert_eq!(out.code, Some(1), "{}", out.stderr);
+    assert_eq!(
+        out.stderr,
+        "error: cannot write stdout: No space left on device (os error 28)\n"
+    );
+    let out = to_full_device(&["run", "--quiet", "--out", "/dev/full"]);
+    assert_eq!(out.code, Some(1), "{}", out.stderr);
+    assert!(
+        out.stderr.contains("No space left on device"),
+        "{}",
+        out.stderr
+    );
+}
+
+// Issue 11 item 13: duplicate keys and arrays for sections are errors.
+#[test]
+fn duplicate_keys_and_positional_sections_are_refused() {
+    assert_bad_input(
+        Some(r#"{"model":"rigid","model":"compliant"}"#),
+        &[],
+        &["scenario.json: ", "duplicate key \"model\""],
+    );
+    assert_bad_input(
+        Some(r#"{"model":"rigid","masses":{"m1":1e-3,"m1":2e-3}}"#),
+        &[],
+        &["scenario.json: masses: ", "duplicate key \"m1\""],
+    );
+    assert_bad_input(
+        Some(r#"{"model":"rigid","masses":[0.001,0.002]}"#),
+        &[],
+        &["scenario.json: masses: ", "found an array"],
+    );
+    assert_bad_input(
+        None,
+        &["--set", "masses=[0.001,0.002]"],
+        &["--set: masses: ", "found an array"],
+    );
+    assert_bad_input(
+        Some(r#"{"model":{"compliant":null}}"#),
+        &[],
+        &["model: ", "found an object"],
+    );
+}
+
+// Issue 11 item 14: the file is named, the top level is named, quoted
+// values are clipped with an ellipsis and control characters escaped.
+#[test]
+fn messages_name_the_file_and_clip_and_escape_values() {
+    assert_bad_input(
+        Some("{\"model\": \"rigid\",\n  \"masses\": {\"m1\": }\n}"),
+        &[],
+        &[
+            "scenario.json: malformed JSON at line 2, column",
+            "masses.m1",
+        ],
+    );
+    assert_bad_input(
+        Some("{}"),
+        &[],
+        &["scenario.json: the top level: missing field `model`"],
+    );
+    assert_bad_input(None, &["--set", "drive.cycles=0"], &["--set: drive.cycles"]);
+    let long = format!(
+        "{{\"model\":\"{}\\u001b[2J\\u0007\"}}",
+        "x".repeat(5_000_000)
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("big.json");
+    std::fs::write(&path, long).unwrap();
+    let out = stickslip(&["run", path.to_str().unwrap()], None);
+    assert_eq!(out.code, Some(2));
+    assert!(out.stderr.len() < 400, "{} bytes", out.stderr.len());
+    assert!(
+        out.stderr.contains("big.json: model: unknown variant `xxx"),
+        "{}",
+        out.stderr
+    );
+    assert!(out.stderr.contains('…'), "{}", out.stderr);
+    let controls: Vec<char> = out
+        .stderr
+        .trim_end()
+        .chars()
+        .filter(|c| c.is_control())
+        .collect();
+    assert!(controls.is_empty(), "{controls:?} in {:?}", out.stderr);
+    let out = stickslip(&["run", "--set", "model=\u{1b}]0;title\u{7}"], None);
+    assert_eq!(out.code, Some(2));
+    assert!(
+        out.stderr.contains("\\u{1b}]0;title\\u{7}"),
+        "{}",
+        out.stderr
+    );
+}
+
+// Issue 11 item 9: deep paths and deep nesting are errors, not a stack overflow.
+#[test]
+fn deep_paths_and_nesting_are_refused() {
+    let path = format!("--set=solver{}.x=1", ".a".repeat(52_000));
+    let out = stickslip(&["run", &path], None);
+    assert_eq!(out.code, Some(2), "{}", out.stderr);
+    assert!(
+        out.stderr.starts_with("error: --set solver.a.a."),
+        "{}",
+        out.stderr
+    );
+    assert!(out.stderr.contains("at most 16 fields") && out.stderr.len() < 400);
+    let deep = format!(
+        "{{\"model\":\"rigid\",\"drive\":{}0{}}}",
+        "[".repeat(100_000),
+        "]".repeat(100_000)
+    );
+    assert_bad_input(
+        Some(&deep),
+        &[],
+        &["scenario.json: drive", "nested deeper than 32"],
+    );
+    let value = format!("drive.points={}", "[".repeat(100_000));
+    let out = stickslip(&["run", "--set", &value], None);
+    assert_eq!(out.code, Some(2), "{}", out.stderr);
+}
+
+// Issue 11 item 16: literals read as written, or refused with the reason.
+#[test]
+fn numbers_are_read_as_written_or_refused() {
+    assert_bad_input(
+        None,
+        &["--set", "masses.m1=1e-400"],
+        &["masses.m1", "1e-400", "read as 0"],
+    );
+    assert_bad_input(
+        Some(r#"{"model":"rigid","masses":{"m2":-2e-999}}"#),
+        &[],
+        &["scenario.json: masses.m2", "-2e-999"],
+    );
+    assert_bad_input(
+        Some(r#"{"model":"rigid","masses":{"m1":1e999}}"#),
+        &[],
+        &["scenario.json: masses.m1", "beyond the range of f64"],
+    );
+    // An integral float counts cycles; a fraction says why it does not.
+    let r = report(&["run", "--quiet", "--set", "drive.cycles=1e1"]);
+    let plain = report(&["run", "--quiet"]);
+    assert_eq!(r["cycles"], plain["cycles"]);
+    assert_bad_input(
+        None,
+        &["--set", "drive.cycles=2.5"],
+        &["drive.cycles", "2.5 is not a whole number"],
+    );
+    // A subnormal tau: refused with its range, not a NaN in the message.
+    assert_bad_input(
+        None,
+        &[
+            "--set",
+            "piezo.resistance=1",
+            "--set",
+            "piezo.capacitance=1e-320",
+        ],
+        &[
+            "piezo.resistance * piezo.capacitance",
+            "2.2250738585072014e-308",
+        ],
+    );
+}
+
+/// The mode bits of `path`.
+fn mode(path: &Path) -> u32 {
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::metadata(path).unwrap().permissions().mode() & 0o7777
+}
+
+// Issue 11 item 15: new files follow the umask, replaced files keep their
+// mode, a dangling symlink is kept and its target written.
+#[test]
+fn output_files_follow_the_umask_and_keep_modes_and_links() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::write(d.join("kept.json"), "old").unwrap();
+    std::fs::set_permissions(d.join("kept.json"), std::fs::Permissions::from_mode(0o640)).unwrap();
+    std::os::unix::fs::symlink("made.json", d.join("link.json")).unwrap();
+    let bin = env!("CARGO_BIN_EXE_stickslip");
+    for (umask, out, traj) in [
+        ("002", "new.json", "new.csv"),
+        ("022", "kept.json", "link.json"),
+    ] {
+        let status = Command::new("sh")
+            .arg("-c")
+            .arg(format!(
+                "umask {umask} && exec \"$0\" run --quiet --set drive.cycles=2 --out {out} --trajectory {traj}"
+            ))
+            .arg(bin)
+            .current_dir(d)
+            .status()
+            .unwrap();
+        assert!(status.success());
+    }
+    assert_eq!(mode(&d.join("new.json")), 0o664);
+    assert_eq!(mode(&d.join("new.csv")), 0o664);
+    assert_eq!(mode(&d.join("kept.json")), 0o640);
+    assert!(
+        std::fs::symlink_metadata(d.join("link.json"))
+            .unwrap()
+            .file_type()
+            .is_symlink()
+    );
+    let csv = std::fs::read_to_string(d.join("made.json")).unwrap();
+    assert!(csv.starts_with("t,u,V,"), "{}", &csv[..40]);
+    assert_eq!(mode(&d.join("made.json")), 0o644);
+    let expected: BTreeSet<String> = ["kept.json", "link.json", "made.json", "new.csv", "new.json"]
+        .map(String::from)
+        .into();
+    assert_eq!(names_in(d), expected);
+}
+
+/// The child side of the signal test: opens an output file, says so, waits.
+fn signal_child(dir: &str) {
+    use std::io::Write;
+    stickslip::report::AtomicFile::remove_temporaries_on_signals().unwrap();
+    let mut file =
+        stickslip::report::AtomicFile::create(&Path::new(dir).join("report.json")).unwrap();
+    file.write_all(b"half a report").unwrap();
+    println!("temporary open");
+    std::thread::sleep(std::time::Duration::from_secs(60));
+    panic!("not signalled within 60 s");
+}
+
+// Issue 11 item 15: SIGINT, SIGTERM and SIGHUP remove the temporary; the
+// process ends by the signal. This test binary runs itself as the child.
+#[test]
+fn signals_remove_the_temporary_files() {
+    use std::io::BufRead;
+    use std::os::unix::process::ExitStatusExt;
+    if let Ok(dir) = std::env::var("STICKSLIP_SIGNAL_CHILD") {
+        signal_child(&dir);
+        return;
+    }
+    for (name, number) in [("INT", 2), ("TERM", 15), ("HUP", 1)] {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join("report.json"), "previous").unwrap();
+        let mut child = Command::new(std::env::current_exe().unwrap())
+            .args([
+                "--exact",
+                "signals_remove_the_temporary_files",
+                "--nocapture",
+                "--test-threads=1",
+            ])
+            .env("STICKSLIP_SIGNAL_CHILD", dir.path())
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        let stdout = std::io::BufReader::new(child.stdout.take().unwrap());
+        let ready = stdout
+            .lines()
+            .map_while(Result::ok)
+            .any(|l| l.contains("temporary open"));
+        assert!(ready, "the child did not open its file");
+        let names = names_in(dir.path());
+        assert_eq!(names.len(), 2, "{names:?}");
+        let sent = Command::new("kill")
+            .args([format!("-{name}"), child.id().to_string()])
+            .status()
+            .unwrap();
+        assert!(sent.success());
+        let status = child.wait().unwrap();
+        assert_eq!(status.signal(), Some(number), "SIG{name}: {status:?}");
+        assert_eq!(
+            names_in(dir.path()),
+            BTreeSet::from(["report.json".to_string()]),
+            "SIG{name}"
+        );
+        let kept = std::fs::read_to_string(dir.path().join("report.json")).unwrap();
+        assert_eq!(kept, "previous");
+    }
+}

@@ -30,25 +30,43 @@ enum Open {
     Array(Vec<Value>),
 }
 
-/// Parses `text` as one JSON value.
+/// Parses `text` as one JSON value; a refused value's message gives its position.
 pub fn parse(text: &str) -> Result<Value, ScenarioError> {
-    Reader {
-        text,
-        pos: 0,
-        stack: Vec::new(),
-        path: Vec::new(),
-    }
-    .value()
+    Reader::new(text, true).value()
+}
+
+/// As [`parse`], for a `--set` value, whose errors need no line and column.
+pub(crate) fn parse_value(text: &str) -> Result<Value, ScenarioError> {
+    Reader::new(text, false).value()
 }
 
 struct Reader<'a> {
     text: &'a str,
+    positions: bool,
     pos: usize,
     stack: Vec<Open>,
     path: Vec<Step>,
 }
 
-impl Reader<'_> {
+impl<'a> Reader<'a> {
+    fn new(text: &'a str, positions: bool) -> Self {
+        Reader {
+            text,
+            positions,
+            pos: 0,
+            stack: Vec::new(),
+            path: Vec::new(),
+        }
+    }
+
+    /// 1-based line and column (in characters) of the cursor.
+    fn position(&self) -> (usize, usize) {
+        let before = &self.text[..self.pos.min(self.text.len())];
+        let line = before.matches('\n').count() + 1;
+        let column = before.chars().rev().take_while(|&c| c != '\n').count() + 1;
+        (line, column)
+    }
+
     fn bytes(&self) -> &[u8] {
         self.text.as_bytes()
     }
@@ -82,9 +100,7 @@ impl Reader<'_> {
 
     /// A grammar error at the current position.
     fn syntax(&self, what: &str) -> ScenarioError {
-        let before = &self.text[..self.pos.min(self.text.len())];
-        let line = before.matches('\n').count() + 1;
-        let column = before.chars().rev().take_while(|&c| c != '\n').count() + 1;
+        let (line, column) = self.position();
         let found = match self.text[self.pos.min(self.text.len())..].chars().next() {
             None => "the end of the text".to_string(),
             Some(c) => format!("`{}`", clip(&c.to_string())),
@@ -103,7 +119,11 @@ impl Reader<'_> {
     }
 
     /// A well-formed value that a scenario refuses (duplicate, nesting, range).
-    fn refuse(&self, message: String) -> ScenarioError {
+    fn refuse(&self, mut message: String) -> ScenarioError {
+        if self.positions {
+            let (line, column) = self.position();
+            message.push_str(&format!(" (line {line}, column {column})"));
+        }
         let field = self.field();
         ScenarioError::Field {
             field: if field.is_empty() {

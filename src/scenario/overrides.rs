@@ -79,7 +79,7 @@ pub fn apply_override(root: &mut Value, path: &str, raw: &str) -> Result<(), Sce
 /// `raw` as JSON, or as a string where it is not JSON at all; a JSON
 /// value that a scenario refuses (`1e-400`) stays an error.
 fn read_value(raw: &str) -> Result<Value, ScenarioError> {
-    match super::json::parse(raw) {
+    match super::json::parse_value(raw) {
         Ok(v) => Ok(v),
         Err(ScenarioError::Json { .. }) => Ok(Value::String(raw.to_string())),
         Err(e) => Err(e),
