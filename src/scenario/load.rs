@@ -133,9 +133,18 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(
-            e.contains("--set masses: masses: expected an object"),
+            e.contains("--set: masses: expected an object"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn fixtures_read_as_serde_json_reads_them() {
+        for text in [TABLE1_JSON, include_str!("../../fixtures/prototype.json")] {
+            let ours = load_text(text, "fixture", &[]).unwrap();
+            let theirs: Scenario = serde_json::from_str(text).unwrap();
+            assert_eq!(ours, theirs);
+        }
     }
 
     #[test]
