@@ -132,10 +132,7 @@ mod tests {
         let e = load(None, &["masses=[1,2]".to_string()])
             .unwrap_err()
             .to_string();
-        assert!(
-            e.contains("--set: masses: expected an object"),
-            "{e}"
-        );
+        assert!(e.contains("--set: masses: expected an object"), "{e}");
     }
 
     #[test]
