@@ -14,8 +14,8 @@ use stickslip::report::{
     TrajectoryWriter, Window, summary_line,
 };
 
-use super::Failure;
 use super::load::load_scenario;
+use super::{Failure, print_stderr};
 
 /// Which events the report (or events file) keeps.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -117,12 +117,12 @@ pub(crate) fn run(args: &RunArgs<'_>) -> Result<(), Failure> {
             .with_context(|| cannot_write("events file", args.events_file))
             .map_err(Failure::Failed)?;
     }
-    written
-        .out
-        .complete()
-        .map_err(|e| Failure::Failed(report_error(args, e)))?;
+    written.out.complete().map_err(|e| match args.out {
+        Some(p) => Failure::output(e, &format!("report {}", p.display())),
+        None => Failure::output(e, "stdout"),
+    })?;
     if !args.quiet {
-        eprintln!("{}", summary_line(&written.summary, &written.stats));
+        print_stderr(&summary_line(&written.summary, &written.stats))?;
     }
     Ok(())
 }

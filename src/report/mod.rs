@@ -114,16 +114,46 @@ impl Report {
 /// A short human summary of a run (for stderr).
 pub fn summary_line(s: &Summary, stats: &Stats) -> String {
     format!(
-        "{} cycles: steady step {:.6} um, steady velocity {:.6} mm/s, mean velocity {:.6} mm/s, \
+        "{} cycles: steady step {}, steady velocity {}, mean velocity {}, \
          {} ({} transient cycles), {:.2} events/cycle, {} steps, {:.3} s",
         s.cycles,
-        s.steady_step * 1e6,
-        s.steady_velocity * 1e3,
-        s.mean_velocity * 1e3,
+        scaled(s.steady_step, 1e6, "um", "m"),
+        scaled(s.steady_velocity, 1e3, "mm/s", "m/s"),
+        scaled(s.mean_velocity, 1e3, "mm/s", "m/s"),
         if s.settled { "settled" } else { "not settled" },
         s.transient_cycles,
         stats.events as f64 / s.cycles.max(1) as f64,
         stats.steps_accepted,
         stats.wall_time_s,
     )
+}
+
+/// `x` (SI) in the summary's everyday unit, `x * factor`, with six decimals
+/// where that reads well; with an exponent where it would show no digit or
+/// too many, in SI units where the scaled value would overflow to `inf`.
+fn scaled(x: f64, factor: f64, unit: &str, si: &str) -> String {
+    let v = x * factor;
+    if !v.is_finite() {
+        return format!("{x:.6e} {si}");
+    }
+    if v == 0.0 || (1e-3..1e9).contains(&v.abs()) {
+        format!("{v:.6} {unit}")
+    } else {
+        format!("{v:.6e} {unit}")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::scaled;
+
+    #[test]
+    fn the_summary_scales_without_overflow_or_lost_digits() {
+        assert_eq!(scaled(2.300108e-6, 1e6, "um", "m"), "2.300108 um");
+        assert_eq!(scaled(0.0, 1e6, "um", "m"), "0.000000 um");
+        // 1e305 m is 1e311 um, past f64: printed in metres, not as inf.
+        assert_eq!(scaled(1e305, 1e6, "um", "m"), "1.000000e305 m");
+        // A step of 1e-12 m would read 0.000000 um in six decimals.
+        assert_eq!(scaled(-1e-12, 1e6, "um", "m"), "-1.000000e-6 um");
+    }
 }
