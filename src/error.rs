@@ -113,4 +113,26 @@ pub enum SimError {
         /// State there.
         state: PhysState,
     },
+    /// The steps the run needs, bounded from below before it starts
+    /// (`engine::budget`), exceed `solver.max_steps`: the device moves on
+    /// time scales far below the drive's.
+    #[error(
+        "work estimate: the {engine} needs at least {steps:.3e} steps for drive.cycles = {cycles}, over solver.max_steps = {max_steps}: in every mode the device moves on a time scale of {scale:.3e} s or less ({mode} the slowest); to run it: {advice}"
+    )]
+    WorkEstimate {
+        /// The engine (and integrator) the bound is for.
+        engine: String,
+        /// The lower bound on the steps.
+        steps: f64,
+        /// The cycles asked for.
+        cycles: u64,
+        /// The budget.
+        max_steps: u64,
+        /// The mode whose time scale is longest (it sets the bound).
+        mode: Mode,
+        /// That time scale, s.
+        scale: f64,
+        /// What would run the scenario.
+        advice: String,
+    },
 }

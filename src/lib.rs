@@ -17,6 +17,7 @@ pub use report::{Report, Trajectory};
 pub use scenario::Scenario;
 
 use drive::Drive;
+use engine::budget::{self, Work};
 use engine::{EngineConfig, NoTrajectory, Observer, RunOutput, simulate};
 use integrators::{Dop853, Dopri5, Integrator, Tsit5, Vern7};
 use model::{Compliant, HybridModel, Rigid};
@@ -54,6 +55,7 @@ pub fn run_observed<O: Observer>(
         }
         (EngineKind::Exact, ModelKind::Rigid) => {
             let model = Rigid::new(scenario);
+            budget::check(&model, &drive, Work::Exact, config.max_steps)?;
             (
                 exact::simulate_exact::<_, _, 2, 5>(&model, &drive, &config, observer)?,
                 "closed_form",
@@ -61,6 +63,7 @@ pub fn run_observed<O: Observer>(
         }
         (EngineKind::Exact, ModelKind::Compliant) => {
             let model = Compliant::new(scenario);
+            budget::check(&model, &drive, Work::Exact, config.max_steps)?;
             (
                 exact::simulate_exact::<_, _, 4, 7>(&model, &drive, &config, observer)?,
                 "closed_form",
@@ -91,6 +94,7 @@ fn with_method<M: HybridModel<N>, O: Observer, const N: usize>(
         config: &EngineConfig,
         observer: &mut O,
     ) -> Result<(RunOutput, &'static str), SimError> {
+        budget::check(model, drive, Work::of(&integrator), config.max_steps)?;
         let output = simulate(model, drive, &mut integrator, config, observer)?;
         Ok((output, integrator.name()))
     }

@@ -2,8 +2,9 @@
 //! its guards on the dense output, locate crossings, switch modes, and
 //! apply the drive's jumps at breakpoints.
 
+pub(crate) mod budget;
 mod dense_guards;
-mod stability;
+pub(crate) mod stability;
 pub(crate) mod zeno;
 
 use std::time::Instant;

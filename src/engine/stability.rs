@@ -14,28 +14,134 @@
 //! DOP853's estimate also falls below the true error (68 times at the
 //! boundary), so its cap is the smaller trusted radius.
 
-use nalgebra::{DMatrix, SMatrix};
+use nalgebra::allocator::Allocator;
+use nalgebra::{Complex, DMatrix, DefaultAllocator, Dim, OMatrix, OVector, SMatrix};
+
+/// Entries up to this size have squares whose sums over a row or column
+/// (of up to 1e7 entries) stay finite, which the balancing's norms need.
+const SQUARE_SAFE: f64 = 1e150;
+
+/// Sweeps of the balancing before it stops where it is: it converges in a
+/// handful; the cap only makes termination certain (a partly balanced
+/// matrix is still an exact similarity).
+const MAX_BALANCING_SWEEPS: usize = 200;
+
+/// The power of two that brings the largest entry of `m` near 1, or 1 where
+/// every square is already finite (then nothing is scaled, so results on
+/// ordinary matrices are those of the unscaled algorithm, bit for bit).
+/// Powers of two scale exactly, and so do the eigenvalues.
+fn prescale<'a>(entries: impl Iterator<Item = &'a f64>) -> f64 {
+    let largest = entries.fold(0.0f64, |a, v| a.max(v.abs()));
+    if largest <= SQUARE_SAFE {
+        1.0
+    } else {
+        2f64.powi(-(largest.log2().floor() as i32))
+    }
+}
+
+/// Parlett-Reinsch balancing of `m` in place (`m <- D^-1 m D`, `D` powers
+/// of two), returning `D`: nalgebra's `balance_parlett_reinsch`, step for
+/// step, made total. nalgebra's loops forever once a row's squared norm
+/// overflows (`inf / 2 = inf`), as with a stack stiffness of 1e200; here
+/// such a matrix is balanced at a power-of-two scale and scaled back, a
+/// non-finite matrix is left alone (`D = 1`), and the sweeps are capped.
+pub(crate) fn balance<D: Dim>(m: &mut OMatrix<f64, D, D>) -> OVector<f64, D>
+where
+    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+{
+    let dim = m.shape_generic().0;
+    let mut d = OVector::from_element_generic(dim, nalgebra::Const::<1>, 1.0);
+    if !m.iter().all(|v| v.is_finite()) {
+        return d;
+    }
+    let scale = prescale(m.iter());
+    if scale != 1.0 {
+        *m *= scale;
+    }
+    for _ in 0..MAX_BALANCING_SWEEPS {
+        if balancing_sweep(m, &mut d) {
+            break;
+        }
+    }
+    if scale != 1.0 {
+        *m /= scale;
+    }
+    d
+}
+
+/// One sweep of nalgebra's modified Parlett-Reinsch balancing (2-norm,
+/// radix 2, <https://arxiv.org/pdf/1401.5766.pdf>); true when it changed
+/// nothing.
+fn balancing_sweep<D: Dim>(m: &mut OMatrix<f64, D, D>, d: &mut OVector<f64, D>) -> bool
+where
+    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+{
+    const RADIX: f64 = 2.0;
+    let mut converged = true;
+    for i in 0..m.nrows() {
+        let mut n_col = m.column(i).norm_squared();
+        let mut n_row = m.row(i).norm_squared();
+        let mut f = 1.0;
+        let s = n_col + n_row;
+        n_col = n_col.sqrt();
+        n_row = n_row.sqrt();
+        // Also a norm that is not finite (cannot happen after the prescale,
+        // but the loops below would not end on one).
+        if n_col == 0.0 || n_row == 0.0 || !s.is_finite() {
+            continue;
+        }
+        while n_col < n_row / RADIX {
+            n_col *= RADIX;
+            n_row /= RADIX;
+            f *= RADIX;
+        }
+        while n_col >= n_row * RADIX {
+            n_col /= RADIX;
+            n_row *= RADIX;
+            f /= RADIX;
+        }
+        if n_col * n_col + n_row * n_row < 0.95 * s {
+            converged = false;
+            d[i] *= f;
+            m.column_mut(i).scale_mut(f);
+            m.row_mut(i).unscale_mut(f);
+        }
+    }
+    converged
+}
+
+/// The eigenvalues of `a`, or `None` where `a` is not finite or they do
+/// not converge.
+pub(crate) fn eigenvalues<const N: usize>(a: &SMatrix<f64, N, N>) -> Option<Vec<Complex<f64>>> {
+    if !a.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    // Schur's own norms overflow as the balancing's would: it works on the
+    // matrix at a power-of-two scale where the entries are huge.
+    let scale = prescale(a.iter());
+    let mut m = DMatrix::from_iterator(N, N, a.iter().map(|v| v * scale));
+    // Balanced first: the models' matrices mix positions and velocities,
+    // entries from 1 to 1e11.
+    balance(&mut m);
+    let schur = nalgebra::linalg::Schur::try_new(m, f64::EPSILON, 10_000)?;
+    Some(
+        schur
+            .complex_eigenvalues()
+            .iter()
+            .map(|l| l / scale)
+            .collect(),
+    )
+}
 
 /// The longest step with `h |lambda| <= radius` for every eigenvalue of
 /// `a` (`radius` the integrator's [`crate::integrators::Integrator::trusted_radius`]):
 /// infinite where `a` has no non-zero eigenvalue, or its eigenvalues do not
 /// converge (then no cap is better than a wrong one).
 pub(super) fn stable_step<const N: usize>(a: &SMatrix<f64, N, N>, radius: f64) -> f64 {
-    let mut m = DMatrix::from_iterator(N, N, a.iter().copied());
-    if !m.iter().all(|v| v.is_finite()) {
-        return f64::INFINITY;
-    }
-    // Balanced first: the models' matrices mix positions and velocities,
-    // entries from 1 to 1e11.
-    nalgebra::linalg::balancing::balance_parlett_reinsch(&mut m);
-    let Some(schur) = nalgebra::linalg::Schur::try_new(m, f64::EPSILON, 10_000) else {
+    let Some(eigenvalues) = eigenvalues(a) else {
         return f64::INFINITY;
     };
-    let largest = schur
-        .complex_eigenvalues()
-        .iter()
-        .map(|l| l.norm())
-        .fold(0.0f64, f64::max);
+    let largest = eigenvalues.iter().map(|l| l.norm()).fold(0.0f64, f64::max);
     if largest > 0.0 {
         radius / largest
     } else {

@@ -11,7 +11,6 @@
 
 use std::cell::OnceCell;
 
-use nalgebra::linalg::balancing::balance_parlett_reinsch;
 use nalgebra::{SMatrix, SVector};
 
 /// Terms of the Taylor series of `exp(B s) z` summed for `|B s| <= 1`: the
@@ -97,7 +96,7 @@ fn exp<const K: usize>(m: &SMatrix<f64, K, K>) -> SMatrix<f64, K, K> {
 impl<const K: usize> Augmented<K> {
     /// Balances `m` and prepares sub-steps over a piece of length `length`.
     pub fn new(mut m: SMatrix<f64, K, K>, length: f64, tau: f64) -> Self {
-        let d = balance_parlett_reinsch(&mut m);
+        let d = crate::engine::stability::balance(&mut m);
         let norm = (0..K)
             .map(|i| m.row(i).iter().map(|v| v.abs()).sum::<f64>())
             .fold(0.0, f64::max);

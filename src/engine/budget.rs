@@ -1,0 +1,248 @@
+//! The work a run needs, bounded from below before it starts, against
+//! `solver.max_steps`: a device too stiff for its drive is refused at once,
+//! with what would run it, instead of stepping for minutes to the cap.
+//!
+//! Both bounds are lower bounds on the steps the engines take, so nothing
+//! that could finish is refused. Per mode, `A` (its linear form's matrix) is
+//! the same on every drive piece. On a piece of length `len` a mode costs
+//! at least
+//! - adaptive: `len rho / r`, `rho` the spectral radius of `A` and `r` the
+//!   integrator's trusted radius: [`super::stability`] caps every step at
+//!   `r / rho`, damped modes included (explicit steps need it for them too);
+//! - exact: `|Im lambda| min(len, E / |Re lambda|) / 2` for each eigenvalue
+//!   `lambda` of `A`: a sub-step covers at most one radian of every mode
+//!   (`h <= 1 / |B|`, `|B| >= rho`), a step at most two sub-steps, and a
+//!   mode damped by `E` e-folds no longer counts. The RC transient and real
+//!   (non-oscillating) modes count nothing.
+//!
+//! Which mode holds when is unknown before the run; each cost is concave in
+//! the time spent in its mode, so the cheapest mode held over the whole
+//! piece bounds every sequence of modes from below.
+
+use nalgebra::SMatrix;
+
+use crate::drive::{Drive, Piece};
+use crate::error::SimError;
+use crate::integrators::Integrator;
+use crate::model::{HybridModel, Mode};
+
+/// E-folds after which a damped mode is taken as gone (`e^-37 < 2^-53`):
+/// it has decayed below the rounding of the state it was part of.
+const DECAY_E_FOLDS: f64 = 37.0;
+
+/// Steps of the exact engine per radian of a mode: one step carries at
+/// most two sub-steps of at most one radian each.
+const EXACT_RADIANS_PER_STEP: f64 = 2.0;
+
+/// Which engine runs, as far as its work is concerned.
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum Work {
+    /// The adaptive engine with the named integrator and its trusted radius.
+    Adaptive {
+        /// The integrator's name.
+        method: &'static str,
+        /// Its [`crate::integrators::Integrator::trusted_radius`].
+        radius: f64,
+    },
+    /// The exact engine.
+    Exact,
+}
+
+impl Work {
+    /// The adaptive engine with `integrator`.
+    pub(crate) fn of<I: Integrator<N>, const N: usize>(integrator: &I) -> Self {
+        Work::Adaptive {
+            method: integrator.name(),
+            radius: integrator.trusted_radius(),
+        }
+    }
+
+    fn method(self) -> &'static str {
+        match self {
+            Work::Adaptive { method, .. } => method,
+            Work::Exact => "exact",
+        }
+    }
+}
+
+/// One mode's matrix and its eigenvalues.
+struct ModeSpectrum {
+    mode: Mode,
+    /// `(|Re lambda|, |Im lambda|, |lambda|)` per eigenvalue.
+    eigenvalues: Vec<(f64, f64, f64)>,
+}
+
+impl ModeSpectrum {
+    fn of<const N: usize>(mode: Mode, a: &SMatrix<f64, N, N>) -> Option<Self> {
+        let eigenvalues = super::stability::eigenvalues(a)?
+            .into_iter()
+            .map(|l| (l.re.abs(), l.im.abs(), l.norm()))
+            .collect();
+        Some(Self { mode, eigenvalues })
+    }
+
+    fn radius(&self) -> f64 {
+        self.eigenvalues.iter().fold(0.0f64, |r, e| r.max(e.2))
+    }
+
+    /// Steps at least, on a piece of length `len` held in this mode.
+    fn cost(&self, work: Work, len: f64) -> f64 {
+        match work {
+            Work::Adaptive { radius, .. } => len * self.radius() / radius,
+            Work::Exact => self
+                .eigenvalues
+                .iter()
+                .map(|&(re, im, _)| im * len.min(DECAY_E_FOLDS / re) / EXACT_RADIANS_PER_STEP)
+                .fold(0.0, f64::max),
+        }
+    }
+
+    /// The time scale of the mode the cost counts, s.
+    fn scale(&self, work: Work) -> f64 {
+        match work {
+            Work::Adaptive { .. } => 1.0 / self.radius(),
+            Work::Exact => 1.0 / self.eigenvalues.iter().fold(0.0f64, |r, e| r.max(e.1)),
+        }
+    }
+}
+
+/// The lower bound on a run's steps, and the mode that sets it.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Estimate {
+    /// Steps per cycle, at least.
+    pub per_cycle: f64,
+    /// The cheapest mode (it sets the bound).
+    pub mode: Mode,
+    /// Its time scale, s.
+    pub scale: f64,
+}
+
+/// The lower bound on the steps of one cycle with `work`; `None` where a
+/// mode's eigenvalues cannot be had (no bound, no refusal).
+pub(crate) fn estimate<M: HybridModel<N>, const N: usize>(
+    model: &M,
+    drive: &Drive,
+    work: Work,
+) -> Option<Estimate> {
+    let pieces = cycle_pieces(drive);
+    let spectra = [Mode::Stick, Mode::SlipForward, Mode::SlipBackward]
+        .into_iter()
+        .map(|mode| {
+            let form = model.linear_form(mode, &pieces[0])?;
+            ModeSpectrum::of(mode, &form.a)
+        })
+        .collect::<Option<Vec<_>>>()?;
+    let mut per_cycle = 0.0;
+    let mut cheapest = (f64::INFINITY, &spectra[0]);
+    for piece in &pieces {
+        let len = piece.t1 - piece.t0;
+        for spectrum in &spectra {
+            let cost = spectrum.cost(work, len);
+            if cost < cheapest.0 {
+                cheapest = (cost, spectrum);
+            }
+        }
+        per_cycle += spectra
+            .iter()
+            .map(|s| s.cost(work, len))
+            .fold(f64::INFINITY, f64::min);
+    }
+    Some(Estimate {
+        per_cycle,
+        mode: cheapest.1.mode,
+        scale: cheapest.1.scale(work),
+    })
+}
+
+/// The drive pieces of the first cycle (every cycle has their lengths).
+fn cycle_pieces(drive: &Drive) -> Vec<Piece> {
+    let mut pieces = vec![drive.first_piece()];
+    while let Some(next) = drive.next_piece(pieces.last().expect("one piece"))
+        && next.period == 0
+    {
+        pieces.push(next);
+    }
+    pieces
+}
+
+/// Refuses a run whose steps, bounded from below, exceed `max_steps`,
+/// naming the mode and time scale that set the bound, and what would run
+/// it (fewer cycles, a larger budget, another method or engine).
+pub(crate) fn check<M: HybridModel<N>, const N: usize>(
+    model: &M,
+    drive: &Drive,
+    work: Work,
+    max_steps: u64,
+) -> Result<(), SimError> {
+    let Some(estimate) = estimate(model, drive, work) else {
+        return Ok(());
+    };
+    let steps = estimate.per_cycle * drive.cycles() as f64;
+    if steps <= max_steps as f64 {
+        return Ok(());
+    }
+    Err(SimError::WorkEstimate {
+        engine: match work {
+            Work::Adaptive { method, .. } => format!("adaptive engine ({method})"),
+            Work::Exact => "exact engine".to_string(),
+        },
+        steps,
+        cycles: drive.cycles(),
+        max_steps,
+        mode: estimate.mode,
+        scale: estimate.scale,
+        advice: advice(model, drive, work, &estimate, max_steps),
+    })
+}
+
+/// What would run a refused scenario, as a sentence.
+fn advice<M: HybridModel<N>, const N: usize>(
+    model: &M,
+    drive: &Drive,
+    work: Work,
+    refused: &Estimate,
+    max_steps: u64,
+) -> String {
+    let steps = refused.per_cycle * drive.cycles() as f64;
+    let mut ways = Vec::new();
+    // The integrator with the largest trusted radius.
+    let dop853 = Work::of(&crate::integrators::Dop853::<N>::new());
+    let fit = (max_steps as f64 / refused.per_cycle).floor();
+    if fit >= 1.0 {
+        ways.push(format!("drive.cycles <= {fit}"));
+    }
+    // The budget is a u64: a bound beyond it cannot be granted.
+    if steps < u64::MAX as f64 {
+        ways.push(format!("solver.max_steps >= {:.3e}", steps.ceil()));
+    }
+    let others: &[Work] = match work {
+        Work::Adaptive { method, .. } if method != dop853.method() => &[dop853, Work::Exact],
+        Work::Adaptive { .. } => &[Work::Exact],
+        Work::Exact => &[dop853],
+    };
+    for &other in others {
+        let Some(e) = estimate(model, drive, other) else {
+            continue;
+        };
+        let needed = e.per_cycle * drive.cycles() as f64;
+        if needed <= max_steps as f64 {
+            ways.push(match other {
+                Work::Adaptive { method, .. } => {
+                    format!("solver.method = \"{method}\" (at least {needed:.3e} steps)")
+                }
+                Work::Exact => {
+                    format!("solver.engine = \"exact\" (at least {needed:.3e} steps)")
+                }
+            });
+        }
+    }
+    ways.push("a softer or more damped device".to_string());
+    let mut text = ways.join(", or ");
+    if matches!(work, Work::Adaptive { .. }) {
+        text.push_str(
+            "; solver.rtol does not change this bound (it is the step that keeps the \
+             integrator stable, not accurate)",
+        );
+    }
+    text
+}
