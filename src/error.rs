@@ -135,4 +135,25 @@ pub enum SimError {
         /// What would run the scenario.
         advice: String,
     },
+    /// A mode moves faster than the engine can resolve at the time it is
+    /// entered: its time scale is below the time resolution there.
+    #[error(
+        "unresolvable dynamics: mode {mode} moves on a time scale of {scale:.3e} s, which the {engine} would step by {step:.3e} s at t = {t:e} s, where it resolves no less than {resolution:.3e} s; to run it: a softer or more damped device (supports.k1, supports.k3, supports.c1, supports.c3, piezo.stiffness, piezo.damping), state {state}"
+    )]
+    Unresolvable {
+        /// The engine.
+        engine: &'static str,
+        /// Time the mode was entered.
+        t: f64,
+        /// The mode.
+        mode: Mode,
+        /// Its time scale (the inverse of its spectral radius), s.
+        scale: f64,
+        /// The step the engine would take, s.
+        step: f64,
+        /// The shortest step the engine can take there, s.
+        resolution: f64,
+        /// State there.
+        state: PhysState,
+    },
 }

@@ -24,7 +24,7 @@ use nalgebra::SMatrix;
 use crate::drive::{Drive, Piece};
 use crate::error::SimError;
 use crate::integrators::Integrator;
-use crate::model::{HybridModel, Mode};
+use crate::model::{HybridModel, Mode, PhysState};
 
 /// E-folds after which a damped mode is taken as gone (`e^-37 < 2^-53`):
 /// it has decayed below the rounding of the state it was part of.
@@ -245,4 +245,71 @@ fn advice<M: HybridModel<N>, const N: usize>(
         );
     }
     text
+}
+
+/// The step error of the adaptive engine at local time `s` on `piece`
+/// where a step of length `h` is below `min_step`, the shortest the time
+/// resolution allows: [`SimError::Unresolvable`] where the mode's stability
+/// cap `stable` (radius `r`) set it, else a plain underflow.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn adaptive_underflow(
+    h: f64,
+    stable: f64,
+    radius: f64,
+    min_step: f64,
+    t: f64,
+    mode: Mode,
+    state: PhysState,
+) -> SimError {
+    if stable < min_step {
+        SimError::Unresolvable {
+            engine: "adaptive engine",
+            t,
+            mode,
+            scale: stable / radius,
+            step: stable,
+            resolution: min_step,
+            state,
+        }
+    } else {
+        SimError::StepSizeUnderflow { t, h, mode, state }
+    }
+}
+
+/// Beyond this rate the exact engine's Taylor terms (`B^k / k!`, `k <=
+/// 19`, each formed as `B (B^(k-1) / (k-1)!)` over `K` entries, then
+/// divided by `k`) overflow: `x^19 K / 18! <= f64::MAX` up to 1.05e17.
+const EXACT_MAX_RATE: f64 = 1e17;
+
+/// Refuses a mode of the exact engine, entered at `t`, whose rate (the
+/// state block of its balanced matrix `b`, `N` state rows) the engine
+/// cannot resolve: sub-steps of `1 / rate` below the event tolerance
+/// `resolution` there, or Taylor terms that overflow.
+pub(crate) fn exact_resolvable<const K: usize>(
+    b: &SMatrix<f64, K, K>,
+    n: usize,
+    t: f64,
+    resolution: f64,
+    mode: Mode,
+    state: impl FnOnce() -> PhysState,
+) -> Result<(), SimError> {
+    let rate = (0..n)
+        .map(|i| (0..n).map(|j| b[(i, j)].abs()).sum::<f64>())
+        .fold(0.0, f64::max);
+    if rate * resolution <= 1.0 && rate <= EXACT_MAX_RATE {
+        return Ok(());
+    }
+    // The engine's rate is a norm; the time scale to report is the motion's.
+    let block = SMatrix::<f64, K, K>::from_fn(|i, j| if i < n && j < n { b[(i, j)] } else { 0.0 });
+    let radius = super::stability::eigenvalues(&block)
+        .map_or(rate, |ls| ls.iter().map(|l| l.norm()).fold(0.0, f64::max));
+    Err(SimError::Unresolvable {
+        engine: "exact engine",
+        t,
+        mode,
+        scale: 1.0 / radius,
+        step: 1.0 / rate,
+        resolution: resolution.max(1.0 / EXACT_MAX_RATE),
+        state: state(),
+    })
 }

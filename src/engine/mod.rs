@@ -732,12 +732,17 @@ where
             let t = piece.absolute_time(s);
             let min_step = 16.0 * f64::EPSILON * t.abs().max(self.drive.period() * 1e-6);
             if s1 - s < min_step && s1 < stop {
-                return Err(SimError::StepSizeUnderflow {
+                let state = model.physical(mode, piece, s, &y);
+                let radius = self.stepper.trusted_radius();
+                return Err(budget::adaptive_underflow(
+                    s1 - s,
+                    stable,
+                    radius,
+                    min_step,
                     t,
-                    h: s1 - s,
                     mode,
-                    state: model.physical(mode, piece, s, &y),
-                });
+                    state,
+                ));
             }
             self.check_budget(t, mode, || model.physical(mode, piece, s, &y))?;
             let ode = ModeOde {

@@ -194,6 +194,8 @@ where
                 })
             }));
             let (aug, lines) = (&cached.aug, &cached.lines);
+            let resolution = engine.event_tolerance(t);
+            crate::engine::budget::exact_resolvable(&aug.b, N, t, resolution, mode, || state)?;
             // Positions from the slider's place at the mode start where the
             // forces allow: a long run's x2 (mm) would otherwise be rounded
             // at its own ulp on every sub-step, and a cycle's step, a
