@@ -3,11 +3,18 @@
 //! [`SimError`]; nothing panics or hangs; where both engines finish they
 //! agree to the bound their tolerance implies.
 //!
-//! Scale: `PROPTEST_CASES` (default 48 here, some 20 s on one core in the
-//! test profile) and `PROPTEST_RNG_SEED` (default the fixed seed of
-//! `tests/common`). A soak:
-//! `PROPTEST_CASES=3000 PROPTEST_RNG_SEED=7 nice cargo test --test extremes -- --nocapture`
-//! (the summary line at the end gives the counts). A failure prints the
+//! Scale: `PROPTEST_CASES` (default 1,000 here, some 5 s on one core in
+//! the test profile) and `PROPTEST_RNG_SEED` (default the fixed seed of
+//! `tests/common`); `EXTREMES_MAX_STEPS` sets every run's `solver.max_steps`
+//! (default 20,000). A soak, which logs each failing case to a file and
+//! goes on, and lists every typed error with its scenario in another:
+//!
+//! ```text
+//! EXTREMES_LOG=fail.log EXTREMES_TRACE=errors.tsv PROPTEST_CASES=5000 \
+//!   PROPTEST_RNG_SEED=7 nice cargo test --test extremes -- --nocapture
+//! ```
+//!
+//! (a summary line every 50 cases gives the counts). A failure prints the
 //! scenario as JSON: save it and run `stickslip run FILE`.
 
 mod common;
@@ -30,12 +37,20 @@ use stickslip::{Report, Scenario, SimError};
 /// run long before: some 0.1 s at a few microseconds a step.
 const WALL_LIMIT: Duration = Duration::from_secs(20);
 
-/// `solver.max_steps` of every soak run: small, so that the work estimate
-/// and the step cap are exercised, and every run is short.
+/// `solver.max_steps` of every soak run unless `EXTREMES_MAX_STEPS` says
+/// otherwise: small, so that the work estimate and the step cap are
+/// exercised, and every run is short.
 const MAX_STEPS: u64 = 20_000;
 
+fn max_steps() -> u64 {
+    std::env::var("EXTREMES_MAX_STEPS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(MAX_STEPS)
+}
+
 /// Cases when `PROPTEST_CASES` is not set.
-const DEFAULT_CASES: u32 = 48;
+const DEFAULT_CASES: u32 = 1000;
 
 /// What a run in a watched thread came to.
 enum Outcome<T> {
@@ -194,6 +209,24 @@ fn a_rigid_slider_on_a_support_of_1e160_is_refused_as_unresolvable_on_both_engin
         }
     }
 }
+
+#[test]
+fn a_peak_search_a_few_ulps_wide_ends() {
+    // A slip on a support of 7e41 N/m rings at 3.4e20 rad/s: at t = 6.6e-9 s
+    // its steps (3e-21 s) are a few ulps of t, and the search for a guard's
+    // peak to a thousandth of one never ended (the soak's one hang). Now
+    // the run ends at once, in the chattering its reversals are.
+    let s = Scenario::from_json_str(HANG).expect("valid");
+    match run_watched(&s, Duration::from_secs(10)) {
+        Outcome::Done(Err(SimError::Zeno { .. })) => {}
+        Outcome::Done(other) => panic!("{other:?}"),
+        Outcome::Panicked(m) => panic!("panicked: {m}"),
+        Outcome::TimedOut => panic!("no answer within 10 s (it hangs)"),
+    }
+}
+
+/// The device of [`a_peak_search_a_few_ulps_wide_ends`], as the soak found it.
+const HANG: &str = r#"{"model":"compliant","masses":{"m1":41.76552377027818,"m2":6.065987483477848},"piezo":{"d33":2.2329879991395426e-11,"layers":320,"capacitance":2.328813108121228e-15,"resistance":0.0,"stiffness":64721153.60558303,"damping":0.221085525767564,"damping_form":"relative"},"friction":{"mu_static":0.8254129634281592,"mu_kinetic":0.663274365122112,"mu_static_backward":0.08651890904398614,"mu_kinetic_backward":0.08651890904398614,"spring_stiffness":13.802738299695243,"spring_compression":0.0007220625962665535},"environment":{"g":0.0,"incline":-1.006023719420188,"load":0.0},"supports":{"k1":0.0,"c1":0.0,"k3":6.976056329382626e+41,"c3":0.0},"drive":{"shape":"sawtooth","direction":"backward","amplitude":-141.21449082017023,"frequency":2007.0542965631087,"rise_fraction":1.3586752114041294e-7,"cycles":4},"initial":null,"solver":{"engine":"adaptive","method":"dopri5","rtol":2.9684164951776244e-11,"atol":2.453651054729568e-16,"max_steps":20000,"step_maps":true}}"#;
 
 // ---------------------------------------------------------------------------
 // The soak.
@@ -383,7 +416,7 @@ prop_compose! {
         s.initial = initial;
         let sv = &mut s.solver;
         (sv.method, sv.rtol, sv.atol, sv.step_maps) = (method, rtol, atol, step_maps);
-        sv.max_steps = MAX_STEPS;
+        sv.max_steps = max_steps();
         s
     }
 }
@@ -398,8 +431,10 @@ struct Tally {
     other_errors: AtomicU64,
     compared: AtomicU64,
     events_not_compared: AtomicU64,
+    events_ill_conditioned: AtomicU64,
     one_engine_only: AtomicU64,
     excluded: AtomicU64,
+    excluded_disagreeing: AtomicU64,
     runs: AtomicU64,
     unresolvable: AtomicU64,
     non_finite: AtomicU64,
@@ -418,8 +453,10 @@ static TALLY: Tally = Tally {
     other_errors: AtomicU64::new(0),
     compared: AtomicU64::new(0),
     events_not_compared: AtomicU64::new(0),
+    events_ill_conditioned: AtomicU64::new(0),
     one_engine_only: AtomicU64::new(0),
     excluded: AtomicU64::new(0),
+    excluded_disagreeing: AtomicU64::new(0),
     runs: AtomicU64::new(0),
     unresolvable: AtomicU64::new(0),
     non_finite: AtomicU64::new(0),
@@ -577,25 +614,53 @@ fn assert_engines_agree(s: &Scenario, a: &Report, e: &Report) -> Result<(), Test
             json(s)
         );
     }
-    // Event counts are a fair test only where the state is good to 1e-6:
-    // a guard that peaks within its error of the limit (a decaying ring
-    // of the stack touching the static limit, peak after peak) is crossed
-    // or not as the error falls.
-    if eps > EVENT_EPS {
+    // Event counts are a fair test only where the state is good to 1e-6
+    // (`EVENT_EPS`): a guard that peaks within its error of the limit (a
+    // decaying ring of the stack touching the static limit, peak after
+    // peak) is crossed or not as the error falls. Without kinetic friction a damped slip comes to rest only in the
+    // limit, and where its velocity, decayed to the rounding, first shows
+    // the other sign is rounding too.
+    let f = &s.friction;
+    let normal = (s.masses.m1 + s.masses.m2) * s.environment.g * s.environment.incline.cos()
+        + f.spring_stiffness * f.spring_compression;
+    let kinetic = f
+        .mu_kinetic
+        .min(f.mu_kinetic_backward.unwrap_or(f.mu_kinetic))
+        * normal;
+    if eps > EVENT_EPS || kinetic <= 0.0 {
         bump(&TALLY.events_not_compared);
         return Ok(());
     }
     let window = graze_window(s, eps).max(1e-6 / s.drive.frequency);
-    let (ae, ee) = (
-        without_grazes(&a.events, window),
-        without_grazes(&e.events, window),
-    );
+    let count = |r: &Report| without_grazes(&r.events, window).len();
+    if count(a) == count(e) {
+        return Ok(());
+    }
+    // A count that the tolerance decides (a touch of a limit within the
+    // error, an event pushed across the run's end by the error in time, a
+    // ring at the rounding level) is not one the tolerance implies: where
+    // the adaptive count moves at 100 times tighter tolerances, the counts
+    // are not compared.
+    let mut tight = s.clone();
+    tight.solver.rtol = (s.solver.rtol / 100.0).max(1e-14);
+    tight.solver.atol = s.solver.atol / 100.0;
+    tight.solver.max_steps = s.solver.max_steps.saturating_mul(10);
+    let conditioned = match soak_run(&tight)? {
+        Ok(t) => count(&t) == count(a),
+        Err(_) => false,
+    };
+    if !conditioned {
+        bump(&TALLY.events_ill_conditioned);
+        trace_text("event count set by the tolerance", &json(s));
+        return Ok(());
+    }
     prop_assert_eq!(
-        ae.len(),
-        ee.len(),
-        "event counts {} (adaptive) vs {} (exact), eps {:e}: {}",
-        ae.len(),
-        ee.len(),
+        count(a),
+        count(e),
+        "event counts {} (adaptive, also at 100 times tighter tolerances) vs {} (exact), \
+         eps {:e}: {}",
+        count(a),
+        count(e),
         eps,
         json(s)
     );
@@ -693,7 +758,13 @@ fn check_device(s: &Scenario) -> Result<(), TestCaseError> {
     }
     match (&adaptive, &exact) {
         (Ok(a), Ok(e)) => match known_exact_engine_issue(s, a) {
-            Some(_) => bump(&TALLY.excluded),
+            Some(item) => {
+                bump(&TALLY.excluded);
+                if let Err(why) = assert_engines_agree(s, a, e) {
+                    bump(&TALLY.excluded_disagreeing);
+                    trace_text(item, &why.to_string());
+                }
+            }
             None => {
                 bump(&TALLY.compared);
                 assert_engines_agree(s, a, e)?;
@@ -738,7 +809,7 @@ fn print_tally() {
     eprintln!(
         "extremes: {} cases ({} invalid), {} runs, {} reports, {} refused by the estimate, \
          {} other typed errors ({} zeno, {} step underflow, {} too many steps, {} unresolvable, {} non-finite), \
-         {} compared ({} steps only), {} excluded (known items), {} on one engine only, \
+         {} compared ({} steps only, {} counts set by the tolerance), {} excluded (known items; {} of them disagree), {} on one engine only, \
          {:.2} ms a run, {} failures logged",
         get(&t.cases),
         get(&t.invalid),
@@ -753,9 +824,25 @@ fn print_tally() {
         get(&t.non_finite),
         get(&t.compared),
         get(&t.events_not_compared),
+        get(&t.events_ill_conditioned),
         get(&t.excluded),
+        get(&t.excluded_disagreeing),
         get(&t.one_engine_only),
         get(&t.run_nanos) as f64 / get(&t.runs).max(1) as f64 / 1e6,
         get(&t.failures),
     );
+}
+
+/// A line of text to the `EXTREMES_TRACE` file.
+fn trace_text(what: &str, text: &str) {
+    let Some(path) = std::env::var_os("EXTREMES_TRACE") else {
+        return;
+    };
+    use std::io::Write;
+    let mut log = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(path)
+        .expect("the EXTREMES_TRACE file opens");
+    writeln!(log, "{what}\t{text}").expect("the EXTREMES_TRACE file takes a line");
 }

@@ -1090,7 +1090,9 @@ where
         let minus_g = |t: f64| -g(t);
         let mut search = GoldenSection::new(a, b, minus_g);
         let mut evaluations = 2;
-        while search.hi - search.lo > 1e-3 * (b - a) {
+        // 15 narrowings reach a thousandth; the cap ends a search on an
+        // interval a few ulps wide, which cannot narrow that far.
+        while search.hi - search.lo > 1e-3 * (b - a) && evaluations < 64 {
             search.narrow(minus_g);
             evaluations += 1;
         }
