@@ -228,6 +228,39 @@ fn a_peak_search_a_few_ulps_wide_ends() {
 /// The device of [`a_peak_search_a_few_ulps_wide_ends`], as the soak found it.
 const HANG: &str = r#"{"model":"compliant","masses":{"m1":41.76552377027818,"m2":6.065987483477848},"piezo":{"d33":2.2329879991395426e-11,"layers":320,"capacitance":2.328813108121228e-15,"resistance":0.0,"stiffness":64721153.60558303,"damping":0.221085525767564,"damping_form":"relative"},"friction":{"mu_static":0.8254129634281592,"mu_kinetic":0.663274365122112,"mu_static_backward":0.08651890904398614,"mu_kinetic_backward":0.08651890904398614,"spring_stiffness":13.802738299695243,"spring_compression":0.0007220625962665535},"environment":{"g":0.0,"incline":-1.006023719420188,"load":0.0},"supports":{"k1":0.0,"c1":0.0,"k3":6.976056329382626e+41,"c3":0.0},"drive":{"shape":"sawtooth","direction":"backward","amplitude":-141.21449082017023,"frequency":2007.0542965631087,"rise_fraction":1.3586752114041294e-7,"cycles":4},"initial":null,"solver":{"engine":"adaptive","method":"dopri5","rtol":2.9684164951776244e-11,"atol":2.453651054729568e-16,"max_steps":20000,"step_maps":true}}"#;
 
+#[test]
+fn a_long_closed_form_jump_on_a_fine_grain_is_exact() {
+    // The exact engine carries a closed-form mode across a piece in one
+    // jump, a product per set bit of the piece in grains of h / 8; with
+    // tau = 1e-17 s (h below it) a 770 s piece is 6e20 grains, past 64 bits:
+    // the shift panicked in the test profile (it wrapped in release).
+    // Free fall down a frictionless vertical guide, undriven: each cycle's
+    // step is g T^2 (2i + 1) / 2.
+    let mut s = Scenario::table1();
+    s.solver.engine = EngineKind::Exact;
+    (s.piezo.resistance, s.piezo.capacitance) = (1.0, 1e-17);
+    s.drive.amplitude = 0.0;
+    (s.drive.frequency, s.drive.cycles) = (1.3e-3, 2);
+    s.environment.incline = -std::f64::consts::FRAC_PI_2;
+    (s.friction.mu_static, s.friction.mu_kinetic) = (0.0, 0.0);
+    let report = match run_watched(&s, Duration::from_secs(10)) {
+        Outcome::Done(Ok(r)) => r,
+        Outcome::Done(Err(e)) => panic!("{e}"),
+        Outcome::Panicked(m) => panic!("panicked: {m}"),
+        Outcome::TimedOut => panic!("no answer within 10 s"),
+    };
+    let t = 1.0 / s.drive.frequency;
+    for (i, c) in report.cycles.iter().enumerate() {
+        let expected = s.environment.g * t * t * (2 * i + 1) as f64 / 2.0;
+        // Reached: 1 ulp; allowed 4 (the positions and their difference).
+        assert!(
+            (c.step - expected).abs() <= 4.0 * f64::EPSILON * expected,
+            "cycle {i}: {} vs {expected}",
+            c.step
+        );
+    }
+}
+
 // ---------------------------------------------------------------------------
 // The soak.
 

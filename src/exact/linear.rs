@@ -151,13 +151,16 @@ impl<const K: usize> Augmented<K> {
         if whole < 1.0 {
             return self.advance(zt, s);
         }
-        let n = whole as u64;
+        // Wide enough for every piece the engine resolves (pieces up to
+        // 1e6 s in grains down to 1e-18 s: 2^80); a shift past the width
+        // panicked (debug) or wrapped to a low bit (release).
+        let n = whole as u128;
         let mut z = self.advance(zt, s - whole * grain);
         let jumps = self
             .jumps
             .get_or_init(|| Jumps::new(&self.b, self.h, &self.step, self.length));
         for (j, power) in jumps.fine.iter().chain(&jumps.powers).enumerate() {
-            if n >> j & 1 == 1 {
+            if n.checked_shr(j as u32).is_some_and(|bits| bits & 1 == 1) {
                 z = power * z;
             }
         }
