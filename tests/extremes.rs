@@ -16,6 +16,8 @@
 //!
 //! (a summary line every 50 cases gives the counts). A failure prints the
 //! scenario as JSON: save it and run `stickslip run FILE`.
+//! `tests/extremes/*.json` are devices the soak found that show issues
+//! left to other changes (named for what they show).
 
 mod common;
 

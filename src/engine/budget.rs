@@ -46,6 +46,10 @@ pub(crate) enum Work {
     },
     /// The exact engine.
     Exact,
+    /// The exact engine as it steps today, every mode at `h = 1 / |B|`
+    /// however damped (`|lambda| len / 2`): what the advice promises, so
+    /// that it never sends a run to an engine that would refuse it too.
+    ExactUndamped,
 }
 
 impl Work {
@@ -60,7 +64,7 @@ impl Work {
     fn method(self) -> &'static str {
         match self {
             Work::Adaptive { method, .. } => method,
-            Work::Exact => "exact",
+            Work::Exact | Work::ExactUndamped => "exact",
         }
     }
 }
@@ -94,13 +98,14 @@ impl ModeSpectrum {
                 .iter()
                 .map(|&(re, im, _)| im * len.min(DECAY_E_FOLDS / re) / EXACT_RADIANS_PER_STEP)
                 .fold(0.0, f64::max),
+            Work::ExactUndamped => len * self.radius() / EXACT_RADIANS_PER_STEP,
         }
     }
 
     /// The time scale of the mode the cost counts, s.
     fn scale(&self, work: Work) -> f64 {
         match work {
-            Work::Adaptive { .. } => 1.0 / self.radius(),
+            Work::Adaptive { .. } | Work::ExactUndamped => 1.0 / self.radius(),
             Work::Exact => 1.0 / self.eigenvalues.iter().fold(0.0f64, |r, e| r.max(e.1)),
         }
     }
@@ -184,7 +189,7 @@ pub(crate) fn check<M: HybridModel<N>, const N: usize>(
     Err(SimError::WorkEstimate {
         engine: match work {
             Work::Adaptive { method, .. } => format!("adaptive engine ({method})"),
-            Work::Exact => "exact engine".to_string(),
+            Work::Exact | Work::ExactUndamped => "exact engine".to_string(),
         },
         steps,
         cycles: drive.cycles(),
@@ -216,9 +221,11 @@ fn advice<M: HybridModel<N>, const N: usize>(
         ways.push(format!("solver.max_steps >= {:.3e}", steps.ceil()));
     }
     let others: &[Work] = match work {
-        Work::Adaptive { method, .. } if method != dop853.method() => &[dop853, Work::Exact],
-        Work::Adaptive { .. } => &[Work::Exact],
-        Work::Exact => &[dop853],
+        Work::Adaptive { method, .. } if method != dop853.method() => {
+            &[dop853, Work::ExactUndamped]
+        }
+        Work::Adaptive { .. } => &[Work::ExactUndamped],
+        Work::Exact | Work::ExactUndamped => &[dop853],
     };
     for &other in others {
         let Some(e) = estimate(model, drive, other) else {
@@ -230,8 +237,8 @@ fn advice<M: HybridModel<N>, const N: usize>(
                 Work::Adaptive { method, .. } => {
                     format!("solver.method = \"{method}\" (at least {needed:.3e} steps)")
                 }
-                Work::Exact => {
-                    format!("solver.engine = \"exact\" (at least {needed:.3e} steps)")
+                Work::Exact | Work::ExactUndamped => {
+                    format!("solver.engine = \"exact\" (some {needed:.3e} steps)")
                 }
             });
         }
