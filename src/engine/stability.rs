@@ -153,6 +153,7 @@ pub(super) fn stable_step<const N: usize>(a: &SMatrix<f64, N, N>, radius: f64) -
 mod tests {
     use super::*;
     use nalgebra::Matrix2;
+    use proptest::prelude::*;
 
     #[test]
     fn a_damped_oscillator_is_capped_by_its_frequency() {
@@ -161,6 +162,66 @@ mod tests {
         let a = Matrix2::new(0.0, 1.0, -w * w, -2.0 * zeta * w);
         let h = stable_step(&a, 6.0);
         assert!((h * w - 6.0).abs() <= 1e-9 * 6.0, "{}", h * w);
+    }
+
+    #[test]
+    fn a_matrix_whose_squares_overflow_is_balanced_and_keeps_its_eigenvalues() {
+        // nalgebra's balancing loops forever on this (the stack of 1e200 N/m).
+        let w2 = 1e200 / 3.14e-3;
+        let a = Matrix2::new(0.0, 1.0, -w2, -61.1 / 3.14e-3);
+        let mut b = DMatrix::from_iterator(2, 2, a.iter().copied());
+        let d = balance(&mut b);
+        // D^-1 A D, entry by entry (D powers of two: exact).
+        for i in 0..2 {
+            for j in 0..2 {
+                assert_eq!(b[(i, j)], a[(i, j)] * d[j] / d[i]);
+            }
+        }
+        // |lambda| = w; the scaled Schur finds it.
+        let largest = eigenvalues(&a)
+            .expect("converges")
+            .iter()
+            .map(|l| l.norm())
+            .fold(0.0, f64::max);
+        assert!((largest / w2.sqrt() - 1.0).abs() < 1e-14, "{largest:e}");
+    }
+
+    #[test]
+    fn a_non_finite_matrix_is_left_alone() {
+        let mut m = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, f64::INFINITY, 0.0]);
+        let d = balance(&mut m);
+        assert_eq!((d[0], d[1]), (1.0, 1.0));
+        assert_eq!(
+            stable_step(&Matrix2::new(0.0, 1.0, f64::NAN, 0.0), 6.0),
+            f64::INFINITY
+        );
+    }
+
+    /// An entry from 1e-40 to 1e40 in size, either sign, or 0.
+    fn entry() -> impl Strategy<Value = f64> {
+        prop_oneof![
+            Just(0.0),
+            (-40.0..40.0f64, proptest::bool::ANY).prop_map(|(e, s)| {
+                let x = 10f64.powf(e);
+                if s { x } else { -x }
+            }),
+        ]
+    }
+
+    proptest! {
+        /// On matrices whose squares are finite the balancing is nalgebra's,
+        /// bit for bit (so no report changes).
+        #[test]
+        fn ordinary_matrices_are_balanced_as_nalgebra_does(
+            entries in proptest::collection::vec(entry(), 16)
+        ) {
+            let m = DMatrix::from_row_slice(4, 4, &entries);
+            let (mut ours, mut theirs) = (m.clone(), m);
+            let d = balance(&mut ours);
+            let e = nalgebra::linalg::balancing::balance_parlett_reinsch(&mut theirs);
+            prop_assert_eq!(d, e);
+            prop_assert_eq!(ours, theirs);
+        }
     }
 
     #[test]
