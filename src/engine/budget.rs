@@ -18,6 +18,11 @@
 //! Which mode holds when is unknown before the run; each cost is concave in
 //! the time spent in its mode, so the cheapest mode held over the whole
 //! piece bounds every sequence of modes from below.
+//!
+//! A mode that is never entered costs nothing, so the rigid model (whose
+//! stick has no dynamics) is seldom refused before the run. Each engine
+//! instead refuses a mode at its start where its time scale lies below the
+//! time resolution there ([`adaptive_underflow`], [`exact_resolvable`]).
 
 use nalgebra::SMatrix;
 
