@@ -148,4 +148,47 @@ pub enum SimError {
         /// State there.
         state: PhysState,
     },
+    /// The steps the run needs, bounded from below before it starts
+    /// (`engine::budget`), exceed `solver.max_steps`: the device moves on
+    /// time scales far below the drive's.
+    #[error(
+        "work estimate: the {engine} needs at least {steps:.3e} steps for drive.cycles = {cycles}, over solver.max_steps = {max_steps}: in every mode the device moves on a time scale of {scale:.3e} s or less ({mode} the slowest); to run it: {advice}"
+    )]
+    WorkEstimate {
+        /// The engine (and integrator) the bound is for.
+        engine: String,
+        /// The lower bound on the steps.
+        steps: f64,
+        /// The cycles asked for.
+        cycles: u64,
+        /// The budget.
+        max_steps: u64,
+        /// The mode whose time scale is longest (it sets the bound).
+        mode: Mode,
+        /// That time scale, s.
+        scale: f64,
+        /// What would run the scenario.
+        advice: String,
+    },
+    /// A mode moves faster than the engine can resolve at the time it is
+    /// entered: its time scale is below the time resolution there.
+    #[error(
+        "unresolvable dynamics: mode {mode} moves on a time scale of {scale:.3e} s, which the {engine} would step by {step:.3e} s at t = {t:e} s, where it resolves no less than {resolution:.3e} s; to run it: a softer or more damped device (supports.k1, supports.k3, supports.c1, supports.c3, piezo.stiffness, piezo.damping), state {state}"
+    )]
+    Unresolvable {
+        /// The engine.
+        engine: &'static str,
+        /// Time the mode was entered.
+        t: f64,
+        /// The mode.
+        mode: Mode,
+        /// Its time scale (the inverse of its spectral radius), s.
+        scale: f64,
+        /// The step the engine would take, s.
+        step: f64,
+        /// The shortest step the engine can take there, s.
+        resolution: f64,
+        /// State there.
+        state: PhysState,
+    },
 }

@@ -17,6 +17,7 @@ pub use report::{Report, Trajectory};
 pub use scenario::Scenario;
 
 use drive::Drive;
+use engine::budget::{self, Work};
 use engine::{EngineConfig, NoTrajectory, Observer, RunEnd, Tee, simulate_streamed};
 use integrators::{Dop853, Dopri5, Integrator, Tsit5, Vern7};
 use model::{Compliant, HybridModel, Rigid};
@@ -101,18 +102,16 @@ pub fn run_streamed<O: Observer>(
         (EngineKind::Adaptive, ModelKind::Compliant) => {
             with_method(&Compliant::new(scenario), scenario, &drive, observer)
         }
-        (EngineKind::Exact, ModelKind::Rigid) => exact::simulate_exact_streamed::<_, _, 2, 5>(
-            &Rigid::new(scenario),
-            &drive,
-            &config,
-            observer,
-        ),
-        (EngineKind::Exact, ModelKind::Compliant) => exact::simulate_exact_streamed::<_, _, 4, 7>(
-            &Compliant::new(scenario),
-            &drive,
-            &config,
-            observer,
-        ),
+        (EngineKind::Exact, ModelKind::Rigid) => {
+            let model = Rigid::new(scenario);
+            budget::check(&model, &drive, Work::Exact, config.max_steps)?;
+            exact::simulate_exact_streamed::<_, _, 2, 5>(&model, &drive, &config, observer)
+        }
+        (EngineKind::Exact, ModelKind::Compliant) => {
+            let model = Compliant::new(scenario);
+            budget::check(&model, &drive, Work::Exact, config.max_steps)?;
+            exact::simulate_exact_streamed::<_, _, 4, 7>(&model, &drive, &config, observer)
+        }
     }
 }
 
@@ -124,14 +123,20 @@ fn with_method<M: HybridModel<N>, O: Observer, const N: usize>(
     observer: &mut O,
 ) -> Result<RunEnd, SimError> {
     let config = EngineConfig::of(&scenario.solver);
+    fn go<M: HybridModel<N>, I: Integrator<N>, O: Observer, const N: usize>(
+        model: &M,
+        drive: &Drive,
+        mut integrator: I,
+        config: &EngineConfig,
+        observer: &mut O,
+    ) -> Result<RunEnd, SimError> {
+        budget::check(model, drive, Work::of(&integrator), config.max_steps)?;
+        simulate_streamed(model, drive, &mut integrator, config, observer)
+    }
     match scenario.solver.method.resolve(scenario.model) {
-        Method::Dopri5 | Method::Auto => {
-            simulate_streamed(model, drive, &mut Dopri5::<N>::new(), &config, observer)
-        }
-        Method::Tsit5 => simulate_streamed(model, drive, &mut Tsit5::<N>::new(), &config, observer),
-        Method::Vern7 => simulate_streamed(model, drive, &mut Vern7::<N>::new(), &config, observer),
-        Method::Dop853 => {
-            simulate_streamed(model, drive, &mut Dop853::<N>::new(), &config, observer)
-        }
+        Method::Dopri5 | Method::Auto => go(model, drive, Dopri5::<N>::new(), &config, observer),
+        Method::Tsit5 => go(model, drive, Tsit5::<N>::new(), &config, observer),
+        Method::Vern7 => go(model, drive, Vern7::<N>::new(), &config, observer),
+        Method::Dop853 => go(model, drive, Dop853::<N>::new(), &config, observer),
     }
 }

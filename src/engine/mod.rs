@@ -2,9 +2,10 @@
 //! its guards on the dense output, locate crossings, switch modes, and
 //! apply the drive's jumps at breakpoints.
 
+pub(crate) mod budget;
 mod dense_guards;
 mod observer;
-mod stability;
+pub(crate) mod stability;
 pub(crate) mod zeno;
 
 use std::time::Instant;
@@ -693,12 +694,17 @@ where
             let t = piece.absolute_time(s);
             let min_step = 16.0 * f64::EPSILON * t.abs().max(self.drive.period() * 1e-6);
             if s1 - s < min_step && s1 < stop {
-                return Err(SimError::StepSizeUnderflow {
+                let state = model.physical(mode, piece, s, &y);
+                let radius = self.stepper.trusted_radius();
+                return Err(budget::adaptive_underflow(
+                    s1 - s,
+                    stable,
+                    radius,
+                    min_step,
                     t,
-                    h: s1 - s,
                     mode,
-                    state: model.physical(mode, piece, s, &y),
-                });
+                    state,
+                ));
             }
             self.check_budget(t, mode, || model.physical(mode, piece, s, &y))?;
             let ode = ModeOde {
@@ -1052,7 +1058,9 @@ where
         let minus_g = |t: f64| -g(t);
         let mut search = GoldenSection::new(a, b, minus_g);
         let mut evaluations = 2;
-        while search.hi - search.lo > 1e-3 * (b - a) {
+        // 15 narrowings reach a thousandth; the cap ends a search on an
+        // interval a few ulps wide, which cannot narrow that far.
+        while search.hi - search.lo > 1e-3 * (b - a) && evaluations < 64 {
             search.narrow(minus_g);
             evaluations += 1;
         }

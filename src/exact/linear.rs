@@ -11,7 +11,6 @@
 
 use std::cell::OnceCell;
 
-use nalgebra::linalg::balancing::balance_parlett_reinsch;
 use nalgebra::{SMatrix, SVector};
 
 /// Terms of the Taylor series of `exp(B s) z` summed for `|B s| <= 1`: the
@@ -97,7 +96,7 @@ fn exp<const K: usize>(m: &SMatrix<f64, K, K>) -> SMatrix<f64, K, K> {
 impl<const K: usize> Augmented<K> {
     /// Balances `m` and prepares sub-steps over a piece of length `length`.
     pub fn new(mut m: SMatrix<f64, K, K>, length: f64, tau: f64) -> Self {
-        let d = balance_parlett_reinsch(&mut m);
+        let d = crate::engine::stability::balance(&mut m);
         let norm = (0..K)
             .map(|i| m.row(i).iter().map(|v| v.abs()).sum::<f64>())
             .fold(0.0, f64::max);
@@ -152,13 +151,16 @@ impl<const K: usize> Augmented<K> {
         if whole < 1.0 {
             return self.advance(zt, s);
         }
-        let n = whole as u64;
+        // Wide enough for every piece the engine resolves (pieces up to
+        // 1e6 s in grains down to 1e-18 s: 2^80); a shift past the width
+        // panicked (debug) or wrapped to a low bit (release).
+        let n = whole as u128;
         let mut z = self.advance(zt, s - whole * grain);
         let jumps = self
             .jumps
             .get_or_init(|| Jumps::new(&self.b, self.h, &self.step, self.length));
         for (j, power) in jumps.fine.iter().chain(&jumps.powers).enumerate() {
-            if n >> j & 1 == 1 {
+            if n.checked_shr(j as u32).is_some_and(|bits| bits & 1 == 1) {
                 z = power * z;
             }
         }

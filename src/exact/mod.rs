@@ -191,7 +191,7 @@ fn state_block<const N: usize, const K: usize>(
     m: &SMatrix<f64, K, K>,
 ) -> (SMatrix<f64, N, N>, SVector<f64, N>, f64) {
     let mut a = m.fixed_view::<N, N>(0, 0).into_owned();
-    let d = nalgebra::linalg::balancing::balance_parlett_reinsch(&mut a);
+    let d = crate::engine::stability::balance(&mut a);
     let norm = (0..N)
         .map(|i| a.row(i).iter().map(|x| x.abs()).sum::<f64>())
         .fold(0.0, f64::max);
@@ -577,6 +577,9 @@ where
         loop {
             let cached = engine.stepper.mode_piece(model, mode, piece)?;
             let (aug, lines) = (&cached.aug, &cached.lines);
+            let t = piece.absolute_time(s);
+            let resolution = engine.event_tolerance(t);
+            crate::engine::budget::exact_resolvable(&aug.b, N, t, resolution, mode, || state)?;
             // Positions from the slider's place at the mode start where the
             // forces allow: a long run's x2 (mm) would otherwise be rounded
             // at its own ulp on every sub-step, and a cycle's step, a
