@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::drive::{Drive, Piece};
 use crate::error::SimError;
-use crate::events::{Event, EventKind, Guard, GuardForm, locate};
+use crate::events::{Event, EventKind, EventTime, Guard, GuardForm, locate};
 use crate::friction::StickTest;
 use crate::integrators::{Integrator, Ladder, LinearForm, OdeSystem, StepOutcome, Tolerance};
 use crate::model::{HybridModel, Mode, PhysState};
@@ -163,7 +163,9 @@ pub struct RunOutput {
 /// often rejected, steps. On a piece `s` is at most one period, so stage
 /// times are as precise late in a run as early. Absolute times are formed
 /// once, `piece.absolute_time(s)`, only for events, the trajectory and
-/// errors; event tolerances stay 4 ulp of the absolute time.
+/// errors. Event tolerances are 4 ulp of the time within the cycle
+/// ([`Engine::event_tolerance`]), so late events are located as finely as
+/// early ones.
 struct ModeOde<'a, M, const N: usize> {
     model: &'a M,
     mode: Mode,
@@ -325,6 +327,18 @@ impl GoldenSection {
     }
 }
 
+/// Per segment of a period, its start and end within the cycle: cycle 0's
+/// breakpoints, every breakpoint's time in its cycle.
+fn cycle_spans(drive: &Drive) -> Vec<(f64, f64)> {
+    let mut spans = Vec::new();
+    let mut piece = Some(drive.first_piece());
+    while let Some(p) = piece.filter(|p| p.period == 0) {
+        spans.push((p.t0, p.t1));
+        piece = drive.next_piece(&p);
+    }
+    spans
+}
+
 /// Runs the hybrid system over the whole drive.
 pub fn simulate<M, I, O, const N: usize>(
     model: &M,
@@ -361,6 +375,11 @@ pub struct Engine<'a, M, S, O, const N: usize> {
     /// Per mode, its matrix `A` and the longest step that keeps `A`'s modes
     /// stable ([`stability::stable_step`]): `A` is the same on every piece.
     stable_steps: [Option<(SMatrix<f64, N, N>, f64)>; 3],
+    /// Per segment of a period, where it starts and ends within the cycle
+    /// (cycle 0's breakpoints): a piece's local time `s` is at
+    /// `spans[segment].0 + s` in its cycle, a time that keeps its
+    /// resolution however long the run.
+    spans: Vec<(f64, f64)>,
 }
 
 /// How a mode is carried across one drive piece, crossings included.
@@ -426,6 +445,30 @@ where
             samples: [[(f64::NAN, f64::NAN); 2]; 2],
             sample_margins: [0.0; 2],
             stable_steps: [None; 3],
+            spans: cycle_spans(drive),
+        }
+    }
+
+    /// Time since the start of `piece`'s cycle at local time `s`: exactly
+    /// the breakpoint at the piece's end, and bit for bit the absolute time
+    /// in cycle 0.
+    #[inline]
+    pub(crate) fn cycle_time(&self, piece: &Piece, s: f64) -> f64 {
+        let (start, end) = self.spans[piece.segment];
+        if s == piece.duration() {
+            end
+        } else {
+            start + s
+        }
+    }
+
+    /// Local time `s` on `piece` as an event time: absolute (for output),
+    /// and cycle with time within it (for comparisons and full resolution).
+    pub(crate) fn time_at(&self, piece: &Piece, s: f64) -> EventTime {
+        EventTime {
+            t: piece.absolute_time(s),
+            cycle: piece.period,
+            t_cycle: self.cycle_time(piece, s),
         }
     }
 
@@ -462,7 +505,8 @@ where
             } else if mode == Mode::Stick {
                 mode = mode_at_rest(self.model, &piece, 0.0, &state);
             }
-            self.log(&mut zeno, t, before, mode, impulse, &state)?;
+            let at = self.time_at(&piece, 0.0);
+            self.log(&mut zeno, at, before, mode, impulse, &state)?;
             // The previous step's end already shows the state unless it jumped or switched.
             if run_start || impulse || mode != before {
                 self.observer.record(t, &piece, mode, &state);
@@ -483,7 +527,8 @@ where
         }
         let t_end = piece.t1;
         if let Some(before) = pending_from {
-            self.log(&mut zeno, t_end, before, mode, false, &state)?;
+            let at = self.time_at(&piece, piece.duration());
+            self.log(&mut zeno, at, before, mode, false, &state)?;
         }
         cycle_x2.push(state.x2);
         cycle_t.push(t_end);
@@ -505,43 +550,47 @@ where
     pub(crate) fn log(
         &mut self,
         zeno: &mut ZenoGuard,
-        t: f64,
+        at: EventTime,
         before: Mode,
         after: Mode,
         impulse: bool,
         state: &PhysState,
     ) -> Result<(), SimError> {
         if before != after || impulse {
-            zeno.switch(t, after, state)?;
+            zeno.switch(at, after, state)?;
         }
         if let Some(kind) = EventKind::of_transition(before, after, impulse) {
-            self.events.push(Event::new(t, kind, after, state));
+            self.events.push(Event::new(at, kind, after, state));
         }
         Ok(())
     }
 
-    /// Width to which crossings are located: 4 ulp of `t` (of `1e-6 T` near
-    /// `t = 0`), so that early events are as precise, relatively, as late ones.
-    pub(crate) fn event_tolerance(&self, t: f64) -> f64 {
-        4.0 * f64::EPSILON * t.abs().max(1e-6 * self.drive.period())
+    /// Width to which a crossing at local time `s` on `piece` is located:
+    /// 4 ulp of the time within the cycle (of `1e-6 T` near the cycle's
+    /// start), so that events are as precise in cycle 10^4 as in cycle 0,
+    /// where this is 4 ulp of the absolute time.
+    pub(crate) fn event_tolerance(&self, piece: &Piece, s: f64) -> f64 {
+        4.0 * f64::EPSILON
+            * self
+                .cycle_time(piece, s)
+                .abs()
+                .max(1e-6 * self.drive.period())
     }
 
-    /// Switches modes at a located crossing of `guard` at absolute time
-    /// `te` (the far side of its bracket), local time `se` on `piece` (the
-    /// engine's own, so that the models see the time it integrated to),
-    /// with `state` the old mode's state there.
-    #[allow(clippy::too_many_arguments)]
+    /// Switches modes at a located crossing of `guard` at local time `se`
+    /// on `piece` (the far side of its bracket), with `state` the old
+    /// mode's state there.
     pub(crate) fn cross(
         &mut self,
         zeno: &mut ZenoGuard,
         piece: &Piece,
         mode: Mode,
         guard: Guard,
-        te: f64,
         se: f64,
         mut state: PhysState,
     ) -> Result<Crossed, SimError> {
         let model = self.model;
+        let at = self.time_at(piece, se);
         let before = mode;
         let mode = match guard {
             Guard::StaticLimit(dir) => Mode::slip(dir),
@@ -560,11 +609,15 @@ where
             }
         };
         if !state.is_finite() {
-            return Err(SimError::NonFinite { t: te, mode, state });
+            return Err(SimError::NonFinite {
+                t: at.t,
+                mode,
+                state,
+            });
         }
-        if te == piece.t1 {
+        if se == piece.duration() {
             if before != mode {
-                zeno.switch(te, mode, &state)?;
+                zeno.switch(at, mode, &state)?;
             }
             return Ok(Crossed::AtPieceEnd(PieceEnd {
                 mode,
@@ -572,13 +625,13 @@ where
                 pending_from: Some(before),
             }));
         }
-        self.log(zeno, te, before, mode, false, &state)?;
+        self.log(zeno, at, before, mode, false, &state)?;
         // A transition that changes nothing (a velocity touch with the
         // force still pushing the same way) still counts for chattering.
         if before == mode {
-            zeno.switch(te, mode, &state)?;
+            zeno.switch(at, mode, &state)?;
         }
-        self.observer.record(te, piece, mode, &state);
+        self.observer.record(at.t, piece, mode, &state);
         Ok(Crossed::Continue { mode, state })
     }
 
@@ -725,11 +778,15 @@ where
             h = h.min(h_max);
             // Land on the stop exactly rather than leave a sliver behind it.
             let s1 = if s + 1.01 * h >= stop { stop } else { s + h };
-            // Steps too short for the absolute time to tell their ends apart
-            // are still an underflow: events and the trajectory are reported
-            // in absolute time.
+            // Steps too short for the time within the cycle to tell their
+            // ends apart are an underflow.
             let t = piece.absolute_time(s);
-            let min_step = 16.0 * f64::EPSILON * t.abs().max(self.drive.period() * 1e-6);
+            let min_step = 16.0
+                * f64::EPSILON
+                * self
+                    .cycle_time(piece, s)
+                    .abs()
+                    .max(self.drive.period() * 1e-6);
             if s1 - s < min_step && s1 < stop {
                 return Err(SimError::StepSizeUnderflow {
                     t,
@@ -797,11 +854,9 @@ where
                 lo = self.guard_peak(&along, guard, lo, hi);
             }
             // A crossing: locate it, switch at the far side of its bracket.
-            // The bracket is as wide as before the switch to local time:
-            // 4 ulp of the absolute time.
             let bracket = {
                 let g = |s: f64| along.value(guard, s);
-                let width = self.event_tolerance(piece.absolute_time(hi));
+                let width = self.event_tolerance(piece, hi);
                 locate(lo, hi, width, g, |s, v| {
                     guard.is_triggered(v, s == mode_start)
                 })
@@ -809,13 +864,12 @@ where
             self.stats.guard_evaluations += bracket.evaluations;
             // Within the event tolerance of the piece's end, the crossing and
             // the breakpoint are one instant.
-            let at_end = s_end - bracket.hi <= self.event_tolerance(piece.t1);
+            let at_end = s_end - bracket.hi <= self.event_tolerance(piece, s_end);
             let se = if at_end { s_end } else { bracket.hi };
-            let te = piece.absolute_time(se);
             let ye = if se == s1 { y1 } else { self.stepper.dense(se) };
             self.record_step(piece, mode, s, se, &ye);
             let at_te = model.physical(mode, piece, se, &ye);
-            (mode, state) = match self.cross(zeno, piece, mode, guard, te, se, at_te)? {
+            (mode, state) = match self.cross(zeno, piece, mode, guard, se, at_te)? {
                 Crossed::AtPieceEnd(end) => return Ok(end),
                 Crossed::Continue { mode, state } => (mode, state),
             };
@@ -1041,8 +1095,8 @@ where
 
     /// Golden-section search for the lowest value of `guard` on `[a, b]`
     /// (local times on the dense output of the last step); the time there
-    /// if it is triggered. The search stops at 4 ulp of the absolute time,
-    /// as fine as an event is located.
+    /// if it is triggered. The search stops at 4 ulp of the time within the
+    /// cycle, as fine as an event is located.
     fn dip_bottom(
         &mut self,
         piece: &Piece,
@@ -1064,7 +1118,8 @@ where
             }
             search.narrow(g);
             evaluations += 1;
-            if search.hi - search.lo <= 4.0 * f64::EPSILON * piece.absolute_time(search.hi).abs() {
+            if search.hi - search.lo <= 4.0 * f64::EPSILON * self.cycle_time(piece, search.hi).abs()
+            {
                 break;
             }
         }

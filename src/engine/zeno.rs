@@ -3,6 +3,7 @@
 use std::collections::VecDeque;
 
 use crate::error::SimError;
+use crate::events::EventTime;
 use crate::model::{Mode, PhysState};
 
 /// Switches allowed within one window before the run is stopped.
@@ -16,11 +17,13 @@ pub const WINDOW_PERIODS: f64 = 1e-6;
 /// for hours) real reversals can be closer than a millionth of it.
 pub const MAX_WINDOW: f64 = 1e-9;
 
-/// Remembers the times of the last switches.
+/// Remembers the times of the last switches, as (cycle, time within it):
+/// the window is far below the ulp of a late absolute time at long periods.
 #[derive(Debug, Clone)]
 pub struct ZenoGuard {
-    times: VecDeque<f64>,
+    times: VecDeque<(u64, f64)>,
     window: f64,
+    period: f64,
 }
 
 impl ZenoGuard {
@@ -29,19 +32,21 @@ impl ZenoGuard {
         Self {
             times: VecDeque::with_capacity(MAX_SWITCHES_IN_WINDOW + 1),
             window: (WINDOW_PERIODS * period).min(MAX_WINDOW),
+            period,
         }
     }
 
-    /// Notes a switch at `t`; fails when too many fall within the window.
-    pub fn switch(&mut self, t: f64, mode: Mode, state: &PhysState) -> Result<(), SimError> {
-        self.times.push_back(t);
+    /// Notes a switch at `at`; fails when too many fall within the window.
+    pub fn switch(&mut self, at: EventTime, mode: Mode, state: &PhysState) -> Result<(), SimError> {
+        self.times.push_back((at.cycle, at.t_cycle));
         if self.times.len() > MAX_SWITCHES_IN_WINDOW {
             self.times.pop_front();
         }
-        let oldest = self.times[0];
-        if self.times.len() == MAX_SWITCHES_IN_WINDOW && t - oldest <= self.window {
+        let (cycle, t_cycle) = self.times[0];
+        let elapsed = (at.cycle - cycle) as f64 * self.period + (at.t_cycle - t_cycle);
+        if self.times.len() == MAX_SWITCHES_IN_WINDOW && elapsed <= self.window {
             return Err(SimError::Zeno {
-                t,
+                t: at.t,
                 count: MAX_SWITCHES_IN_WINDOW,
                 window: self.window,
                 mode,

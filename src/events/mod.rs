@@ -43,11 +43,32 @@ impl EventKind {
     }
 }
 
+/// When an event happened: the drive cycle and the time within it, which
+/// keep their resolution at any run length, and the absolute time formed
+/// from them for output.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EventTime {
+    /// Absolute time, s (rounded to the ulp of a late `t`).
+    pub t: f64,
+    /// Cycle (drive period) index.
+    pub cycle: u64,
+    /// Time since the cycle's start, s, at full resolution.
+    pub t_cycle: f64,
+}
+
 /// One entry of the event log: time, kind, mode after, state after.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Event {
-    /// Time, s.
+    /// Absolute time, s (MODEL.md §10). Late in a long run it is rounded
+    /// to the ulp of `t`; `cycle` and `t_cycle` hold it at full resolution.
     pub t: f64,
+    /// Index of the drive cycle the event falls in.
+    #[serde(default)]
+    pub cycle: u64,
+    /// Time since the start of cycle `cycle`, s: as fine in cycle 10^4 as
+    /// in cycle 0.
+    #[serde(default)]
+    pub t_cycle: f64,
     /// Kind.
     pub kind: EventKind,
     /// Mode after the event.
@@ -64,9 +85,11 @@ pub struct Event {
 
 impl Event {
     /// An event with the state after it.
-    pub fn new(t: f64, kind: EventKind, mode: Mode, x: &PhysState) -> Self {
+    pub fn new(at: EventTime, kind: EventKind, mode: Mode, x: &PhysState) -> Self {
         Self {
-            t,
+            t: at.t,
+            cycle: at.cycle,
+            t_cycle: at.t_cycle,
             kind,
             mode,
             x1: x.x1,

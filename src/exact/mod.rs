@@ -61,13 +61,12 @@ where
         a: m.fixed_view::<N, N>(0, 0).into_owned(),
         f: m.fixed_view::<N, 3>(0, N).into_owned(),
         inv_tau: piece.inv_tau,
-        gamma: drive_terms(piece, piece.t0)[2],
+        gamma: drive_terms(piece, 0.0)[2],
     }
 }
 
-/// The drive terms `w` at `t` on `piece`.
-pub fn drive_terms(piece: &Piece, t: f64) -> [f64; 3] {
-    let s = t - piece.t0;
+/// The drive terms `w` at local time `s` on `piece`.
+pub fn drive_terms(piece: &Piece, s: f64) -> [f64; 3] {
     if piece.tau == 0.0 {
         return [1.0, s, 0.0];
     }
@@ -156,7 +155,10 @@ where
         zeno: &mut ZenoGuard,
     ) -> Result<PieceEnd, SimError> {
         let model = engine.model;
-        let mut t = piece.t0;
+        // Piece-local time, as the adaptive engine's: at a late absolute
+        // time an event could be located no finer than its ulp.
+        let s_end = piece.duration();
+        let mut t = 0.0;
         let mut mode_start = t;
         loop {
             let slot = cache_slot(mode, piece.segment);
@@ -213,7 +215,7 @@ where
                     // coefficients re-taken from the state carried there in one
                     // jump (the mode start's carry the rounding of terms that
                     // have long cancelled, ~1e-13 of a late event's time).
-                    let tol = engine.event_tolerance(piece.t1);
+                    let tol = engine.event_tolerance(piece, s_end);
                     let exempt_at = mode_start;
                     let mut found: Option<(Guard, Bracket, f64, SVector<f64, K>)> = None;
                     for line in lines {
@@ -221,7 +223,7 @@ where
                             continue;
                         };
                         let mut evals = 0;
-                        let hit = form.crossing_stretch(line.guard, t, piece.t1 - t, &mut evals);
+                        let hit = form.crossing_stretch(line.guard, t, s_end - t, &mut evals);
                         if let Some(segment) = hit {
                             let near = form.estimate(t, segment, tol, &mut evals);
                             let zn = aug.advance_far(&zt, near - t);
@@ -232,7 +234,7 @@ where
                                     segment,
                                     near,
                                     exempt_at,
-                                    engine.event_tolerance(near),
+                                    engine.event_tolerance(piece, near),
                                     &mut evals,
                                 );
                                 if found.is_none_or(|(_, earlier, _, _)| b.hi < earlier.hi) {
@@ -243,14 +245,14 @@ where
                         engine.stats.guard_evaluations += evals;
                         engine.stats.isolation_evaluations += evals;
                     }
-                    engine.check_budget(t, mode, || state)?;
+                    engine.check_budget(piece.absolute_time(t), mode, || state)?;
                     let te = match found {
                         Some((_, b, _, _))
-                            if piece.t1 - b.hi > engine.event_tolerance(piece.t1) =>
+                            if s_end - b.hi > engine.event_tolerance(piece, s_end) =>
                         {
                             b.hi
                         }
-                        _ => piece.t1,
+                        _ => s_end,
                     };
                     if engine.observer.is_recording() {
                         // An observer sees the way in sub-steps, each taken from
@@ -279,7 +281,7 @@ where
                     let at_te = physical(model, aug, mode, piece, te, &zt, origin);
                     if !at_te.is_finite() {
                         return Err(SimError::NonFinite {
-                            t: te,
+                            t: piece.absolute_time(te),
                             mode,
                             state: at_te,
                         });
@@ -293,22 +295,22 @@ where
                     };
                     break 'event (guard, te, at_te);
                 }
-                while t < piece.t1 {
-                    engine.check_budget(t, mode, || {
+                while t < s_end {
+                    engine.check_budget(piece.absolute_time(t), mode, || {
                         physical(model, aug, mode, piece, t, &zt, origin)
                     })?;
                     // A whole sub-step by exp(B h) only where it fits; the rest of
                     // the piece by Taylor (t + (t1 - t) can fall an ulp short of t1,
                     // so the choice is made on the lengths, never on that sum).
-                    let whole = aug.h < piece.t1 - t;
+                    let whole = aug.h < s_end - t;
                     let (t1, len) = if whole {
                         (t + aug.h, aug.h)
                     } else {
-                        (piece.t1, piece.t1 - t)
+                        (s_end, s_end - t)
                     };
                     // Two sub-steps at once where the guards allow it ([`sub_step`]),
                     // away from a mode start and with `2h` inside the piece.
-                    let double = t != mode_start && 2.0 * aug.h < piece.t1 - t;
+                    let double = t != mode_start && 2.0 * aug.h < s_end - t;
                     let mut evals = 0;
                     let mut polys = [[0.0; TAYLOR_TERMS]; MAX_GUARDS];
                     let cleared = sub_step(
@@ -333,7 +335,7 @@ where
                         }
                         (t2, aug.double * zt)
                     } else {
-                        let tol = engine.event_tolerance(t1);
+                        let tol = engine.event_tolerance(piece, t1);
                         let mut found: Option<(Guard, Bracket)> = None;
                         for (line, p) in lines.iter().zip(polys.iter_mut()) {
                             let mut evals = 0;
@@ -349,8 +351,8 @@ where
                             }
                         }
                         if let Some((guard, bracket)) = found {
-                            let at_end = piece.t1 - bracket.hi <= engine.event_tolerance(piece.t1);
-                            let te = if at_end { piece.t1 } else { bracket.hi };
+                            let at_end = s_end - bracket.hi <= engine.event_tolerance(piece, s_end);
+                            let te = if at_end { s_end } else { bracket.hi };
                             record(engine, model, aug, mode, piece, origin, t, &zt, te);
                             let ze = aug.advance(&zt, te - t);
                             let at_te = physical(model, aug, mode, piece, te, &ze, origin);
@@ -360,7 +362,7 @@ where
                         let next = if whole {
                             aug.step * zt
                         } else {
-                            aug.advance(&zt, piece.t1 - t)
+                            aug.advance(&zt, s_end - t)
                         };
                         (t1, next)
                     };
@@ -369,7 +371,11 @@ where
                     // The physical state is only needed at the piece's end.
                     if !zt.iter().all(|x| x.is_finite()) {
                         let state = physical(model, aug, mode, piece, t, &zt, origin);
-                        return Err(SimError::NonFinite { t, mode, state });
+                        return Err(SimError::NonFinite {
+                            t: piece.absolute_time(t),
+                            mode,
+                            state,
+                        });
                     }
                 }
                 state = physical(model, aug, mode, piece, t, &zt, origin);
@@ -379,7 +385,7 @@ where
                     pending_from: None,
                 });
             };
-            match engine.cross(zeno, piece, mode, guard, te, te - piece.t0, at_te)? {
+            match engine.cross(zeno, piece, mode, guard, te, at_te)? {
                 Crossed::AtPieceEnd(end) => return Ok(end),
                 Crossed::Continue { mode: m, state: s } => {
                     mode = m;
@@ -407,7 +413,7 @@ where
     M: LinearModel<N, K>,
 {
     let c = guard_functional(model, guard, mode, piece);
-    let gamma = drive_terms(piece, piece.t0)[2];
+    let gamma = drive_terms(piece, 0.0)[2];
     GuardForm {
         state: c.fixed_rows::<N>(0).into_owned(),
         drive: Some(DriveTerms {
@@ -438,31 +444,29 @@ fn augment<M: LinearModel<N, K>, const N: usize, const K: usize>(
     model: &M,
     mode: Mode,
     piece: &Piece,
-    t: f64,
+    s: f64,
     state: &PhysState,
 ) -> SVector<f64, K> {
-    // The models take piece-local time.
-    let y = model.coords(mode, piece, t - piece.t0, state);
-    let w = drive_terms(piece, t);
+    let y = model.coords(mode, piece, s, state);
+    let w = drive_terms(piece, s);
     SVector::<f64, K>::from_fn(|i, _| if i < N { y[i] } else { w[i - N] })
 }
 
-/// The physical state of balanced `zt`, its positions measured from `origin`.
+/// The physical state of balanced `zt` at local time `s`, its positions
+/// measured from `origin`.
 #[allow(clippy::too_many_arguments)]
 fn physical<M: LinearModel<N, K>, const N: usize, const K: usize>(
     model: &M,
     aug: &Augmented<K>,
     mode: Mode,
     piece: &Piece,
-    t: f64,
+    s: f64,
     zt: &SVector<f64, K>,
     origin: f64,
 ) -> PhysState {
     let z = aug.unbalance(zt);
     let y = SVector::<f64, N>::from_fn(|i, _| z[i]);
-    model
-        .physical(mode, piece, t - piece.t0, &y)
-        .shifted(origin)
+    model.physical(mode, piece, s, &y).shifted(origin)
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -483,19 +487,31 @@ fn record<M, O, const N: usize, const K: usize>(
     if !engine.observer.is_recording() {
         return;
     }
+    // `t0`, `t1` are local; the observer sees absolute times.
     let dense = |t: f64| {
+        let s = t - piece.t0;
         physical(
             model,
             aug,
             mode,
             piece,
-            t,
-            &aug.advance(zt0, t - t0),
+            s,
+            &aug.advance(zt0, s - t0),
             origin,
         )
     };
-    engine.observer.step(piece, mode, t0, t1, &dense);
-    engine.observer.record(t1, piece, mode, &dense(t1));
+    let (a, b) = (piece.absolute_time(t0), piece.absolute_time(t1));
+    engine.observer.step(piece, mode, a, b, &dense);
+    let end = physical(
+        model,
+        aug,
+        mode,
+        piece,
+        t1,
+        &aug.advance(zt0, t1 - t0),
+        origin,
+    );
+    engine.observer.record(b, piece, mode, &end);
 }
 
 #[cfg(test)]
@@ -567,7 +583,7 @@ mod tests {
         let (mut tried, mut cleared) = (0, 0);
         for (t, piece, x) in sticks.0.iter().step_by(3) {
             let (lines, aug) = stick_lines_on(&model, piece);
-            let z = aug.balance(&augment(&model, Mode::Stick, piece, *t, x));
+            let z = aug.balance(&augment(&model, Mode::Stick, piece, *t - piece.t0, x));
             let mut evaluations = 0;
             tried += 1;
             let mut polys = [[0.0; TAYLOR_TERMS]; MAX_GUARDS];
