@@ -20,6 +20,8 @@ pub(super) struct DenseGuards<'a, M, const N: usize> {
     piece: &'a Piece,
     forms: [GuardForm<N>; 2],
     along: [DenseProjection; 2],
+    /// Added to a slip's velocity guard ([`super::Engine::velocity_floor`]).
+    floor: f64,
 }
 
 impl<'a, M: HybridModel<N>, const N: usize> DenseGuards<'a, M, N> {
@@ -31,6 +33,7 @@ impl<'a, M: HybridModel<N>, const N: usize> DenseGuards<'a, M, N> {
         piece: &'a Piece,
         forms: &[GuardForm<N>; 2],
         stepper: &I,
+        floor: f64,
     ) -> Self {
         let count = Guard::of_mode(mode).len();
         let mut along = [DenseProjection::new(0.0, 1.0, [0.0; 8]); 2];
@@ -43,6 +46,7 @@ impl<'a, M: HybridModel<N>, const N: usize> DenseGuards<'a, M, N> {
             piece,
             forms: *forms,
             along,
+            floor: if mode == Mode::Stick { 0.0 } else { floor },
         }
     }
 
@@ -88,6 +92,6 @@ impl<'a, M: HybridModel<N>, const N: usize> DenseGuards<'a, M, N> {
                 )
             }
         };
-        self.along[k].eval(s) + free
+        self.along[k].eval(s) + free + self.floor
     }
 }

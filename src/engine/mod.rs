@@ -26,6 +26,11 @@ use zeno::ZenoGuard;
 /// inside one step are found unless they lie within one sample spacing.
 pub const GUARD_SAMPLES_PER_STEP: usize = 4;
 
+/// A slider velocity within this many ulps of the bodies' speeds is zero
+/// to rounding: the mode coordinates carry `v2` as a difference of terms of
+/// that size (the rigid momentum `M v2 - m1 xp'`, the compliant `q + m1 w`).
+const ROUNDING_ULPS: f64 = 64.0;
+
 /// Inside a piece's RC transient (the first `40 tau`), guards move on the
 /// time scale `tau`: steps are at most `2 tau` long and sampled every `tau/4`.
 const TRANSIENT_STEP_TAUS: f64 = 2.0;
@@ -380,6 +385,11 @@ pub struct Engine<'a, M, S, O, const N: usize> {
     /// `spans[segment].0 + s` in its cycle, a time that keeps its
     /// resolution however long the run.
     spans: Vec<(f64, f64)>,
+    /// Added to the current slip's velocity guard, `s v2`: zero, except
+    /// after a velocity touch within the rounding of `v2` (see
+    /// [`Engine::cross`]), where the slip ends only once `s v2` is below
+    /// minus this bound of that rounding.
+    pub(crate) velocity_floor: f64,
 }
 
 /// How a mode is carried across one drive piece, crossings included.
@@ -446,6 +456,7 @@ where
             sample_margins: [0.0; 2],
             stable_steps: [None; 3],
             spans: cycle_spans(drive),
+            velocity_floor: 0.0,
         }
     }
 
@@ -556,6 +567,9 @@ where
         impulse: bool,
         state: &PhysState,
     ) -> Result<(), SimError> {
+        if before != after {
+            self.velocity_floor = 0.0;
+        }
         if before != after || impulse {
             zeno.switch(at, after, state)?;
         }
@@ -591,6 +605,7 @@ where
     ) -> Result<Crossed, SimError> {
         let model = self.model;
         let at = self.time_at(piece, se);
+        let (at_v1, at_v2) = (state.v1, state.v2);
         let before = mode;
         let mode = match guard {
             Guard::StaticLimit(dir) => Mode::slip(dir),
@@ -608,6 +623,17 @@ where
                 after
             }
         };
+        // A velocity touch with the force still pushing on (beyond the
+        // static limit, so the slider cannot be decelerating) within the
+        // rounding of `v2`: a slip from rest too slow to resolve (near the
+        // stick threshold, with `mu_static = mu_kinetic`, 1e-23 m/s against
+        // the momentum coordinate's 1e-21 rounding). It goes on from rest,
+        // and ends only where `v2` is resolvably past zero; not chattering.
+        let floor = ROUNDING_ULPS * f64::EPSILON * (at_v1.abs() + at_v2.abs());
+        let touch = before == mode && self.velocity_floor == 0.0 && at_v2.abs() <= floor;
+        if touch {
+            self.velocity_floor = floor;
+        }
         if !state.is_finite() {
             return Err(SimError::NonFinite {
                 t: at.t,
@@ -627,8 +653,9 @@ where
         }
         self.log(zeno, at, before, mode, false, &state)?;
         // A transition that changes nothing (a velocity touch with the
-        // force still pushing the same way) still counts for chattering.
-        if before == mode {
+        // force still pushing the same way) still counts for chattering,
+        // unless it was one within rounding.
+        if before == mode && !touch {
             zeno.switch(at, mode, &state)?;
         }
         self.observer.record(at.t, piece, mode, &state);
@@ -699,6 +726,16 @@ where
                 h
             }
         }
+    }
+
+    /// [`guard_values`], a slip's with the velocity floor.
+    #[inline]
+    fn guard_values(&self, mode: Mode, piece: &Piece, s: f64, y: &SVector<f64, N>) -> [f64; 2] {
+        let mut values = guard_values(self.model, mode, piece, s, y);
+        if mode != Mode::Stick {
+            values[0] += self.velocity_floor;
+        }
+        values
     }
 
     fn tolerance(&self, mode: Mode) -> Tolerance<N> {
@@ -834,7 +871,14 @@ where
             let crossing = if clear {
                 None
             } else {
-                let along = DenseGuards::new(model, mode, piece, &guards, &*self.stepper);
+                let along = DenseGuards::new(
+                    model,
+                    mode,
+                    piece,
+                    &guards,
+                    &*self.stepper,
+                    self.velocity_floor,
+                );
                 self.scan(piece, &along, mode_start, s, s1, &y1, samples)
                     .map(|crossing| (crossing, along))
             };
@@ -927,7 +971,7 @@ where
         for i in 1..=samples {
             // The step's end from its solution, as the next step starts.
             let (t, values) = if i == samples {
-                (t1, guard_values(self.model, mode, piece, t1, y1))
+                (t1, self.guard_values(mode, piece, t1, y1))
             } else {
                 let t = t0 + (t1 - t0) * (i as f64 / samples as f64);
                 (t, along.values(t))
@@ -1015,7 +1059,6 @@ where
         {
             return false;
         }
-        let model = self.model;
         let guards = Guard::of_mode(mode);
         // Per guard: the history's two samples, then this step's; (value, bound).
         let mut seq = [[(0.0, 0.0); SCREEN_MAX_SAMPLES + 2]; 2];
@@ -1038,10 +1081,10 @@ where
                 }
             };
             let values = match cheap {
-                None => [guard_values(model, mode, piece, t, y1), [f64::NAN; 2]],
+                None => [self.guard_values(mode, piece, t, y1), [f64::NAN; 2]],
                 Some((y, e)) => [
-                    guard_values(model, mode, piece, t, &y),
-                    guard_values(model, mode, piece, t, &(y + e)),
+                    self.guard_values(mode, piece, t, &y),
+                    self.guard_values(mode, piece, t, &(y + e)),
                 ],
             };
             for k in 0..guards.len() {

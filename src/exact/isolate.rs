@@ -625,6 +625,12 @@ impl ExpLinear {
         })
     }
 
+    /// The guard raised by `by` (the engine's velocity floor).
+    pub fn raised(mut self, by: f64) -> Self {
+        self.a += by;
+        self
+    }
+
     /// The guard's value and slope at `s`, from one exponential.
     #[inline]
     pub fn value_slope(&self, s: f64) -> (f64, f64) {

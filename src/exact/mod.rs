@@ -196,6 +196,12 @@ where
                 })
             }));
             let (aug, lines) = (&cached.aug, &cached.lines);
+            // A slip's velocity guard is raised by the engine's floor.
+            let velocity_floor = engine.velocity_floor;
+            let floor = |line: &GuardLine<K>| match line.guard {
+                Guard::VelocityZero(_) => velocity_floor,
+                Guard::StaticLimit(_) => 0.0,
+            };
             // Positions from the slider's place at the mode start where the
             // forces allow: a long run's x2 (mm) would otherwise be rounded
             // at its own ulp on every sub-step, and a cycle's step, a
@@ -219,7 +225,9 @@ where
                     let exempt_at = mode_start;
                     let mut found: Option<(Guard, Bracket, f64, SVector<f64, K>)> = None;
                     for line in lines {
-                        let Some(form) = ExpLinear::of(line, &zt, piece.tau) else {
+                        let Some(form) =
+                            ExpLinear::of(line, &zt, piece.tau).map(|f| f.raised(floor(line)))
+                        else {
                             continue;
                         };
                         let mut evals = 0;
@@ -227,7 +235,9 @@ where
                         if let Some(segment) = hit {
                             let near = form.estimate(t, segment, tol, &mut evals);
                             let zn = aug.advance_far(&zt, near - t);
-                            if let Some(local) = ExpLinear::of(line, &zn, piece.tau) {
+                            if let Some(local) =
+                                ExpLinear::of(line, &zn, piece.tau).map(|f| f.raised(floor(line)))
+                            {
                                 let b = local.locate(
                                     line.guard,
                                     near,
@@ -339,6 +349,7 @@ where
                         let mut found: Option<(Guard, Bracket)> = None;
                         for (line, p) in lines.iter().zip(polys.iter_mut()) {
                             let mut evals = 0;
+                            p[0] += floor(line);
                             let a = End { t, z: &zt };
                             let exempt = t == mode_start;
                             let hit = first_crossing(line, p, a, t1, len, exempt, tol, &mut evals);
