@@ -49,6 +49,10 @@ pub struct Piece {
     pub t0: f64,
     /// End time, s.
     pub t1: f64,
+    /// Length in local time, `(phase1 - phase0) T`: the same in every
+    /// period, where `t1 - t0` would carry the rounding of late absolute
+    /// breakpoints (the drive would jitter by their ulp).
+    pub length: f64,
     /// `u` at `t0`, V.
     pub a: f64,
     /// Slope of `u`, V/s.
@@ -171,10 +175,10 @@ impl Piece {
         self.kinematics_local(t - self.t0)
     }
 
-    /// The piece's length in local time, `t1 - t0` (one rounding).
+    /// The piece's length in local time ([`Piece::length`]).
     #[inline]
     pub fn duration(&self) -> f64 {
-        self.t1 - self.t0
+        self.length
     }
 
     /// Absolute time of local time `s`: `t0 + s`, one rounding, and `t1`
@@ -288,6 +292,7 @@ impl Drive {
             segment,
             t0,
             t1,
+            length: duration,
             a: seg.u0,
             b: (seg.u1 - seg.u0) / duration,
             u_end: seg.u1,
@@ -305,6 +310,7 @@ impl Drive {
             segment: 0,
             t0: 0.0,
             t1: 0.0,
+            length: 0.0,
             a: 0.0,
             b: 0.0,
             u_end: 0.0,
@@ -333,7 +339,7 @@ impl Drive {
         let v_end = if self.tau == 0.0 {
             p.u_end
         } else {
-            p.voltage(p.t1).0
+            p.voltage_local(p.duration()).0
         };
         Some(self.piece_at(period, segment, v_end))
     }

@@ -128,6 +128,87 @@ pub trait Observer {
     }
 }
 
+/// The engine's observer: the engine measures positions from a frame
+/// origin that moves with the slider from cycle to cycle, the observer sees
+/// them absolute.
+pub struct Framed<'a, O> {
+    inner: &'a mut O,
+    /// Where the frame's origin is (the engine keeps it compensated).
+    origin: f64,
+}
+
+/// `x` in absolute positions, its positions measured from `origin`.
+#[inline]
+fn unframed(x: &PhysState, origin: f64) -> PhysState {
+    if origin == 0.0 { *x } else { x.shifted(origin) }
+}
+
+impl<O: Observer> Observer for Framed<'_, O> {
+    #[inline]
+    fn record(&mut self, t: f64, piece: &Piece, mode: Mode, x: &PhysState) {
+        self.inner.record(t, piece, mode, &unframed(x, self.origin));
+    }
+
+    fn is_recording(&self) -> bool {
+        self.inner.is_recording()
+    }
+
+    fn step(
+        &mut self,
+        piece: &Piece,
+        mode: Mode,
+        t0: f64,
+        t1: f64,
+        dense: &dyn Fn(f64) -> PhysState,
+    ) {
+        let origin = self.origin;
+        self.inner
+            .step(piece, mode, t0, t1, &|t| unframed(&dense(t), origin));
+    }
+}
+
+/// An error's state in absolute positions.
+fn unframed_error(error: SimError, origin: f64) -> SimError {
+    match error {
+        SimError::Zeno {
+            t,
+            count,
+            window,
+            mode,
+            state,
+        } => SimError::Zeno {
+            t,
+            count,
+            window,
+            mode,
+            state: unframed(&state, origin),
+        },
+        SimError::StepSizeUnderflow { t, h, mode, state } => SimError::StepSizeUnderflow {
+            t,
+            h,
+            mode,
+            state: unframed(&state, origin),
+        },
+        SimError::TooManySteps {
+            steps,
+            t,
+            mode,
+            state,
+        } => SimError::TooManySteps {
+            steps,
+            t,
+            mode,
+            state: unframed(&state, origin),
+        },
+        SimError::NonFinite { t, mode, state } => SimError::NonFinite {
+            t,
+            mode,
+            state: unframed(&state, origin),
+        },
+        other => other,
+    }
+}
+
 /// An observer that records nothing.
 #[derive(Debug, Default, Clone, Copy)]
 pub struct NoTrajectory;
@@ -148,6 +229,12 @@ pub struct RunOutput {
     pub events: Vec<Event>,
     /// `x2` just before each `t_i = i*T`, for `i = 0..=cycles`.
     pub cycle_x2: Vec<f64>,
+    /// Each cycle's step `x2(t_{i+1}) - x2(t_i)`, for `i = 0..cycles`: at
+    /// full resolution where the model is [shift
+    /// invariant](HybridModel::shift_invariant) (the positions are then
+    /// measured from the slider's place at the cycle's start), otherwise
+    /// the difference of `cycle_x2`.
+    pub cycle_step: Vec<f64>,
     /// Cycle start times `t_i`, for `i = 0..=cycles`.
     pub cycle_t: Vec<f64>,
     /// Mode at the end.
@@ -368,7 +455,7 @@ pub struct Engine<'a, M, S, O, const N: usize> {
     pub(crate) drive: &'a Drive,
     pub(crate) stepper: &'a mut S,
     pub(crate) config: &'a EngineConfig,
-    pub(crate) observer: &'a mut O,
+    pub(crate) observer: Framed<'a, O>,
     pub(crate) stats: Stats,
     events: Vec<Event>,
     /// The last two guard samples of the previous step of the current mode
@@ -390,6 +477,9 @@ pub struct Engine<'a, M, S, O, const N: usize> {
     /// [`Engine::cross`]), where the slip ends only once `s v2` is below
     /// minus this bound of that rounding.
     pub(crate) velocity_floor: f64,
+    /// The frame origin of positions, compensated (`hi + lo`): the sum of
+    /// the steps so far where the model is shift invariant, else zero.
+    origin: (f64, f64),
 }
 
 /// How a mode is carried across one drive piece, crossings included.
@@ -449,7 +539,10 @@ where
             drive,
             stepper,
             config,
-            observer,
+            observer: Framed {
+                inner: observer,
+                origin: 0.0,
+            },
             stats: Stats::default(),
             events: Vec::new(),
             samples: [[(f64::NAN, f64::NAN); 2]; 2],
@@ -457,6 +550,7 @@ where
             stable_steps: [None; 3],
             spans: cycle_spans(drive),
             velocity_floor: 0.0,
+            origin: (0.0, 0.0),
         }
     }
 
@@ -484,6 +578,58 @@ where
     }
 
     pub(crate) fn run(mut self) -> Result<RunOutput, SimError> {
+        let out = self.run_framed();
+        let origin = self.observer.origin;
+        out.map_err(|e| unframed_error(e, origin))
+    }
+
+    /// Moves the frame origin by `dx` (TwoSum: the origin is as exact as
+    /// the steps that make it).
+    fn move_origin(&mut self, dx: f64) {
+        let (hi, lo) = self.origin;
+        let sum = hi + dx;
+        let back = sum - hi;
+        let err = (hi - (sum - back)) + (dx - back);
+        self.origin = (sum, lo + err);
+        self.observer.origin = sum + (lo + err);
+    }
+
+    /// `x` in absolute positions.
+    fn absolute(&self, x: &PhysState) -> PhysState {
+        let (hi, lo) = self.origin;
+        if hi == 0.0 && lo == 0.0 {
+            return *x;
+        }
+        let x1 = hi + (lo + x.x1);
+        let x2 = hi + (lo + x.x2);
+        PhysState { x1, x2, ..*x }
+    }
+
+    /// At a cycle's boundary, from the `x2` of the cycle's start (`last`,
+    /// absolute): the step of the cycle that ends here (in the frame's
+    /// positions where the model is shift invariant, whose cycle began at
+    /// `x2 = 0`), and `x2` absolute.
+    fn close_cycle(&self, state: &PhysState, last: f64) -> (f64, f64) {
+        let x2 = self.absolute(state).x2;
+        let step = if self.model.shift_invariant() {
+            state.x2
+        } else {
+            x2 - last
+        };
+        (step, x2)
+    }
+
+    /// At a cycle's start, for a shift invariant model: the frame moved to
+    /// the slider, `x2 = 0` in it.
+    fn reframe(&mut self, state: &mut PhysState) {
+        let dx = state.x2;
+        if self.model.shift_invariant() && dx != 0.0 {
+            self.move_origin(dx);
+            *state = state.shifted(-dx);
+        }
+    }
+
+    fn run_framed(&mut self) -> Result<RunOutput, SimError> {
         let started = Instant::now();
         let drive = self.drive;
         let period = drive.period();
@@ -497,13 +643,19 @@ where
         let mut piece = drive.first_piece();
         let mut cycle_x2 = Vec::with_capacity(drive.cycles() as usize + 1);
         let mut cycle_t = Vec::with_capacity(drive.cycles() as usize + 1);
+        let mut cycle_step = Vec::with_capacity(drive.cycles() as usize);
 
         loop {
             let t = piece.t0;
             let run_start = piece.period == 0 && piece.segment == 0;
             if piece.segment == 0 {
-                cycle_x2.push(state.x2);
+                let (step, x2) = self.close_cycle(&state, cycle_x2.last().copied().unwrap_or(0.0));
+                if piece.period > 0 {
+                    cycle_step.push(step);
+                }
+                cycle_x2.push(x2);
                 cycle_t.push(t);
+                self.reframe(&mut state);
             }
             // The breakpoint: drive jump, then the mode the state implies.
             let before = pending_from.take().unwrap_or(mode);
@@ -523,7 +675,7 @@ where
                 self.observer.record(t, &piece, mode, &state);
             }
 
-            let end = S::integrate_piece(&mut self, &piece, mode, state, &mut zeno)?;
+            let end = S::integrate_piece(self, &piece, mode, state, &mut zeno)?;
             mode = end.mode;
             state = end.state;
             pending_from = end.pending_from;
@@ -541,18 +693,22 @@ where
             let at = self.time_at(&piece, piece.duration());
             self.log(&mut zeno, at, before, mode, false, &state)?;
         }
-        cycle_x2.push(state.x2);
+        let final_state = self.absolute(&state);
+        let (step, x2) = self.close_cycle(&state, cycle_x2.last().copied().unwrap_or(0.0));
+        cycle_step.push(step);
+        cycle_x2.push(x2);
         cycle_t.push(t_end);
 
         self.stats.rhs_evaluations = self.stepper.evaluations();
         self.stats.events = self.events.len() as u64;
         self.stats.wall_time_s = started.elapsed().as_secs_f64();
         Ok(RunOutput {
-            events: self.events,
+            events: std::mem::take(&mut self.events),
             cycle_x2,
+            cycle_step,
             cycle_t,
             final_mode: mode,
-            final_state: state,
+            final_state,
             stats: self.stats,
         })
     }
@@ -574,7 +730,8 @@ where
             zeno.switch(at, after, state)?;
         }
         if let Some(kind) = EventKind::of_transition(before, after, impulse) {
-            self.events.push(Event::new(at, kind, after, state));
+            let state = self.absolute(state);
+            self.events.push(Event::new(at, kind, after, &state));
         }
         Ok(())
     }

@@ -168,7 +168,7 @@ where
             let cached = Rc::clone(engine.stepper.cache[slot].get_or_insert_with(|| {
                 let aug = Augmented::new(
                     model.augmented_matrix(mode, piece),
-                    piece.t1 - piece.t0,
+                    piece.duration(),
                     piece.tau,
                 );
                 let lines = Guard::of_mode(mode)
@@ -547,7 +547,7 @@ mod tests {
     fn stick_lines_on(model: &Compliant, piece: &Piece) -> ([GuardLine<7>; 2], Augmented<7>) {
         let aug = Augmented::new(
             model.augmented_matrix(Mode::Stick, piece),
-            piece.t1 - piece.t0,
+            piece.duration(),
             piece.tau,
         );
         let line = |g: Guard| {

@@ -218,6 +218,10 @@ impl HybridModel<4> for Compliant {
         Vector4::new(1.0, 1.0, 1.0, q)
     }
 
+    fn shift_invariant(&self) -> bool {
+        self.k1 == 0.0 && self.k3 == 0.0
+    }
+
     fn linear_form(&self, mode: Mode, piece: &Piece) -> Option<LinearForm<4>> {
         Some(linear_form(self, mode, piece))
     }

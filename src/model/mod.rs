@@ -170,6 +170,14 @@ pub trait HybridModel<const N: usize> {
     /// samples guards by it along a step.
     fn guard_form(&self, mode: Mode, piece: &Piece, guard: Guard) -> GuardForm<N>;
 
+    /// Whether moving both bodies by the same distance changes no force
+    /// (no support springs): then the engine measures positions from the
+    /// slider's place at each cycle's start, so that a cycle's step keeps
+    /// its resolution however far the slider has travelled. False by default.
+    fn shift_invariant(&self) -> bool {
+        false
+    }
+
     /// The mode's ODE on `piece` as `y' = A y + F w(s)`, where it is linear
     /// (equal to [`HybridModel::rhs`] to rounding); integrators may then
     /// step it by precomputed maps. `None` by default.

@@ -194,6 +194,10 @@ impl HybridModel<2> for Rigid {
         }
     }
 
+    fn shift_invariant(&self) -> bool {
+        self.k1 == 0.0 && self.k3 == 0.0
+    }
+
     fn linear_form(&self, mode: Mode, piece: &Piece) -> Option<LinearForm<2>> {
         Some(linear_form(self, mode, piece))
     }

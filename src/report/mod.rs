@@ -83,7 +83,7 @@ impl Report {
                 index: i as u64,
                 t_start: run.cycle_t[i],
                 x2_start: run.cycle_x2[i],
-                step: run.cycle_x2[i + 1] - run.cycle_x2[i],
+                step: run.cycle_step[i],
             })
             .collect();
         let total_time = run.cycle_t[n] - run.cycle_t[0];
