@@ -183,13 +183,14 @@ impl Piece {
 
     /// Absolute time of local time `s`: `t0 + s`, one rounding, and `t1`
     /// exactly at `s = duration()`, so that a piece's end is its
-    /// breakpoint to the bit.
+    /// breakpoint to the bit (and never past it: the length and `t1 - t0`
+    /// differ by the breakpoints' rounding).
     #[inline]
     pub fn absolute_time(&self, s: f64) -> f64 {
         if s == self.duration() {
             self.t1
         } else {
-            self.t0 + s
+            (self.t0 + s).min(self.t1)
         }
     }
 
@@ -414,6 +415,7 @@ mod tests {
             segment: 0,
             t0: 0.0,
             t1: 1.0,
+            length: 1.0,
             a: 0.0,
             b: 7.0,
             u_end: 7.0,

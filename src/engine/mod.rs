@@ -133,7 +133,8 @@ pub trait Observer {
 /// them absolute.
 pub struct Framed<'a, O> {
     inner: &'a mut O,
-    /// Where the frame's origin is (the engine keeps it compensated).
+    /// Where the frame's origin is: the slider's place at the cycle's
+    /// start where the model is shift invariant, else zero.
     origin: f64,
 }
 
@@ -477,9 +478,9 @@ pub struct Engine<'a, M, S, O, const N: usize> {
     /// [`Engine::cross`]), where the slip ends only once `s v2` is below
     /// minus this bound of that rounding.
     pub(crate) velocity_floor: f64,
-    /// The frame origin of positions, compensated (`hi + lo`): the sum of
-    /// the steps so far where the model is shift invariant, else zero.
-    origin: (f64, f64),
+    /// The slider's `x2` at the cycle's start in the frame of positions
+    /// ([`Engine::reframe`]).
+    frame_start: f64,
 }
 
 /// How a mode is carried across one drive piece, crossings included.
@@ -550,7 +551,7 @@ where
             stable_steps: [None; 3],
             spans: cycle_spans(drive),
             velocity_floor: 0.0,
-            origin: (0.0, 0.0),
+            frame_start: 0.0,
         }
     }
 
@@ -583,26 +584,9 @@ where
         out.map_err(|e| unframed_error(e, origin))
     }
 
-    /// Moves the frame origin by `dx` (TwoSum: the origin is as exact as
-    /// the steps that make it).
-    fn move_origin(&mut self, dx: f64) {
-        let (hi, lo) = self.origin;
-        let sum = hi + dx;
-        let back = sum - hi;
-        let err = (hi - (sum - back)) + (dx - back);
-        self.origin = (sum, lo + err);
-        self.observer.origin = sum + (lo + err);
-    }
-
     /// `x` in absolute positions.
     fn absolute(&self, x: &PhysState) -> PhysState {
-        let (hi, lo) = self.origin;
-        if hi == 0.0 && lo == 0.0 {
-            return *x;
-        }
-        let x1 = hi + (lo + x.x1);
-        let x2 = hi + (lo + x.x2);
-        PhysState { x1, x2, ..*x }
+        unframed(x, self.observer.origin)
     }
 
     /// At a cycle's boundary, from the `x2` of the cycle's start (`last`,
@@ -612,21 +596,44 @@ where
     fn close_cycle(&self, state: &PhysState, last: f64) -> (f64, f64) {
         let x2 = self.absolute(state).x2;
         let step = if self.model.shift_invariant() {
-            state.x2
+            state.x2 - self.frame_start
         } else {
             x2 - last
         };
         (step, x2)
     }
 
-    /// At a cycle's start, for a shift invariant model: the frame moved to
-    /// the slider, `x2 = 0` in it.
+    /// At a cycle's start, for a shift invariant model: the frame's origin
+    /// moved to the slider's absolute place `a` (an f64), the slider left at
+    /// the residual `(origin + x2) - a`, below half an ulp of `a`, so that
+    /// its absolute place reads the same to the bit (a held slider stays
+    /// put) and the origin loses nothing.
     fn reframe(&mut self, state: &mut PhysState) {
-        let dx = state.x2;
-        if self.model.shift_invariant() && dx != 0.0 {
-            self.move_origin(dx);
-            *state = state.shifted(-dx);
+        let x = state.x2;
+        if !self.model.shift_invariant() {
+            return;
         }
+        if x == 0.0 {
+            self.frame_start = 0.0;
+            return;
+        }
+        let origin = self.observer.origin;
+        // TwoSum: the residual is exact.
+        let a = origin + x;
+        let back = a - origin;
+        let residual = (origin - (a - back)) + (x - back);
+        // A tie at a power of two would read a different place: keep the frame.
+        if a + residual != origin + x {
+            self.frame_start = x;
+            return;
+        }
+        *state = PhysState {
+            x1: state.x1 - (x - residual),
+            x2: residual,
+            ..*state
+        };
+        self.observer.origin = a;
+        self.frame_start = residual;
     }
 
     fn run_framed(&mut self) -> Result<RunOutput, SimError> {
