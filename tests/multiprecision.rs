@@ -328,13 +328,13 @@ fn reference_solves_its_own_equations() {
 fn exact_engine_matches_multiprecision() {
     // Measured maxima, relative (in ulps of the f64 value), exact engine:
     //   scenario    event times      t - t_i (*)      steps            positions (**)
-    //   table1      1.2e-15 (6)      9.0e-15 (49)     1.9e-16 (1)      1.3e-16 (1)
-    //   prototype   5.5e-15 (29)     4.5e-14 (241)    1.6e-15 (14)     1.1e-15 (7)
-    //   fast_rc     1.8e-14 (125)    1.9e-14 (144)    3.8e-14 (190)    7.7e-15 (190)
-    //   slow_rc     7.5e-16 (4)      8.8e-15 (57)     9.7e-16 (7)      6.9e-16 (4)
-    // (since a reversal keeps its located state instead of zeroing v2 on
-    // the bracket's far side; the last digits move with the engine's
-    // brackets.)
+    //   table1      1.5e-15 (8)      1.2e-14 (65)     7.7e-17 (0.4)    6.7e-17 (0.5)
+    //   prototype   5.3e-15 (28)     4.2e-14 (225)    1.5e-15 (13)     1.1e-15 (6)
+    //   fast_rc     1.8e-14 (125)    2.5e-14 (192)    3.7e-14 (188)    7.9e-15 (188)
+    //   slow_rc     3.8e-16 (2)      3.8e-15 (25)     4.0e-16 (3)      2.8e-16 (2)
+    // (since events are located in the time within the cycle and steps
+    // measured from the slider's place at the cycle's start; the last
+    // digits move with the engine's brackets.)
     // (*) t - t_i relative to itself, not asserted: t_i's rounding is
     // folded in, and the event bracket is as wide as 4 eps max(t, T).
     // (**) relative to the largest position, ulps of the position itself.
@@ -352,13 +352,14 @@ fn adaptive_engine_matches_multiprecision() {
     // The adaptive engine at its defaults (dopri5, rtol 1e-10): in slip the
     // rigid model integrates momentum, which is polynomial in t here, so
     // the integrator is exact up to rounding; what is left is event location.
-    // Measured: event times 7.5e-14 (613 ulps), steps 1.4e-13 (771 ulps),
-    // positions 2.9e-14 of the largest: within 1e-12 with a margin of 7x,
-    // though not within the exact engine's 1e-13 (the steps).
+    // Measured: event times 1.5e-15 (8 ulps), steps 7.7e-17, positions
+    // 6.7e-17 of the largest (7.5e-14, 1.4e-13 and 2.9e-14 while events
+    // were located to 4 ulp of the absolute time and steps were differences
+    // of absolute positions). Bound 1e-14, six times the worst.
     let s = table1(EngineKind::Adaptive);
     let want = reference(&s);
     let report = stickslip::run(&s).unwrap();
-    compare("table1 adaptive", &report, &want, 1e-12);
+    compare("table1 adaptive", &report, &want, 1e-14);
 }
 
 #[test]
@@ -367,11 +368,15 @@ fn exact_engine_error_after_a_sharp_edge_is_set_by_the_event_width() {
     // tau = 0.9 us (R 5 ohm), T = 20 ms (50 Hz), mu = 0.01: the edge throws
     // the slider to 2.57 m/s, the reversal comes 9 us later while v2 still
     // falls at a2 ~ -128 m/s^2, and the backward slip that follows lasts
-    // 1.2 ms at Fk/M = 0.098 m/s^2. Measured: event times 9.8e-12
-    // relative (54000 ulps), steps 6.1e-13, positions 2.0e-13 of the largest.
+    // 1.2 ms at Fk/M = 0.098 m/s^2. Measured: event times 3.0e-13
+    // relative (1,700 ulps), steps 6.9e-15, positions 4.6e-15 of the largest
+    // (9.8e-12, 6.1e-13 and 2.0e-13 while brackets were 4 ulp of the
+    // absolute time).
     //
     // The closed-form propagation is not the cause (its exp(B h) matches a
-    // 320-bit exponential of the same matrix to the last bit). The event is:
+    // 320-bit exponential of the same matrix to the last bit). The event
+    // was, before a reversal kept its located state and brackets were
+    // taken in the time within the cycle:
     // the engine brackets the reversal to 4 eps max(t, T) = 1.8e-17 s, takes
     // the bracket's far side te, and restarts the new slip from v2 = 0 there
     // (Engine::cross, VelocityZero -> hold), while the true v2(te) is
@@ -380,8 +385,9 @@ fn exact_engine_error_after_a_sharp_edge_is_set_by_the_event_width() {
     // constant) and moves the stick by 1.2e-15 / 0.098 = 1.2e-14 s. The same
     // mechanism gives the sticks' 5..22 bracket widths in the table above,
     // and, since the bracket grows with t, a step error that grows with the
-    // cycle index: Table 1's step is off by 2e-14 at cycle 30, 2.6e-13 at
-    // cycle 300 and 4.0e-13 at cycle 1000.
+    // cycle index (Table 1's step was off by 2.6e-13 at cycle 300), until
+    // brackets became 4 ulp of the time within the cycle
+    // (`long_runs_keep_the_steps_resolution`).
     let mut s = table1(EngineKind::Exact);
     s.piezo.resistance = 5.0;
     s.drive.frequency = 50.0;
@@ -389,5 +395,25 @@ fn exact_engine_error_after_a_sharp_edge_is_set_by_the_event_width() {
     s.friction.mu_kinetic = 0.01;
     let want = reference(&s);
     let report = stickslip::run(&s).unwrap();
-    compare("sharp_edge_long_period", &report, &want, 5e-11);
+    compare("sharp_edge_long_period", &report, &want, 1e-12);
+}
+
+#[test]
+fn long_runs_keep_the_steps_resolution() {
+    // The step of cycle i was the difference of two f64 positions of the
+    // travelled distance, and events were located to 4 ulp of the absolute
+    // time: Table 1's step was off by 2e-14 at cycle 30, 2.6e-13 at cycle
+    // 300 and 4.0e-13 at cycle 1000 (exact engine). With the positions
+    // measured from the slider's place at each cycle's start and events
+    // located in the time within the cycle, 300 cycles are as exact as 3.
+    // Measured over 300 cycles: event times 1.5e-15 relative (8 ulps) on
+    // both engines, steps 7.7e-17 (exact) and 1.9e-16 (adaptive), positions
+    // 2.4e-16 of the largest. Bound 5e-15, three times the worst.
+    for engine in [EngineKind::Exact, EngineKind::Adaptive] {
+        let mut s = table1(engine);
+        s.drive.cycles = 300;
+        let want = reference(&s);
+        let report = stickslip::run(&s).unwrap();
+        compare("table1 300 cycles", &report, &want, 5e-15);
+    }
 }
