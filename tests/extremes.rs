@@ -237,10 +237,13 @@ fn a_peak_search_a_few_ulps_wide_ends() {
     // A slip on a support of 7e41 N/m rings at 3.4e20 rad/s: at t = 6.6e-9 s
     // its steps (3e-21 s) are a few ulps of t, and the search for a guard's
     // peak to a thousandth of one never ended (the soak's one hang). Now
-    // the run ends at once, in the chattering its reversals are.
+    // the run ends at once with a typed error: events are resolved to 4 ulp
+    // of the time within the cycle, so its reversals are followed one by one
+    // (each 1e-20 s apart) until its 20,000 steps are spent; where that
+    // resolution is coarser they read as chattering.
     let s = Scenario::from_json_str(HANG).expect("valid");
     match run_watched(&s, Duration::from_secs(10)) {
-        Outcome::Done(Err(SimError::Zeno { .. })) => {}
+        Outcome::Done(Err(SimError::Zeno { .. } | SimError::TooManySteps { .. })) => {}
         Outcome::Done(other) => panic!("{other:?}"),
         Outcome::Panicked(m) => panic!("panicked: {m}"),
         Outcome::TimedOut => panic!("no answer within 10 s (it hangs)"),

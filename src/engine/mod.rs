@@ -15,19 +15,24 @@ use serde::{Deserialize, Serialize};
 
 use crate::drive::{Drive, Piece};
 use crate::error::SimError;
-use crate::events::{Event, EventKind, Guard, GuardForm, locate};
+use crate::events::{Event, EventKind, EventTime, Guard, GuardForm, locate};
 use crate::friction::StickTest;
 use crate::integrators::{Integrator, Ladder, LinearForm, OdeSystem, StepOutcome, Tolerance};
 use crate::model::{HybridModel, Mode, PhysState};
 
 use dense_guards::DenseGuards;
-pub use observer::{Collect, NoTrajectory, Observer, RunEnd, RunOutput, Tee};
+pub use observer::{Collect, CycleBoundary, NoTrajectory, Observer, RunEnd, RunOutput, Tee};
 use zeno::ZenoGuard;
 
 /// Guard samples per step, besides the step's end. The samples, not the
 /// step size, decide which crossings are seen, so that two crossings
 /// inside one step are found unless they lie within one sample spacing.
 pub const GUARD_SAMPLES_PER_STEP: usize = 4;
+
+/// A slider velocity within this many ulps of the bodies' speeds is zero
+/// to rounding: the mode coordinates carry `v2` as a difference of terms of
+/// that size (the rigid momentum `M v2 - m1 xp'`, the compliant `q + m1 w`).
+const ROUNDING_ULPS: f64 = 64.0;
 
 /// Inside a piece's RC transient (the first `40 tau`), guards move on the
 /// time scale `tau`: steps are at most `2 tau` long and sampled every `tau/4`.
@@ -100,6 +105,114 @@ pub struct Stats {
     pub wall_time_s: f64,
 }
 
+/// The engine's observer: the engine measures positions from a frame
+/// origin that moves with the slider from cycle to cycle, the observer sees
+/// them absolute.
+pub struct Framed<'a, O> {
+    inner: &'a mut O,
+    /// Where the frame's origin is: the slider's place at the cycle's
+    /// start where the model is shift invariant, else zero.
+    origin: f64,
+}
+
+/// `x` in absolute positions, its positions measured from `origin`.
+#[inline]
+fn unframed(x: &PhysState, origin: f64) -> PhysState {
+    if origin == 0.0 { *x } else { x.shifted(origin) }
+}
+
+impl<O: Observer> Observer for Framed<'_, O> {
+    #[inline]
+    fn record(&mut self, t: f64, piece: &Piece, mode: Mode, x: &PhysState) {
+        self.inner.record(t, piece, mode, &unframed(x, self.origin));
+    }
+
+    fn is_recording(&self) -> bool {
+        self.inner.is_recording()
+    }
+
+    fn step(
+        &mut self,
+        piece: &Piece,
+        mode: Mode,
+        t0: f64,
+        t1: f64,
+        dense: &dyn Fn(f64) -> PhysState,
+    ) {
+        let origin = self.origin;
+        self.inner
+            .step(piece, mode, t0, t1, &|t| unframed(&dense(t), origin));
+    }
+
+    // Events and cycle boundaries are handed over in absolute positions.
+    fn event(&mut self, event: &Event) {
+        self.inner.event(event);
+    }
+
+    fn cycle_boundary(&mut self, boundary: &CycleBoundary) {
+        self.inner.cycle_boundary(boundary);
+    }
+}
+
+/// An error's state in absolute positions.
+fn unframed_error(error: SimError, origin: f64) -> SimError {
+    match error {
+        SimError::Zeno {
+            t,
+            count,
+            window,
+            mode,
+            state,
+        } => SimError::Zeno {
+            t,
+            count,
+            window,
+            mode,
+            state: unframed(&state, origin),
+        },
+        SimError::StepSizeUnderflow { t, h, mode, state } => SimError::StepSizeUnderflow {
+            t,
+            h,
+            mode,
+            state: unframed(&state, origin),
+        },
+        SimError::TooManySteps {
+            steps,
+            t,
+            mode,
+            state,
+        } => SimError::TooManySteps {
+            steps,
+            t,
+            mode,
+            state: unframed(&state, origin),
+        },
+        SimError::NonFinite { t, mode, state } => SimError::NonFinite {
+            t,
+            mode,
+            state: unframed(&state, origin),
+        },
+        SimError::Unresolvable {
+            engine,
+            t,
+            mode,
+            scale,
+            step,
+            resolution,
+            state,
+        } => SimError::Unresolvable {
+            engine,
+            t,
+            mode,
+            scale,
+            step,
+            resolution,
+            state: unframed(&state, origin),
+        },
+        other => other,
+    }
+}
+
 /// The ODE of one (mode, piece), as the integrator sees it: in piece-local
 /// time `s = t - piece.t0`.
 ///
@@ -110,7 +223,9 @@ pub struct Stats {
 /// often rejected, steps. On a piece `s` is at most one period, so stage
 /// times are as precise late in a run as early. Absolute times are formed
 /// once, `piece.absolute_time(s)`, only for events, the trajectory and
-/// errors; event tolerances stay 4 ulp of the absolute time.
+/// errors. Event tolerances are 4 ulp of the time within the cycle
+/// ([`Engine::event_tolerance`]), so late events are located as finely as
+/// early ones.
 struct ModeOde<'a, M, const N: usize> {
     model: &'a M,
     mode: Mode,
@@ -272,6 +387,18 @@ impl GoldenSection {
     }
 }
 
+/// Per segment of a period, its start and end within the cycle: cycle 0's
+/// breakpoints, every breakpoint's time in its cycle.
+fn cycle_spans(drive: &Drive) -> Vec<(f64, f64)> {
+    let mut spans = Vec::new();
+    let mut piece = Some(drive.first_piece());
+    while let Some(p) = piece.filter(|p| p.period == 0) {
+        spans.push((p.t0, p.t1));
+        piece = drive.next_piece(&p);
+    }
+    spans
+}
+
 /// Runs the hybrid system over the whole drive, its events and cycles
 /// collected in memory.
 pub fn simulate<M, I, O, const N: usize>(
@@ -317,7 +444,7 @@ pub struct Engine<'a, M, S, O, const N: usize> {
     pub(crate) drive: &'a Drive,
     pub(crate) stepper: &'a mut S,
     pub(crate) config: &'a EngineConfig,
-    pub(crate) observer: &'a mut O,
+    pub(crate) observer: Framed<'a, O>,
     pub(crate) stats: Stats,
     /// Right-hand-side evaluations made only for the observer's dense
     /// output: not the run's work, so not in its `rhs_evaluations`.
@@ -331,6 +458,19 @@ pub struct Engine<'a, M, S, O, const N: usize> {
     /// Per mode, its matrix `A` and the longest step that keeps `A`'s modes
     /// stable ([`stability::stable_step`]): `A` is the same on every piece.
     stable_steps: [Option<(SMatrix<f64, N, N>, f64)>; 3],
+    /// Per segment of a period, where it starts and ends within the cycle
+    /// (cycle 0's breakpoints): a piece's local time `s` is at
+    /// `spans[segment].0 + s` in its cycle, a time that keeps its
+    /// resolution however long the run.
+    spans: Vec<(f64, f64)>,
+    /// Added to the current slip's velocity guard, `s v2`: zero, except
+    /// after a velocity touch within the rounding of `v2` (see
+    /// [`Engine::cross`]), where the slip ends only once `s v2` is below
+    /// minus this bound of that rounding.
+    pub(crate) velocity_floor: f64,
+    /// The slider's `x2` at the cycle's start in the frame of positions
+    /// ([`Engine::reframe`]).
+    frame_start: f64,
 }
 
 /// How a mode is carried across one drive piece, crossings included.
@@ -390,16 +530,103 @@ where
             drive,
             stepper,
             config,
-            observer,
+            observer: Framed {
+                inner: observer,
+                origin: 0.0,
+            },
             stats: Stats::default(),
             observer_evaluations: 0,
             samples: [[(f64::NAN, f64::NAN); 2]; 2],
             sample_margins: [0.0; 2],
             stable_steps: [None; 3],
+            spans: cycle_spans(drive),
+            velocity_floor: 0.0,
+            frame_start: 0.0,
+        }
+    }
+
+    /// Time since the start of `piece`'s cycle at local time `s`: exactly
+    /// the breakpoint at the piece's end, and bit for bit the absolute time
+    /// in cycle 0.
+    #[inline]
+    pub(crate) fn cycle_time(&self, piece: &Piece, s: f64) -> f64 {
+        let (start, end) = self.spans[piece.segment];
+        if s == piece.duration() {
+            end
+        } else {
+            start + s
+        }
+    }
+
+    /// Local time `s` on `piece` as an event time: absolute (for output),
+    /// and cycle with time within it (for comparisons and full resolution).
+    pub(crate) fn time_at(&self, piece: &Piece, s: f64) -> EventTime {
+        EventTime {
+            t: piece.absolute_time(s),
+            cycle: piece.period,
+            t_cycle: self.cycle_time(piece, s),
         }
     }
 
     pub(crate) fn run(mut self) -> Result<RunEnd, SimError> {
+        let out = self.run_framed();
+        let origin = self.observer.origin;
+        out.map_err(|e| unframed_error(e, origin))
+    }
+
+    /// `x` in absolute positions.
+    fn absolute(&self, x: &PhysState) -> PhysState {
+        unframed(x, self.observer.origin)
+    }
+
+    /// At a cycle's boundary, from the `x2` of the cycle's start (`last`,
+    /// absolute): the step of the cycle that ends here (in the frame's
+    /// positions where the model is shift invariant, whose cycle began at
+    /// `x2 = 0`), and `x2` absolute.
+    fn close_cycle(&self, state: &PhysState, last: f64) -> (f64, f64) {
+        let x2 = self.absolute(state).x2;
+        let step = if self.model.shift_invariant() {
+            state.x2 - self.frame_start
+        } else {
+            x2 - last
+        };
+        (step, x2)
+    }
+
+    /// At a cycle's start, for a shift invariant model: the frame's origin
+    /// moved to the slider's absolute place `a` (an f64), the slider left at
+    /// the residual `(origin + x2) - a`, below half an ulp of `a`, so that
+    /// its absolute place reads the same to the bit (a held slider stays
+    /// put) and the origin loses nothing.
+    fn reframe(&mut self, state: &mut PhysState) {
+        let x = state.x2;
+        if !self.model.shift_invariant() {
+            return;
+        }
+        if x == 0.0 {
+            self.frame_start = 0.0;
+            return;
+        }
+        let origin = self.observer.origin;
+        // TwoSum: the residual is exact.
+        let a = origin + x;
+        let back = a - origin;
+        let residual = (origin - (a - back)) + (x - back);
+        // A tie at a power of two would read a different place: keep the frame.
+        if a + residual != origin + x {
+            self.frame_start = x;
+            return;
+        }
+        *state = PhysState {
+            x1: state.x1 - (x - residual),
+            x2: residual,
+            ..*state
+        };
+        self.observer.origin = a;
+        self.frame_start = residual;
+    }
+
+    fn run_framed(&mut self) -> Result<RunEnd, SimError> {
         let started = Instant::now();
         let drive = self.drive;
         let period = drive.period();
@@ -411,12 +638,17 @@ where
         let mut pending_from = None;
         let mut prev = drive.rest_piece();
         let mut piece = drive.first_piece();
+        // The slider's absolute place at the current cycle's start.
+        let mut cycle_x2 = 0.0;
 
         loop {
             let t = piece.t0;
             let run_start = piece.period == 0 && piece.segment == 0;
             if piece.segment == 0 {
-                self.observer.cycle_boundary(t, state.x2);
+                let (step, x2) = self.close_cycle(&state, cycle_x2);
+                self.observer.cycle_boundary(&CycleBoundary { t, x2, step });
+                cycle_x2 = x2;
+                self.reframe(&mut state);
             }
             // The breakpoint: drive jump, then the mode the state implies.
             let before = pending_from.take().unwrap_or(mode);
@@ -429,13 +661,14 @@ where
             } else if mode == Mode::Stick {
                 mode = mode_at_rest(self.model, &piece, 0.0, &state);
             }
-            self.log(&mut zeno, t, before, mode, impulse, &state)?;
+            let at = self.time_at(&piece, 0.0);
+            self.log(&mut zeno, at, before, mode, impulse, &state)?;
             // The previous step's end already shows the state unless it jumped or switched.
             if run_start || impulse || mode != before {
                 self.observer.record(t, &piece, mode, &state);
             }
 
-            let end = S::integrate_piece(&mut self, &piece, mode, state, &mut zeno)?;
+            let end = S::integrate_piece(self, &piece, mode, state, &mut zeno)?;
             mode = end.mode;
             state = end.state;
             pending_from = end.pending_from;
@@ -450,15 +683,19 @@ where
         }
         let t_end = piece.t1;
         if let Some(before) = pending_from {
-            self.log(&mut zeno, t_end, before, mode, false, &state)?;
+            let at = self.time_at(&piece, piece.duration());
+            self.log(&mut zeno, at, before, mode, false, &state)?;
         }
-        self.observer.cycle_boundary(t_end, state.x2);
+        let final_state = self.absolute(&state);
+        let (step, x2) = self.close_cycle(&state, cycle_x2);
+        self.observer
+            .cycle_boundary(&CycleBoundary { t: t_end, x2, step });
 
         self.stats.rhs_evaluations = self.stepper.evaluations() - self.observer_evaluations;
         self.stats.wall_time_s = started.elapsed().as_secs_f64();
         Ok(RunEnd {
             final_mode: mode,
-            final_state: state,
+            final_state,
             stats: self.stats,
         })
     }
@@ -467,44 +704,53 @@ where
     pub(crate) fn log(
         &mut self,
         zeno: &mut ZenoGuard,
-        t: f64,
+        at: EventTime,
         before: Mode,
         after: Mode,
         impulse: bool,
         state: &PhysState,
     ) -> Result<(), SimError> {
+        if before != after {
+            self.velocity_floor = 0.0;
+        }
         if before != after || impulse {
-            zeno.switch(t, after, state)?;
+            zeno.switch(at, after, state)?;
         }
         if let Some(kind) = EventKind::of_transition(before, after, impulse) {
             self.stats.events += 1;
-            self.observer.event(&Event::new(t, kind, after, state));
+            let state = self.absolute(state);
+            self.observer.event(&Event::new(at, kind, after, &state));
         }
         Ok(())
     }
 
-    /// Width to which crossings are located: 4 ulp of `t` (of `1e-6 T` near
-    /// `t = 0`), so that early events are as precise, relatively, as late ones.
-    pub(crate) fn event_tolerance(&self, t: f64) -> f64 {
-        4.0 * f64::EPSILON * t.abs().max(1e-6 * self.drive.period())
+    /// Width to which a crossing at local time `s` on `piece` is located:
+    /// 4 ulp of the time within the cycle (of `1e-6 T` near the cycle's
+    /// start), so that events are as precise in cycle 10^4 as in cycle 0,
+    /// where this is 4 ulp of the absolute time.
+    pub(crate) fn event_tolerance(&self, piece: &Piece, s: f64) -> f64 {
+        4.0 * f64::EPSILON
+            * self
+                .cycle_time(piece, s)
+                .abs()
+                .max(1e-6 * self.drive.period())
     }
 
-    /// Switches modes at a located crossing of `guard` at absolute time
-    /// `te` (the far side of its bracket), local time `se` on `piece` (the
-    /// engine's own, so that the models see the time it integrated to),
-    /// with `state` the old mode's state there.
-    #[allow(clippy::too_many_arguments)]
+    /// Switches modes at a located crossing of `guard` at local time `se`
+    /// on `piece` (the far side of its bracket), with `state` the old
+    /// mode's state there.
     pub(crate) fn cross(
         &mut self,
         zeno: &mut ZenoGuard,
         piece: &Piece,
         mode: Mode,
         guard: Guard,
-        te: f64,
         se: f64,
         mut state: PhysState,
     ) -> Result<Crossed, SimError> {
         let model = self.model;
+        let at = self.time_at(piece, se);
+        let (at_v1, at_v2) = (state.v1, state.v2);
         let before = mode;
         let mode = match guard {
             Guard::StaticLimit(dir) => Mode::slip(dir),
@@ -522,12 +768,27 @@ where
                 after
             }
         };
-        if !state.is_finite() {
-            return Err(SimError::NonFinite { t: te, mode, state });
+        // A velocity touch with the force still pushing on (beyond the
+        // static limit, so the slider cannot be decelerating) within the
+        // rounding of `v2`: a slip from rest too slow to resolve (near the
+        // stick threshold, with `mu_static = mu_kinetic`, 1e-23 m/s against
+        // the momentum coordinate's 1e-21 rounding). It goes on from rest,
+        // and ends only where `v2` is resolvably past zero; not chattering.
+        let floor = ROUNDING_ULPS * f64::EPSILON * (at_v1.abs() + at_v2.abs());
+        let touch = before == mode && self.velocity_floor == 0.0 && at_v2.abs() <= floor;
+        if touch {
+            self.velocity_floor = floor;
         }
-        if te == piece.t1 {
+        if !state.is_finite() {
+            return Err(SimError::NonFinite {
+                t: at.t,
+                mode,
+                state,
+            });
+        }
+        if se == piece.duration() {
             if before != mode {
-                zeno.switch(te, mode, &state)?;
+                zeno.switch(at, mode, &state)?;
             }
             return Ok(Crossed::AtPieceEnd(PieceEnd {
                 mode,
@@ -535,13 +796,14 @@ where
                 pending_from: Some(before),
             }));
         }
-        self.log(zeno, te, before, mode, false, &state)?;
+        self.log(zeno, at, before, mode, false, &state)?;
         // A transition that changes nothing (a velocity touch with the
-        // force still pushing the same way) still counts for chattering.
-        if before == mode {
-            zeno.switch(te, mode, &state)?;
+        // force still pushing the same way) still counts for chattering,
+        // unless it was one within rounding.
+        if before == mode && !touch {
+            zeno.switch(at, mode, &state)?;
         }
-        self.observer.record(te, piece, mode, &state);
+        self.observer.record(at.t, piece, mode, &state);
         Ok(Crossed::Continue { mode, state })
     }
 
@@ -609,6 +871,16 @@ where
                 h
             }
         }
+    }
+
+    /// [`guard_values`], a slip's with the velocity floor.
+    #[inline]
+    fn guard_values(&self, mode: Mode, piece: &Piece, s: f64, y: &SVector<f64, N>) -> [f64; 2] {
+        let mut values = guard_values(self.model, mode, piece, s, y);
+        if mode != Mode::Stick {
+            values[0] += self.velocity_floor;
+        }
+        values
     }
 
     fn tolerance(&self, mode: Mode) -> Tolerance<N> {
@@ -688,11 +960,15 @@ where
             h = h.min(h_max);
             // Land on the stop exactly rather than leave a sliver behind it.
             let s1 = if s + 1.01 * h >= stop { stop } else { s + h };
-            // Steps too short for the absolute time to tell their ends apart
-            // are still an underflow: events and the trajectory are reported
-            // in absolute time.
+            // Steps too short for the time within the cycle to tell their
+            // ends apart are an underflow.
             let t = piece.absolute_time(s);
-            let min_step = 16.0 * f64::EPSILON * t.abs().max(self.drive.period() * 1e-6);
+            let min_step = 16.0
+                * f64::EPSILON
+                * self
+                    .cycle_time(piece, s)
+                    .abs()
+                    .max(self.drive.period() * 1e-6);
             if s1 - s < min_step && s1 < stop {
                 let state = model.physical(mode, piece, s, &y);
                 let radius = self.stepper.trusted_radius();
@@ -751,7 +1027,14 @@ where
             let crossing = if clear {
                 None
             } else {
-                let along = DenseGuards::new(model, mode, piece, &guards, &*self.stepper);
+                let along = DenseGuards::new(
+                    model,
+                    mode,
+                    piece,
+                    &guards,
+                    &*self.stepper,
+                    self.velocity_floor,
+                );
                 self.scan(piece, &along, mode_start, s, s1, &y1, samples)
                     .map(|crossing| (crossing, along))
             };
@@ -771,11 +1054,9 @@ where
                 lo = self.guard_peak(&along, guard, lo, hi);
             }
             // A crossing: locate it, switch at the far side of its bracket.
-            // The bracket is as wide as before the switch to local time:
-            // 4 ulp of the absolute time.
             let bracket = {
                 let g = |s: f64| along.value(guard, s);
-                let width = self.event_tolerance(piece.absolute_time(hi));
+                let width = self.event_tolerance(piece, hi);
                 locate(lo, hi, width, g, |s, v| {
                     guard.is_triggered(v, s == mode_start)
                 })
@@ -783,13 +1064,12 @@ where
             self.stats.guard_evaluations += bracket.evaluations;
             // Within the event tolerance of the piece's end, the crossing and
             // the breakpoint are one instant.
-            let at_end = s_end - bracket.hi <= self.event_tolerance(piece.t1);
+            let at_end = s_end - bracket.hi <= self.event_tolerance(piece, s_end);
             let se = if at_end { s_end } else { bracket.hi };
-            let te = piece.absolute_time(se);
             let ye = if se == s1 { y1 } else { self.stepper.dense(se) };
             self.record_step(piece, mode, s, se, &ye);
             let at_te = model.physical(mode, piece, se, &ye);
-            (mode, state) = match self.cross(zeno, piece, mode, guard, te, se, at_te)? {
+            (mode, state) = match self.cross(zeno, piece, mode, guard, se, at_te)? {
                 Crossed::AtPieceEnd(end) => return Ok(end),
                 Crossed::Continue { mode, state } => (mode, state),
             };
@@ -847,7 +1127,7 @@ where
         for i in 1..=samples {
             // The step's end from its solution, as the next step starts.
             let (t, values) = if i == samples {
-                (t1, guard_values(self.model, mode, piece, t1, y1))
+                (t1, self.guard_values(mode, piece, t1, y1))
             } else {
                 let t = t0 + (t1 - t0) * (i as f64 / samples as f64);
                 (t, along.values(t))
@@ -935,7 +1215,6 @@ where
         {
             return false;
         }
-        let model = self.model;
         let guards = Guard::of_mode(mode);
         // Per guard: the history's two samples, then this step's; (value, bound).
         let mut seq = [[(0.0, 0.0); SCREEN_MAX_SAMPLES + 2]; 2];
@@ -958,10 +1237,10 @@ where
                 }
             };
             let values = match cheap {
-                None => [guard_values(model, mode, piece, t, y1), [f64::NAN; 2]],
+                None => [self.guard_values(mode, piece, t, y1), [f64::NAN; 2]],
                 Some((y, e)) => [
-                    guard_values(model, mode, piece, t, &y),
-                    guard_values(model, mode, piece, t, &(y + e)),
+                    self.guard_values(mode, piece, t, &y),
+                    self.guard_values(mode, piece, t, &(y + e)),
                 ],
             };
             for k in 0..guards.len() {
@@ -1015,8 +1294,8 @@ where
 
     /// Golden-section search for the lowest value of `guard` on `[a, b]`
     /// (local times on the dense output of the last step); the time there
-    /// if it is triggered. The search stops at 4 ulp of the absolute time,
-    /// as fine as an event is located.
+    /// if it is triggered. The search stops at 4 ulp of the time within the
+    /// cycle, as fine as an event is located.
     fn dip_bottom(
         &mut self,
         piece: &Piece,
@@ -1038,7 +1317,8 @@ where
             }
             search.narrow(g);
             evaluations += 1;
-            if search.hi - search.lo <= 4.0 * f64::EPSILON * piece.absolute_time(search.hi).abs() {
+            if search.hi - search.lo <= 4.0 * f64::EPSILON * self.cycle_time(piece, search.hi).abs()
+            {
                 break;
             }
         }

@@ -40,12 +40,25 @@ pub trait Observer {
         let _ = event;
     }
 
-    /// A cycle boundary `t_i = i*T` with `x2` just before it, for `i =
-    /// 0..=cycles` (the last one is the run's end), before anything
-    /// recorded at `t_i`'s breakpoint.
-    fn cycle_boundary(&mut self, t: f64, x2: f64) {
-        let _ = (t, x2);
+    /// A cycle boundary `t_i = i*T`, for `i = 0..=cycles` (the last one
+    /// is the run's end), before anything recorded at `t_i`'s breakpoint.
+    fn cycle_boundary(&mut self, boundary: &CycleBoundary) {
+        let _ = boundary;
     }
+}
+
+/// A cycle boundary `t_i = i*T` as the engine reports it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CycleBoundary {
+    /// `t_i`, s.
+    pub t: f64,
+    /// `x2` just before `t_i`, m.
+    pub x2: f64,
+    /// The step of the cycle that ends at `t_i` (meaningless at `i = 0`),
+    /// m: measured from the slider's place at the cycle's start where the
+    /// model is shift invariant, so it keeps its resolution however far the
+    /// slider has gone; otherwise the difference of the two `x2`.
+    pub step: f64,
 }
 
 impl<O: Observer + ?Sized> Observer for &mut O {
@@ -72,8 +85,8 @@ impl<O: Observer + ?Sized> Observer for &mut O {
         (**self).event(event);
     }
 
-    fn cycle_boundary(&mut self, t: f64, x2: f64) {
-        (**self).cycle_boundary(t, x2);
+    fn cycle_boundary(&mut self, boundary: &CycleBoundary) {
+        (**self).cycle_boundary(boundary);
     }
 }
 
@@ -126,9 +139,9 @@ impl<A: Observer, B: Observer> Observer for Tee<A, B> {
         self.1.event(event);
     }
 
-    fn cycle_boundary(&mut self, t: f64, x2: f64) {
-        self.0.cycle_boundary(t, x2);
-        self.1.cycle_boundary(t, x2);
+    fn cycle_boundary(&mut self, boundary: &CycleBoundary) {
+        self.0.cycle_boundary(boundary);
+        self.1.cycle_boundary(boundary);
     }
 }
 
@@ -151,6 +164,8 @@ pub struct RunOutput {
     pub events: Vec<Event>,
     /// `x2` just before each `t_i = i*T`, for `i = 0..=cycles`.
     pub cycle_x2: Vec<f64>,
+    /// Each cycle's step, for `i = 0..cycles` ([`CycleBoundary::step`]).
+    pub cycle_step: Vec<f64>,
     /// Cycle start times `t_i`, for `i = 0..=cycles`.
     pub cycle_t: Vec<f64>,
     /// Mode at the end.
@@ -169,6 +184,7 @@ pub struct Collect<O> {
     pub inner: O,
     events: Vec<Event>,
     cycle_x2: Vec<f64>,
+    cycle_step: Vec<f64>,
     cycle_t: Vec<f64>,
 }
 
@@ -179,6 +195,7 @@ impl<O> Collect<O> {
             inner,
             events: Vec::new(),
             cycle_x2: Vec::new(),
+            cycle_step: Vec::new(),
             cycle_t: Vec::new(),
         }
     }
@@ -188,6 +205,7 @@ impl<O> Collect<O> {
         RunOutput {
             events: self.events,
             cycle_x2: self.cycle_x2,
+            cycle_step: self.cycle_step,
             cycle_t: self.cycle_t,
             final_mode: end.final_mode,
             final_state: end.final_state,
@@ -221,9 +239,12 @@ impl<O: Observer> Observer for Collect<O> {
         self.inner.event(event);
     }
 
-    fn cycle_boundary(&mut self, t: f64, x2: f64) {
-        self.cycle_x2.push(x2);
-        self.cycle_t.push(t);
-        self.inner.cycle_boundary(t, x2);
+    fn cycle_boundary(&mut self, boundary: &CycleBoundary) {
+        if !self.cycle_t.is_empty() {
+            self.cycle_step.push(boundary.step);
+        }
+        self.cycle_x2.push(boundary.x2);
+        self.cycle_t.push(boundary.t);
+        self.inner.cycle_boundary(boundary);
     }
 }

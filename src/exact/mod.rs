@@ -64,17 +64,12 @@ where
         a: m.fixed_view::<N, N>(0, 0).into_owned(),
         f: m.fixed_view::<N, 3>(0, N).into_owned(),
         inv_tau: piece.inv_tau,
-        gamma: drive_terms(piece, piece.t0)[2],
+        gamma: drive_terms(piece, 0.0)[2],
     }
 }
 
-/// The drive terms `w` at `t` on `piece`.
-pub fn drive_terms(piece: &Piece, t: f64) -> [f64; 3] {
-    drive_terms_local(piece, t - piece.t0)
-}
-
 /// The drive terms `w` at local time `s` on `piece`.
-pub fn drive_terms_local(piece: &Piece, s: f64) -> [f64; 3] {
+pub fn drive_terms(piece: &Piece, s: f64) -> [f64; 3] {
     if piece.tau == 0.0 {
         return [1.0, s, 0.0];
     }
@@ -314,7 +309,7 @@ impl<const K: usize> ModePiece<K> {
         M: LinearModel<N, K>,
     {
         let y = model.coords(mode, piece, s, state);
-        let w = drive_terms_local(piece, s);
+        let w = drive_terms(piece, s);
         let mut z = SVector::<f64, K>::from_fn(|i, _| if i < N { y[i] } else { w[i - N] });
         if let Some(pulse) = &self.pulse {
             z -= pulse.v * w[2];
@@ -340,7 +335,7 @@ impl<const K: usize> ModePiece<K> {
     {
         let mut z = self.aug.unbalance(zt);
         if let Some(pulse) = &self.pulse {
-            z += pulse.v * drive_terms_local(piece, s)[2];
+            z += pulse.v * drive_terms(piece, s)[2];
         }
         let y = SVector::<f64, N>::from_fn(|i, _| z[i]);
         model.physical(mode, piece, s, &y).shifted(origin)
@@ -349,7 +344,7 @@ impl<const K: usize> ModePiece<K> {
     /// Guard `i`'s transient term `kappa w3` at local time `s` (0 unsplit).
     fn pulse_term(&self, i: usize, piece: &Piece, s: f64) -> f64 {
         match &self.pulse {
-            Some(pulse) if pulse.kappa[i] != 0.0 => pulse.kappa[i] * drive_terms_local(piece, s)[2],
+            Some(pulse) if pulse.kappa[i] != 0.0 => pulse.kappa[i] * drive_terms(piece, s)[2],
             _ => 0.0,
         }
     }
@@ -538,7 +533,7 @@ where
 {
     match cached.pulse {
         Some(_) => 4.0 * f64::EPSILON * s.abs().max(piece.tau),
-        None => engine.event_tolerance(piece.absolute_time(s)),
+        None => engine.event_tolerance(piece, s),
     }
 }
 
@@ -578,8 +573,14 @@ where
             let cached = engine.stepper.mode_piece(model, mode, piece)?;
             let (aug, lines) = (&cached.aug, &cached.lines);
             let t = piece.absolute_time(s);
-            let resolution = engine.event_tolerance(t);
+            let resolution = engine.event_tolerance(piece, s);
             crate::engine::budget::exact_resolvable(&aug.b, N, t, resolution, mode, || state)?;
+            // A slip's velocity guard is raised by the engine's floor.
+            let velocity_floor = engine.velocity_floor;
+            let floor = |line: &GuardLine<K>| match line.guard {
+                Guard::VelocityZero(_) => velocity_floor,
+                Guard::StaticLimit(_) => 0.0,
+            };
             // Positions from the slider's place at the mode start where the
             // forces allow: a long run's x2 (mm) would otherwise be rounded
             // at its own ulp on every sub-step, and a cycle's step, a
@@ -602,7 +603,10 @@ where
                     let tol = tolerance(engine, &cached, piece, dur);
                     let mut found: Option<(Guard, Bracket, f64, SVector<f64, K>)> = None;
                     for (i, line) in lines.iter().enumerate() {
-                        let Some(form) = cached.exp_linear(i, &zt, piece, s) else {
+                        let Some(form) = cached
+                            .exp_linear(i, &zt, piece, s)
+                            .map(|f| f.raised(floor(line)))
+                        else {
                             continue;
                         };
                         let mut evals = 0;
@@ -610,7 +614,10 @@ where
                         if let Some(segment) = hit {
                             let near = form.estimate(s, segment, tol, &mut evals);
                             let zn = aug.advance_far(&zt, near - s);
-                            if let Some(local) = cached.exp_linear(i, &zn, piece, near) {
+                            if let Some(local) = cached
+                                .exp_linear(i, &zn, piece, near)
+                                .map(|f| f.raised(floor(line)))
+                            {
                                 let b = local.locate(
                                     line.guard,
                                     near,
@@ -632,7 +639,9 @@ where
                         .check_budget(piece.absolute_time(s), mode, || state)
                         .map_err(|e| cached.over_budget(e, mode, piece))?;
                     let se = match found {
-                        Some((_, b, _, _)) if dur - b.hi > engine.event_tolerance(piece.t1) => b.hi,
+                        Some((_, b, _, _)) if dur - b.hi > engine.event_tolerance(piece, dur) => {
+                            b.hi
+                        }
                         _ => dur,
                     };
                     if engine.observer.is_recording() {
@@ -738,6 +747,7 @@ where
                         let mut found: Option<(Guard, Bracket)> = None;
                         for (line, p) in lines.iter().zip(polys.iter_mut()) {
                             let mut evals = 0;
+                            p[0] += floor(line);
                             let a = End { t: s, z: &zt };
                             let exempt = s == mode_start;
                             let hit = first_crossing(line, p, a, s1, len, exempt, tol, &mut evals);
@@ -750,7 +760,7 @@ where
                             }
                         }
                         if let Some((guard, bracket)) = found {
-                            let at_end = dur - bracket.hi <= engine.event_tolerance(piece.t1);
+                            let at_end = dur - bracket.hi <= engine.event_tolerance(piece, dur);
                             let se = if at_end { dur } else { bracket.hi };
                             record(engine, &cached, mode, piece, origin, s, &zt, se);
                             let ze = aug.advance(&zt, se - s);
@@ -784,8 +794,7 @@ where
                     pending_from: None,
                 });
             };
-            let te = piece.absolute_time(se);
-            match engine.cross(zeno, piece, mode, guard, te, se, at_se)? {
+            match engine.cross(zeno, piece, mode, guard, se, at_se)? {
                 Crossed::AtPieceEnd(end) => return Ok(end),
                 Crossed::Continue { mode: m, state: st } => {
                     mode = m;
@@ -813,7 +822,7 @@ where
     M: LinearModel<N, K>,
 {
     let c = guard_functional(model, guard, mode, piece);
-    let gamma = drive_terms(piece, piece.t0)[2];
+    let gamma = drive_terms(piece, 0.0)[2];
     GuardForm {
         state: c.fixed_rows::<N>(0).into_owned(),
         drive: Some(DriveTerms {
@@ -840,18 +849,17 @@ fn guard_functional<M: LinearModel<N, K>, const N: usize, const K: usize>(
     }
 }
 
-/// The augmented state (unbalanced) at absolute time `t`, coupled form.
+/// The augmented state (unbalanced) at local time `s`, coupled form.
 #[cfg(test)]
 fn augment<M: LinearModel<N, K>, const N: usize, const K: usize>(
     model: &M,
     mode: Mode,
     piece: &Piece,
-    t: f64,
+    s: f64,
     state: &PhysState,
 ) -> SVector<f64, K> {
-    // The models take piece-local time.
-    let y = model.coords(mode, piece, t - piece.t0, state);
-    let w = drive_terms(piece, t);
+    let y = model.coords(mode, piece, s, state);
+    let w = drive_terms(piece, s);
     SVector::<f64, K>::from_fn(|i, _| if i < N { y[i] } else { w[i - N] })
 }
 
@@ -913,7 +921,7 @@ mod tests {
     fn stick_lines_on(model: &Compliant, piece: &Piece) -> ([GuardLine<7>; 2], Augmented<7>) {
         let aug = Augmented::new(
             model.augmented_matrix(Mode::Stick, piece),
-            piece.t1 - piece.t0,
+            piece.duration(),
             piece.tau,
         );
         let line = |g: Guard| {
@@ -960,7 +968,13 @@ mod tests {
         let (mut tried, mut cleared) = (0, 0);
         for (t, piece, x) in sticks.0.iter().step_by(3) {
             let (lines, aug) = stick_lines_on(&model, piece);
-            let z = aug.balance(&augment::<_, 4, 7>(&model, Mode::Stick, piece, *t, x));
+            let z = aug.balance(&augment::<_, 4, 7>(
+                &model,
+                Mode::Stick,
+                piece,
+                *t - piece.t0,
+                x,
+            ));
             let mut evaluations = 0;
             tried += 1;
             let mut polys = [[0.0; TAYLOR_TERMS]; MAX_GUARDS];

@@ -11,7 +11,7 @@ use crate::events::Event;
 /// The format of an events file.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum EventFormat {
-    /// `t,kind,mode,x1,v1,x2,v2` with a header; numbers in Rust's shortest
+    /// `t,cycle,t_cycle,kind,mode,x1,v1,x2,v2` with a header; numbers in Rust's shortest
     /// round-trip form, as the trajectory.
     Csv,
     /// One JSON object a line, with the fields of the report's events.
@@ -42,7 +42,7 @@ impl EventFile {
     pub fn create(path: &Path, format: EventFormat) -> io::Result<Self> {
         let mut out = BufWriter::with_capacity(1 << 16, AtomicFile::create(path)?);
         if format == EventFormat::Csv {
-            out.write_all(b"t,kind,mode,x1,v1,x2,v2\n")?;
+            out.write_all(b"t,cycle,t_cycle,kind,mode,x1,v1,x2,v2\n")?;
         }
         Ok(Self {
             out,
@@ -61,8 +61,10 @@ impl EventFile {
         match self.format {
             EventFormat::Csv => writeln!(
                 self.out,
-                "{:e},{},{},{:e},{:e},{:e},{:e}",
+                "{:e},{},{:e},{},{},{:e},{:e},{:e},{:e}",
                 e.t,
+                e.cycle,
+                e.t_cycle,
                 kind_name(e.kind),
                 e.mode,
                 e.x1,

@@ -197,6 +197,8 @@ impl Element for crate::events::Event {
     fn write_element<W: Write>(&self, w: &mut W) -> io::Result<()> {
         let mut f = Fields::open(w)?;
         f.f64("t", self.t)?;
+        f.u64("cycle", self.cycle)?;
+        f.f64("t_cycle", self.t_cycle)?;
         f.name("kind", kind_name(self.kind))?;
         f.name("mode", self.mode.as_str())?;
         f.f64("x1", self.x1)?;
@@ -305,7 +307,12 @@ mod tests {
                         x2: -w,
                         v2: v * 3.0,
                     };
-                    let e = Event::new(w, kind, mode, &state);
+                    let at = crate::events::EventTime {
+                        t: w,
+                        cycle: i as u64 * 1_000_003,
+                        t_cycle: v,
+                    };
+                    let e = Event::new(at, kind, mode, &state);
                     assert_eq!(by_hand(&e), by_serde(&e));
                 }
             }

@@ -9,6 +9,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use super::{Cycle, steps_agree};
+use crate::engine::CycleBoundary;
 use crate::events::{Event, EventKind};
 use crate::scenario::{EngineKind, ModelKind};
 
@@ -114,8 +115,9 @@ pub struct Summary {
 }
 
 impl Observables {
-    /// A cycle boundary (`x2` just before `t_i`); the cycle it ends, if any.
-    pub fn boundary(&mut self, t: f64, x2: f64) -> Option<Cycle> {
+    /// A cycle boundary; the cycle it ends, if any.
+    pub fn boundary(&mut self, boundary: &CycleBoundary) -> Option<Cycle> {
+        let CycleBoundary { t, x2, step } = *boundary;
         let Some(_) = self.first else {
             self.first = Some((t, x2));
             self.last = (t, x2);
@@ -126,7 +128,7 @@ impl Observables {
             index: self.cycles,
             t_start,
             x2_start,
-            step: x2 - x2_start,
+            step,
         };
         self.cycles += 1;
         self.steps = [self.steps[1], cycle.step];

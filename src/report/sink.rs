@@ -14,7 +14,7 @@ use super::observables::{
 };
 use super::{Cycle, Report};
 use crate::drive::Piece;
-use crate::engine::{Observer, RunEnd, Stats};
+use crate::engine::{CycleBoundary, Observer, RunEnd, Stats};
 use crate::events::Event;
 use crate::model::{Mode, PhysState};
 
@@ -91,8 +91,8 @@ impl<S: Store> Observer for Sink<S> {
         }
     }
 
-    fn cycle_boundary(&mut self, t: f64, x2: f64) {
-        let Some(cycle) = self.observables.boundary(t, x2) else {
+    fn cycle_boundary(&mut self, boundary: &CycleBoundary) {
+        let Some(cycle) = self.observables.boundary(boundary) else {
             return;
         };
         self.attempt(|s| s.step(cycle.step));

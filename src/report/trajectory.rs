@@ -4,7 +4,7 @@
 use std::io::{self, Write};
 
 use crate::drive::Piece;
-use crate::engine::Observer;
+use crate::engine::{CycleBoundary, Observer};
 use crate::model::{Mode, PhysState};
 
 /// Dense-output points recorded inside each integrator step. Inside the RC
@@ -193,7 +193,7 @@ impl<W: Write> Observer for TrajectoryWriter<W> {
         }
     }
 
-    fn cycle_boundary(&mut self, _: f64, _: f64) {
+    fn cycle_boundary(&mut self, _: &CycleBoundary) {
         let i = self.cycle.map_or(0, |c| c + 1);
         self.cycle = Some(i);
         self.keeping = self.window.keeps(i);
