@@ -499,3 +499,22 @@ fn peak_memory_does_not_grow_with_the_run() {
         "trajectory: {short} B at 300 cycles, {long} B at 3000"
     );
 }
+
+// `--out /dev/stdout` with stdout a pipe (as in `stickslip run --out
+// /dev/stdout | gzip`): the link leads to `pipe:[N]`, which only the kernel
+// resolves; it was refused as "cannot write there". The report written in
+// place must be the one stdout gets without --out.
+#[cfg(target_os = "linux")]
+#[test]
+fn out_to_dev_stdout_on_a_pipe_writes_the_report_there() {
+    let dir = tempfile::tempdir().unwrap();
+    let piped = stickslip(&["run", "--quiet", "--out", "/dev/stdout"], dir.path());
+    assert_eq!(piped.code, Some(0), "{}", piped.stderr);
+    let plain = stickslip(&["run", "--quiet"], dir.path());
+    assert_eq!(
+        without_wall_time(&piped.stdout),
+        without_wall_time(&plain.stdout)
+    );
+    let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
+    assert!(names.is_empty(), "left behind: {names:?}");
+}

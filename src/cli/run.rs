@@ -333,9 +333,12 @@ const BUFFER: usize = 1 << 16;
 impl Opened {
     fn open(args: &RunArgs<'_>, window: Window) -> anyhow::Result<Self> {
         let fail = |opt: &str, p: &Path| format!("{opt} {}: cannot write there", p.display());
-        let spill_dir = args
-            .out
-            .map_or_else(std::env::temp_dir, |p| parent(p).to_path_buf());
+        // Beside a report file; a device or pipe (`/dev/stdout`) has no
+        // directory of its own to spill into.
+        let spill_dir = match args.out {
+            Some(p) if !std::fs::metadata(p).is_ok_and(|m| !m.is_file()) => parent(p).to_path_buf(),
+            _ => std::env::temp_dir(),
+        };
         let report = match args.out {
             Some(p) => ReportOut::File(BufWriter::with_capacity(
                 BUFFER,

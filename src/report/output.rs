@@ -35,13 +35,16 @@ const MAX_LINKS: usize = 40;
 impl AtomicFile {
     /// Opens the temporary file beside `path`'s target (or the target itself, in place).
     pub fn create(path: &Path) -> std::io::Result<Self> {
+        // Asked of the kernel first: `/dev/stdout` on a pipe links to
+        // `pipe:[N]`, which exists only as what the kernel resolves, not as
+        // a path that following the links by hand would find.
+        if std::fs::metadata(path).is_ok_and(|m| !m.is_file()) {
+            return Self::in_place(path);
+        }
         let target = follow_links(path)?;
         let existing = std::fs::metadata(&target).ok();
         if existing.as_ref().is_some_and(|m| !m.is_file()) {
-            let file = std::fs::OpenOptions::new().write(true).open(&target)?;
-            return Ok(Self {
-                sink: Sink::InPlace(file),
-            });
+            return Self::in_place(&target);
         }
         let dir = match target.parent() {
             Some(d) if !d.as_os_str().is_empty() => d,
@@ -69,6 +72,13 @@ impl AtomicFile {
                 target,
                 _live: live,
             },
+        })
+    }
+
+    fn in_place(path: &Path) -> std::io::Result<Self> {
+        let file = std::fs::OpenOptions::new().write(true).open(path)?;
+        Ok(Self {
+            sink: Sink::InPlace(file),
         })
     }
 
