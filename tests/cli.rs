@@ -1106,24 +1106,48 @@ fn signals_remove_the_temporary_files() {
     }
 }
 
-// Issue 11 item 16: the summary prints finite values as finite numbers. A
-// slider launched at 1e308 m/s steps about 1e305 m in a 1 ms cycle, which is
-// 1e311 um: past f64 once scaled, so the summary says it in metres.
+// Issue 11 item 16: a slider launched at 1e308 m/s ran, and the summary
+// printed `inf` for its finite step (1e305 m is 1e311 um, past f64 once
+// scaled; `report::tests` pins the scaling). Such a start is now refused:
+// positions resolve a nanometre step only within about a kilometre of the
+// origin (ulp(1e3) = 1.1e-13 m), and 1e4 m/s is beyond any stage.
 #[test]
-fn the_summary_never_prints_inf_for_a_finite_value() {
-    let out = stickslip(
-        &[
-            "run",
-            "--set",
-            "initial={\"x2\":1e308,\"v2\":1e308}",
-            "--set",
-            "drive.cycles=2",
-        ],
+fn an_initial_state_beyond_the_resolved_range_is_refused() {
+    assert_bad_input(
         None,
+        &["--set", "initial={\"x2\":1e308,\"v2\":1e308}"],
+        &["initial.x2", "within [-1000, 1000]", "1e308"],
     );
-    assert_eq!(out.code, Some(0), "{}", out.stderr);
-    let r: Value = serde_json::from_str(&out.stdout).unwrap();
-    assert!(f(&r["steady_step"]).is_finite());
-    assert!(!out.stderr.contains("inf"), "{}", out.stderr);
-    assert!(out.stderr.contains("e30"), "{}", out.stderr);
+    assert_bad_input(
+        None,
+        &[
+            "--set",
+            "model=compliant",
+            "--set",
+            "initial={\"x1\":1e12,\"x2\":1e12}",
+        ],
+        &["initial.x1", "within [-1000, 1000]"],
+    );
+    assert_bad_input(
+        None,
+        &["--set", "initial={\"v2\":-1e308}"],
+        &["initial.v2", "within [-10000, 10000]"],
+    );
+}
+
+// The soak found 1e5 pwl points taking 3 GB on the exact engine (each point
+// is a drive piece whose closed forms it keeps, some 30 kB): the count is
+// bounded, and the bound named.
+#[test]
+fn too_many_pwl_points_are_refused_with_the_bound() {
+    let n = 10_001;
+    let points: Vec<String> = (0..n)
+        .map(|i| format!("[{},{}]", i as f64 / (n - 1) as f64, (i % 2) as f64))
+        .collect();
+    let set = format!("drive.points=[{}]", points.join(","));
+    assert_bad_input(
+        None,
+        &["--set", "drive.shape=pwl", "--set", &set],
+        &["drive.points", "at most 10000 points", "10001"],
+    );
 }

@@ -21,6 +21,19 @@ pub const MAX_FREQUENCY: f64 = 1e12;
 /// Most cycles one run may ask for; a guard against a typo that would run for days.
 pub const MAX_CYCLES: u64 = 100_000_000;
 
+/// Largest initial position, m: an f64 resolves a nanometre step only near
+/// the origin (its ulp at 1 km is 1.1e-13 m, at 1e12 m it is 1.2e-4 m, which
+/// loses the step altogether).
+pub const MAX_INITIAL_POSITION: f64 = 1e3;
+
+/// Largest initial speed, m/s: far beyond any stick-slip stage, and far
+/// below where a cycle's travel or the kinetic energy would overflow.
+pub const MAX_INITIAL_SPEED: f64 = 1e4;
+
+/// Most `drive.points` in one period: each point is a drive piece whose
+/// closed forms the exact engine keeps (some 30 kB each).
+pub const MAX_PWL_POINTS: usize = 10_000;
+
 fn invalid(field: &str, rule: &str, got: impl std::fmt::Display) -> ScenarioError {
     ScenarioError::Invalid {
         field: field.to_string(),
@@ -136,10 +149,20 @@ impl Scenario {
         self.validate_drive()?;
 
         if let Some(init) = &self.initial {
-            finite("initial.x1", init.x1)?;
-            finite("initial.v1", init.v1)?;
-            finite("initial.x2", init.x2)?;
-            finite("initial.v2", init.v2)?;
+            within(
+                "initial.x1",
+                init.x1,
+                -MAX_INITIAL_POSITION,
+                MAX_INITIAL_POSITION,
+            )?;
+            within("initial.v1", init.v1, -MAX_INITIAL_SPEED, MAX_INITIAL_SPEED)?;
+            within(
+                "initial.x2",
+                init.x2,
+                -MAX_INITIAL_POSITION,
+                MAX_INITIAL_POSITION,
+            )?;
+            within("initial.v2", init.v2, -MAX_INITIAL_SPEED, MAX_INITIAL_SPEED)?;
         }
 
         // Derived quantities must be finite too (e.g. masses of 1e308 overflow M).
@@ -262,6 +285,15 @@ fn shape_name(shape: Shape) -> &'static str {
 }
 
 fn validate_points(points: &[[f64; 2]]) -> Result<(), ScenarioError> {
+    if points.len() > MAX_PWL_POINTS {
+        return Err(invalid(
+            "drive.points",
+            &format!(
+                "must hold at most {MAX_PWL_POINTS} points (each is a drive piece the engines keep per period)"
+            ),
+            points.len(),
+        ));
+    }
     if points.len() < 2 {
         return Err(invalid(
             "drive.points",
