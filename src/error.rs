@@ -138,6 +138,40 @@ pub enum SimError {
         /// What to change.
         remedy: String,
     },
+    /// The drive's closed form cancels beyond the stick test's resolution:
+    /// a ramp so steep against `tau` that `b tau` dwarfs the voltage.
+    #[error(
+        "drive too steep for the RC time constant: on the drive piece from t = {t:e} s the ramp of {slope:.3e} V/s through tau = {tau:.3e} s stands {offset:.3e} V off the voltage, and the cancellation leaves {rounding:.3e} N of rounding in the slider's force, over {fraction:.2e} of the smallest static limit {static_limit:.3e} N, so stick and slip cannot be told apart; to run it: a longer rise or fall (drive.rise_fraction, drive.frequency), a shorter tau (piezo.resistance, piezo.capacitance), or more friction"
+    )]
+    DriveRounding {
+        /// Start of the piece.
+        t: f64,
+        /// The piece's slope of `u`, V/s.
+        slope: f64,
+        /// The RC time constant, s.
+        tau: f64,
+        /// `|b| tau`, V: the size of the terms that cancel.
+        offset: f64,
+        /// The force's rounding, N.
+        rounding: f64,
+        /// The fraction of the static limit the rounding may reach.
+        fraction: f64,
+        /// The smallest static limit, N.
+        static_limit: f64,
+    },
+    /// No friction at all: the stick test and every velocity zero are
+    /// decided by rounding.
+    #[error(
+        "no friction: the static limit is 0 N in both directions (normal force {normal_force:e} N, mu_static {mu_static:e}, mu_static_backward {mu_static_backward:e}); stick holds only at exactly zero force and the slider's velocity zeros, where it just slides on, are set by rounding, so the stick-slip events are undefined; to run it: a normal force (environment.g, environment.incline, friction.spring_stiffness and spring_compression) and mu_static > 0"
+    )]
+    Frictionless {
+        /// `N`, N.
+        normal_force: f64,
+        /// Forward static coefficient.
+        mu_static: f64,
+        /// Backward static coefficient.
+        mu_static_backward: f64,
+    },
     /// The state or a guard became NaN or infinite.
     #[error("non-finite state at t = {t:e} s, mode {mode}, state {state}")]
     NonFinite {

@@ -59,6 +59,10 @@ impl HybridModel<2> for Toy {
     fn nonfriction_force(&self, _: Mode, piece: &Piece, s: f64, _: &SVector<f64, 2>) -> f64 {
         (self.force)(piece.t0 + s, self.period)
     }
+    // The toy's force is no drive term: no closed form to cancel.
+    fn drive_force_gains(&self, _: &Piece) -> [f64; 2] {
+        [0.0, 0.0]
+    }
     fn apply_jump(&self, x: &PhysState, jump: &Jump) -> Option<PhysState> {
         jump.is_impulse().then_some(PhysState {
             v2: x.v2 + jump.xp_dot,

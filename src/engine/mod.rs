@@ -34,6 +34,10 @@ pub const GUARD_SAMPLES_PER_STEP: usize = 4;
 /// that size (the rigid momentum `M v2 - m1 xp'`, the compliant `q + m1 w`).
 const ROUNDING_ULPS: f64 = 64.0;
 
+/// The force rounding of the drive's closed form allowed, as a fraction of
+/// the smallest static limit: the stick test is then right to 1e-6 of it.
+const DRIVE_ROUNDING_FRACTION: f64 = 1.0 / (1u64 << 20) as f64;
+
 /// Inside a piece's RC transient (the first `40 tau`), guards move on the
 /// time scale `tau`: steps are at most `2 tau` long and sampled every `tau/4`.
 const TRANSIENT_STEP_TAUS: f64 = 2.0;
@@ -630,6 +634,7 @@ where
         let started = Instant::now();
         let drive = self.drive;
         let period = drive.period();
+        self.model.friction().check_frictional()?;
         let mut zeno = ZenoGuard::new(period);
         let mut state = self.model.initial_state();
         // Before the drive starts a slider at rest is held; the stick test
@@ -650,6 +655,7 @@ where
                 cycle_x2 = x2;
                 self.reframe(&mut state);
             }
+            self.check_drive_rounding(&piece)?;
             // The breakpoint: drive jump, then the mode the state implies.
             let before = pending_from.take().unwrap_or(mode);
             let jumped = self.model.apply_jump(&state, &drive.jump(&prev, &piece));
@@ -697,6 +703,32 @@ where
             final_mode: mode,
             final_state,
             stats: self.stats,
+        })
+    }
+
+    /// Refuses a piece whose drive terms cancel beyond the stick test: the
+    /// linear forms carry `V = (a - b tau) + b s + gamma e^{-s/tau}`, with
+    /// `gamma ~ b tau`, so a ramp steep against `tau` leaves `eps |b| tau`
+    /// of rounding in `V` (and `eps |b|` in `V'`), however small `V` is.
+    fn check_drive_rounding(&self, piece: &Piece) -> Result<(), SimError> {
+        let static_limit = self.model.friction().least_static_limit();
+        let [per_volt, per_volt_rate] = self.model.drive_force_gains(piece);
+        let offset = piece.b.abs() * piece.tau;
+        // `V' = b` exactly without the RC filter.
+        let rate = if piece.tau > 0.0 { piece.b.abs() } else { 0.0 };
+        // Both cancelling terms of `V` (and of `V'`) round.
+        let rounding = 2.0 * f64::EPSILON * (per_volt * offset + per_volt_rate * rate);
+        if rounding <= DRIVE_ROUNDING_FRACTION * static_limit {
+            return Ok(());
+        }
+        Err(SimError::DriveRounding {
+            t: piece.t0,
+            slope: piece.b,
+            tau: piece.tau,
+            offset,
+            rounding,
+            fraction: DRIVE_ROUNDING_FRACTION,
+            static_limit,
         })
     }
 

@@ -1,5 +1,6 @@
 //! Friction between slider and guide (MODEL.md §3, Eq. 12-13).
 
+use crate::error::SimError;
 use crate::scenario::Scenario;
 
 /// Direction of (attempted) slider motion.
@@ -39,6 +40,8 @@ pub struct Friction {
     kinetic_fwd: f64,
     static_bwd: f64,
     kinetic_bwd: f64,
+    /// `mu_static` and `mu_static_backward`, for messages.
+    mu_static: [f64; 2],
 }
 
 /// What friction does to a slider at rest under a non-friction force.
@@ -63,6 +66,7 @@ impl Friction {
             kinetic_fwd: f.mu_kinetic * normal_force,
             static_bwd: f.mu_static_backward.unwrap_or(f.mu_static) * normal_force,
             kinetic_bwd: f.mu_kinetic_backward.unwrap_or(f.mu_kinetic) * normal_force,
+            mu_static: [f.mu_static, f.mu_static_backward.unwrap_or(f.mu_static)],
         }
     }
 
@@ -82,6 +86,26 @@ impl Friction {
             Direction::Forward => self.kinetic_fwd,
             Direction::Backward => self.kinetic_bwd,
         }
+    }
+
+    /// The smaller static limit of the two directions, N.
+    pub fn least_static_limit(&self) -> f64 {
+        self.static_fwd.min(self.static_bwd)
+    }
+
+    /// Refuses a contact with no friction in either direction: `Fs = 0`
+    /// holds only at exactly zero force, and the slider then slides freely,
+    /// its velocity zeros (the asymptote of a damped slide included) set by
+    /// rounding, so no engine can give its stick-slip events.
+    pub fn check_frictional(&self) -> Result<(), SimError> {
+        if self.static_fwd > 0.0 || self.static_bwd > 0.0 {
+            return Ok(());
+        }
+        Err(SimError::Frictionless {
+            normal_force: self.normal_force,
+            mu_static: self.mu_static[0],
+            mu_static_backward: self.mu_static[1],
+        })
     }
 
     /// Eq. 13: stick holds while the non-friction force `f` is within the

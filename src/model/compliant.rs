@@ -187,6 +187,15 @@ impl HybridModel<4> for Compliant {
         self.slider_force(p, y[2], 0.0)
     }
 
+    fn drive_force_gains(&self, piece: &Piece) -> [f64; 2] {
+        // P = kp (xp - d) + damper; the relative damper sees no xp'.
+        let damper = match self.damping_form {
+            DampingForm::Relative => 0.0,
+            DampingForm::Elastic => self.cp,
+        };
+        [self.kp * piece.gain.abs(), damper * piece.gain.abs()]
+    }
+
     fn apply_jump(&self, x: &PhysState, jump: &Jump) -> Option<PhysState> {
         // A jump of xp' changes the stack's force, a finite one: no velocity
         // jumps. A jump of xp (tau = 0) makes xp' a delta, and the

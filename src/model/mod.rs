@@ -149,6 +149,13 @@ pub trait HybridModel<const N: usize> {
     /// it is within the static limit.
     fn nonfriction_force(&self, mode: Mode, piece: &Piece, s: f64, y: &SVector<f64, N>) -> f64;
 
+    /// How the held slider's non-friction force depends on the voltage:
+    /// `[|dF/dV|, |dF/dV'|]` on `piece`, N/V and N s/V (`V''` enters as
+    /// `w3/tau^2`, which cancels nothing). The linear forms carry `V` as
+    /// `(a - b tau) + b s + gamma e^{-s/tau}`, whose terms cancel when
+    /// `b tau` dwarfs `V`: these gains turn that rounding into force.
+    fn drive_force_gains(&self, piece: &Piece) -> [f64; 2];
+
     /// The state after a drive jump, or `None` when the jump does not move
     /// the state (then it is no `impulse` event). The rigid model keeps
     /// momentum and moves the slider (MODEL.md §4); a compliant stack only

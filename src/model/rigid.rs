@@ -158,6 +158,11 @@ impl HybridModel<2> for Rigid {
         self.drive_force(piece, s, x2, 0.0)
     }
 
+    fn drive_force_gains(&self, piece: &Piece) -> [f64; 2] {
+        // F_req = -(m1 xp'' + k1 xp + c1 xp' - ...): xp through the supports.
+        [self.k1 * piece.gain.abs(), self.c1 * piece.gain.abs()]
+    }
+
     fn apply_jump(&self, x: &PhysState, jump: &Jump) -> Option<PhysState> {
         if !jump.is_impulse() {
             return None;
