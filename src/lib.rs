@@ -92,6 +92,8 @@ pub fn run_streamed<O: Observer>(
     scenario.validate()?;
     let drive = Drive::new(scenario);
     let config = EngineConfig::of(&scenario.solver);
+    // Before any engine's own refusals: no engine can run a frictionless contact.
+    friction::Friction::new(scenario).check_frictional()?;
     if scenario.solver.engine == EngineKind::Exact {
         exact::domain::check(scenario)?;
     }
