@@ -141,7 +141,7 @@ pub enum SimError {
     /// The drive's closed form cancels beyond the stick test's resolution:
     /// a ramp so steep against `tau` that `b tau` dwarfs the voltage.
     #[error(
-        "drive too steep for the RC time constant: on the drive piece from t = {t:e} s the ramp of {slope:.3e} V/s through tau = {tau:.3e} s stands {offset:.3e} V off the voltage, and the cancellation leaves {rounding:.3e} N of rounding in the slider's force, over {fraction:.2e} of the smallest static limit {static_limit:.3e} N, so stick and slip cannot be told apart; to run it: a longer rise or fall (drive.rise_fraction, drive.frequency), a shorter tau (piezo.resistance, piezo.capacitance), or more friction"
+        "drive too steep for the RC time constant: on the drive piece from t = {t:e} s the ramp of {slope:.3e} V/s through tau = {tau:.3e} s gives the closed form of V terms of {offset:.3e} V that cancel, leaving {rounding:.3e} N of rounding in the slider's force, over {fraction:.2e} of the smallest static limit {static_limit:.3e} N, so stick and slip cannot be told apart; to run it: a longer rise or fall (drive.rise_fraction, drive.frequency), a shorter tau (piezo.resistance, piezo.capacitance), or more friction"
     )]
     DriveRounding {
         /// Start of the piece.
@@ -159,10 +159,10 @@ pub enum SimError {
         /// The smallest static limit, N.
         static_limit: f64,
     },
-    /// No friction at all: the stick test and every velocity zero are
-    /// decided by rounding.
+    /// No friction at all on a slider with dynamics of its own: its
+    /// velocity zeros, the events, are decided by rounding.
     #[error(
-        "no friction: the static limit is 0 N in both directions (normal force {normal_force:e} N, mu_static {mu_static:e}, mu_static_backward {mu_static_backward:e}); stick holds only at exactly zero force and the slider's velocity zeros, where it just slides on, are set by rounding, so the stick-slip events are undefined; to run it: a normal force (environment.g, environment.incline, friction.spring_stiffness and spring_compression) and mu_static > 0"
+        "no friction: the static limit is 0 N in both directions (normal force {normal_force:e} N, mu_static {mu_static:e}, mu_static_backward {mu_static_backward:e}); stick holds only at exactly zero force, and the slider, with dynamics of its own (a compliant stack or supports), slides on and settles towards rest with velocity zeros set by rounding, so the stick-slip events are undefined; to run it: a normal force (environment.g, environment.incline, friction.spring_stiffness and spring_compression) and mu_static > 0, or the rigid model without supports"
     )]
     Frictionless {
         /// `N`, N.

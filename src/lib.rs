@@ -93,7 +93,7 @@ pub fn run_streamed<O: Observer>(
     let drive = Drive::new(scenario);
     let config = EngineConfig::of(&scenario.solver);
     // Before any engine's own refusals: no engine can run a frictionless contact.
-    friction::Friction::new(scenario).check_frictional()?;
+    friction::check_frictional(scenario)?;
     if scenario.solver.engine == EngineKind::Exact {
         exact::domain::check(scenario)?;
     }

@@ -120,11 +120,14 @@ fn a_ramp_steep_against_tau_is_refused_at_once_on_both_engines() {
 
 /// No normal force (g = 0, no preload): Fs = Fk = 0, and the damped
 /// slide's velocity zeros are rounding (236,914 events on one engine,
-/// 152,018 on the other). Refused on both, saying why.
+/// 152,018 on the other). Refused on both, saying why; so is a compliant
+/// Table 1 with mu = 0 (a rigid slider without supports runs: its velocity
+/// is the drive's, `tests/extremes.rs` lets one fall freely).
 #[test]
 fn a_contact_without_friction_is_refused_on_both_engines() {
     let s = device("frictionless_exact_zeno.json");
     let mut no_mu = Scenario::table1();
+    no_mu.model = ModelKind::Compliant;
     no_mu.friction.mu_static = 0.0;
     no_mu.friction.mu_kinetic = 0.0;
     for s in [s, no_mu] {

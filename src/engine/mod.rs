@@ -634,7 +634,6 @@ where
         let started = Instant::now();
         let drive = self.drive;
         let period = drive.period();
-        self.model.friction().check_frictional()?;
         let mut zeno = ZenoGuard::new(period);
         let mut state = self.model.initial_state();
         // Before the drive starts a slider at rest is held; the stick test
@@ -714,6 +713,13 @@ where
         let static_limit = self.model.friction().least_static_limit();
         let [per_volt, per_volt_rate] = self.model.drive_force_gains(piece);
         let offset = piece.b.abs() * piece.tau;
+        // V stays between V(t0) and the piece's u: terms within that reach
+        // round no worse than V itself (a stiff spring's own rounding is
+        // not this; its dynamics are refused elsewhere).
+        let reach = piece.v0.abs().max(piece.a.abs()).max(piece.u_end.abs());
+        if offset <= reach {
+            return Ok(());
+        }
         // `V' = b` exactly without the RC filter.
         let rate = if piece.tau > 0.0 { piece.b.abs() } else { 0.0 };
         // Both cancelling terms of `V` (and of `V'`) round.

@@ -1,6 +1,7 @@
 //! Friction between slider and guide (MODEL.md §3, Eq. 12-13).
 
 use crate::error::SimError;
+use crate::scenario::ModelKind;
 use crate::scenario::Scenario;
 
 /// Direction of (attempted) slider motion.
@@ -40,8 +41,6 @@ pub struct Friction {
     kinetic_fwd: f64,
     static_bwd: f64,
     kinetic_bwd: f64,
-    /// `mu_static` and `mu_static_backward`, for messages.
-    mu_static: [f64; 2],
 }
 
 /// What friction does to a slider at rest under a non-friction force.
@@ -66,7 +65,6 @@ impl Friction {
             kinetic_fwd: f.mu_kinetic * normal_force,
             static_bwd: f.mu_static_backward.unwrap_or(f.mu_static) * normal_force,
             kinetic_bwd: f.mu_kinetic_backward.unwrap_or(f.mu_kinetic) * normal_force,
-            mu_static: [f.mu_static, f.mu_static_backward.unwrap_or(f.mu_static)],
         }
     }
 
@@ -93,21 +91,6 @@ impl Friction {
         self.static_fwd.min(self.static_bwd)
     }
 
-    /// Refuses a contact with no friction in either direction: `Fs = 0`
-    /// holds only at exactly zero force, and the slider then slides freely,
-    /// its velocity zeros (the asymptote of a damped slide included) set by
-    /// rounding, so no engine can give its stick-slip events.
-    pub fn check_frictional(&self) -> Result<(), SimError> {
-        if self.static_fwd > 0.0 || self.static_bwd > 0.0 {
-            return Ok(());
-        }
-        Err(SimError::Frictionless {
-            normal_force: self.normal_force,
-            mu_static: self.mu_static[0],
-            mu_static_backward: self.mu_static[1],
-        })
-    }
-
     /// Eq. 13: stick holds while the non-friction force `f` is within the
     /// static limit of the direction it pushes in (equality holds).
     #[inline]
@@ -120,4 +103,28 @@ impl Friction {
             StickTest::Holds
         }
     }
+}
+
+/// Refuses a contact with no friction in either direction (`Fs = 0`, held
+/// only at exactly zero force) where the slider has dynamics of its own:
+/// a compliant stack or supports let it ring and settle towards rest, and
+/// the velocity zeros of that slide (its asymptote included), which the
+/// events are, fall at the rounding. A rigid slider without supports
+/// moves with the drive alone (`M v2 = m1 xp' - F_ext t + const`).
+pub fn check_frictional(s: &Scenario) -> Result<(), SimError> {
+    let friction = Friction::new(s);
+    let sup = &s.supports;
+    let own_dynamics =
+        s.model == ModelKind::Compliant || [sup.k1, sup.c1, sup.k3, sup.c3] != [0.0; 4];
+    if friction.static_fwd > 0.0 || friction.static_bwd > 0.0 || !own_dynamics {
+        return Ok(());
+    }
+    Err(SimError::Frictionless {
+        normal_force: friction.normal_force,
+        mu_static: s.friction.mu_static,
+        mu_static_backward: s
+            .friction
+            .mu_static_backward
+            .unwrap_or(s.friction.mu_static),
+    })
 }
