@@ -1,5 +1,7 @@
 //! Friction between slider and guide (MODEL.md §3, Eq. 12-13).
 
+use crate::error::SimError;
+use crate::scenario::ModelKind;
 use crate::scenario::Scenario;
 
 /// Direction of (attempted) slider motion.
@@ -84,6 +86,11 @@ impl Friction {
         }
     }
 
+    /// The smaller static limit of the two directions, N.
+    pub fn least_static_limit(&self) -> f64 {
+        self.static_fwd.min(self.static_bwd)
+    }
+
     /// Eq. 13: stick holds while the non-friction force `f` is within the
     /// static limit of the direction it pushes in (equality holds).
     #[inline]
@@ -96,4 +103,28 @@ impl Friction {
             StickTest::Holds
         }
     }
+}
+
+/// Refuses a contact with no friction in either direction (`Fs = 0`, held
+/// only at exactly zero force) where the slider has dynamics of its own:
+/// a compliant stack or supports let it ring and settle towards rest, and
+/// the velocity zeros of that slide (its asymptote included), which the
+/// events are, fall at the rounding. A rigid slider without supports
+/// moves with the drive alone (`M v2 = m1 xp' - F_ext t + const`).
+pub fn check_frictional(s: &Scenario) -> Result<(), SimError> {
+    let friction = Friction::new(s);
+    let sup = &s.supports;
+    let own_dynamics =
+        s.model == ModelKind::Compliant || [sup.k1, sup.c1, sup.k3, sup.c3] != [0.0; 4];
+    if friction.static_fwd > 0.0 || friction.static_bwd > 0.0 || !own_dynamics {
+        return Ok(());
+    }
+    Err(SimError::Frictionless {
+        normal_force: friction.normal_force,
+        mu_static: s.friction.mu_static,
+        mu_static_backward: s
+            .friction
+            .mu_static_backward
+            .unwrap_or(s.friction.mu_static),
+    })
 }
