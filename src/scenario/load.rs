@@ -83,13 +83,18 @@ fn field_of(e: &ScenarioError) -> Option<&str> {
 /// The last `--set` path that the field of `e` lies in, if any.
 fn setter<'a>(e: &ScenarioError, paths: &'a [String]) -> Option<&'a str> {
     let field = field_of(e)?;
+    // A derived quantity names several fields (`piezo.resistance *
+    // piezo.capacitance`): any of them may be the one a `--set` gave.
+    let names = field.split([' ', '*', '+', '/', ',', '(', ')']);
+    let names: Vec<&str> = names.filter(|n| !n.is_empty()).collect();
     paths
         .iter()
         .rev()
         .find(|p| {
-            field
-                .strip_prefix(p.as_str())
-                .is_some_and(|rest| rest.is_empty() || rest.starts_with(['.', '[', ' ']))
+            names.iter().any(|name| {
+                name.strip_prefix(p.as_str())
+                    .is_some_and(|rest| rest.is_empty() || rest.starts_with(['.', '[']))
+            })
         })
         .map(String::as_str)
 }
@@ -101,6 +106,15 @@ mod tests {
     fn err(text: &str, set: &[&str]) -> String {
         let set: Vec<String> = set.iter().map(|s| s.to_string()).collect();
         load_text(text, "s.json", &set).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn a_derived_field_names_the_set_behind_it() {
+        let e = err(r#"{"model":"rigid"}"#, &["piezo.capacitance=1e-320"]);
+        assert!(
+            e.starts_with("--set piezo.capacitance: piezo.resistance * piezo.capacitance"),
+            "{e}"
+        );
     }
 
     #[test]
