@@ -207,7 +207,7 @@ fn figures(r: &stickslip::Report) -> Value {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 48, ..common::fixed_seed() })]
+    #![proptest_config(common::cases(48))]
 
     // Item 17, generalised: on varied devices, drives and ways to run,
     // a trajectory (all of it or a window) and thinning change no figure.

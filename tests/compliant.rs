@@ -430,10 +430,7 @@ fn a_reversal_at_rounding_level_is_not_undone_at_once() {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig {
-        cases: std::env::var("PROPTEST_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(24),
-        ..common::fixed_seed()
-    })]
+    #![proptest_config(common::cases(24))]
 
     /// Stick holds the slider still with |F2| <= Fs; slip keeps the sign of
     /// v2; events strictly increase; and the solution obeys m1's equation:

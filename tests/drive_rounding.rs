@@ -188,7 +188,7 @@ fn held_device(
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 24, ..common::fixed_seed() })]
+    #![proptest_config(common::cases(24))]
 
     /// Steep and gentle ramps against tau, stiff and soft stacks, with
     /// `mu_static = mu_kinetic` and supports: a slider whose force stays

@@ -203,9 +203,8 @@ fn compliant_device() -> impl Strategy<Value = Scenario> {
 
 proptest! {
     #![proptest_config(ProptestConfig {
-        cases: std::env::var("PROPTEST_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(32),
         max_global_rejects: 100_000,
-        ..common::fixed_seed()
+        ..common::cases(32)
     })]
 
     /// Rigid devices with supports, incline and load: the adaptive engine at

@@ -231,7 +231,7 @@ fn a_long_period_costs_what_the_dynamics_need() {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 32, ..common::fixed_seed() })]
+    #![proptest_config(common::cases(32))]
 
     /// Compliant variants with `tau` from 1e-15 to 1e-6 s (the transient
     /// split off the stack's dynamics, and where it is not), edges ideal

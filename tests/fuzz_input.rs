@@ -323,7 +323,7 @@ fn check(result: Result<Scenario, stickslip::ScenarioError>, origin: &str) -> Re
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 3000, ..common::fixed_seed() })]
+    #![proptest_config(common::cases(3000))]
 
     #[test]
     fn files_load_or_fail_with_a_bounded_named_message(text in text()) {

@@ -149,10 +149,9 @@ fn sawtooth_slope(s: &Scenario, t: f64) -> Option<f64> {
 proptest! {
     // 256 cases unless PROPTEST_CASES asks for more (for soak runs).
     #![proptest_config(ProptestConfig {
-        cases: std::env::var("PROPTEST_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(256),
         // The mirror check skips runs that have not reached their periodic regime.
         max_global_rejects: 100_000,
-        ..common::fixed_seed()
+        ..common::cases(256)
     })]
 
     /// Stick means the slider does not move and friction can hold it; slip

@@ -128,7 +128,7 @@ fn exact_amplitude_sweep_through_the_threshold_runs_clean() {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 32, ..common::fixed_seed() })]
+    #![proptest_config(common::cases(32))]
 
     /// Any rise fraction, any `eps` in [1e-12, 1e-6], both engines.
     #[test]

@@ -13,3 +13,17 @@ pub fn fixed_seed() -> ProptestConfig {
     }
     config
 }
+
+/// [`fixed_seed`] with `cases` cases unless `PROPTEST_CASES` names another
+/// count: for the files whose default differs from proptest's 256, so that
+/// a soak can still scale them.
+#[allow(dead_code)] // not every test file that includes this module uses it
+pub fn cases(cases: u32) -> ProptestConfig {
+    let from_env = std::env::var("PROPTEST_CASES")
+        .ok()
+        .and_then(|v| v.parse().ok());
+    ProptestConfig {
+        cases: from_env.unwrap_or(cases),
+        ..fixed_seed()
+    }
+}
