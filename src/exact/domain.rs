@@ -11,7 +11,7 @@
 //! engine refuses a scenario where that reaches [`EDGE_ROUNDING`] of the
 //! edge's own step `m1 n d33 |du| / M`.
 
-use crate::drive::Drive;
+use crate::drive::{Drive, Piece};
 use crate::error::SimError;
 use crate::friction::{Direction, Friction};
 use crate::scenario::{ModelKind, Scenario};
@@ -28,6 +28,72 @@ pub const EDGE_ULPS: f64 = 16.0;
 /// Refuses a rigid scenario whose ideal edges are so sharp against the
 /// period (`tau` against `T`) that the rounding at the edge shows in a step.
 pub fn check(s: &Scenario) -> Result<(), SimError> {
+    check_basis(s)?;
+    check_edges(s)
+}
+
+/// The largest rounding of the drive basis, relative to the stack
+/// voltage it represents, that the engine accepts.
+pub const BASIS_ROUNDING: f64 = 1e-9;
+
+/// Refuses a scenario whose RC time constant is so far above a drive
+/// piece that the exact engine's drive basis cancels: on a piece `V` is
+/// `(a - b tau) + b s + gamma e^{-s/tau}` (MODEL.md), whose terms are of
+/// size `|b| tau` while `V` itself stays near `a s / tau + b s^2 / (2 tau)`
+/// when `tau` is long against the piece: the basis keeps `V` to
+/// `eps (|a - b tau| + |gamma|)`, some `eps (tau / len)^2` of it.
+pub fn check_basis(s: &Scenario) -> Result<(), SimError> {
+    if s.tau() == 0.0 {
+        return Ok(());
+    }
+    let drive = Drive::new(s);
+    let mut piece = drive.first_piece();
+    let mut worst: Option<(f64, Piece)> = None;
+    loop {
+        let share = basis_rounding(&piece);
+        if share > BASIS_ROUNDING && worst.is_none_or(|(w, _)| share > w) {
+            worst = Some((share, piece));
+        }
+        match drive.next_piece(&piece) {
+            Some(next) if next.period == 0 => piece = next,
+            _ => break,
+        }
+    }
+    let Some((share, piece)) = worst else {
+        return Ok(());
+    };
+    let (tau, len) = (piece.tau, piece.duration());
+    // The share grows as (tau / len)^2.
+    let tau_max = tau * (BASIS_ROUNDING / share).sqrt();
+    Err(SimError::ExactDomain {
+        reason: format!(
+            "tau = {tau:e} s is {:e} times the drive piece of {len:e} s: the exact engine's \
+             drive basis (a - b tau) + b s + gamma e^(-s/tau) cancels there and keeps the \
+             stack voltage only to {share:e} of itself, more than {BASIS_ROUNDING:e}",
+            tau / len
+        ),
+        remedy: format!(
+            "lower tau (piezo.resistance * piezo.capacitance) to {tau_max:e} s or less, \
+             lower drive.frequency, or use solver.engine = \"adaptive\""
+        ),
+    })
+}
+
+/// The basis's rounding on `piece` relative to the largest `|V|` on it
+/// (at its ends: `V` is monotone on a piece); 0 where `V` stays 0.
+fn basis_rounding(piece: &Piece) -> f64 {
+    let alpha = piece.a - piece.b * piece.tau;
+    let gamma = piece.v0 - alpha;
+    let scale = alpha.abs() + gamma.abs() + (piece.b * piece.duration()).abs();
+    let v = piece.v0.abs().max(piece.voltage_value_local(piece.duration()).abs());
+    if v == 0.0 {
+        return 0.0;
+    }
+    f64::EPSILON * scale / v
+}
+
+/// The ideal-edge check of [`check`] (rigid model only).
+fn check_edges(s: &Scenario) -> Result<(), SimError> {
     let tau = s.tau();
     if s.model != ModelKind::Rigid || tau == 0.0 {
         return Ok(());

@@ -170,19 +170,38 @@ impl<const K: usize> Augmented<K> {
     /// `exp(B s) zt` for `|s| <= h`, either sign, by its Taylor series, cut
     /// where the terms' bound `|B s|^k / k!` falls below `1/19!` (the last
     /// term's bound at `|B s| = 1`): a short `s` needs only a few terms.
+    /// That bound is relative to the largest component; a component far
+    /// below it (a position a short slide from its origin) also takes the
+    /// terms that still show in it ([`Augmented::negligible`]).
     pub fn advance(&self, zt: &SVector<f64, K>, s: f64) -> SVector<f64, K> {
         let r = self.norm * s.abs();
         let mut bound = 1.0;
         let mut power = 1.0;
         let mut sum = *zt;
+        let mut converged = false;
         for (k, m) in self.scaled_powers.iter().enumerate() {
             bound *= r / (k + 1) as f64;
-            if bound < TAYLOR_TAIL {
-                break;
-            }
             power *= s;
+            if converged || bound < TAYLOR_TAIL {
+                let term = m * zt * power;
+                if Self::negligible(&term, &sum) {
+                    break;
+                }
+                // The next term's bound: this one's norm times r / (k + 2).
+                converged = true;
+                sum += term;
+                continue;
+            }
             sum += m * zt * power;
         }
         sum
+    }
+
+    /// Whether adding `term` changes no component of `sum` beyond its
+    /// rounding.
+    fn negligible(term: &SVector<f64, K>, sum: &SVector<f64, K>) -> bool {
+        term.iter()
+            .zip(sum.iter())
+            .all(|(t, x)| t.abs() <= 0.25 * f64::EPSILON * x.abs())
     }
 }
