@@ -197,6 +197,18 @@ impl<const K: usize> Augmented<K> {
         sum
     }
 
+    /// Sets to zero every subnormal component of `zt` that is below the
+    /// rounding of its largest: arithmetic on subnormals is some 100 times
+    /// slower, and a decayed velocity lingers there for the rest of a run.
+    pub fn flush_subnormal(zt: &mut SVector<f64, K>) {
+        let largest = zt.amax();
+        for x in zt.iter_mut() {
+            if x.is_subnormal() && x.abs() < f64::EPSILON * largest {
+                *x = 0.0;
+            }
+        }
+    }
+
     /// Whether adding `term` changes no component of `sum` beyond its
     /// rounding.
     fn negligible(term: &SVector<f64, K>, sum: &SVector<f64, K>) -> bool {

@@ -766,6 +766,7 @@ where
                         (s1, next)
                     };
                     zt = z_next;
+                    Augmented::flush_subnormal(&mut zt);
                     s = s_next;
                     // The physical state is only needed at the piece's end.
                     if !zt.iter().all(|x| x.is_finite()) {
