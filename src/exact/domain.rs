@@ -85,7 +85,10 @@ fn basis_rounding(piece: &Piece) -> f64 {
     let alpha = piece.a - piece.b * piece.tau;
     let gamma = piece.v0 - alpha;
     let scale = alpha.abs() + gamma.abs() + (piece.b * piece.duration()).abs();
-    let v = piece.v0.abs().max(piece.voltage_value_local(piece.duration()).abs());
+    let v = piece
+        .v0
+        .abs()
+        .max(piece.voltage_value_local(piece.duration()).abs());
     if v == 0.0 {
         return 0.0;
     }
