@@ -28,6 +28,10 @@ const TAYLOR_TAIL: f64 = {
     1.0 / p
 };
 
+/// Below this share of the largest component a state component is kept
+/// to its share of the largest's rounding, not its own.
+const TAIL_FLOOR: f64 = 1.0 / (1u64 << 20) as f64;
+
 /// A linear functional `c . z` of the augmented state (a guard).
 pub type Functional<const K: usize> = SVector<f64, K>;
 
@@ -57,6 +61,10 @@ pub struct Augmented<const K: usize> {
     scaled_powers: Vec<SMatrix<f64, K, K>>,
     /// The piece's RC time constant (0: no exponential drive term).
     pub tau: f64,
+    /// The state components whose rows of `B` are not zero: a held body's
+    /// never changes, and the drive terms (a decayed transient `w3` would
+    /// take the whole series) are taken afresh at each mode start.
+    moving: [bool; K],
 }
 
 /// Levels of sub-step fractions in [`Augmented::advance_far`].
@@ -123,6 +131,7 @@ impl<const K: usize> Augmented<K> {
             jumps: OnceCell::new(),
             scaled_powers,
             tau,
+            moving: std::array::from_fn(|i| i + 3 < K && m.row(i).iter().any(|&x| x != 0.0)),
         }
     }
 
@@ -172,48 +181,86 @@ impl<const K: usize> Augmented<K> {
     /// term's bound at `|B s| = 1`): a short `s` needs only a few terms.
     /// That bound is relative to the largest component; a component far
     /// below it (a position a short slide from its origin) also takes the
-    /// terms that still show in it ([`Augmented::negligible`]).
+    /// terms that still show in it ([`Augmented::tail_shows`]).
     pub fn advance(&self, zt: &SVector<f64, K>, s: f64) -> SVector<f64, K> {
         let r = self.norm * s.abs();
         let mut bound = 1.0;
         let mut power = 1.0;
         let mut sum = *zt;
-        let mut converged = false;
+        let mut last = *zt;
         for (k, m) in self.scaled_powers.iter().enumerate() {
             bound *= r / (k + 1) as f64;
-            power *= s;
-            if converged || bound < TAYLOR_TAIL {
-                let term = m * zt * power;
-                if Self::negligible(&term, &sum) {
-                    break;
-                }
-                // The next term's bound: this one's norm times r / (k + 2).
-                converged = true;
-                sum += term;
-                continue;
+            if bound < TAYLOR_TAIL {
+                return self.finish(zt, s, sum, last, k);
             }
-            sum += m * zt * power;
+            power *= s;
+            last = m * zt * power;
+            sum += last;
         }
         sum
+    }
+
+    /// The rest of [`Augmented::advance`] from term `k` on (`last` the term
+    /// before), where the relative bound was met: the terms a small state
+    /// component still shows (kept out of line, for the common case).
+    #[inline(never)]
+    fn finish(
+        &self,
+        zt: &SVector<f64, K>,
+        s: f64,
+        mut sum: SVector<f64, K>,
+        mut last: SVector<f64, K>,
+        k: usize,
+    ) -> SVector<f64, K> {
+        let r = self.norm * s.abs();
+        for (j, m) in self.scaled_powers.iter().enumerate().skip(k) {
+            if !self.tail_shows(last.amax() * r / (j + 1) as f64, &sum) {
+                break;
+            }
+            last = m * zt * s.powi(j as i32 + 1);
+            sum += last;
+        }
+        sum
+    }
+
+    /// Whether the series' rest, whose next term is at most `next` in any
+    /// component (each term is at most `|B s| / (k + 1) <= 1/2` of the one
+    /// before, so the rest at most `2 next`), shows in some state component
+    /// of `sum`: above its rounding, or, for a component below
+    /// [`TAIL_FLOOR`] of the largest, above that share of the largest's
+    /// rounding (a component at rest, `v2` at a reversal, would otherwise
+    /// take the whole series at every event). Only
+    /// [`Augmented::moving`] components count.
+    fn tail_shows(&self, next: f64, sum: &SVector<f64, K>) -> bool {
+        let floor = TAIL_FLOOR * sum.amax();
+        let smallest = sum
+            .iter()
+            .zip(&self.moving)
+            .filter(|(_, moving)| **moving)
+            .fold(f64::INFINITY, |m, (x, _)| m.min(x.abs().max(floor)));
+        2.0 * next > 0.25 * f64::EPSILON * smallest
     }
 
     /// Sets to zero every subnormal component of `zt` that is below the
     /// rounding of its largest: arithmetic on subnormals is some 100 times
     /// slower, and a decayed velocity lingers there for the rest of a run.
+    #[inline]
     pub fn flush_subnormal(zt: &mut SVector<f64, K>) {
+        if zt.iter().all(|x| !x.is_subnormal()) {
+            return;
+        }
+        Self::flush(zt);
+    }
+
+    /// [`Augmented::flush_subnormal`] where some component is subnormal.
+    #[cold]
+    #[inline(never)]
+    fn flush(zt: &mut SVector<f64, K>) {
         let largest = zt.amax();
         for x in zt.iter_mut() {
             if x.is_subnormal() && x.abs() < f64::EPSILON * largest {
                 *x = 0.0;
             }
         }
-    }
-
-    /// Whether adding `term` changes no component of `sum` beyond its
-    /// rounding.
-    fn negligible(term: &SVector<f64, K>, sum: &SVector<f64, K>) -> bool {
-        term.iter()
-            .zip(sum.iter())
-            .all(|(t, x)| t.abs() <= 0.25 * f64::EPSILON * x.abs())
     }
 }

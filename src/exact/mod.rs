@@ -766,7 +766,11 @@ where
                         (s1, next)
                     };
                     zt = z_next;
-                    Augmented::flush_subnormal(&mut zt);
+                    // A decayed component lingers in the subnormals, each
+                    // product 100 times slower: checked every 64 sub-steps.
+                    if engine.stepper.evaluations.is_multiple_of(64) {
+                        Augmented::flush_subnormal(&mut zt);
+                    }
                     s = s_next;
                     // The physical state is only needed at the piece's end.
                     if !zt.iter().all(|x| x.is_finite()) {
