@@ -80,8 +80,14 @@ pub fn check_basis(s: &Scenario) -> Result<(), SimError> {
 }
 
 /// The basis's rounding on `piece` relative to the largest `|V|` on it
-/// (at its ends: `V` is monotone on a piece); 0 where `V` stays 0.
+/// (at its ends: `V` is monotone on a piece); 0 where `V` stays 0 or
+/// `tau` is within the piece.
 fn basis_rounding(piece: &Piece) -> f64 {
+    // A transient that decays within the piece is split off or walked as
+    // it decays; the terms cancel only while `e^{-s/tau}` is near 1.
+    if piece.tau <= piece.duration() {
+        return 0.0;
+    }
     let alpha = piece.a - piece.b * piece.tau;
     let gamma = piece.v0 - alpha;
     let scale = alpha.abs() + gamma.abs() + (piece.b * piece.duration()).abs();
