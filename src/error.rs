@@ -138,6 +138,15 @@ pub enum SimError {
         /// What to change.
         remedy: String,
     },
+    /// An ideal edge so sharp against the period that the rounding of the
+    /// velocity jump at the breakpoint shows in a step (both engines).
+    #[error("edge too sharp for the breakpoint's rounding: {reason}; {remedy}")]
+    SharpEdge {
+        /// Which range was left, with the numbers.
+        reason: String,
+        /// What to change.
+        remedy: String,
+    },
     /// The drive's closed form cancels beyond the stick test's resolution:
     /// a ramp so steep against `tau` that `b tau` dwarfs the voltage.
     #[error(

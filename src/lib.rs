@@ -94,8 +94,16 @@ pub fn run_streamed<O: Observer>(
     let config = EngineConfig::of(&scenario.solver);
     // Before any engine's own refusals: no engine can run a frictionless contact.
     friction::check_frictional(scenario)?;
-    if scenario.solver.engine == EngineKind::Exact {
-        exact::domain::check(scenario)?;
+    match scenario.solver.engine {
+        EngineKind::Exact => exact::domain::check(scenario)?,
+        EngineKind::Adaptive => {
+            if let Some(e) = exact::domain::edge_rounding(scenario) {
+                return Err(SimError::SharpEdge {
+                    reason: e.reason,
+                    remedy: e.remedy,
+                });
+            }
+        }
     }
     match (scenario.solver.engine, scenario.model) {
         (EngineKind::Adaptive, ModelKind::Rigid) => {

@@ -337,3 +337,35 @@ fn a_run_out_of_steps_says_what_set_its_sub_step() {
         other => panic!("expected the budget's error, got {other:?}"),
     }
 }
+
+/// The adaptive engine shares the breakpoint's rounding (the state crosses
+/// it as `(x2, v2)`), and gave wrong steps with exit 0 where the exact
+/// engine refuses: at `tau = 6e-20 s` (R = 60, C = 1e-21 .. 1e-19) 2.3306 um a
+/// cycle, 0.6% above the ideal edge's `m1 n d33 U / M` = 2.3164 um. Both
+/// engines now refuse that range, naming the tau to use and tau = 0.
+#[test]
+fn the_adaptive_engine_refuses_edges_too_sharp_for_the_breakpoint() {
+    for c in [1e-17, 1e-19, 1e-20] {
+        let mut s = Scenario::table1();
+        s.piezo.capacitance = c;
+        s.drive.cycles = 5;
+        match stickslip::run(&s) {
+            Err(SimError::SharpEdge { remedy, .. }) => {
+                assert!(remedy.contains("piezo.resistance = 0"), "{remedy}");
+            }
+            other => panic!("C = {c:e}: {other:?}"),
+        }
+    }
+    // Where the edge's rounding stays within its bound the adaptive step
+    // meets the closed form within the bound derived above.
+    let mut s = sharp(1e-12);
+    s.solver.engine = EngineKind::Adaptive;
+    s.drive.cycles = 3;
+    let r = run(&s);
+    let (step, bound) = edge_bound(&s, r.final_state.x2.abs());
+    assert!(
+        (r.steady_step - step).abs() <= bound,
+        "{:e} vs {step:e} (bound {bound:e})",
+        r.steady_step
+    );
+}

@@ -619,24 +619,10 @@ fn without_grazes(events: &[Event], dt: f64) -> Vec<Event> {
     out
 }
 
-/// Known items of issue 11 that other branches fix; a comparison that
-/// meets one is skipped (counted as excluded). Remove once merged.
+/// Known disagreements that a change in progress fixes: a comparison that
+/// meets one is skipped and counted as excluded. None are known now.
 fn known_exact_engine_issue(s: &Scenario, adaptive: &Report) -> Option<&'static str> {
-    let tau = s.tau();
-    // Item 1: the exact engine is wrong at small tau (seen up to 1e-12 s;
-    // right from 1e-10 s).
-    if tau > 0.0 && tau < 1e-10 {
-        return Some("item 1 (exact engine at small tau)");
-    }
-    // Item 2: the exact engine resets the velocity of a slider that slides
-    // through a drive impulse.
-    let slides_through_impulse = adaptive
-        .events
-        .windows(2)
-        .any(|w| w[1].kind == EventKind::Impulse && w[0].mode != Mode::Stick);
-    if slides_through_impulse {
-        return Some("item 2 (exact engine, a slide through an impulse)");
-    }
+    let _ = (s, adaptive);
     None
 }
 

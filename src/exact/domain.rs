@@ -25,11 +25,25 @@ pub const EDGE_ROUNDING: f64 = 1e-5;
 /// itself are each a few ulps (the closed form's products); 4 are seen.
 pub const EDGE_ULPS: f64 = 16.0;
 
-/// Refuses a rigid scenario whose ideal edges are so sharp against the
-/// period (`tau` against `T`) that the rounding at the edge shows in a step.
+/// Refuses a scenario the exact engine cannot carry: a drive basis that
+/// cancels ([`check_basis`]) or ideal edges too sharp ([`edge_rounding`]).
 pub fn check(s: &Scenario) -> Result<(), SimError> {
     check_basis(s)?;
-    check_edges(s)
+    match edge_rounding(s) {
+        Some(e) => Err(SimError::ExactDomain {
+            reason: e.reason,
+            remedy: e.remedy,
+        }),
+        None => Ok(()),
+    }
+}
+
+/// Why a scenario's ideal edges are too sharp, and what to change.
+pub struct EdgeRounding {
+    /// Which range was left, with the numbers.
+    pub reason: String,
+    /// What to change.
+    pub remedy: String,
 }
 
 /// The largest rounding of the drive basis, relative to the stack
@@ -101,15 +115,18 @@ fn basis_rounding(piece: &Piece) -> f64 {
     f64::EPSILON * scale / v
 }
 
-/// The ideal-edge check of [`check`] (rigid model only).
-fn check_edges(s: &Scenario) -> Result<(), SimError> {
+/// Whether the rounding at a rigid scenario's ideal edges can move the
+/// slider by more than [`EDGE_ROUNDING`] of an edge's step a cycle. Both
+/// engines hand the state across a breakpoint as `(x2, v2)`, so both refuse
+/// this range.
+pub fn edge_rounding(s: &Scenario) -> Option<EdgeRounding> {
     let tau = s.tau();
     if s.model != ModelKind::Rigid || tau == 0.0 {
-        return Ok(());
+        return None;
     }
     let du = largest_edge(&Drive::new(s));
     if du == 0.0 {
-        return Ok(());
+        return None;
     }
     let (m1, total) = (s.masses.m1, s.masses.m1 + s.masses.m2);
     let step = m1 * s.gain() * du / total;
@@ -121,7 +138,7 @@ fn check_edges(s: &Scenario) -> Result<(), SimError> {
         None => (error * period, 1),
     };
     if moved <= EDGE_ROUNDING * step {
-        return Ok(());
+        return None;
     }
     // The moved distance falls as 1/tau (a slide) or 1/tau^2 (a stop).
     let ratio = moved / (EDGE_ROUNDING * step);
@@ -130,7 +147,7 @@ fn check_edges(s: &Scenario) -> Result<(), SimError> {
     } else {
         tau * ratio
     };
-    Err(SimError::ExactDomain {
+    Some(EdgeRounding {
         reason: format!(
             "at an ideal edge the rigid slider's velocity jumps by {jump:e} m/s \
              (m1 n d33 |du| / (M tau), tau = {tau:e} s against the period {period:e} s); \
@@ -139,6 +156,7 @@ fn check_edges(s: &Scenario) -> Result<(), SimError> {
         ),
         remedy: format!(
             "raise tau (piezo.resistance * piezo.capacitance) to {tau_min:e} s or more, \
+             set it to 0 (piezo.resistance = 0: the ideal edge's limit, exactly), \
              or give the edge a finite rise (drive.rise_fraction > 0)"
         ),
     })
