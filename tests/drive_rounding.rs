@@ -81,6 +81,10 @@ fn assert_still_or_refused(s: &Scenario) -> Result<(), TestCaseError> {
                 }
             }
             Err(SimError::DriveRounding { .. }) => {}
+            // The exact engine's drive basis cancels first where tau is far
+            // above a piece (`exact::domain::check_basis`): the same rounding.
+            Err(SimError::ExactDomain { reason, .. })
+                if engine == EngineKind::Exact && reason.contains("drive basis") => {}
             Err(e) => prop_assert!(false, "{:?}: {}", engine, e),
         }
     }
@@ -111,6 +115,13 @@ fn a_ramp_steep_against_tau_is_refused_at_once_on_both_engines() {
             Err(e @ SimError::DriveRounding { .. }) => {
                 let text = e.to_string();
                 assert!(text.contains("drive.rise_fraction"), "{text}");
+                assert!(text.contains("piezo.resistance"), "{text}");
+            }
+            // The exact engine refuses the same cancellation in its drive
+            // basis before the run, naming the tau that would run.
+            Err(e @ SimError::ExactDomain { .. }) if engine == EngineKind::Exact => {
+                let text = e.to_string();
+                assert!(text.contains("drive basis"), "{text}");
                 assert!(text.contains("piezo.resistance"), "{text}");
             }
             other => panic!("{engine:?}: {other:?}"),

@@ -107,10 +107,17 @@ fn a_tau_far_above_the_period_is_refused_where_the_drive_basis_cancels() {
     // Before: steps of -1.77e-14 m (adaptive: 9.0e-19 m) and, at 1 GHz,
     // 1.4e-9 m (adaptive: 5.8e-16 m); the second device slipped where the
     // adaptive engine sticks.
+    // The devices had no normal force, now refused first (no friction
+    // decides their events); a preload of 1e-9 m gives them one.
+    let with_preload = |name| {
+        let mut s = exact(fixture(name));
+        s.friction.spring_compression = 1e-9;
+        s
+    };
     for name in ["exact_tau_far_above_period", "exact_tau_far_above_period_2"] {
-        assert_refused(stickslip::run(&exact(fixture(name))), "drive basis");
+        assert_refused(stickslip::run(&with_preload(name)), "drive basis");
     }
-    let mut s = exact(fixture("exact_tau_far_above_period"));
+    let mut s = with_preload("exact_tau_far_above_period");
     s.drive.frequency = 1e9;
     assert_refused(stickslip::run(&s), "drive basis");
     // Table 1 (rigid) at tau / T = 1e6: before, steps of 1.82e-18 m
@@ -184,8 +191,12 @@ fn a_tau_of_1e_19_is_refused_or_the_tau_0_answer() {
 fn a_subnormal_velocity_does_not_slow_the_exact_engine() {
     // A damped stack whose v1 decays into the subnormals (to -5e-324):
     // before, 88 us a sub-step (1e6 sub-steps in 88 s); now 0.4 us. The
-    // bound is 20 times the debug build's time, far below the old one.
+    // bound is 20 times the debug build's time, far below the old one. The
+    // soak's device had no normal force, which is now refused (no friction
+    // decides its events); a preload of 1e-9 m gives it one. The flush
+    // itself is unit-tested in `exact::linear`.
     let mut s = fixture("exact_subnormal_slow");
+    s.friction.spring_compression = 1e-9;
     s.drive.frequency = 1e-2;
     s.solver.max_steps = 1_000_000;
     let started = Instant::now();

@@ -264,3 +264,21 @@ impl<const K: usize> Augmented<K> {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn subnormal_components_below_the_states_rounding_are_flushed() {
+        // A decayed velocity of -5e-324 beside positions of 1e-6 is far
+        // below their rounding: zeroed. A subnormal beside other tiny
+        // components (all below 1e-300) is the state itself: kept.
+        let mut z = SVector::<f64, 3>::new(1e-6, -5e-324, 3.0);
+        Augmented::<3>::flush_subnormal(&mut z);
+        assert_eq!((z[0], z[1], z[2]), (1e-6, 0.0, 3.0));
+        let mut tiny = SVector::<f64, 3>::new(1e-320, 0.0, 1e-310);
+        Augmented::<3>::flush_subnormal(&mut tiny);
+        assert_eq!((tiny[0], tiny[2]), (1e-320, 1e-310));
+    }
+}
