@@ -496,6 +496,9 @@ struct Tally {
     runs: AtomicU64,
     unresolvable: AtomicU64,
     non_finite: AtomicU64,
+    /// Refusals of a domain: no friction, sharp edges, drive rounding, the
+    /// exact engine's own.
+    domain: AtomicU64,
     too_many_steps: AtomicU64,
     underflow: AtomicU64,
     zeno: AtomicU64,
@@ -518,6 +521,7 @@ static TALLY: Tally = Tally {
     runs: AtomicU64::new(0),
     unresolvable: AtomicU64::new(0),
     non_finite: AtomicU64::new(0),
+    domain: AtomicU64::new(0),
     too_many_steps: AtomicU64::new(0),
     underflow: AtomicU64::new(0),
     zeno: AtomicU64::new(0),
@@ -565,7 +569,8 @@ fn soak_run(s: &Scenario) -> Result<Result<Report, SimError>, TestCaseError> {
                         SimError::StepSizeUnderflow { .. } => &TALLY.underflow,
                         SimError::TooManySteps { .. } => &TALLY.too_many_steps,
                         SimError::Unresolvable { .. } => &TALLY.unresolvable,
-                        _ => &TALLY.non_finite,
+                        SimError::NonFinite { .. } => &TALLY.non_finite,
+                        _ => &TALLY.domain,
                     });
                 }
             }
@@ -852,7 +857,7 @@ fn print_tally() {
     let t = &TALLY;
     eprintln!(
         "extremes: {} cases ({} invalid), {} runs, {} reports, {} refused by the estimate, \
-         {} other typed errors ({} zeno, {} step underflow, {} too many steps, {} unresolvable, {} non-finite), \
+         {} other typed errors ({} zeno, {} step underflow, {} too many steps, {} unresolvable, {} non-finite, {} domain refusals), \
          {} compared ({} steps only, {} counts set by the tolerance), {} excluded (known items; {} of them disagree), {} on one engine only, \
          {:.2} ms a run, {} failures logged",
         get(&t.cases),
@@ -866,6 +871,7 @@ fn print_tally() {
         get(&t.too_many_steps),
         get(&t.unresolvable),
         get(&t.non_finite),
+        get(&t.domain),
         get(&t.compared),
         get(&t.events_not_compared),
         get(&t.events_ill_conditioned),
