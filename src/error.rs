@@ -119,7 +119,9 @@ pub enum SimError {
         state: PhysState,
     },
     /// The run used up `solver.max_steps`.
-    #[error("too many steps ({steps}) at t = {t:e} s, mode {mode}, state {state}")]
+    #[error(
+        "too many steps ({steps}) at t = {t:e} s, mode {mode}, state {state}; to run it: a larger solver.max_steps, fewer drive.cycles, a larger solver.rtol, or a softer or more damped device (supports, piezo.stiffness)"
+    )]
     TooManySteps {
         /// Steps taken.
         steps: u64,

@@ -185,8 +185,13 @@ impl Scenario {
         let sv = &self.solver;
         within("solver.rtol", sv.rtol, MIN_RTOL, 0.1)?;
         // atol = 0 would ask for relative accuracy of quantities that start at 0.
-        positive("solver.atol", sv.atol)?;
-        within("solver.atol", sv.atol, 0.0, 1.0)?;
+        if !(sv.atol > 0.0 && sv.atol <= 1.0) {
+            return Err(invalid(
+                "solver.atol",
+                "must be within (0, 1]",
+                num(sv.atol),
+            ));
+        }
         if sv.max_steps == 0 {
             return Err(invalid("solver.max_steps", "must be >= 1", sv.max_steps));
         }
