@@ -181,48 +181,25 @@ fn the_work_estimate_names_what_would_run_a_merely_stiff_device() {
 }
 
 #[test]
-fn a_rigid_slider_on_a_support_of_1e160_is_refused_as_unresolvable_on_both_engines() {
-    // The rigid stick has no dynamics, so no bound before the run; the slip
-    // it enters at t = 0 rings at sqrt(k1 / M) = 1.2e81 rad/s, a time scale
-    // of 8.6e-82 s, far below the time resolution (4 ulp of 1e-9 s there).
-    // Before: both engines hung in the balancing.
+fn a_rigid_slider_on_a_support_of_1e160_is_refused_before_the_run_on_both_engines() {
+    // The slip rings at sqrt(k1 / M) = 1.2e81 rad/s, a time scale of
+    // 8.6e-82 s, and the stick cannot hold: the support turns the drive's
+    // motion into a force that leaves the static window at once. Before:
+    // both engines hung in the balancing.
     let mut s = Scenario::table1();
     s.supports.k1 = 1e160;
     let scale = ((s.masses.m1 + s.masses.m2) / s.supports.k1).sqrt();
     for engine in [EngineKind::Adaptive, EngineKind::Exact] {
         match run_watched(&with_engine(&s, engine), Duration::from_secs(10)) {
-            Outcome::Done(Err(SimError::Unresolvable {
-                scale: got,
-                mode,
-                t,
-                ..
+            // The work estimate: the slip's time scale is 1 over its
+            // spectral radius, sqrt(M / k1), to rounding.
+            Outcome::Done(Err(SimError::WorkEstimate {
+                scale: got, mode, ..
             })) => {
-                assert_eq!((mode, t), (Mode::SlipForward, 0.0));
-                // The adaptive engine's scale is its step cap floored onto
-                // the step-map ladder (16 rungs an octave): within 2^(1/16).
+                assert_eq!(mode, Mode::SlipForward);
                 assert!(
-                    (got / scale - 1.0).abs() < 0.045,
+                    (got / scale - 1.0).abs() < 1e-12,
                     "{engine:?}: {got:e} vs {scale:e}"
-                );
-            }
-            // The exact engine refuses the piece before it: its sub-step is
-            // 1 over the norm of the balanced slip matrix [[0, a], [-b, 0]]
-            // with a b = k1/M, so at most the time scale; balancing by
-            // powers of two stops once a sweep gains under 5%, which can
-            // leave a/b a few powers of two from 1 (seen: 4.7), so the
-            // sub-step is at least the scale over 8 (a/b up to 64).
-            Outcome::Done(Err(SimError::ExactDomain { reason, .. }))
-                if engine == EngineKind::Exact =>
-            {
-                let sub_step: f64 = reason
-                    .split("sub-steps of ")
-                    .nth(1)
-                    .and_then(|r| r.split(' ').next())
-                    .and_then(|x| x.parse().ok())
-                    .unwrap_or_else(|| panic!("no sub-step in {reason:?}"));
-                assert!(
-                    sub_step <= scale && sub_step >= scale / 8.0,
-                    "{sub_step:e} vs {scale:e}"
                 );
             }
             Outcome::Done(other) => panic!("{engine:?}: {other:?}"),

@@ -19,15 +19,19 @@
 //! the time spent in its mode, so the cheapest mode held over the whole
 //! piece bounds every sequence of modes from below.
 //!
-//! A mode that is never entered costs nothing, so the rigid model (whose
-//! stick has no dynamics) is seldom refused before the run. Each engine
-//! instead refuses a mode at its start where its time scale lies below the
+//! A stick whose state is frozen (the rigid model's) has no spectrum, but
+//! it can hold only while the held force stays within the static window
+//! `[-Fs, Fs]`: a drive that sweeps that force across the window forces a
+//! slip, and a slip costs at least a step ([`FrozenStick`]). Each engine
+//! also refuses a mode at its start where its time scale lies below the
 //! time resolution there ([`adaptive_underflow`], [`exact_resolvable`]).
 
 use nalgebra::SMatrix;
 
-use crate::drive::{Drive, Piece};
+use crate::drive::{Drive, Piece, SATURATED_X};
 use crate::error::SimError;
+use crate::events::Guard;
+use crate::friction::Direction;
 use crate::integrators::Integrator;
 use crate::model::{HybridModel, Mode, PhysState};
 
@@ -142,26 +146,171 @@ pub(crate) fn estimate<M: HybridModel<N>, const N: usize>(
             ModeSpectrum::of(mode, &form.a)
         })
         .collect::<Option<Vec<_>>>()?;
+    let frozen = spectra[0].radius() == 0.0;
     let mut per_cycle = 0.0;
-    let mut cheapest = (f64::INFINITY, &spectra[0]);
+    let mut costliest: (f64, Mode, f64) = (-1.0, Mode::Stick, f64::INFINITY);
     for piece in &pieces {
-        let len = piece.t1 - piece.t0;
-        for spectrum in &spectra {
-            let cost = spectrum.cost(work, len);
-            if cost < cheapest.0 {
-                cheapest = (cost, spectrum);
-            }
+        let len = piece.length;
+        fn cheapest(spectra: &[ModeSpectrum], work: Work, len: f64) -> (f64, &ModeSpectrum) {
+            spectra
+                .iter()
+                .map(|s| (s.cost(work, len), s))
+                .min_by(|a, b| a.0.total_cmp(&b.0))
+                .expect("a mode")
         }
-        per_cycle += spectra
-            .iter()
-            .map(|s| s.cost(work, len))
-            .fold(f64::INFINITY, f64::min);
+        let (cost, mode, scale) = match FrozenStick::of(model, piece).filter(|_| frozen) {
+            // Stick costs by its window, the slips by their spectra.
+            Some(stick) => {
+                let (_, slip) = cheapest(&spectra[1..], work, len);
+                let split = stick.split(len, |t| slip.cost(work, t));
+                if split.stick >= split.slip {
+                    (split.total(), Mode::Stick, stick.scale(len))
+                } else {
+                    (split.total(), slip.mode, slip.scale(work))
+                }
+            }
+            None => {
+                let (cost, s) = cheapest(&spectra, work, len);
+                (cost, s.mode, s.scale(work))
+            }
+        };
+        per_cycle += cost;
+        if cost > costliest.0 {
+            costliest = (cost, mode, scale);
+        }
     }
     Some(Estimate {
         per_cycle,
-        mode: cheapest.1.mode,
-        scale: cheapest.1.scale(work),
+        mode: costliest.1,
+        scale: costliest.2,
     })
+}
+
+/// A stick with a frozen state on one piece: the held force is `f(s) =
+/// c y + d1 + d2 s + d3 e^{-s/tau}` with `y` constant, so it moves at the
+/// drive's rate `f'(s) = d2 - (d3/tau) e^{-s/tau}`, the same at every `y`.
+/// One stick phase on a stretch where `f` is monotone spans at most the
+/// static window, `|Delta f| <= window`; a phase that holds across a zero of
+/// `f'` spans at most twice it. So `K` stick phases cover at most
+/// `window (K + zeros)` of `int |f'|`, and between two of them the slider
+/// slips, at least one step.
+struct FrozenStick {
+    /// `d2` and `d3 / tau`, N/s.
+    slope: f64,
+    transient: f64,
+    inv_tau: f64,
+    /// `Fs_forward + Fs_backward`, N.
+    window: f64,
+}
+
+/// How one piece's least cost splits between stick and slip. The steps
+/// that end stick phases are slip steps, so the two bounds hold at once
+/// and do not add: the piece costs the larger.
+struct Split {
+    /// Stick phases forced, at least.
+    stick: f64,
+    /// Slip steps, at least.
+    slip: f64,
+}
+
+impl Split {
+    fn total(&self) -> f64 {
+        self.stick.max(self.slip)
+    }
+}
+
+/// Sub-intervals of a piece the stick rate is bounded on.
+const STICK_SAMPLES: usize = 64;
+
+impl FrozenStick {
+    fn of<M: HybridModel<N>, const N: usize>(model: &M, piece: &Piece) -> Option<Self> {
+        let terms = model
+            .guard_form(Mode::Stick, piece, Guard::StaticLimit(Direction::Forward))
+            .drive?;
+        let [_, d2, d3] = terms.d;
+        let friction = model.friction();
+        let window =
+            friction.static_limit(Direction::Forward) + friction.static_limit(Direction::Backward);
+        (window > 0.0).then_some(Self {
+            slope: d2,
+            transient: if terms.inv_tau.is_finite() {
+                d3 * terms.inv_tau
+            } else {
+                0.0
+            },
+            inv_tau: terms.inv_tau,
+            window,
+        })
+    }
+
+    /// `f'(s)`, N/s (the transient dropped where every form of the drive drops it).
+    fn rate(&self, s: f64) -> f64 {
+        let x = s * self.inv_tau;
+        if self.transient == 0.0 || x >= SATURATED_X {
+            self.slope
+        } else {
+            self.slope - self.transient * (-x).exp()
+        }
+    }
+
+    /// The least cost of the piece over every split of its time between
+    /// stick and slip, `slip(t)` the least cost of slipping for `t` (concave,
+    /// so one stretch of it bounds any number). `f'` is monotone in `s`, so
+    /// on a sub-interval without its zero `|f'|` is least at an end: the
+    /// stick cost of a stick time `sigma` is at least the `sigma` cheapest
+    /// sub-intervals filled first.
+    fn split(&self, len: f64, slip: impl Fn(f64) -> f64) -> Split {
+        let h = len / STICK_SAMPLES as f64;
+        let ends: Vec<f64> = (0..=STICK_SAMPLES)
+            .map(|i| self.rate(i as f64 * h))
+            .collect();
+        let mut zeros = 0.0;
+        let mut rates: Vec<f64> = ends
+            .windows(2)
+            .map(|w| {
+                if w[0].signum() != w[1].signum() {
+                    zeros += 1.0;
+                    0.0
+                } else {
+                    w[0].abs().min(w[1].abs()) * h / self.window
+                }
+            })
+            .collect();
+        rates.sort_by(f64::total_cmp);
+        // `K` phases need `K - 1` slips between them; the piece's ends and
+        // the zeros of `f'` may hold phases the window does not count.
+        let forced = |swept: f64| (swept - zeros - 1.0).max(0.0);
+        let mut best = Split {
+            stick: f64::INFINITY,
+            slip: f64::INFINITY,
+        };
+        let mut swept = 0.0;
+        for k in 0..=STICK_SAMPLES {
+            // Stick time in [k h, (k+1) h]: at least the k cheapest
+            // sub-intervals swept, and the rest of the piece slipped.
+            let candidate = Split {
+                stick: forced(swept),
+                slip: slip((len - (k + 1) as f64 * h).max(0.0)),
+            };
+            if candidate.total() < best.total() {
+                best = candidate;
+            }
+            swept += rates.get(k).copied().unwrap_or(0.0);
+        }
+        best
+    }
+
+    /// The mean time a stick phase can last on the piece, s.
+    fn scale(&self, len: f64) -> f64 {
+        let swept = self
+            .split(len, |t| if t > 0.0 { f64::INFINITY } else { 0.0 })
+            .stick;
+        if swept > 0.0 {
+            len / swept
+        } else {
+            f64::INFINITY
+        }
+    }
 }
 
 /// The drive pieces of the first cycle (every cycle has their lengths).
