@@ -8,6 +8,7 @@
 pub mod domain;
 pub mod isolate;
 pub mod linear;
+mod memo;
 
 use std::rc::Rc;
 
@@ -95,6 +96,8 @@ pub struct Exact<const K: usize> {
     /// Over the first period's pieces so far, the fewest sub-steps they can
     /// take ([`Exact::least_steps`]).
     least_steps: f64,
+    /// Closed-form modes' outcomes by their inputs ([`memo`]).
+    memo: memo::Memo,
 }
 
 /// The exact propagation of one mode on one segment, with its guards.
@@ -333,12 +336,28 @@ impl<const K: usize> ModePiece<K> {
     where
         M: LinearModel<N, K>,
     {
+        self.local(model, mode, piece, s, zt).shifted(origin)
+    }
+
+    /// [`ModePiece::physical`] before the shift to the origin (a
+    /// remembered outcome is shifted to each use's own).
+    fn local<M, const N: usize>(
+        &self,
+        model: &M,
+        mode: Mode,
+        piece: &Piece,
+        s: f64,
+        zt: &SVector<f64, K>,
+    ) -> PhysState
+    where
+        M: LinearModel<N, K>,
+    {
         let mut z = self.aug.unbalance(zt);
         if let Some(pulse) = &self.pulse {
             z += pulse.v * drive_terms(piece, s)[2];
         }
         let y = SVector::<f64, N>::from_fn(|i, _| z[i]);
-        model.physical(mode, piece, s, &y).shifted(origin)
+        model.physical(mode, piece, s, &y)
     }
 
     /// Guard `i`'s transient term `kappa w3` at local time `s` (0 unsplit).
@@ -403,6 +422,7 @@ impl<const K: usize> Exact<K> {
             cache: Vec::new(),
             evaluations: 0,
             least_steps: 0.0,
+            memo: memo::Memo::default(),
         }
     }
 
@@ -590,11 +610,37 @@ where
             } else {
                 0.0
             };
-            let mut zt = cached.augment(model, mode, piece, s, &state.shifted(-origin));
+            let from_origin = state.shifted(-origin);
             // Either path ends the piece, or reaches the event at `se` with
             // the state there; the crossing itself is shared.
             let (guard, se, at_se) = 'event: {
+                // A closed-form mode met before is looked up ([`memo`]); a
+                // recording observer needs the way, so it is walked.
+                let key = (cached.closed && !engine.observer.is_recording()).then(|| {
+                    let floor = engine.velocity_floor;
+                    memo::Key::new(mode, piece, s, mode_start, &from_origin, floor)
+                });
+                if let Some(hit) = key.and_then(|k| engine.stepper.memo.get(&k)) {
+                    engine.stats.guard_evaluations += hit.evaluations;
+                    engine.stats.isolation_evaluations += hit.evaluations;
+                    engine
+                        .check_budget(piece.absolute_time(s), mode, || state)
+                        .map_err(|e| cached.over_budget(e, mode, piece))?;
+                    engine.stepper.evaluations += 1;
+                    engine.stats.steps_accepted += 1;
+                    let at_se = hit.state.shifted(origin);
+                    let Some(guard) = hit.guard else {
+                        return Ok(PieceEnd {
+                            mode,
+                            state: at_se,
+                            pending_from: None,
+                        });
+                    };
+                    break 'event (guard, hit.se, at_se);
+                }
+                let mut zt = cached.augment(model, mode, piece, s, &from_origin);
                 if cached.closed {
+                    let evaluations_before = engine.stats.guard_evaluations;
                     // Every guard has a closed form on the rest of the piece:
                     // locate the first crossing on it directly, then refine it on
                     // coefficients re-taken from the state carried there in one
@@ -674,13 +720,23 @@ where
                     };
                     engine.stepper.evaluations += 1;
                     engine.stats.steps_accepted += 1;
-                    let at_se = cached.physical(model, mode, piece, se, &zt, origin);
+                    let local = cached.local(model, mode, piece, se, &zt);
+                    let at_se = local.shifted(origin);
                     if !at_se.is_finite() {
                         return Err(SimError::NonFinite {
                             t: piece.absolute_time(se),
                             mode,
                             state: at_se,
                         });
+                    }
+                    if let Some(key) = key {
+                        let outcome = memo::Outcome {
+                            guard: found.map(|(guard, ..)| guard),
+                            se,
+                            state: local,
+                            evaluations: engine.stats.guard_evaluations - evaluations_before,
+                        };
+                        engine.stepper.memo.insert(key, outcome);
                     }
                     let Some((guard, ..)) = found else {
                         return Ok(PieceEnd {

@@ -1,0 +1,162 @@
+//! The outcome of a closed-form mode, remembered by its inputs.
+//!
+//! Why: once a drive reaches its periodic steady state, the state at a
+//! mode start, measured from the slider (the origin the closed form works
+//! from), repeats to the bit from period to period (the Table 1 device
+//! meets 47 distinct mode starts over 20,000 cycles). The closed form is a
+//! pure function of that state, the mode, the segment's piece and the
+//! engine's velocity floor, so its outcome (the event, or none, and the
+//! state there, from the same origin) is looked up, not recomputed: bit
+//! for bit what the computation gives, with the same counts of work.
+//!
+//! The table is direct-mapped with a fixed number of slots: a colliding
+//! entry replaces the one there, so memory does not grow with the run.
+
+use crate::drive::Piece;
+use crate::events::Guard;
+use crate::model::{Mode, PhysState};
+
+/// Slots of the table (a power of two).
+const SLOTS: usize = 1 << 10;
+
+/// Everything a closed-form mode's outcome depends on, as bits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Key([u64; 16]);
+
+impl Key {
+    /// The inputs of `mode` from local time `s` on `piece` (its segment:
+    /// every period's piece of a segment has the same shape, and the
+    /// shape's fields are in the key too), with `state` measured from the
+    /// origin, the mode started at `mode_start`, and the velocity floor.
+    pub fn new(
+        mode: Mode,
+        piece: &Piece,
+        s: f64,
+        mode_start: f64,
+        state: &PhysState,
+        velocity_floor: f64,
+    ) -> Self {
+        let tag = match mode {
+            Mode::Stick => 0,
+            Mode::SlipForward => 1,
+            Mode::SlipBackward => 2,
+        };
+        Self([
+            (piece.segment as u64) << 2 | tag,
+            s.to_bits(),
+            mode_start.to_bits(),
+            velocity_floor.to_bits(),
+            state.x1.to_bits(),
+            state.v1.to_bits(),
+            state.x2.to_bits(),
+            state.v2.to_bits(),
+            piece.length.to_bits(),
+            piece.a.to_bits(),
+            piece.b.to_bits(),
+            piece.u_end.to_bits(),
+            piece.v0.to_bits(),
+            piece.tau.to_bits(),
+            piece.inv_tau.to_bits(),
+            piece.gain.to_bits(),
+        ])
+    }
+
+    /// The key's slot: a multiplicative mix of its words.
+    fn slot(&self) -> usize {
+        let h = self.0.iter().fold(0u64, |h, &w| {
+            (h.rotate_left(5) ^ w).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        });
+        (h >> (64 - SLOTS.trailing_zeros())) as usize
+    }
+}
+
+/// A closed-form mode's outcome.
+#[derive(Debug, Clone, Copy)]
+pub struct Outcome {
+    /// The guard that ends the mode, or none: the mode reaches the piece's end.
+    pub guard: Option<Guard>,
+    /// Local time of the event (the piece's length without one).
+    pub se: f64,
+    /// The state there, measured from the same origin as the key's.
+    pub state: PhysState,
+    /// Guard evaluations the computation counted.
+    pub evaluations: u64,
+}
+
+/// The table of outcomes.
+#[derive(Debug, Default)]
+pub struct Memo {
+    slots: Vec<Option<(Key, Outcome)>>,
+}
+
+impl Memo {
+    /// The outcome stored for `key`, if any.
+    #[inline]
+    pub fn get(&self, key: &Key) -> Option<Outcome> {
+        match self.slots.get(key.slot()) {
+            Some(Some((k, outcome))) if k == key => Some(*outcome),
+            _ => None,
+        }
+    }
+
+    /// Stores `outcome` for `key`, replacing whatever held its slot.
+    pub fn insert(&mut self, key: Key, outcome: Outcome) {
+        if self.slots.is_empty() {
+            self.slots = vec![None; SLOTS];
+        }
+        let slot = key.slot();
+        self.slots[slot] = Some((key, outcome));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::Scenario;
+
+    fn key(x1: f64) -> Key {
+        let piece = crate::drive::Drive::new(&Scenario::table1()).first_piece();
+        let state = PhysState {
+            x1,
+            v1: -0.3,
+            x2: 0.0,
+            v2: 0.2,
+        };
+        Key::new(Mode::SlipForward, &piece, 0.0, 0.0, &state, 0.0)
+    }
+
+    fn outcome(se: f64) -> Outcome {
+        Outcome {
+            guard: None,
+            se,
+            state: PhysState::default(),
+            evaluations: 3,
+        }
+    }
+
+    #[test]
+    fn an_outcome_is_found_only_under_its_own_key() {
+        let mut memo = Memo::default();
+        assert!(memo.get(&key(1e-7)).is_none());
+        memo.insert(key(1e-7), outcome(1e-4));
+        assert_eq!(memo.get(&key(1e-7)).map(|o| o.se), Some(1e-4));
+        // One ulp apart, or a zero's sign, is another key.
+        assert!(
+            memo.get(&key(f64::from_bits(1e-7f64.to_bits() + 1)))
+                .is_none()
+        );
+        let (plus, minus) = (key(0.0), key(-0.0));
+        assert_ne!(plus, minus);
+        memo.insert(plus, outcome(2e-4));
+        assert!(memo.get(&minus).is_none());
+    }
+
+    #[test]
+    fn the_table_never_grows_past_its_slots() {
+        let mut memo = Memo::default();
+        for i in 0..4 * SLOTS {
+            memo.insert(key(i as f64 * 1e-9), outcome(1e-4));
+        }
+        assert_eq!(memo.slots.len(), SLOTS);
+    }
+}
