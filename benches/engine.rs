@@ -1,17 +1,22 @@
 //! Speed of the adaptive engine: whole Table 1 cycles (reported as cycles
-//! per second), and one DOPRI5 step of the slip ODE with its guard samples.
+//! per second), and one DOPRI5 step of the slip ODE with its guard samples;
+//! the exact and adaptive engines' whole rigid runs with events off, side
+//! by side, with the exact engine's speed as a multiple of the adaptive's.
 //!
 //! `cargo bench --bench engine`; `cargo test --benches` only checks that it runs.
 
 use std::hint::black_box;
+use std::time::{Duration, Instant};
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use nalgebra::Vector2;
 
 use stickslip::drive::Drive;
 use stickslip::engine::GUARD_SAMPLES_PER_STEP;
+use stickslip::engine::NoTrajectory;
 use stickslip::integrators::{Dopri5, Integrator, Tolerance};
 use stickslip::model::{HybridModel, Mode, PhysState, Rigid};
+use stickslip::report::{CyclesKept, EventsKept, Keep};
 use stickslip::scenario::{EngineKind, Method, ModelKind, Scenario};
 
 const CYCLES: u64 = 1000;
@@ -101,5 +106,62 @@ fn one_step_with_guard_sampling(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, table1_cycles, one_step_with_guard_sampling);
+/// Cycles of a whole run with events off: long enough that the periodic
+/// steady state, not the first cycles, sets the figure.
+const WHOLE_RUN_CYCLES: u64 = 20_000;
+
+/// What `stickslip run --events none --cycles summary` keeps.
+const SUMMARY: Keep = Keep {
+    cycles: CyclesKept::Summary,
+    events: EventsKept::None,
+};
+
+/// Table 1, rigid, on `engine`, over `cycles`.
+fn rigid_run(engine: EngineKind, cycles: u64) -> Scenario {
+    let mut s = Scenario::table1();
+    s.drive.cycles = cycles;
+    s.solver.engine = engine;
+    s
+}
+
+/// The fastest of a few whole runs, in cycles per second.
+fn cycles_per_second(s: &Scenario) -> f64 {
+    let best = (0..5)
+        .map(|_| {
+            let start = Instant::now();
+            stickslip::run_kept(black_box(s), SUMMARY, &mut NoTrajectory).expect("Table 1 runs");
+            start.elapsed()
+        })
+        .min()
+        .unwrap_or(Duration::MAX);
+    s.drive.cycles as f64 / best.as_secs_f64()
+}
+
+fn whole_rigid_runs(c: &mut Criterion) {
+    let mut group = c.benchmark_group("whole_run_rigid_events_off");
+    group.throughput(Throughput::Elements(WHOLE_RUN_CYCLES));
+    group.sample_size(10);
+    for engine in [EngineKind::Exact, EngineKind::Adaptive] {
+        let s = rigid_run(engine, WHOLE_RUN_CYCLES);
+        group.bench_function(format!("{engine:?}").to_lowercase(), |b| {
+            b.iter(|| stickslip::run_kept(black_box(&s), SUMMARY, &mut NoTrajectory))
+        });
+    }
+    group.finish();
+    // Both in one line, so that the ratio is read off one run on one machine.
+    let exact = cycles_per_second(&rigid_run(EngineKind::Exact, WHOLE_RUN_CYCLES));
+    let adaptive = cycles_per_second(&rigid_run(EngineKind::Adaptive, WHOLE_RUN_CYCLES));
+    println!(
+        "whole rigid run, events off, {WHOLE_RUN_CYCLES} cycles: exact {exact:.3e} cycles/s, \
+         adaptive {adaptive:.3e} cycles/s, exact/adaptive = {:.2}",
+        exact / adaptive
+    );
+}
+
+criterion_group!(
+    benches,
+    table1_cycles,
+    whole_rigid_runs,
+    one_step_with_guard_sampling
+);
 criterion_main!(benches);

@@ -61,11 +61,26 @@ impl Key {
         ])
     }
 
-    /// The key's slot: a multiplicative mix of its words.
+    /// The key's slot, from the words that vary within a segment (mode,
+    /// times, state; the piece's shape rarely does, and the full key is
+    /// compared anyway): independent products summed, not a chain of them,
+    /// since the lookup is on the hot path.
+    #[inline]
     fn slot(&self) -> usize {
-        let h = self.0.iter().fold(0u64, |h, &w| {
-            (h.rotate_left(5) ^ w).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        const MIX: [u64; 8] = [
+            0x9E37_79B9_7F4A_7C15,
+            0xC2B2_AE3D_27D4_EB4F,
+            0x1656_67B1_9E37_79F9,
+            0x85EB_CA77_C2B2_AE63,
+            0x27D4_EB2F_1656_67C5,
+            0xFF51_AFD7_ED55_8CCD,
+            0xC4CE_B9FE_1A85_EC53,
+            0x9FB2_1C65_1E98_DF25,
+        ];
+        let h = self.0[..8].iter().zip(MIX).fold(0u64, |h, (&w, m)| {
+            h.wrapping_add((w ^ (w >> 29)).wrapping_mul(m))
         });
+        let h = (h ^ (h >> 32)).wrapping_mul(MIX[0]);
         (h >> (64 - SLOTS.trailing_zeros())) as usize
     }
 }
