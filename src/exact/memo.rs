@@ -98,6 +98,12 @@ pub struct Outcome {
     pub evaluations: u64,
 }
 
+#[cfg(test)]
+thread_local! {
+    /// Outcomes looked up on this thread (a test's proof that it exercised them).
+    static HITS: std::cell::Cell<u64> = const { std::cell::Cell::new(0) };
+}
+
 /// The table of outcomes.
 #[derive(Debug, Default)]
 pub struct Memo {
@@ -109,7 +115,11 @@ impl Memo {
     #[inline]
     pub fn get(&self, key: &Key) -> Option<Outcome> {
         match self.slots.get(key.slot()) {
-            Some(Some((k, outcome))) if k == key => Some(*outcome),
+            Some(Some((k, outcome))) if k == key => {
+                #[cfg(test)]
+                HITS.with(|hits| hits.set(hits.get() + 1));
+                Some(*outcome)
+            }
             _ => None,
         }
     }
@@ -164,6 +174,72 @@ mod tests {
         assert_ne!(plus, minus);
         memo.insert(plus, outcome(2e-4));
         assert!(memo.get(&minus).is_none());
+    }
+
+    /// A report's figures as JSON (which tells `-0.0` from `0.0`), less the wall time.
+    fn figures(r: &crate::Report) -> serde_json::Value {
+        let mut v = serde_json::to_value(r).unwrap();
+        v["stats"].as_object_mut().unwrap().remove("wall_time_s");
+        v
+    }
+
+    #[test]
+    fn remembered_outcomes_give_the_walked_run_to_the_bit() {
+        // A recording observer needs the way through each mode, so it
+        // bypasses the table: the same run, every outcome computed. Table 1
+        // settles into a periodic state whose mode starts repeat, so most
+        // lookups hit there; slides through impulses, a finite rise, a split
+        // RC transient and a backward drive on asymmetric friction vary what
+        // repeats and when.
+        let table1 = || {
+            let mut s = Scenario::table1();
+            s.solver.engine = crate::scenario::EngineKind::Exact;
+            s
+        };
+        let mut cases = Vec::new();
+        let mut s = table1();
+        s.drive.cycles = 2000;
+        cases.push(("table1", s));
+        let mut s = table1();
+        s.environment.incline = -0.5;
+        s.drive.cycles = 200;
+        cases.push(("slide", s));
+        let mut s = table1();
+        s.drive.rise_fraction = 0.05;
+        s.drive.cycles = 500;
+        cases.push(("rise", s));
+        let mut s = table1();
+        s.piezo.resistance = 1.0;
+        s.piezo.capacitance = 1e-12;
+        s.drive.cycles = 500;
+        cases.push(("split transient", s));
+        let mut s = table1();
+        s.drive.direction = crate::scenario::DriveDirection::Backward;
+        s.friction.mu_static_backward = Some(0.2);
+        s.friction.mu_kinetic_backward = Some(0.15);
+        s.drive.cycles = 500;
+        cases.push(("backward", s));
+        for (what, s) in cases {
+            let before = HITS.with(std::cell::Cell::get);
+            let looked_up = crate::run(&s).unwrap();
+            let hits = HITS.with(std::cell::Cell::get) - before;
+            let (walked, _) = crate::run_with_trajectory(&s).unwrap();
+            assert_eq!(figures(&looked_up), figures(&walked), "{what}");
+            if what == "slide" {
+                // Sliding down, the slider gains speed every cycle: no
+                // mode start repeats, and every outcome is computed.
+                assert_eq!(hits, 0, "{what}");
+            } else {
+                assert!(hits > 0, "{what}: no outcome was looked up");
+            }
+            if what == "table1" {
+                // Three mode starts a cycle (slip, reversal, stick), and
+                // the settled period repeats them: all but the first
+                // cycles' and a few dozen rounding variants hit.
+                let starts = 3 * s.drive.cycles;
+                assert!(hits * 10 > 9 * starts, "{what}: {hits} hits of {starts}");
+            }
+        }
     }
 
     #[test]
