@@ -243,6 +243,58 @@ mod tests {
     }
 
     #[test]
+    fn every_input_of_a_mode_is_in_its_key() {
+        // One ulp more in any input, or another mode or segment, is another key.
+        let piece = crate::drive::Drive::new(&Scenario::table1()).first_piece();
+        let state = PhysState {
+            x1: -5.8e-8,
+            v1: -0.28,
+            x2: 0.0,
+            v2: 0.21,
+        };
+        let base = Key::new(Mode::SlipForward, &piece, 1e-4, 1e-4, &state, 1e-20);
+        let up = |x: f64| f64::from_bits(x.to_bits() + 1);
+        let mut keys = vec![
+            Key::new(Mode::SlipBackward, &piece, 1e-4, 1e-4, &state, 1e-20),
+            Key::new(Mode::SlipForward, &piece, up(1e-4), 1e-4, &state, 1e-20),
+            Key::new(Mode::SlipForward, &piece, 1e-4, up(1e-4), &state, 1e-20),
+            Key::new(Mode::SlipForward, &piece, 1e-4, 1e-4, &state, up(1e-20)),
+        ];
+        for i in 0..4 {
+            let mut st = state;
+            let field = match i {
+                0 => &mut st.x1,
+                1 => &mut st.v1,
+                2 => &mut st.x2,
+                _ => &mut st.v2,
+            };
+            *field = up(*field);
+            keys.push(Key::new(Mode::SlipForward, &piece, 1e-4, 1e-4, &st, 1e-20));
+        }
+        for i in 0..9 {
+            let mut p = piece;
+            match i {
+                0 => p.segment += 1,
+                1 => p.length = up(p.length),
+                2 => p.a = up(p.a),
+                3 => p.b = up(p.b),
+                4 => p.u_end = up(p.u_end),
+                5 => p.v0 = up(p.v0),
+                6 => p.tau = up(p.tau),
+                7 => p.inv_tau = up(p.inv_tau),
+                _ => p.gain = up(p.gain),
+            }
+            keys.push(Key::new(Mode::SlipForward, &p, 1e-4, 1e-4, &state, 1e-20));
+        }
+        let mut memo = Memo::default();
+        memo.insert(base, outcome(1e-4));
+        for (i, key) in keys.iter().enumerate() {
+            assert_ne!(*key, base, "input {i}");
+            assert!(memo.get(key).is_none(), "input {i}");
+        }
+    }
+
+    #[test]
     fn the_table_never_grows_past_its_slots() {
         let mut memo = Memo::default();
         for i in 0..4 * SLOTS {
