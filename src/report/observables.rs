@@ -165,41 +165,141 @@ pub fn transient_cycles(steps: impl IntoIterator<Item = f64>, last: f64) -> u64 
         .count() as u64
 }
 
-/// Every step of a run, in order, spilled to an anonymous file (8 bytes
-/// a cycle on disk, none in memory) for [`transient_cycles`], which needs
-/// the last step before it can count.
-pub struct StepSpill(BufWriter<File>);
+/// Runs of a [`StepSpill`] held in memory before they go to its file.
+const RUNS_IN_MEMORY: usize = 4096;
+
+/// Every step of a run, in order, as runs of bit-identical steps (a
+/// settled run repeats its step to the bit, so it keeps a few runs), for
+/// [`transient_cycles`], which needs the last step before it can count.
+/// Runs past [`RUNS_IN_MEMORY`] are spilled to an anonymous file (16 bytes
+/// a run): memory stays constant however long the run, and a settled one
+/// never writes to disk.
+pub struct StepSpill {
+    /// Runs not yet spilled: each one's step and its first cycle's index.
+    runs: Vec<(f64, u64)>,
+    /// The bits of the last step pushed.
+    last: Option<u64>,
+    /// Steps pushed so far.
+    count: u64,
+    file: BufWriter<File>,
+}
 
 impl StepSpill {
     /// A spill file in `dir`, unnamed: nothing is left behind, however the
     /// process ends.
     pub fn new_in(dir: &Path) -> io::Result<Self> {
-        Ok(Self(BufWriter::new(tempfile::tempfile_in(dir)?)))
+        Ok(Self {
+            runs: Vec::new(),
+            last: None,
+            count: 0,
+            file: BufWriter::new(tempfile::tempfile_in(dir)?),
+        })
     }
 
     /// Appends a step.
+    #[inline]
     pub fn push(&mut self, step: f64) -> io::Result<()> {
-        self.0.write_all(&step.to_le_bytes())
+        let bits = step.to_bits();
+        let index = self.count;
+        self.count += 1;
+        if self.last == Some(bits) {
+            return Ok(());
+        }
+        self.last = Some(bits);
+        self.runs.push((step, index));
+        if self.runs.len() < RUNS_IN_MEMORY {
+            return Ok(());
+        }
+        self.spill()
     }
 
-    /// [`transient_cycles`] of the spilled steps against `last`.
+    /// Writes the runs held in memory to the file.
+    fn spill(&mut self) -> io::Result<()> {
+        for (step, index) in self.runs.drain(..) {
+            self.file.write_all(&step.to_le_bytes())?;
+            self.file.write_all(&index.to_le_bytes())?;
+        }
+        Ok(())
+    }
+
+    /// [`transient_cycles`] of the pushed steps against `last`: the first
+    /// step that agrees with it starts a run (the run's first step has its
+    /// value), so the count is the first agreeing run's start.
     pub fn transient_cycles(self, last: f64) -> io::Result<u64> {
-        let mut file = self.0.into_inner().map_err(|e| e.into_error())?;
+        let mut file = self.file.into_inner().map_err(|e| e.into_error())?;
         file.rewind()?;
         let mut r = BufReader::with_capacity(1 << 16, file);
-        let mut failed = None;
-        let steps = std::iter::from_fn(|| {
-            let mut b = [0u8; 8];
-            match r.read_exact(&mut b) {
-                Ok(()) => Some(f64::from_le_bytes(b)),
-                Err(e) if e.kind() == io::ErrorKind::UnexpectedEof => None,
-                Err(e) => {
-                    failed = Some(e);
-                    None
-                }
+        let mut record = [0u8; 16];
+        loop {
+            match r.read_exact(&mut record) {
+                Ok(()) => {}
+                Err(e) if e.kind() == io::ErrorKind::UnexpectedEof => break,
+                Err(e) => return Err(e),
             }
-        });
-        let count = transient_cycles(steps, last);
-        failed.map_or(Ok(count), Err)
+            let (mut step, mut index) = ([0u8; 8], [0u8; 8]);
+            step.copy_from_slice(&record[..8]);
+            index.copy_from_slice(&record[8..]);
+            if steps_agree(f64::from_le_bytes(step), last) {
+                return Ok(u64::from_le_bytes(index));
+            }
+        }
+        let agreeing = self.runs.iter().find(|(step, _)| steps_agree(*step, last));
+        Ok(agreeing.map_or(self.count, |&(_, index)| index))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// A step sequence of runs: each run one of a few values (some on the
+    /// edge of agreeing with the last, 1e-6 relative), repeated.
+    fn runs() -> impl Strategy<Value = Vec<f64>> {
+        let values = [
+            2.3e-6,
+            2.3e-6 * (1.0 + 1e-6),
+            2.3e-6 * (1.0 + 1.0000001e-6),
+            2.3e-6 * (1.0 - 2e-6),
+            1.1e-6,
+            0.0,
+            -0.0,
+        ];
+        prop::collection::vec((0..values.len(), 1usize..4), 1..12000).prop_map(move |runs| {
+            runs.into_iter()
+                .flat_map(|(v, n)| std::iter::repeat_n(values[v], n))
+                .collect()
+        })
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(48))]
+
+        /// The runs (held or spilled past RUNS_IN_MEMORY) count the
+        /// transient as the steps themselves do.
+        #[test]
+        fn runs_of_steps_count_the_transient_as_the_steps_do(steps in runs()) {
+            let dir = tempfile::tempdir().unwrap();
+            let mut spill = StepSpill::new_in(dir.path()).unwrap();
+            for &step in &steps {
+                spill.push(step).unwrap();
+            }
+            let last = *steps.last().unwrap();
+            let expected = transient_cycles(steps.iter().copied(), last);
+            prop_assert_eq!(spill.transient_cycles(last).unwrap(), expected);
+        }
+    }
+
+    #[test]
+    fn a_step_that_never_recurs_is_counted_to_the_end() {
+        // Against a last step that no step agrees with (it is not pushed),
+        // every step is transient, spilled runs included.
+        let dir = tempfile::tempdir().unwrap();
+        let mut spill = StepSpill::new_in(dir.path()).unwrap();
+        let n = 3 * RUNS_IN_MEMORY as u64 + 5;
+        for i in 0..n {
+            spill.push(1.0 + i as f64).unwrap();
+        }
+        assert_eq!(spill.transient_cycles(-1.0).unwrap(), n);
     }
 }
