@@ -11,6 +11,9 @@
 //!
 //! The table is direct-mapped with a fixed number of slots: a colliding
 //! entry replaces the one there, so memory does not grow with the run.
+//! Where nothing repeats (a slide that gains speed every cycle), lookups
+//! would only cost: after [`MISSES_BEFORE_SAMPLING`] misses in a row only
+//! one mode start in [`SAMPLE_EVERY`] is tried, until one hits again.
 
 use crate::drive::Piece;
 use crate::events::Guard;
@@ -18,6 +21,13 @@ use crate::model::{Mode, PhysState};
 
 /// Slots of the table (a power of two).
 const SLOTS: usize = 1 << 10;
+
+/// Misses in a row after which lookups are sampled.
+const MISSES_BEFORE_SAMPLING: u32 = 64;
+
+/// While sampled, one mode start in this many is tried: a prime, so that
+/// the samples go round every phase of a period of a few mode starts.
+const SAMPLE_EVERY: u32 = 61;
 
 /// Everything a closed-form mode's outcome depends on, as bits.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -108,19 +118,41 @@ thread_local! {
 #[derive(Debug, Default)]
 pub struct Memo {
     slots: Vec<Option<(Key, Outcome)>>,
+    /// Lookups in a row that missed.
+    misses: u32,
+    /// Mode starts passed over since the last sampled one.
+    passed: u32,
 }
 
 impl Memo {
+    /// Whether to look this mode start up (and remember its outcome).
+    #[inline]
+    pub fn worth_trying(&mut self) -> bool {
+        if self.misses < MISSES_BEFORE_SAMPLING {
+            return true;
+        }
+        self.passed += 1;
+        if self.passed < SAMPLE_EVERY {
+            return false;
+        }
+        self.passed = 0;
+        true
+    }
+
     /// The outcome stored for `key`, if any.
     #[inline]
-    pub fn get(&self, key: &Key) -> Option<Outcome> {
+    pub fn get(&mut self, key: &Key) -> Option<Outcome> {
         match self.slots.get(key.slot()) {
             Some(Some((k, outcome))) if k == key => {
                 #[cfg(test)]
                 HITS.with(|hits| hits.set(hits.get() + 1));
+                self.misses = 0;
                 Some(*outcome)
             }
-            _ => None,
+            _ => {
+                self.misses = self.misses.saturating_add(1);
+                None
+            }
         }
     }
 
@@ -292,6 +324,24 @@ mod tests {
             assert_ne!(*key, base, "input {i}");
             assert!(memo.get(key).is_none(), "input {i}");
         }
+    }
+
+    #[test]
+    fn lookups_are_sampled_after_a_run_of_misses_until_one_hits() {
+        let mut memo = Memo::default();
+        memo.insert(key(1.0), outcome(1e-4));
+        for i in 0..MISSES_BEFORE_SAMPLING {
+            assert!(memo.worth_trying());
+            assert!(memo.get(&key(f64::from(i) + 2.0)).is_none());
+        }
+        // One in SAMPLE_EVERY from now on ...
+        let tried = (0..3 * SAMPLE_EVERY)
+            .filter(|_| memo.worth_trying())
+            .count();
+        assert_eq!(tried, 3);
+        // ... until a sample hits: then every mode start again.
+        assert!(memo.get(&key(1.0)).is_some());
+        assert!((0..10).all(|_| memo.worth_trying()));
     }
 
     #[test]

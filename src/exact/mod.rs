@@ -616,7 +616,8 @@ where
             let (guard, se, at_se) = 'event: {
                 // A closed-form mode met before is looked up ([`memo`]); a
                 // recording observer needs the way, so it is walked.
-                let key = (cached.closed && !engine.observer.is_recording()).then(|| {
+                let try_memo = cached.closed && !engine.observer.is_recording();
+                let key = (try_memo && engine.stepper.memo.worth_trying()).then(|| {
                     let floor = engine.velocity_floor;
                     memo::Key::new(mode, piece, s, mode_start, &from_origin, floor)
                 });
