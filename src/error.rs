@@ -149,6 +149,15 @@ pub enum SimError {
         /// What to change.
         remedy: String,
     },
+    /// An RC transient too short for the adaptive engine's time resolution
+    /// at the breakpoint that starts it (refused before the run).
+    #[error("RC transient shorter than the time resolution at its breakpoint: {reason}; {remedy}")]
+    TransientUnresolved {
+        /// Which range was left, with the numbers.
+        reason: String,
+        /// What to change.
+        remedy: String,
+    },
     /// The drive's closed form cancels beyond the stick test's resolution:
     /// a ramp so steep against `tau` that `b tau` dwarfs the voltage.
     #[error(

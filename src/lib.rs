@@ -103,6 +103,12 @@ pub fn run_streamed<O: Observer>(
                     remedy: e.remedy,
                 });
             }
+            if let Some(e) = exact::domain::transient_resolution(scenario) {
+                return Err(SimError::TransientUnresolved {
+                    reason: e.reason,
+                    remedy: e.remedy,
+                });
+            }
         }
     }
     match (scenario.solver.engine, scenario.model) {

@@ -249,6 +249,14 @@ impl<M: HybridModel<N>, const N: usize> OdeSystem<N> for ModeOde<'_, M, N> {
     }
 }
 
+/// `gamma` of `V = (a - b tau) + b s + gamma e^(-s/tau)` on `piece` (0 when `tau = 0`).
+fn transient_amplitude(piece: &Piece) -> f64 {
+    if piece.tau == 0.0 {
+        return 0.0;
+    }
+    piece.v0 - (piece.a - piece.b * piece.tau)
+}
+
 /// The value of `guard` in `mode` at `(s, y)`, `s` local time on `piece`.
 #[inline]
 fn guard_value<M: HybridModel<N>, const N: usize>(
@@ -941,7 +949,13 @@ where
     ) -> Result<PieceEnd, SimError> {
         let model = self.model;
         let s_end = piece.duration();
-        let transient = piece.transient_duration();
+        // A piece whose transient is exactly nil (no drive at all, or `V`
+        // already on the ramp's lag) has no `tau` time scale to step on.
+        let transient = if transient_amplitude(piece) == 0.0 {
+            0.0
+        } else {
+            piece.transient_duration()
+        };
         let mut s = 0.0;
         let mut y = model.coords(mode, piece, s, &state);
         let mut mode_start = s;

@@ -8,7 +8,6 @@ pub use locate::{Bracket, locate, locate_newton};
 use nalgebra::SVector;
 use serde::{Deserialize, Serialize};
 
-use crate::drive::SATURATED_X;
 use crate::friction::Direction;
 use crate::model::{Mode, PhysState};
 
@@ -136,16 +135,18 @@ pub struct DriveTerms {
 }
 
 impl DriveTerms {
-    /// The value at local time `s`. The transient is dropped past
-    /// [`SATURATED_X`], as every form of the drive drops it.
+    /// The value at local time `s`. The transient is kept however far it
+    /// has decayed, as the model's own forces keep it: `V'` and `V''` are
+    /// proportional to `e^{-s/tau}`, so past [`crate::drive::SATURATED_X`]
+    /// (where `V` itself no longer feels it) it can still be most of a
+    /// guard (`m1 xp''` against the static limit, `m1 xp' / M` in `v2`).
     #[inline]
     pub fn value(&self, s: f64) -> f64 {
         let [d1, d2, d3] = self.d;
-        let x = s * self.inv_tau;
-        let transient = if d3 == 0.0 || x >= SATURATED_X {
+        let transient = if d3 == 0.0 {
             0.0
         } else {
-            d3 * (-x).exp()
+            d3 * (-s * self.inv_tau).exp()
         };
         d1 + d2 * s + transient
     }

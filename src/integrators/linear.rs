@@ -22,8 +22,6 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use crate::drive::SATURATED_X;
-
 /// `y' = A y + F w(s)` on a drive piece, `s` piece-local time, with the
 /// drive terms `w(s) = (1, s, gamma exp(-s/tau))`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -44,11 +42,12 @@ impl<const N: usize> LinearForm<N> {
     /// The drive terms `w(s)`.
     #[inline]
     pub fn drive_terms(&self, s: f64) -> [f64; 3] {
-        let x = s * self.inv_tau;
-        let e = if self.gamma == 0.0 || x >= SATURATED_X {
+        // Kept however far it has decayed, as the model's forces keep it:
+        // past `SATURATED_X` it leaves `V` but not `V'`, `V''`.
+        let e = if self.gamma == 0.0 {
             0.0
         } else {
-            self.gamma * (-x).exp()
+            self.gamma * (-s * self.inv_tau).exp()
         };
         [1.0, s, e]
     }
@@ -282,7 +281,8 @@ mod tests {
             (v3 - shifted).abs() <= 4.0 * f64::EPSILON * v3.abs(),
             "{v3} {shifted}"
         );
-        // Past 38 tau the term is dropped.
-        assert_eq!(form.drive_terms(40.0 / form.inv_tau)[2], 0.0);
+        // Past 38 tau the term is kept, as the model's forces keep it.
+        let late = form.drive_terms(40.0 / form.inv_tau)[2];
+        assert!((late - form.gamma * (-40f64).exp()).abs() <= 4.0 * f64::EPSILON * late.abs());
     }
 }
