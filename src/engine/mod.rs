@@ -40,7 +40,10 @@ const DRIVE_ROUNDING_FRACTION: f64 = 1.0 / (1u64 << 20) as f64;
 
 /// Inside a piece's RC transient (the first `40 tau`), guards move on the
 /// time scale `tau`: steps are at most `2 tau` long and sampled every `tau/4`.
-const TRANSIENT_STEP_TAUS: f64 = 2.0;
+pub const TRANSIENT_STEP_TAUS: f64 = 2.0;
+/// Steps shorter than this many ulps of the time within the cycle (of
+/// `1e-6 T` near its start) cannot tell their ends apart: an underflow.
+pub const STEP_FLOOR_ULPS: f64 = 16.0;
 const TRANSIENT_SAMPLE_TAUS: f64 = 0.25;
 /// The screen leaves to `scan` a guard that falls into the step's end and
 /// is within this many of its last falls of the trigger.
@@ -746,6 +749,27 @@ where
         })
     }
 
+    /// The refusal of an RC transient whose steps (`step`, as the error
+    /// control asks) fall below the time resolution `floor` on `piece`:
+    /// the before-the-run check ([`crate::exact::domain::transient_resolution`])
+    /// takes the step cap `2 tau`, the error control may ask for less.
+    fn transient_unresolved(&self, piece: &Piece, step: f64, floor: f64) -> SimError {
+        let transient = crate::exact::domain::Transient {
+            tau: piece.tau,
+            period: self.drive.period(),
+        };
+        let e = crate::exact::domain::transient_unresolved(
+            transient,
+            self.cycle_time(piece, 0.0),
+            floor,
+            step,
+        );
+        SimError::TransientUnresolved {
+            reason: e.reason,
+            remedy: e.remedy,
+        }
+    }
+
     /// Logs what happened at one instant (if anything) and watches for chattering.
     pub(crate) fn log(
         &mut self,
@@ -1015,13 +1039,12 @@ where
             // Steps too short for the time within the cycle to tell their
             // ends apart are an underflow.
             let t = piece.absolute_time(s);
-            let min_step = 16.0
-                * f64::EPSILON
-                * self
-                    .cycle_time(piece, s)
-                    .abs()
-                    .max(self.drive.period() * 1e-6);
+            let min_step =
+                crate::exact::domain::step_floor(self.cycle_time(piece, s), self.drive.period());
             if s1 - s < min_step && s1 < stop {
+                if in_transient && transient_amplitude(piece) != 0.0 {
+                    return Err(self.transient_unresolved(piece, s1 - s, min_step));
+                }
                 let state = model.physical(mode, piece, s, &y);
                 let radius = self.stepper.trusted_radius();
                 return Err(budget::adaptive_underflow(

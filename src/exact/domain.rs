@@ -12,6 +12,7 @@
 //! edge's own step `m1 n d33 |du| / M`.
 
 use crate::drive::{Drive, Piece};
+use crate::engine::{STEP_FLOOR_ULPS, TRANSIENT_STEP_TAUS};
 use crate::error::SimError;
 use crate::friction::{Direction, Friction};
 use crate::scenario::{ModelKind, Scenario};
@@ -196,22 +197,11 @@ fn stopping_deceleration(s: &Scenario, total: f64) -> Option<f64> {
     (a > 0.0).then_some(a)
 }
 
-/// The shortest step, as a fraction of `tau`, that the adaptive engine's
-/// integrators take to follow an RC transient `e^{-s/tau}` to their
-/// tolerance: the error per step goes as `(h/tau)^(p+1) / (p+1)!`, which at
-/// `h = tau/64` is below 1e-11 for the 5th-order pairs and far below for
-/// the higher ones; seen: steps down to `tau/5` at rtol 2e-11 (Verner 7).
-pub const TRANSIENT_STEP_FRACTION: f64 = 1.0 / 64.0;
-
-/// Ulps of the time within the cycle below which the adaptive engine's
-/// steps cannot tell their ends apart (its step-size floor, 16 ulp of the
-/// cycle time, of `1e-6 T` near the cycle's start).
-pub const STEP_FLOOR_ULPS: f64 = 16.0;
-
 /// Whether some RC transient of the drive is too short for the adaptive
-/// engine to step through: a breakpoint at time `t_c` within its cycle
-/// that starts a transient (`gamma != 0`) resolves time only to
-/// `16 ulp(t_c)`, and the transient needs steps of `tau/64`. Such a
+/// engine to step through at all: a breakpoint at time `t_c` within its
+/// cycle that starts a transient (`gamma != 0`) resolves time only to the
+/// engine's step floor ([`STEP_FLOOR_ULPS`] ulp of `t_c`), and inside a
+/// transient its steps are at most [`TRANSIENT_STEP_TAUS`]` tau`. Such a
 /// scenario is refused before it runs, with the range that was left.
 pub fn transient_resolution(s: &Scenario) -> Option<EdgeRounding> {
     let tau = s.tau();
@@ -220,9 +210,9 @@ pub fn transient_resolution(s: &Scenario) -> Option<EdgeRounding> {
     }
     let drive = Drive::new(s);
     let period = drive.period();
-    let floor = |t_cycle: f64| STEP_FLOOR_ULPS * f64::EPSILON * t_cycle.abs().max(1e-6 * period);
-    // Every segment's start within its cycle (cycle 0), and whether it
-    // starts a transient in cycle 0 or 1 (the first cycle starts from rest).
+    // Every segment's start within its cycle (cycle 0); a segment is
+    // checked where it starts a transient in cycle 0 or 1 (the first
+    // cycle starts from rest, the second from the first's end).
     let mut starts: Vec<f64> = Vec::new();
     let mut worst: Option<(f64, f64)> = None;
     let mut piece = drive.first_piece();
@@ -233,35 +223,65 @@ pub fn transient_resolution(s: &Scenario) -> Option<EdgeRounding> {
         let t_cycle = starts.get(piece.segment).copied().unwrap_or(0.0);
         let gamma = piece.v0 - (piece.a - piece.b * piece.tau);
         let reach = t_cycle + piece.transient_duration().min(piece.duration());
-        let needed = floor(reach);
-        if gamma != 0.0
-            && TRANSIENT_STEP_FRACTION * tau < needed
-            && worst.is_none_or(|(n, _)| needed > n)
+        let floor = step_floor(reach, period);
+        if gamma != 0.0 && TRANSIENT_STEP_TAUS * tau < floor && worst.is_none_or(|(f, _)| floor > f)
         {
-            worst = Some((needed, t_cycle));
+            worst = Some((floor, t_cycle));
         }
         match drive.next_piece(&piece) {
             Some(next) if next.period <= 1 => piece = next,
             _ => break,
         }
     }
-    let (needed, t_cycle) = worst?;
-    let tau_min = needed / TRANSIENT_STEP_FRACTION;
-    Some(EdgeRounding {
+    let (floor, t_cycle) = worst?;
+    Some(transient_unresolved(
+        Transient { tau, period },
+        t_cycle,
+        floor,
+        TRANSIENT_STEP_TAUS * tau,
+    ))
+}
+
+/// The adaptive engine's shortest step at time `t_cycle` within a cycle of
+/// `period`: steps shorter than this many ulps of the time cannot tell
+/// their ends apart (of `1e-6 T` near the cycle's start).
+pub fn step_floor(t_cycle: f64, period: f64) -> f64 {
+    STEP_FLOOR_ULPS * f64::EPSILON * t_cycle.abs().max(1e-6 * period)
+}
+
+/// An RC time constant and the drive period it runs in, s.
+#[derive(Debug, Clone, Copy)]
+pub struct Transient {
+    /// `tau = R C`.
+    pub tau: f64,
+    /// The drive period `T`.
+    pub period: f64,
+}
+
+/// Why an RC transient from a breakpoint `t_cycle` into its cycle cannot
+/// be followed where time resolves to `floor` and the transient needs
+/// steps of `step`, and what to change.
+pub fn transient_unresolved(
+    Transient { tau, period }: Transient,
+    t_cycle: f64,
+    floor: f64,
+    step: f64,
+) -> EdgeRounding {
+    // The steps needed scale with tau.
+    let tau_min = tau * floor / step;
+    EdgeRounding {
         reason: format!(
-            "the RC transient of tau = {tau:e} s (piezo.resistance * piezo.capacitance) starts \
-             at a drive breakpoint {t_cycle:e} s into its cycle (period {period:e} s, \
-             drive.frequency = {:e} Hz), where time resolves only to {needed:e} s \
-             ({STEP_FLOOR_ULPS} ulp), and the adaptive engine needs steps of \
-             tau/{} = {:e} s to follow it",
-            s.drive.frequency,
-            1.0 / TRANSIENT_STEP_FRACTION,
-            TRANSIENT_STEP_FRACTION * tau
+            "the RC transient of tau = {tau:e} s (piezo.resistance * piezo.capacitance) \
+             starts at a drive breakpoint {t_cycle:e} s into its cycle (period {period:e} s, \
+             drive.frequency = {:e} Hz), where time resolves only to {floor:e} s \
+             ({STEP_FLOOR_ULPS} ulp), and the adaptive engine needs steps of {step:e} s \
+             to follow it",
+            1.0 / period
         ),
         remedy: format!(
             "raise tau to {tau_min:e} s or more, set piezo.resistance = 0 (tau = 0, V = u: \
              the limit of a transient this short), raise drive.frequency (a shorter cycle \
              resolves time more finely), or use solver.engine = \"exact\""
         ),
-    })
+    }
 }
