@@ -20,6 +20,7 @@ use crate::friction::StickTest;
 use crate::integrators::{Integrator, Ladder, LinearForm, OdeSystem, StepOutcome, Tolerance};
 use crate::model::{HybridModel, Mode, PhysState};
 
+use crate::exact::domain::has_transient;
 use dense_guards::DenseGuards;
 pub use observer::{Collect, CycleBoundary, NoTrajectory, Observer, RunEnd, RunOutput, Tee};
 use zeno::ZenoGuard;
@@ -250,14 +251,6 @@ impl<M: HybridModel<N>, const N: usize> OdeSystem<N> for ModeOde<'_, M, N> {
     fn linear(&self) -> Option<&LinearForm<N>> {
         self.linear
     }
-}
-
-/// `gamma` of `V = (a - b tau) + b s + gamma e^(-s/tau)` on `piece` (0 when `tau = 0`).
-fn transient_amplitude(piece: &Piece) -> f64 {
-    if piece.tau == 0.0 {
-        return 0.0;
-    }
-    piece.v0 - (piece.a - piece.b * piece.tau)
 }
 
 /// The value of `guard` in `mode` at `(s, y)`, `s` local time on `piece`.
@@ -975,10 +968,10 @@ where
         let s_end = piece.duration();
         // A piece whose transient is exactly nil (no drive at all, or `V`
         // already on the ramp's lag) has no `tau` time scale to step on.
-        let transient = if transient_amplitude(piece) == 0.0 {
-            0.0
-        } else {
+        let transient = if has_transient(piece) {
             piece.transient_duration()
+        } else {
+            0.0
         };
         let mut s = 0.0;
         let mut y = model.coords(mode, piece, s, &state);
@@ -1042,7 +1035,7 @@ where
             let min_step =
                 crate::exact::domain::step_floor(self.cycle_time(piece, s), self.drive.period());
             if s1 - s < min_step && s1 < stop {
-                if in_transient && transient_amplitude(piece) != 0.0 {
+                if in_transient {
                     return Err(self.transient_unresolved(piece, s1 - s, min_step));
                 }
                 let state = model.physical(mode, piece, s, &y);

@@ -199,7 +199,7 @@ fn stopping_deceleration(s: &Scenario, total: f64) -> Option<f64> {
 
 /// Whether some RC transient of the drive is too short for the adaptive
 /// engine to step through at all: a breakpoint at time `t_c` within its
-/// cycle that starts a transient (`gamma != 0`) resolves time only to the
+/// cycle that starts a transient ([`has_transient`]) resolves time only to the
 /// engine's step floor ([`STEP_FLOOR_ULPS`] ulp of `t_c`), and inside a
 /// transient its steps are at most [`TRANSIENT_STEP_TAUS`]` tau`. Such a
 /// scenario is refused before it runs, with the range that was left.
@@ -221,10 +221,11 @@ pub fn transient_resolution(s: &Scenario) -> Option<EdgeRounding> {
             starts.push(piece.t0);
         }
         let t_cycle = starts.get(piece.segment).copied().unwrap_or(0.0);
-        let gamma = piece.v0 - (piece.a - piece.b * piece.tau);
         let reach = t_cycle + piece.transient_duration().min(piece.duration());
         let floor = step_floor(reach, period);
-        if gamma != 0.0 && TRANSIENT_STEP_TAUS * tau < floor && worst.is_none_or(|(f, _)| floor > f)
+        if has_transient(&piece)
+            && TRANSIENT_STEP_TAUS * tau < floor
+            && worst.is_none_or(|(f, _)| floor > f)
         {
             worst = Some((floor, t_cycle));
         }
@@ -240,6 +241,14 @@ pub fn transient_resolution(s: &Scenario) -> Option<EdgeRounding> {
         floor,
         TRANSIENT_STEP_TAUS * tau,
     ))
+}
+
+/// Whether `piece` has an RC transient: `V'` and `V''` carry
+/// `(b - (a - v0)/tau) e^{-s/tau}` ([`Piece::voltage_local`]), which is
+/// exactly 0 only without one (no drive, or `V` already on the ramp's lag).
+/// Its rounding can make `gamma = v0 - a + b tau` 0 where that is not.
+pub fn has_transient(piece: &Piece) -> bool {
+    piece.tau > 0.0 && piece.b != (piece.a - piece.v0) * piece.inv_tau
 }
 
 /// The adaptive engine's shortest step at time `t_cycle` within a cycle of
