@@ -1035,7 +1035,9 @@ where
             let min_step =
                 crate::exact::domain::step_floor(self.cycle_time(piece, s), self.drive.period());
             if s1 - s < min_step && s1 < stop {
-                if in_transient {
+                // Within a transient, and not held short by the mode's own
+                // stiffness (that is `Unresolvable`), the transient is the cause.
+                if in_transient && stable >= min_step {
                     return Err(self.transient_unresolved(piece, s1 - s, min_step));
                 }
                 let state = model.physical(mode, piece, s, &y);
