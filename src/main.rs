@@ -1,4 +1,5 @@
 //! The `stickslip` command line; see `stickslip --help`.
+#![forbid(unsafe_code)]
 
 mod cli;
 

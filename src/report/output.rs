@@ -165,8 +165,9 @@ impl AtomicFile {
     /// Removes every uncommitted temporary when SIGINT, SIGTERM or SIGHUP
     /// arrives, then ends the process by that signal (exit status 128 + n,
     /// as the shell expects of an interrupted program). For the binary: a
-    /// library that installed handlers on its own would take them from its caller.
-    #[cfg(unix)]
+    /// library that installed handlers on its own would take them from its
+    /// caller. With the `cli` feature (the default), which brings `signal-hook`.
+    #[cfg(all(unix, feature = "cli"))]
     pub fn remove_temporaries_on_signals() -> std::io::Result<()> {
         use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
         let mut signals = signal_hook::iterator::Signals::new([SIGINT, SIGTERM, SIGHUP])?;
@@ -187,7 +188,7 @@ impl AtomicFile {
     }
 
     /// Does nothing where there are no Unix signals.
-    #[cfg(not(unix))]
+    #[cfg(all(not(unix), feature = "cli"))]
     pub fn remove_temporaries_on_signals() -> std::io::Result<()> {
         Ok(())
     }
