@@ -9,6 +9,7 @@ use crate::model::{Mode, PhysState};
 /// the field or the text it comes from; quoted input is escaped and clipped
 /// (`scenario::text`), so a message is one bounded line.
 #[derive(Debug, Error, Clone, PartialEq)]
+#[non_exhaustive]
 pub enum ScenarioError {
     /// The scenario file cannot be read.
     #[error("cannot read scenario file {file}: {message}")]
@@ -86,6 +87,7 @@ impl ScenarioError {
 
 /// A simulation that started but could not finish to its tolerance.
 #[derive(Debug, Error, Clone, PartialEq)]
+#[non_exhaustive]
 pub enum SimError {
     /// The scenario does not validate.
     #[error(transparent)]

@@ -22,7 +22,7 @@ use engine::budget::{self, Work};
 use engine::{EngineConfig, NoTrajectory, Observer, RunEnd, Tee, simulate_streamed};
 use integrators::{Dop853, Dopri5, Integrator, Tsit5, Vern7};
 use model::{Compliant, HybridModel, Rigid};
-use report::{Header, Keep, ReportBuilder};
+use report::{Header, Keep, MethodUsed, ReportBuilder};
 use scenario::{EngineKind, Method, ModelKind};
 
 /// Simulates a validated scenario and returns its report.
@@ -66,12 +66,12 @@ pub fn run_kept<O: Observer>(
 pub fn header(scenario: &Scenario) -> Result<Header, SimError> {
     scenario.validate()?;
     let method = match scenario.solver.engine {
-        EngineKind::Exact => "closed_form",
+        EngineKind::Exact => MethodUsed::ClosedForm,
         EngineKind::Adaptive => match scenario.solver.method.resolve(scenario.model) {
-            Method::Dopri5 | Method::Auto => Dopri5::<2>::new().name(),
-            Method::Tsit5 => Tsit5::<2>::new().name(),
-            Method::Vern7 => Vern7::<2>::new().name(),
-            Method::Dop853 => Dop853::<2>::new().name(),
+            Method::Dopri5 | Method::Auto => MethodUsed::Dopri5,
+            Method::Tsit5 => MethodUsed::Tsit5,
+            Method::Vern7 => MethodUsed::Vern7,
+            Method::Dop853 => MethodUsed::Dop853,
         },
     };
     Ok(Header {

@@ -11,7 +11,7 @@ mod trajectory;
 
 pub use events_file::{EventFile, EventFormat};
 pub use observables::{
-    CyclesKept, EventsKept, Header, Keep, Observables, StepSpill, Summary, Thinned,
+    CyclesKept, EventsKept, Header, Keep, MethodUsed, Observables, StepSpill, Summary, Thinned,
     transient_cycles,
 };
 pub use output::{AtomicFile, write_atomic};
@@ -49,7 +49,7 @@ pub struct Report {
     /// Engine used.
     pub engine: EngineKind,
     /// Integration method.
-    pub method: String,
+    pub method: MethodUsed,
     /// Drive period `T`, s.
     pub period: f64,
     /// Per-cycle steps.

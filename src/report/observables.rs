@@ -13,6 +13,37 @@ use crate::engine::CycleBoundary;
 use crate::events::{Event, EventKind};
 use crate::scenario::{EngineKind, ModelKind};
 
+/// What integrated a run: an adaptive engine's method, or the exact
+/// engine's closed forms.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+#[non_exhaustive]
+pub enum MethodUsed {
+    /// Dormand-Prince 5(4).
+    Dopri5,
+    /// Tsitouras 5(4).
+    Tsit5,
+    /// Verner 7(6).
+    Vern7,
+    /// Hairer's DOP853.
+    Dop853,
+    /// The exact engine's closed-form propagation.
+    ClosedForm,
+}
+
+impl MethodUsed {
+    /// The name in reports.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            MethodUsed::Dopri5 => "dopri5",
+            MethodUsed::Tsit5 => "tsit5",
+            MethodUsed::Vern7 => "vern7",
+            MethodUsed::Dop853 => "dop853",
+            MethodUsed::ClosedForm => "closed_form",
+        }
+    }
+}
+
 /// What a report says of its run before the run starts.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Header {
@@ -21,7 +52,7 @@ pub struct Header {
     /// Engine used.
     pub engine: EngineKind,
     /// Integration method.
-    pub method: &'static str,
+    pub method: MethodUsed,
     /// Drive period `T`, s.
     pub period: f64,
 }

@@ -147,7 +147,7 @@ impl ReportBuilder {
         Report {
             model: self.header.model,
             engine: self.header.engine,
-            method: self.header.method.to_string(),
+            method: self.header.method,
             period: self.header.period,
             cycles,
             mean_velocity: summary.mean_velocity,
@@ -232,7 +232,7 @@ impl<W: Write> ReportWriter<W> {
     ) -> io::Result<Self> {
         write_field(&mut out, true, "model", &header.model)?;
         write_field(&mut out, false, "engine", &header.engine)?;
-        write_field(&mut out, false, "method", header.method)?;
+        write_field(&mut out, false, "method", header.method.as_str())?;
         write_field(&mut out, false, "period", &header.period)?;
         let cycles = ArrayWriter::open(&mut out, "cycles")?;
         let events = match events_file {

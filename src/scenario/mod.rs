@@ -198,6 +198,7 @@ pub struct Supports {
 /// Waveform shapes of the generator.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
+#[non_exhaustive]
 pub enum Shape {
     /// Fast edge, slow ramp (Fig. 1(a)).
     Sawtooth,
@@ -280,6 +281,7 @@ pub enum EngineKind {
 /// Adaptive integration methods.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
+#[non_exhaustive]
 pub enum Method {
     /// The faster method for the model, from the benches: DOPRI5 for the
     /// rigid model (its steps are set by the RC transient, where the cheaper
