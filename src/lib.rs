@@ -1,4 +1,34 @@
-#![doc = include_str!("../README.md")]
+//! Exact hybrid simulation of piezoelectric inertial stick-slip drives.
+//!
+//! A scenario ([`Scenario`], the JSON file of `docs/MODEL.md` §9) describes
+//! the device, the drive and the solver; [`run`] simulates it and returns a
+//! [`Report`]: each cycle's step, the velocities, every event (impulse,
+//! stick to slip, slip to stick, reversal) with its time and state, and
+//! statistics. Every stick/slip switch is an event located exactly; a
+//! scenario outside an engine's domain is refused with a [`SimError`] that
+//! names the range left and what to change.
+//!
+//! ```
+//! use stickslip::{Scenario, events::EventKind, scenario::EngineKind};
+//!
+//! // The paper's Table 1 device, 20 cycles, on the exact engine.
+//! let mut scenario = Scenario::table1();
+//! scenario.drive.cycles = 20;
+//! scenario.solver.engine = EngineKind::Exact;
+//! let report = stickslip::run(&scenario)?;
+//!
+//! // Each cycle starts with the edge's impulse: v2 jumps by m1/M n d33 U / tau.
+//! assert_eq!(report.events[0].kind, EventKind::Impulse);
+//! // The adaptive engine integrates the rigid slip exactly too: the same step to 1e-14.
+//! scenario.solver.engine = EngineKind::Adaptive;
+//! let adaptive = stickslip::run(&scenario)?;
+//! assert!((report.steady_step - adaptive.steady_step).abs() < 1e-14 * report.steady_step);
+//! # Ok::<(), stickslip::SimError>(())
+//! ```
+//!
+//! To watch a long run without holding it, hand an [`engine::Observer`] to
+//! [`run_streamed`]; [`run_with_trajectory`] also returns the trajectory.
+//! The command line (`stickslip run`) is the `cli` feature, on by default.
 #![deny(missing_docs)]
 #![forbid(unsafe_code)]
 
@@ -16,6 +46,11 @@ pub mod scenario;
 pub use error::{ScenarioError, SimError};
 pub use report::{Report, Trajectory};
 pub use scenario::Scenario;
+
+/// The README's examples, run as doctests.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+pub struct ReadmeDoctests;
 
 use drive::Drive;
 use engine::budget::{self, Work};
