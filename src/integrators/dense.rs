@@ -34,10 +34,10 @@ impl DenseProjection {
     }
 
     /// The projection of a step whose (vector) coefficients are `rcont`.
-    pub fn of<const N: usize, const R: usize>(
+    pub fn of<const N: usize>(
         t0: f64,
         h: f64,
-        rcont: &[SVector<f64, N>; R],
+        rcont: &[SVector<f64, N>],
         c: &SVector<f64, N>,
     ) -> Self {
         let mut r = [0.0; 8];
@@ -68,6 +68,32 @@ where
     let [r1, r2, r3, r4, r5, r6, r7, r8] = *r;
     let (a0, a1, a2, a3) = (r1 + r2 * s, r3 + r4 * s, r5 + r6 * s, r7 + r8 * s);
     (a0 + a1 * p) + (a2 + a3 * p) * (p * p)
+}
+
+/// The DOPRI5 form, the basis form with its last three coefficients zero:
+/// `(r1 + r2 s) + (r3 + r4 s) p + r5 p^2`, `p = s (1 - s)`, at `s` in step
+/// units.
+#[inline]
+pub(crate) fn hermite_value<const N: usize>(r: &[SVector<f64, N>; 8], s: f64) -> SVector<f64, N> {
+    let p = s * (1.0 - s);
+    let [c0, c1, c2, c3, c4, ..] = r;
+    (c0 + c1 * s) + (c2 + c3 * s) * p + c4 * (p * p)
+}
+
+/// The cubic Hermite interpolant of a step of length `h` from `y0` to
+/// `y1`, with `f0` the derivative at its start and `h_f1` `h` times the one
+/// at its end, as the first four coefficients of the basis form (Hairer's
+/// `rcont1..4`, shared by DOPRI5 and DOP853).
+#[inline]
+pub(crate) fn hermite<const N: usize>(
+    (y0, y1): (&SVector<f64, N>, &SVector<f64, N>),
+    f0: &SVector<f64, N>,
+    h_f1: &SVector<f64, N>,
+    h: f64,
+) -> [SVector<f64, N>; 4] {
+    let dy = y1 - y0;
+    let bspl = f0 * h - dy;
+    [*y0, dy, bspl, dy - h_f1 - bspl]
 }
 
 /// The basis of [`DenseProjection`], `phi_2j = p^j`, `phi_2j+1 = s p^j`

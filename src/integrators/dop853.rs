@@ -1,19 +1,18 @@
 //! Dormand-Prince 8(5,3) (Hairer, Norsett & Wanner, Solving ODEs I, II.5 and
 //! II.6, and Hairer's `dop853.f`) with its 7th-order continuous extension
-//! (three extra stages per accepted step) and Hairer's step-size control.
+//! (three extra stages per accepted step), stepped by [`super::erk`] under
+//! Hairer's DOP853 controller.
 //!
 //! Twelve stages give the 8th-order solution; the error estimate combines
-//! an embedded 5th-order and an embedded 3rd-order one. The 13th stage is
-//! `f(t1, y1)`, which is reused as the next step's first stage (FSAL).
-//! `try_step_deferred` leaves the three dense-output stages until
-//! `complete_dense` asks for them; until then `dense_screen` offers the
-//! cubic Hermite interpolant of the step, with the quintic through the
-//! previous step's start as its error estimate.
-//!
-//! A system with a linear form ([`OdeSystem::linear`]) is stepped by
-//! precomputed maps ([`super::linear`]) wherever the step's length is a rung
-//! of the ladder: `StepMaps` holds one step of one length on one form, and
-//! a step is then `f0` and one product, its dense output complete.
+//! an embedded 5th-order and an embedded 3rd-order one (this method's
+//! [`Method::error`]). The 13th stage is `f(t1, y1)`, which is reused as
+//! the next step's first stage (FSAL). The dense output is Hairer's: the
+//! cubic Hermite part at once, the rest once `complete_dense` has evaluated
+//! the three extra stages; until then `dense_screen` offers the cubic
+//! Hermite interpolant of the step, with the quintic through the previous
+//! step's start as its error estimate. A system with a linear form
+//! ([`super::OdeSystem::linear`]) is stepped by precomputed maps
+//! ([`super::step_maps`]) wherever the step's length is a rung of the ladder.
 //!
 //! Coefficients: transcribed from E. Hairer's `dop853.f` (subroutine
 //! `DP86CO`, version of April 25, 1996 with the corrections of March 4,
@@ -25,19 +24,19 @@
 // The literals are the published 30-digit values, kept verbatim.
 #![allow(clippy::excessive_precision)]
 
-use nalgebra::{SMatrix, SVector};
+use nalgebra::SVector;
 
-use super::dense::basis_value;
-use super::{
-    DenseProjection, Integrator, Ladder, LinearForm, OdeSystem, StepMapCache, StepOutcome,
-    Tolerance, combine, drive_change, starting_step,
-};
+use super::controller::{self, Control};
+use super::dense::hermite;
+use super::erk::{Before, Erk, Method, Step};
+use super::tableau::{Fsal, Tableau};
+use super::{LinearForm, StepOutcome, Tolerance, combine, step_maps};
 
 /// Stages that produce the solution and its error estimate.
-const STAGES: usize = 12;
+pub(super) const STAGES: usize = 12;
 /// All stages: the 12 above, `f(t1, y1)` (stage 13) and the three extra
 /// stages 14-16 of the continuous extension.
-const STAGES_DENSE: usize = 16;
+pub(super) const STAGES_DENSE: usize = 16;
 
 // Nodes c_i: stage i is evaluated at t0 + c_i h (index 0 is stage 1).
 // Stages 12 and 13 are at t1 itself. Rational values where they have one:
@@ -324,11 +323,6 @@ const D: [[f64; STAGES_DENSE]; 4] = [
     ],
 ];
 
-// Step-size controller (Hairer's defaults for DOP853; no PI term, beta = 0).
-pub(super) const SAFETY: f64 = 0.9;
-pub(super) const FAC_MIN: f64 = 0.333;
-pub(super) const FAC_MAX: f64 = 6.0;
-
 /// The sums of squares of the weighted 5th- and 3rd-order error estimates
 /// of a step from `y0` to `y1` (the squared RMS norms of
 /// [`Tolerance::error_norm`], times `N`), in one pass over the scales.
@@ -390,190 +384,158 @@ fn combined_error_squared(sum5: f64, sum3: f64, n: usize) -> f64 {
     }
 }
 
-/// `16 log2(SAFETY)`: the controller's safety factor in rungs (the f64
-/// nearest, from a 200-bit evaluation).
-const RUNG_SAFETY: f64 = -2.432_049_495_120_799_6;
-/// `floor(16 log2(FAC_MIN))` and `floor(16 log2(FAC_MAX))`: the factor's
-/// clamps in rungs.
-const RUNG_FAC_MIN: i32 = -26;
-const RUNG_FAC_MAX: i32 = 41;
+/// Dormand-Prince 8(5,3) with 7th-order dense output.
+pub type Dop853<const N: usize> = Erk<DormandPrince853, N, STAGES_DENSE>;
 
-/// `log2(x)` of a positive normal `x` to within 0.0014: the exponent, and a
-/// cubic (least squares on [1, 2)) in the mantissa.
-fn rough_log2(x: f64) -> f64 {
-    let bits = x.to_bits();
-    let e = ((bits >> 52) & 0x7ff) as i64 - 1023;
-    let f = f64::from_bits((bits & ((1 << 52) - 1)) | (1023 << 52)) - 1.0;
-    e as f64
-        + f * (1.423_490_241_072_171_3
-            + f * (-0.587_753_466_195_648_6 + f * 0.165_576_077_560_078_2))
-}
+/// Dormand-Prince's 8(5,3) method.
+#[derive(Debug, Clone, Copy)]
+pub struct DormandPrince853;
 
-/// Hairer's step factor `SAFETY err^(-1/8)`, clamped to `[FAC_MIN,
-/// FAC_MAX]`, as a whole number of rungs rounded down, from `err^2`:
-/// `floor(16 log2(SAFETY) - log2(err^2))`. For a step on the ladder this
-/// is the rung of Hairer's proposal (to a rung where it falls within 0.0014
-/// of a rung's edge), without the three roots and the search.
-fn rung_offset(err2: f64) -> i32 {
-    if err2.is_nan() || err2 == f64::INFINITY {
-        return RUNG_FAC_MIN;
+/// The tableau's rows: stages 2-12, `f(t1, y1)` (its state is `y1`), and
+/// the dense output's stages 14-16.
+const ROWS: [&[f64]; STAGES_DENSE] = [
+    A[0],
+    A[1],
+    A[2],
+    A[3],
+    A[4],
+    A[5],
+    A[6],
+    A[7],
+    A[8],
+    A[9],
+    A[10],
+    A[11],
+    &[],
+    A_DENSE[0],
+    A_DENSE[1],
+    A_DENSE[2],
+];
+
+impl Method<STAGES_DENSE> for DormandPrince853 {
+    const NAME: &'static str = "dop853";
+    const ORDER: u32 = 8;
+    const DENSE_ORDER: u32 = 7;
+    // Measured by stepping y' = lambda y (tests/conformance.rs): stable to
+    // `|z| = 5.96` (the imaginary axis bounds it), but from `|z| = 5.06` on
+    // (on the negative real axis first) its estimate can pass a step whose
+    // true error is above the tolerance; at 5.96 the estimate is 68 times
+    // below the error. Trusted to the stability radius, slow slips ended up
+    // to 5e-10 s off at rtol 1e-10 against 1e-10 s allowed (`tests/exact.rs`).
+    const TRUSTED_RADIUS: f64 = 5.0;
+    const TABLEAU: Tableau<STAGES_DENSE> = Tableau {
+        c: C,
+        a: ROWS,
+        b: &B,
+        stages: STAGES,
+        fsal: Fsal::OnAccept,
+        e: &ER,
+        dense: &[&D[0], &D[1], &D[2], &D[3]],
+    };
+    const CONTROL: Control = controller::DOP853;
+    const DENSE_TERMS: usize = 8;
+    const STEP_MAPS: bool = true;
+
+    /// Hairer's: the 5th-order estimate's norm, damped by the 3rd-order
+    /// one's ([`combined_error`]).
+    #[inline(always)]
+    fn error<const N: usize>(
+        tol: &Tolerance<N>,
+        k: &[SVector<f64, N>; STAGES_DENSE],
+        increment: &SVector<f64, N>,
+        h: f64,
+        (y0, y1): (&SVector<f64, N>, &SVector<f64, N>),
+    ) -> f64 {
+        let [e5, e3] = estimates(k, increment, h);
+        let (sum5, sum3) = error_sums(tol, &e5, &e3, y0, y1);
+        combined_error(sum5, sum3, N)
     }
-    if !err2.is_normal() {
-        // Zero or subnormal: as small an error as can be.
-        return RUNG_FAC_MAX;
+
+    fn start_dense<const N: usize>(step: &mut Step<N, STAGES_DENSE>, before: &Before<N>) {
+        let h_f1 = step.k[STAGES] * step.h;
+        start_hermite(step, before, &h_f1, true);
     }
-    // Clamped first, so the cast is exact; `floor` by hand, as without
-    // SSE4.1 it is a library call on every step.
-    let x =
-        (RUNG_SAFETY - rough_log2(err2)).clamp(f64::from(RUNG_FAC_MIN), f64::from(RUNG_FAC_MAX));
-    let t = x as i32;
-    if f64::from(t) > x { t - 1 } else { t }
+
+    fn finish_dense<const N: usize>(step: &mut Step<N, STAGES_DENSE>) {
+        let rows = dense_rows(&step.k, step.h);
+        step.rcont[4..].copy_from_slice(&rows);
+    }
+
+    fn mapped_step<const N: usize>(
+        erk: &mut Erk<Self, N, STAGES_DENSE>,
+        form: &LinearForm<N>,
+        t: (f64, f64),
+        y0: &SVector<f64, N>,
+        tol: &Tolerance<N>,
+    ) -> Option<StepOutcome<N>> {
+        step_maps::mapped_step(erk, form, t, y0, tol)
+    }
 }
 
-/// Whether a step with the combined error `err` is accepted (NaN never is).
-#[inline]
-fn meets_tolerance(err: f64) -> bool {
-    err <= 1.0
-}
-
-/// The combined error norm of a step ([`combined_error`] of [`error_sums`]).
+/// The 5th- and 3rd-order error estimates of a step of length `h` with
+/// stages `k` whose solution's sum is `increment`.
 #[inline(always)]
-fn error_norm<const N: usize>(
-    tol: &Tolerance<N>,
-    e5: &SVector<f64, N>,
-    e3: &SVector<f64, N>,
-    y0: &SVector<f64, N>,
-    y1: &SVector<f64, N>,
-) -> f64 {
-    let (sum5, sum3) = error_sums(tol, e5, e3, y0, y1);
-    combined_error(sum5, sum3, N)
-}
-
-/// `err^(-1/8)` by three square roots, which are correctly rounded and far
-/// cheaper than `powf`. 0 gives infinity, infinity gives 0, NaN stays NaN.
-#[inline]
-fn inv_eighth_root(err: f64) -> f64 {
-    1.0 / err.sqrt().sqrt().sqrt()
-}
-
-/// Stages 2-12 of a step from `(t0, y0)` to `t1 = t0 + h`, `k[0]` given:
-/// the increment `y1 - y0` and the 5th- and 3rd-order error estimates.
-/// Unrolled, so that each stage's row is a constant (see `combine`).
-#[inline(always)]
-fn solution_stages<S: OdeSystem<N>, const N: usize>(
-    sys: &S,
-    (t0, t1, h): (f64, f64, f64),
-    y0: &SVector<f64, N>,
-    k: &mut [SVector<f64, N>; STAGES_DENSE],
-    evals: &mut u64,
-) -> [SVector<f64, N>; 3] {
-    macro_rules! stages {
-        ($($i:literal)*) => {$(
-            let t = if C[$i] == 1.0 { t1 } else { t0 + C[$i] * h };
-            let y = y0 + combine(A[$i], &k[..]) * h;
-            k[$i] = sys.rhs(t, &y);
-        )*};
-    }
-    stages!(1 2 3 4 5 6 7 8 9 10 11);
-    *evals += 11;
-    let increment = combine(&B, &k[..]);
-    let e5 = combine(&ER, &k[..]) * h;
+pub(super) fn estimates<const N: usize>(
+    k: &[SVector<f64, N>; STAGES_DENSE],
+    increment: &SVector<f64, N>,
+    h: f64,
+) -> [SVector<f64, N>; 2] {
+    let e5 = combine(&ER, k) * h;
     let e3 = (increment - k[0] * BHH1 - k[8] * BHH9 - k[11] * BHH12) * h;
-    [increment * h, e5, e3]
+    [e5, e3]
 }
 
-/// The extra stages 14-16 of an accepted step (stages 1-13 in `k`) and the
-/// dense-output coefficients `rcont[4..8]` they give.
+/// The dense-output coefficients `rcont[4..8]` of a step of length `h`
+/// with all its stages `k`. Spelled out, so that each row is a constant
+/// (see `combine`).
 #[inline(always)]
-fn dense_stages<S: OdeSystem<N>, const N: usize>(
-    sys: &S,
-    (t0, h): (f64, f64),
-    y0: &SVector<f64, N>,
-    k: &mut [SVector<f64, N>; STAGES_DENSE],
-    evals: &mut u64,
+pub(super) fn dense_rows<const N: usize>(
+    k: &[SVector<f64, N>; STAGES_DENSE],
+    h: f64,
 ) -> [SVector<f64, N>; 4] {
-    macro_rules! extra_stages {
-        ($($j:literal)*) => {$(
-            let i = STAGES + 1 + $j;
-            let y = y0 + combine(A_DENSE[$j], &k[..]) * h;
-            k[i] = sys.rhs(t0 + C[i] * h, &y);
-        )*};
-    }
-    extra_stages!(0 1 2);
-    *evals += 3;
-    // Spelled out, so that each row is a constant (see `combine`).
     [
-        combine(&D[0], &k[..]) * h,
-        combine(&D[1], &k[..]) * h,
-        combine(&D[2], &k[..]) * h,
-        combine(&D[3], &k[..]) * h,
+        combine(&D[0], k) * h,
+        combine(&D[1], k) * h,
+        combine(&D[2], k) * h,
+        combine(&D[3], k) * h,
     ]
 }
 
-/// What a step yields, in [`StepMaps`]' order: `y1 - y0`, the 5th- and
-/// 3rd-order error estimates, `h f(t1, y1)`, and the dense-output
-/// coefficients `rcont[4..8]`.
-const YIELDS: usize = 8;
-
-/// One DOP853 step of one length on one [`LinearForm`], as a linear map of
-/// the step's start in residual form ([`super::linear`]): of the start's
-/// derivative `f0`, the drive's ramp and its transient `e0`. A step of this
-/// length then costs one product instead of 15 stages.
-#[derive(Debug, Clone)]
-struct StepMaps<const N: usize> {
-    /// Per coordinate of the residual form (the `N` of `f0`, then the
-    /// ramp's and the transient's), its part of each of the step's yields,
-    /// as the columns of one matrix: a product is then a few contiguous
-    /// multiply-adds that vectorise.
-    columns: Vec<SMatrix<f64, N, YIELDS>>,
+/// The squared combined error norm of a step from `y0` to `y1` with the
+/// estimates `e5`, `e3` ([`combined_error_squared`] of [`error_sums`]).
+#[inline(always)]
+pub(super) fn error_squared<const N: usize>(
+    tol: &Tolerance<N>,
+    (e5, e3): (&SVector<f64, N>, &SVector<f64, N>),
+    (y0, y1): (&SVector<f64, N>, &SVector<f64, N>),
+) -> f64 {
+    let (sum5, sum3) = error_sums(tol, e5, e3, y0, y1);
+    combined_error_squared(sum5, sum3, N)
 }
 
-impl<const N: usize> StepMaps<N> {
-    /// The maps of a step of length `h`, column by column: the stages run
-    /// from rest (`Y_i - y0` for `y0 = 0`) under each basis forcing of the
-    /// residual form: a unit `f0`, the ramp, the transient.
-    fn build(form: &LinearForm<N>, h: f64, evals: &mut u64) -> Self {
-        let rest = SVector::<f64, N>::zeros();
-        let columns = (0..N + 2)
-            .map(|j| {
-                let forcing = |u: f64| {
-                    if j < N {
-                        let mut unit = SVector::<f64, N>::zeros();
-                        unit[j] = 1.0;
-                        unit
-                    } else {
-                        drive_change(form, j - N, u)
-                    }
-                };
-                let sys = |u: f64, y: &SVector<f64, N>| form.a * y + forcing(u);
-                let mut k = [SVector::<f64, N>::zeros(); STAGES_DENSE];
-                k[0] = forcing(0.0);
-                let [dy, e5, e3] = solution_stages(&sys, (0.0, h, h), &rest, &mut k, evals);
-                k[STAGES] = sys(h, &dy);
-                *evals += 2;
-                let [d0, d1, d2, d3] = dense_stages(&sys, (0.0, h), &rest, &mut k, evals);
-                SMatrix::from_columns(&[dy, e5, e3, k[STAGES] * h, d0, d1, d2, d3])
-            })
-            .collect();
-        Self { columns }
-    }
-
-    /// Every yield of the step from a start with derivative `f0` and
-    /// transient `e0`.
-    #[inline]
-    fn apply(&self, f0: &SVector<f64, N>, e0: f64) -> [SVector<f64, N>; YIELDS] {
-        let mut out = self.columns[N];
-        let axpy = |out: &mut SMatrix<f64, N, YIELDS>, c: &SMatrix<f64, N, YIELDS>, a: f64| {
-            for (o, c) in out.as_mut_slice().iter_mut().zip(c.as_slice()) {
-                *o += c * a;
-            }
-        };
-        axpy(&mut out, &self.columns[N + 1], e0);
-        for (column, &fj) in self.columns[..N].iter().zip(f0.iter()) {
-            axpy(&mut out, column, fj);
-        }
-        std::array::from_fn(|m| out.column(m).into_owned())
-    }
+/// The cubic Hermite part of an accepted step's dense output (`step`
+/// recorded, `h_f1` `h f(t1, y1)`), and for a step whose dense output is
+/// deferred the screening interpolant's correction, from `before`.
+pub(super) fn start_hermite<const N: usize>(
+    step: &mut Step<N, STAGES_DENSE>,
+    before: &Before<N>,
+    h_f1: &SVector<f64, N>,
+    deferred: bool,
+) {
+    let (t0, h) = (step.t0, step.h);
+    // The step before, if it led here in the same ODE and is of a like
+    // length (a node too far makes the estimate poor, one too near
+    // ill-conditioned), for the screening interpolant: its start (y, h f)
+    // in this step's units.
+    let h_before = t0 - before.t0;
+    let like = deferred && before.t1 == t0 && (0.25 * h..=3.0 * h).contains(&h_before);
+    let prior = like.then(|| ((before.t0 - t0) / h, before.y0, before.f0 * h));
+    let cubic = hermite((&step.y0, &step.y1), &step.k[0], h_f1, h);
+    step.rcont[..4].copy_from_slice(&cubic);
+    step.screen = prior.map(|(sp, yp, fp)| {
+        let (hp, hp_dot) = step.hermite(sp);
+        quintic_correction(sp, yp - hp, fp - hp_dot)
+    });
 }
 
 /// The quintic correction `s^2 (1 - s)^2 (a + b s)` (in step units `s`)
@@ -593,366 +555,10 @@ fn quintic_correction<const N: usize>(
     [gamma - b * sp, b]
 }
 
-/// Dormand-Prince 8(5,3) with 7th-order dense output.
-#[derive(Debug, Clone)]
-pub struct Dop853<const N: usize> {
-    /// Derivative at the start of the next step (first same as last).
-    k1: Option<SVector<f64, N>>,
-    last_rejected: bool,
-    // Dense output of the last accepted step.
-    t0: f64,
-    h: f64,
-    /// End of the last accepted step; `NAN` after a reset.
-    t1: f64,
-    rcont: [SVector<f64, N>; 8],
-    /// Stages of the last accepted step; the dense-output stages 14-16 and
-    /// `rcont[4..8]` are filled in by `complete_dense` (`dense_ready`).
-    k: [SVector<f64, N>; STAGES_DENSE],
-    dense_ready: bool,
-    /// The quintic correction of the cheap interpolant (`dense_screen`),
-    /// when the step before the last one was of the same ODE.
-    screen: Option<[SVector<f64, N>; 2]>,
-    /// Step maps of the linear systems met so far, per form and rung.
-    maps: StepMapCache<N, StepMaps<N>>,
-    /// The cache index of the current system's form; `None` after a reset.
-    form: Option<usize>,
-    /// The rung of the step size last proposed for a linear system.
-    proposed: Option<(i32, f64)>,
-    rhs_evals: u64,
-}
-
-impl<const N: usize> Default for Dop853<N> {
-    fn default() -> Self {
-        Self {
-            k1: None,
-            last_rejected: false,
-            t0: 0.0,
-            h: 0.0,
-            t1: f64::NAN,
-            rcont: [SVector::zeros(); 8],
-            k: [SVector::zeros(); STAGES_DENSE],
-            dense_ready: true,
-            screen: None,
-            maps: StepMapCache::default(),
-            form: None,
-            proposed: None,
-            rhs_evals: 0,
-        }
-    }
-}
-
-impl<const N: usize> Dop853<N> {
-    /// A fresh integrator.
-    pub fn new() -> Self {
-        Self::default()
-    }
-
-    fn eval<S: OdeSystem<N>>(&mut self, sys: &S, t: f64, y: &SVector<f64, N>) -> SVector<f64, N> {
-        self.rhs_evals += 1;
-        sys.rhs(t, y)
-    }
-
-    /// The cubic Hermite part of the dense output (from `y0`, `y1` and the
-    /// derivatives there) at `s` in step units, and its `s`-derivative.
-    fn hermite(&self, s: f64) -> (SVector<f64, N>, SVector<f64, N>) {
-        let s1 = 1.0 - s;
-        let [r1, r2, r3, r4, ..] = &self.rcont;
-        let inner = r3 + r4 * s;
-        let p = r2 + inner * s1;
-        let p_dot = r4 * s1 - inner;
-        (r1 + p * s, p + p_dot * s)
-    }
-}
-
-impl<const N: usize> Dop853<N> {
-    /// Hairer's controller after an accepted step (`err <= 1`): the next
-    /// step size, on the ladder for a linear system.
-    fn accepted_step(&mut self, err: f64, h: f64, linear: bool) -> f64 {
-        // err = 0 gives an infinite factor, clamped to FAC_MAX.
-        let fac = (SAFETY * inv_eighth_root(err)).clamp(FAC_MIN, FAC_MAX);
-        let mut h_next = h * fac;
-        if self.last_rejected {
-            h_next = h_next.min(h);
-        }
-        self.last_rejected = false;
-        self.propose(h_next, linear)
-    }
-
-    /// A proposed step size as it is handed on: for a linear system, the
-    /// ladder's rung below it, which is remembered for the next step.
-    fn propose(&mut self, h: f64, linear: bool) -> f64 {
-        self.proposed = if linear { Ladder::floor(h) } else { None };
-        self.proposed.map_or(h, |(_, hk)| hk)
-    }
-
-    /// The step size to retry a rejected step with (`err > 1`).
-    fn rejected_step(&mut self, err: f64, h: f64, linear: bool) -> f64 {
-        self.last_rejected = true;
-        // NaN compares false in `max`, which then keeps FAC_MIN; an
-        // infinite error gives 0, also raised to FAC_MIN.
-        self.propose(h * (SAFETY * inv_eighth_root(err)).max(FAC_MIN), linear)
-    }
-
-    /// Records an accepted step from `(t0, y0)` to `(t1, y1)` with the
-    /// derivatives `f0` at its start and `h f1` at its end: the cubic part
-    /// of the dense output, and (for a step whose dense output is deferred)
-    /// the screening interpolant's correction.
-    #[allow(clippy::too_many_arguments)]
-    fn accept(
-        &mut self,
-        t0: f64,
-        y0: &SVector<f64, N>,
-        t1: f64,
-        y1: &SVector<f64, N>,
-        f0: SVector<f64, N>,
-        h_f1: SVector<f64, N>,
-        deferred: bool,
-    ) {
-        let h = t1 - t0;
-        // The step before, if it led here in the same ODE and is of a
-        // like length (a node too far makes the estimate poor, one too
-        // near ill-conditioned), for the screening interpolant: its
-        // start (y, h f) in this step's units.
-        let h_before = t0 - self.t0;
-        let like = deferred && self.t1 == t0 && (0.25 * h..=3.0 * h).contains(&h_before);
-        let before = like.then(|| {
-            let sp = (self.t0 - t0) / h;
-            (sp, self.rcont[0], self.k[0] * h)
-        });
-        let dy = y1 - y0;
-        let bspl = f0 * h - dy;
-        self.rcont[..4].copy_from_slice(&[*y0, dy, bspl, dy - h_f1 - bspl]);
-        self.t0 = t0;
-        self.h = h;
-        self.t1 = t1;
-        self.k[0] = f0;
-        self.dense_ready = !deferred;
-        self.screen = before.map(|(sp, yp, fp)| {
-            let (hp, hp_dot) = self.hermite(sp);
-            quintic_correction(sp, yp - hp, fp - hp_dot)
-        });
-    }
-
-    /// A step of a linear system by its maps, where its length is a rung
-    /// of the ladder (to the rounding of `t0 + h`); `None` otherwise, and
-    /// the stages are evaluated as for any system.
-    ///
-    /// The maps are those of the rung's length, which differs from `t1 -
-    /// t0` by at most that rounding: as the stage times `t0 + c_i h` of an
-    /// evaluated step are themselves rounded to the grid of `t0`.
-    fn try_mapped_step(
-        &mut self,
-        form: &LinearForm<N>,
-        t0: f64,
-        y0: &SVector<f64, N>,
-        t1: f64,
-        tol: &Tolerance<N>,
-    ) -> Option<StepOutcome<N>> {
-        let slack = 2.0 * f64::EPSILON * t0.abs().max(t1.abs());
-        // Mostly the step is the rung last proposed.
-        let (rung, h) = match self.proposed {
-            Some((k, hk)) if (t1 - t0 - hk).abs() <= slack => (k, hk),
-            _ => Ladder::rung_near(t1 - t0, slack)?,
-        };
-        let index = match self.form {
-            Some(i) => i,
-            None => {
-                let i = self.maps.form_index(form);
-                self.form = Some(i);
-                i
-            }
-        };
-        let evals = &mut self.rhs_evals;
-        let maps = self
-            .maps
-            .get_or_build(index, rung, || StepMaps::build(form, h, evals))?;
-        let w0 = form.drive_terms(t0);
-        let f0 = form.rhs(y0, &w0);
-        self.rhs_evals += 1;
-        let e0 = w0[2];
-        // The dense output comes with the rest: no cheaper interpolant would
-        // pay for screening with it.
-        let [dy, e5, e3, h_f1, d0, d1, d2, d3] = maps.apply(&f0, e0);
-        // The map covers the rung's length `h`, the step `t1 - t0`, which
-        // differs by the rounding of `t0 + h`; left alone, that would shift
-        // the solution against the drive by up to an ulp of `t` a step, a
-        // drift (seen: 1.4e-15 m/s a step in `w`, late on a 0.8 ms piece,
-        // and a slip's end 3.4e-12 s early, `tests/exact.rs`).
-        // The end's derivative makes up the difference, to its square.
-        let y1 = y0 + dy + h_f1 * ((t1 - t0 - h) / h);
-        let (sum5, sum3) = error_sums(tol, &e5, &e3, y0, &y1);
-        let err2 = combined_error_squared(sum5, sum3, N);
-        // The next rung straight from `err^2`: no roots, no search.
-        let offset = rung_offset(err2);
-        if !meets_tolerance(err2) {
-            self.last_rejected = true;
-            let next = rung + offset;
-            self.proposed = Some((next, Ladder::length(next)));
-            return Some(StepOutcome::Rejected {
-                h_next: Ladder::length(next),
-            });
-        }
-        let next = rung
-            + if self.last_rejected {
-                offset.min(0)
-            } else {
-                offset
-            };
-        self.last_rejected = false;
-        let h_next = Ladder::length(next);
-        self.proposed = Some((next, h_next));
-        self.accept(t0, y0, t1, &y1, f0, h_f1, false);
-        self.rcont[4..].copy_from_slice(&[d0, d1, d2, d3]);
-        // An evaluated step after this one takes its first stage afresh.
-        self.k1 = None;
-        Some(StepOutcome::Accepted { y: y1, h_next })
-    }
-}
-
-impl<const N: usize> Integrator<N> for Dop853<N> {
-    fn name(&self) -> &'static str {
-        "dop853"
-    }
-
-    fn order(&self) -> u32 {
-        8
-    }
-
-    fn reset(&mut self) {
-        self.k1 = None;
-        self.last_rejected = false;
-        self.t1 = f64::NAN;
-        self.form = None;
-    }
-
-    fn initial_step<S: OdeSystem<N>>(
-        &mut self,
-        sys: &S,
-        t: f64,
-        y: &SVector<f64, N>,
-        h_max: f64,
-        tol: &Tolerance<N>,
-    ) -> f64 {
-        let order = self.order();
-        let (h, f0) = starting_step(|t, y| self.eval(sys, t, y), t, y, h_max, tol, order);
-        self.k1 = Some(f0);
-        h
-    }
-
-    fn try_step<S: OdeSystem<N>>(
-        &mut self,
-        sys: &S,
-        t0: f64,
-        y0: &SVector<f64, N>,
-        t1: f64,
-        tol: &Tolerance<N>,
-    ) -> StepOutcome<N> {
-        let outcome = self.try_step_deferred(sys, t0, y0, t1, tol);
-        self.complete_dense(sys);
-        outcome
-    }
-
-    fn try_step_deferred<S: OdeSystem<N>>(
-        &mut self,
-        sys: &S,
-        t0: f64,
-        y0: &SVector<f64, N>,
-        t1: f64,
-        tol: &Tolerance<N>,
-    ) -> StepOutcome<N> {
-        let h = t1 - t0;
-        if let Some(form) = sys.linear()
-            && let Some(outcome) = self.try_mapped_step(form, t0, y0, t1, tol)
-        {
-            return outcome;
-        }
-        let mut k = [SVector::<f64, N>::zeros(); STAGES_DENSE];
-        k[0] = match self.k1 {
-            Some(f) => f,
-            None => {
-                let f = self.eval(sys, t0, y0);
-                self.k1 = Some(f);
-                f
-            }
-        };
-        let [dy, e5, e3] = solution_stages(sys, (t0, t1, h), y0, &mut k, &mut self.rhs_evals);
-        let y1 = y0 + dy;
-        let err = error_norm(tol, &e5, &e3, y0, &y1);
-        let linear = sys.linear().is_some();
-        if !meets_tolerance(err) {
-            return StepOutcome::Rejected {
-                h_next: self.rejected_step(err, h, linear),
-            };
-        }
-        let h_next = self.accepted_step(err, h, linear);
-        // Stage 13, the next step's first.
-        k[STAGES] = self.eval(sys, t1, &y1);
-        self.accept(t0, y0, t1, &y1, k[0], k[STAGES] * h, true);
-        self.k[..=STAGES].copy_from_slice(&k[..=STAGES]);
-        self.k1 = Some(k[STAGES]);
-        StepOutcome::Accepted { y: y1, h_next }
-    }
-
-    fn complete_dense<S: OdeSystem<N>>(&mut self, sys: &S) {
-        if self.dense_ready {
-            return;
-        }
-        let (t0, h, y0) = (self.t0, self.h, self.rcont[0]);
-        let mut k = self.k;
-        let dense = dense_stages(sys, (t0, h), &y0, &mut k, &mut self.rhs_evals);
-        self.k[STAGES + 1..].copy_from_slice(&k[STAGES + 1..]);
-        self.rcont[4..].copy_from_slice(&dense);
-        self.dense_ready = true;
-    }
-
-    fn can_screen(&self) -> bool {
-        self.screen.is_some()
-    }
-
-    fn dense_screen(&self, t: f64) -> Option<(SVector<f64, N>, SVector<f64, N>)> {
-        let [a, b] = self.screen?;
-        let s = (t - self.t0) / self.h;
-        let w = s * s * (1.0 - s) * (1.0 - s);
-        Some((self.hermite(s).0, (a + b * s) * w))
-    }
-
-    fn dense(&self, t: f64) -> SVector<f64, N> {
-        assert!(
-            self.dense_ready,
-            "DOP853: dense output used before complete_dense"
-        );
-        // Hairer's nested form `r1 + s (r2 + s1 (r3 + s (r4 + s1 (r5 + ...))))`
-        // (`s1 = 1 - s`) is the projection's basis form in powers of `p = s s1`.
-        basis_value(&self.rcont, (t - self.t0) / self.h)
-    }
-
-    fn dense_along(&self, c: &SVector<f64, N>) -> DenseProjection {
-        assert!(
-            self.dense_ready,
-            "DOP853: dense output used before complete_dense"
-        );
-        DenseProjection::of(self.t0, self.h, &self.rcont, c)
-    }
-
-    fn trusted_radius(&self) -> f64 {
-        // Measured by stepping y' = lambda y (tests/conformance.rs): stable
-        // to `|z| = 5.96` (the imaginary axis bounds it), but from `|z| =
-        // 5.06` on (on the negative real axis first) its estimate can pass
-        // a step whose true error is above the tolerance; at 5.96 the
-        // estimate is 68 times below the error. Trusted to the stability
-        // radius, slow slips ended up to 5e-10 s off at rtol 1e-10 against
-        // 1e-10 s allowed (`tests/exact.rs`).
-        5.0
-    }
-
-    fn rhs_evaluations(&self) -> u64 {
-        self.rhs_evals
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::integrators::Integrator;
 
     /// The weights of row `w` times `c^q`, summed.
     fn moment(w: &[f64], q: i32) -> f64 {
@@ -1175,29 +781,8 @@ mod tests {
     }
 
     #[test]
-    fn rung_constants_and_offsets() {
-        assert!((RUNG_SAFETY - 16.0 * SAFETY.log2()).abs() <= 4.0 * f64::EPSILON);
-        assert_eq!(RUNG_FAC_MIN, (16.0 * FAC_MIN.log2()).floor() as i32);
-        assert_eq!(RUNG_FAC_MAX, (16.0 * FAC_MAX.log2()).floor() as i32);
-        // rough_log2 against log2 over many binades.
-        let mut x = 1e-300;
-        while x < 1e300 {
-            assert!((rough_log2(x) - x.log2()).abs() < 0.0014, "{x}");
-            x *= 1.37;
-        }
-        // The offset is the rung of Hairer's factor, away from rung edges.
-        for err in [1e-9f64, 3.7e-4, 0.02, 0.5, 0.999, 1.0, 1.7, 40.0] {
-            let exact = 16.0 * (SAFETY * err.powf(-0.125)).clamp(FAC_MIN, FAC_MAX).log2();
-            let offset = rung_offset(err * err);
-            assert!(
-                offset == exact.floor() as i32 || (exact - exact.round()).abs() < 0.01,
-                "err {err}: {offset} vs {exact}"
-            );
-        }
-        assert_eq!(rung_offset(0.0), RUNG_FAC_MAX);
-        assert_eq!(rung_offset(f64::INFINITY), RUNG_FAC_MIN);
-        assert_eq!(rung_offset(f64::NAN), RUNG_FAC_MIN);
-        // The squared norm accepts exactly what the norm does.
+    fn squared_norm_accepts_what_the_norm_does() {
+        use super::controller::meets_tolerance;
         for (s5, s3) in [(0.0, 0.0), (1.0, 3.0), (4.0, 1e-3), (f64::INFINITY, 1.0)] {
             let (e, e2) = (combined_error(s5, s3, 4), combined_error_squared(s5, s3, 4));
             assert_eq!(meets_tolerance(e), meets_tolerance(e2), "{s5} {s3}");
@@ -1205,17 +790,7 @@ mod tests {
     }
 
     #[test]
-    fn inverse_eighth_root() {
-        assert_eq!(inv_eighth_root(0.0), f64::INFINITY);
-        assert_eq!(inv_eighth_root(f64::INFINITY), 0.0);
-        assert!(inv_eighth_root(f64::NAN).is_nan());
-        for err in [1e-300f64, 1e-12, 0.3, 1.0, 7.5, 1e250] {
-            let want = err.powf(-1.0 / 8.0);
-            let got = inv_eighth_root(err);
-            assert!(
-                (got - want).abs() <= 4.0 * f64::EPSILON * want,
-                "{err}: {got} vs {want}"
-            );
-        }
+    fn tableau_rows_sum_to_their_nodes() {
+        super::super::tableau::checks::rows_sum_to_their_nodes(&DormandPrince853::TABLEAU);
     }
 }

@@ -3,28 +3,38 @@
 //! Dormand-Prince 5(4) (`Dopri5`), Tsitouras 5(4) (`Tsit5`), Verner 7(6)
 //! (`Vern7`) and Dormand-Prince 8(5,3) (`Dop853`).
 
+//!
+//! Each method is data, its Butcher tableau ([`tableau`]) and its
+//! controller's parameters ([`controller`]), plus what it has beyond them
+//! (its dense output; DOP853's error estimate and step maps), all run by
+//! one generic explicit Runge-Kutta stepper ([`erk`]).
+
+mod controller;
 mod dense;
 mod dop853;
 mod dopri5;
+mod erk;
 mod linear;
-mod rk54;
+mod step_maps;
+mod tableau;
 mod tsit5;
 mod vern7;
 
 pub use dense::DenseProjection;
-pub use dop853::Dop853;
+pub use dop853::{Dop853, DormandPrince853};
 pub use dopri5::{Dopri5, DormandPrince};
-pub use linear::{LADDER_PER_OCTAVE, Ladder, LinearForm, StepMapCache, drive_change};
-pub use rk54::{Pair54, Rk54};
+pub use erk::{Erk, Method};
+pub use linear::{LinearForm, drive_change};
+pub use step_maps::{LADDER_PER_OCTAVE, Ladder, StepMapCache};
 pub use tsit5::{Tsit5, Tsitouras};
-pub use vern7::Vern7;
+pub use vern7::{Vern7, Verner7};
 
 use nalgebra::SVector;
 
 /// `sum_j w[j] k[j]` over the stages that `w` covers, in stage order,
 /// skipping zero weights (a stage a row does not use cannot spoil it).
 /// Always inlined: with a constant row the loop unrolls and the zero tests
-/// fold away. Every Runge-Kutta stepper here forms its stages by it.
+/// fold away. The stepper forms every stage and weighted sum by it.
 #[inline(always)]
 pub(crate) fn combine<const N: usize>(w: &[f64], k: &[SVector<f64, N>]) -> SVector<f64, N> {
     let mut acc = SVector::zeros();

@@ -1,7 +1,7 @@
 //! Tsitouras 5(4) (Ch. Tsitouras, "Runge-Kutta pairs of order 5(4)
 //! satisfying only the first column simplifying assumption", Comput. Math.
 //! Appl. 62 (2011) 770-775) with its 4th-order continuous extension,
-//! stepped by [`super::rk54`] under DOPRI5's controller.
+//! stepped by [`super::erk`] under DOPRI5's controller.
 //!
 //! The coefficients are the paper's, as the f64 literals its expansions
 //! give (the interpolant's as polynomials in `theta`); the unit tests check
@@ -10,13 +10,15 @@
 use nalgebra::SVector;
 
 use super::combine;
+use super::controller::{self, Control};
 use super::dense::from_monomials;
-use super::rk54::{Pair54, Rk54};
+use super::erk::{Before, Erk, Method, Step};
+use super::tableau::{Fsal, Tableau, transpose};
 
 /// Tsitouras 5(4) with dense output.
-pub type Tsit5<const N: usize> = Rk54<Tsitouras, N>;
+pub type Tsit5<const N: usize> = Erk<Tsitouras, N, 7>;
 
-/// Tsitouras's 5(4) tableau.
+/// Tsitouras's 5(4) method.
 #[derive(Debug, Clone, Copy)]
 pub struct Tsitouras;
 
@@ -94,39 +96,47 @@ const R: [[f64; 4]; 7] = [
     [0.0, 1.5, -4.0, 2.5],
 ];
 
-impl Pair54 for Tsitouras {
+/// The interpolant's weights per power of `theta`, the rows of `R^T`.
+const DENSE: [[f64; 7]; 4] = transpose(R);
+
+impl Method<7> for Tsitouras {
     const NAME: &'static str = "tsit5";
-    const C: [f64; 6] = [0.0, C2, C3, C4, C5, 1.0];
-    const A: [[f64; 6]; 7] = [
-        [0.0; 6],
-        [A21, 0.0, 0.0, 0.0, 0.0, 0.0],
-        [A31, A32, 0.0, 0.0, 0.0, 0.0],
-        [A41, A42, A43, 0.0, 0.0, 0.0],
-        [A51, A52, A53, A54, 0.0, 0.0],
-        [A61, A62, A63, A64, A65, 0.0],
-        B,
-    ];
-    const E: [f64; 7] = E;
+    const ORDER: u32 = 5;
+    const DENSE_ORDER: u32 = 4;
     // Measured by stepping y' = lambda y (tests/conformance.rs): on the
     // imaginary axis `|R(iy)|` grows by more than 1e-9 a step from `y =
     // 0.478`; the estimate is at least 5.8 times the true error inside.
     const TRUSTED_RADIUS: f64 = 0.47;
+    const TABLEAU: Tableau<7> = Tableau {
+        c: [0.0, C2, C3, C4, C5, 1.0, 1.0],
+        a: [
+            &[],
+            &[A21],
+            &[A31, A32],
+            &[A41, A42, A43],
+            &[A51, A52, A53, A54],
+            &[A61, A62, A63, A64, A65],
+            &[],
+        ],
+        b: &B,
+        stages: 6,
+        fsal: Fsal::InError,
+        e: &E,
+        dense: &[&DENSE[0], &DENSE[1], &DENSE[2], &DENSE[3]],
+    };
+    const CONTROL: Control = controller::DOPRI5;
+    const DENSE_TERMS: usize = 5;
 
-    /// `y0 + sum_j q_j s^j`, `q_j = h sum_i R[i][j-1] k_i`, in the basis.
-    fn dense<const N: usize>(
-        y0: &SVector<f64, N>,
-        y1: &SVector<f64, N>,
-        h: f64,
-        k: &[SVector<f64, N>; 7],
-    ) -> [SVector<f64, N>; 5] {
+    /// `y0 + sum_j q_j s^j`, `q_j = h sum_i R[i][j-1] k_i`, in the basis,
+    /// its `s` coefficient `y1 - y0` so that it ends on `y1`.
+    fn start_dense<const N: usize>(step: &mut Step<N, 7>, _: &Before<N>) {
         let mut q = [SVector::<f64, N>::zeros(); 8];
-        q[0] = *y0;
-        for (j, q) in q[1..5].iter_mut().enumerate() {
-            let weights: [f64; 7] = std::array::from_fn(|i| R[i][j]);
-            *q = combine(&weights, k) * h;
+        q[0] = step.y0;
+        for (q, weights) in q[1..5].iter_mut().zip(&DENSE) {
+            *q = combine(weights, &step.k) * step.h;
         }
         let c = from_monomials(q);
-        [c[0], y1 - y0, c[2], c[3], c[4]]
+        step.rcont[..5].copy_from_slice(&[c[0], step.y1 - step.y0, c[2], c[3], c[4]]);
     }
 }
 
@@ -147,6 +157,11 @@ mod tests {
             vec![A61, A62, A63, A64, A65],
             B.to_vec(),
         ]
+    }
+
+    #[test]
+    fn tableau_rows_sum_to_their_nodes() {
+        super::super::tableau::checks::rows_sum_to_their_nodes(&Tsitouras::TABLEAU);
     }
 
     #[test]

@@ -1,21 +1,27 @@
 //! Verner's "most efficient" 7(6) pair (J. H. Verner, "Numerically optimal
 //! Runge-Kutta pairs with interpolants", Numer. Algorithms 53 (2010)
 //! 383-396) with its 7th-order interpolant, which costs six more stages
-//! (the first of them `f(t1, y1)`, the next step's first stage).
+//! (the first of them `f(t1, y1)`, the next step's first stage), stepped by
+//! [`super::erk`].
 //!
-//! Written by hand for the reason `dopri5.rs` gives. The coefficients are
-//! the f64 values of Verner's published ones; the unit tests check the
-//! order conditions. Step-size control is DOP853's (`SAFETY err^(-1/7)`,
-//! clamped), with the RMS norm of the 6th-order error estimate.
+//! The coefficients are the f64 values of Verner's published ones; the unit
+//! tests check the order conditions. Step-size control is DOP853's factors
+//! with the exponent of a 6th-order estimate (`SAFETY err^(-1/7)`, clamped),
+//! on the RMS norm of the 6th-order error estimate.
 
 use nalgebra::SVector;
 
-use super::dense::{basis_value, from_monomials};
-// Step-size control is DOP853's: its factors, the exponent of a 6th-order estimate.
-use super::dop853::{FAC_MAX, FAC_MIN, SAFETY};
-use super::{
-    DenseProjection, Integrator, OdeSystem, StepOutcome, Tolerance, combine, starting_step,
-};
+use super::controller::{self, Control};
+use super::dense::from_monomials;
+use super::erk::{Before, Erk, Method, Step};
+use super::tableau::{Fsal, Tableau, transpose};
+
+/// Verner 7(6) with its 7th-order interpolant.
+pub type Vern7<const N: usize> = Erk<Verner7, N, STAGES_DENSE>;
+
+/// Verner's 7(6) method.
+#[derive(Debug, Clone, Copy)]
+pub struct Verner7;
 
 /// Stages of the solution and its error estimate.
 const STAGES: usize = 10;
@@ -325,218 +331,88 @@ const R: [[f64; 7]; STAGES_DENSE] = [
     ],
 ];
 
-/// Verner 7(6) with its 7th-order interpolant.
-#[derive(Debug, Clone)]
-pub struct Vern7<const N: usize> {
-    /// Derivative at the start of the next step, where the last step's
-    /// interpolant evaluated it (its stage 11).
-    k1: Option<SVector<f64, N>>,
-    last_rejected: bool,
-    // The last accepted step: its stages, and its interpolant in
-    // [`DenseProjection`]'s basis once `complete_dense` has built it.
-    t0: f64,
-    h: f64,
-    y0: SVector<f64, N>,
-    y1: SVector<f64, N>,
-    k: [SVector<f64, N>; STAGES_DENSE],
-    rcont: [SVector<f64, N>; 8],
-    dense_ready: bool,
-    rhs_evals: u64,
+/// [`A`], to borrow its rows for the tableau.
+const A_ROWS: &[[f64; STAGES_DENSE - 1]; STAGES_DENSE] = &A;
+
+/// Row `i` of [`A`] up to stage `i` (its zeros beyond are no weights).
+const fn lower(i: usize) -> &'static [f64] {
+    A_ROWS[i].split_at(i).0
 }
 
-impl<const N: usize> Default for Vern7<N> {
-    fn default() -> Self {
-        Self {
-            k1: None,
-            last_rejected: false,
-            t0: 0.0,
-            h: 0.0,
-            y0: SVector::zeros(),
-            y1: SVector::zeros(),
-            k: [SVector::zeros(); STAGES_DENSE],
-            rcont: [SVector::zeros(); 8],
-            dense_ready: true,
-            rhs_evals: 0,
-        }
-    }
-}
+/// The interpolant's weights per power of `s`, the rows of `R^T`.
+const DENSE: [[f64; STAGES_DENSE]; 7] = transpose(R);
 
-impl<const N: usize> Vern7<N> {
-    /// A fresh integrator.
-    pub fn new() -> Self {
-        Self::default()
-    }
+impl Method<STAGES_DENSE> for Verner7 {
+    const NAME: &'static str = "vern7";
+    const ORDER: u32 = 7;
+    const DENSE_ORDER: u32 = 7;
+    // Measured by stepping y' = lambda y (tests/conformance.rs): on the
+    // imaginary axis `|R(iy)|` grows by more than 1e-9 a step from `y =
+    // 0.468` (by 1e-6 only up to 1.08; elsewhere the region reaches 4.4);
+    // the estimate is at least 60 times the true error inside.
+    const TRUSTED_RADIUS: f64 = 0.46;
+    const TABLEAU: Tableau<STAGES_DENSE> = Tableau {
+        c: C,
+        a: [
+            lower(0),
+            lower(1),
+            lower(2),
+            lower(3),
+            lower(4),
+            lower(5),
+            lower(6),
+            lower(7),
+            lower(8),
+            lower(9),
+            &[],
+            lower(11),
+            lower(12),
+            lower(13),
+            lower(14),
+            lower(15),
+        ],
+        b: &B,
+        stages: STAGES,
+        fsal: Fsal::WithDense,
+        e: &E,
+        dense: &[
+            &DENSE[0], &DENSE[1], &DENSE[2], &DENSE[3], &DENSE[4], &DENSE[5], &DENSE[6],
+        ],
+    };
+    const CONTROL: Control = controller::VERN7;
+    const DENSE_TERMS: usize = 8;
 
-    fn eval<S: OdeSystem<N>>(&mut self, sys: &S, t: f64, y: &SVector<f64, N>) -> SVector<f64, N> {
-        self.rhs_evals += 1;
-        sys.rhs(t, y)
-    }
-}
+    fn start_dense<const N: usize>(_: &mut Step<N, STAGES_DENSE>, _: &Before<N>) {}
 
-impl<const N: usize> Integrator<N> for Vern7<N> {
-    fn name(&self) -> &'static str {
-        "vern7"
-    }
-
-    fn order(&self) -> u32 {
-        7
-    }
-
-    fn dense_order(&self) -> u32 {
-        7
-    }
-
-    fn reset(&mut self) {
-        self.k1 = None;
-        self.last_rejected = false;
-    }
-
-    fn initial_step<S: OdeSystem<N>>(
-        &mut self,
-        sys: &S,
-        t: f64,
-        y: &SVector<f64, N>,
-        h_max: f64,
-        tol: &Tolerance<N>,
-    ) -> f64 {
-        let order = self.order();
-        let (h, f0) = starting_step(|t, y| self.eval(sys, t, y), t, y, h_max, tol, order);
-        self.k1 = Some(f0);
-        h
-    }
-
-    fn try_step<S: OdeSystem<N>>(
-        &mut self,
-        sys: &S,
-        t0: f64,
-        y0: &SVector<f64, N>,
-        t1: f64,
-        tol: &Tolerance<N>,
-    ) -> StepOutcome<N> {
-        let outcome = self.try_step_deferred(sys, t0, y0, t1, tol);
-        self.complete_dense(sys);
-        outcome
-    }
-
-    fn try_step_deferred<S: OdeSystem<N>>(
-        &mut self,
-        sys: &S,
-        t0: f64,
-        y0: &SVector<f64, N>,
-        t1: f64,
-        tol: &Tolerance<N>,
-    ) -> StepOutcome<N> {
-        let h = t1 - t0;
-        let mut k = [SVector::<f64, N>::zeros(); STAGES_DENSE];
-        k[0] = match self.k1 {
-            Some(f) => f,
-            None => {
-                let f = self.eval(sys, t0, y0);
-                self.k1 = Some(f);
-                f
-            }
-        };
-        for i in 1..STAGES {
-            let t = if C[i] == 1.0 { t1 } else { t0 + C[i] * h };
-            let y = y0 + combine(&A[i][..i], &k[..i]) * h;
-            k[i] = self.eval(sys, t, &y);
-        }
-        let y1 = y0 + combine(&B, &k) * h;
-        let e = combine(&E, &k) * h;
-        let err = tol.error_norm(&e, y0, &y1);
-        // err = 0 gives an infinite factor, clamped to FAC_MAX; a NaN error
-        // is a rejection by FAC_MIN.
-        let fac = SAFETY * err.powf(-1.0 / 7.0);
-        let fac = if fac.is_nan() {
-            FAC_MIN
-        } else {
-            fac.clamp(FAC_MIN, FAC_MAX)
-        };
-        let accepted = err <= 1.0;
-        if !accepted {
-            self.last_rejected = true;
-            return StepOutcome::Rejected {
-                h_next: h * fac.min(1.0),
-            };
-        }
-        let mut h_next = h * fac;
-        if self.last_rejected {
-            h_next = h_next.min(h);
-        }
-        self.last_rejected = false;
-        (self.t0, self.h, self.y0, self.y1) = (t0, h, *y0, y1);
-        self.k[..STAGES].copy_from_slice(&k[..STAGES]);
-        self.dense_ready = false;
-        // The next step's first stage comes with the interpolant's stages.
-        self.k1 = None;
-        StepOutcome::Accepted { y: y1, h_next }
-    }
-
-    fn complete_dense<S: OdeSystem<N>>(&mut self, sys: &S) {
-        if self.dense_ready {
-            return;
-        }
-        let (t0, h, y0, y1) = (self.t0, self.h, self.y0, self.y1);
-        // Stage 11 is f(t1, y1): its weights are the solution's.
-        self.k[STAGES] = self.eval(sys, t0 + h, &y1);
-        for i in STAGES + 1..STAGES_DENSE {
-            let y = y0 + combine(&A[i][..i], &self.k[..i]) * h;
-            self.k[i] = self.eval(sys, t0 + C[i] * h, &y);
-        }
-        self.k1 = Some(self.k[STAGES]);
-        // y0 + sum_j q_j s^j, q_j = h sum_i R[i][j-1] k_i, in the
-        // projection's basis; its `s` coefficient the step's own increment,
-        // so that the interpolant ends on y1. The columns of R sum to 1
-        // (the s term) and 0 exactly, their f64 values only to some 1e-13
-        // (entries reach 1,200): taken against k_1, q_1 = h k_1 and q_j =
-        // h sum_i R[i][j-1] (k_i - k_1), so that a constant derivative is
-        // followed exactly.
-        let k1 = self.k[0];
+    /// `y0 + sum_j q_j s^j`, `q_j = h sum_i R[i][j-1] k_i`, in the
+    /// projection's basis; its `s` coefficient the step's own increment, so
+    /// that the interpolant ends on y1. The columns of R sum to 1 (the s
+    /// term) and 0 exactly, their f64 values only to some 1e-13 (entries
+    /// reach 1,200): taken against k_1, q_1 = h k_1 and q_j = h sum_i
+    /// R[i][j-1] (k_i - k_1), so that a constant derivative is followed
+    /// exactly.
+    fn finish_dense<const N: usize>(step: &mut Step<N, STAGES_DENSE>) {
+        let (h, k, k1) = (step.h, &step.k, step.k[0]);
         let mut q = [SVector::<f64, N>::zeros(); 8];
-        q[0] = y0;
+        q[0] = step.y0;
         q[1] = k1 * h;
-        for (j, q) in q[2..].iter_mut().enumerate() {
-            *q = (0..STAGES_DENSE).fold(SVector::zeros(), |sum, i| {
-                sum + (self.k[i] - k1) * R[i][j + 1]
-            }) * h;
+        for (q, weights) in q[2..].iter_mut().zip(&DENSE[1..]) {
+            *q = (0..STAGES_DENSE).fold(SVector::zeros(), |sum, i| sum + (k[i] - k1) * weights[i])
+                * h;
         }
-        self.rcont = from_monomials(q);
-        self.rcont[1] = y1 - y0;
-        self.dense_ready = true;
-    }
-
-    fn dense(&self, t: f64) -> SVector<f64, N> {
-        assert!(
-            self.dense_ready,
-            "Vern7: dense output used before complete_dense"
-        );
-        basis_value(&self.rcont, (t - self.t0) / self.h)
-    }
-
-    fn dense_along(&self, c: &SVector<f64, N>) -> DenseProjection {
-        assert!(
-            self.dense_ready,
-            "Vern7: dense output used before complete_dense"
-        );
-        DenseProjection::of(self.t0, self.h, &self.rcont, c)
-    }
-
-    fn trusted_radius(&self) -> f64 {
-        // Measured by stepping y' = lambda y (tests/conformance.rs): on the
-        // imaginary axis `|R(iy)|` grows by more than 1e-9 a step from `y =
-        // 0.468` (by 1e-6 only up to 1.08; elsewhere the region reaches 4.4);
-        // the estimate is at least 60 times the true error inside.
-        0.46
-    }
-
-    fn rhs_evaluations(&self) -> u64 {
-        self.rhs_evals
+        step.rcont = from_monomials(q);
+        step.rcont[1] = step.y1 - step.y0;
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn tableau_rows_sum_to_their_nodes() {
+        super::super::tableau::checks::rows_sum_to_their_nodes(&Verner7::TABLEAU);
+    }
 
     #[test]
     fn rows_sum_to_their_nodes() {
