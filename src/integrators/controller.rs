@@ -118,7 +118,9 @@ impl Controller {
     }
 
     /// The next step size after an accepted step of length `h` (`err <= 1`).
-    #[inline]
+    /// Always inlined: with a method's constant `control` the law's match
+    /// folds away.
+    #[inline(always)]
     pub fn accepted(&mut self, control: &Control, err: f64, h: f64) -> f64 {
         let mut h_next = match control.law {
             Law::Pi { beta } => {
@@ -143,7 +145,7 @@ impl Controller {
 
     /// The step size to retry a rejected step of length `h` with (`err > 1`
     /// or NaN).
-    #[inline]
+    #[inline(always)]
     pub fn rejected(&mut self, control: &Control, err: f64, h: f64) -> f64 {
         self.last_rejected = true;
         match control.law {

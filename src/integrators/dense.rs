@@ -34,10 +34,10 @@ impl DenseProjection {
     }
 
     /// The projection of a step whose (vector) coefficients are `rcont`.
-    pub fn of<const N: usize>(
+    pub fn of<const N: usize, const R: usize>(
         t0: f64,
         h: f64,
-        rcont: &[SVector<f64, N>],
+        rcont: &[SVector<f64, N>; R],
         c: &SVector<f64, N>,
     ) -> Self {
         let mut r = [0.0; 8];

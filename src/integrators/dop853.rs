@@ -480,7 +480,7 @@ pub(super) fn estimates<const N: usize>(
     increment: &SVector<f64, N>,
     h: f64,
 ) -> [SVector<f64, N>; 2] {
-    let e5 = combine(&ER, k) * h;
+    let e5 = combine(DormandPrince853::TABLEAU.e, k) * h;
     let e3 = (increment - k[0] * BHH1 - k[8] * BHH9 - k[11] * BHH12) * h;
     [e5, e3]
 }
@@ -493,11 +493,12 @@ pub(super) fn dense_rows<const N: usize>(
     k: &[SVector<f64, N>; STAGES_DENSE],
     h: f64,
 ) -> [SVector<f64, N>; 4] {
+    let d = DormandPrince853::TABLEAU.dense;
     [
-        combine(&D[0], k) * h,
-        combine(&D[1], k) * h,
-        combine(&D[2], k) * h,
-        combine(&D[3], k) * h,
+        combine(d[0], k) * h,
+        combine(d[1], k) * h,
+        combine(d[2], k) * h,
+        combine(d[3], k) * h,
     ]
 }
 
@@ -515,7 +516,9 @@ pub(super) fn error_squared<const N: usize>(
 
 /// The cubic Hermite part of an accepted step's dense output (`step`
 /// recorded, `h_f1` `h f(t1, y1)`), and for a step whose dense output is
-/// deferred the screening interpolant's correction, from `before`.
+/// deferred the screening interpolant's correction, from `before`. Always
+/// inlined: with a constant `deferred` the screen's work folds away.
+#[inline(always)]
 pub(super) fn start_hermite<const N: usize>(
     step: &mut Step<N, STAGES_DENSE>,
     before: &Before<N>,

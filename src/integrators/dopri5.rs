@@ -92,7 +92,7 @@ impl Method<7> for DormandPrince {
         let h = step.h;
         let cubic = hermite((&step.y0, &step.y1), &step.k[0], &(step.k[6] * h), h);
         step.rcont[..4].copy_from_slice(&cubic);
-        step.rcont[4] = combine(&D, &step.k) * h;
+        step.rcont[4] = combine(Self::TABLEAU.dense[0], &step.k) * h;
     }
 }
 

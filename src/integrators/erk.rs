@@ -189,8 +189,8 @@ pub(super) fn stages<Sys: OdeSystem<N>, const N: usize, const S: usize>(
             }
         )*};
     }
+    const { assert!(S <= 16, "stages beyond 16 are not unrolled") };
     unrolled!(1 2 3 4 5 6 7 8 9 10 11 12 13 14 15);
-    debug_assert!(to <= 16, "stages beyond 16 are not unrolled");
 }
 
 /// An explicit Runge-Kutta method `M` of `S` stages on `N` coordinates.
@@ -384,6 +384,8 @@ impl<M: Method<S>, const N: usize, const S: usize> Integrator<N> for Erk<M, N, S
         let tableau = &M::TABLEAU;
         let (t0, h, y0, y1) = (self.step.t0, self.step.h, self.step.y0, self.step.y1);
         if tableau.fsal == Fsal::WithDense {
+            // At `t0 + h`, as the other dense stages, not at `t1`: the two
+            // may differ by an ulp.
             let f1 = self.eval(sys, t0 + h, &y1);
             self.step.k[tableau.stages] = f1;
             self.k1 = Some(f1);
@@ -426,8 +428,11 @@ impl<M: Method<S>, const N: usize, const S: usize> Integrator<N> for Erk<M, N, S
             "{}: dense output used before complete_dense",
             M::NAME
         );
-        let rcont = &self.step.rcont[..M::DENSE_TERMS];
-        DenseProjection::of(self.step.t0, self.step.h, rcont, c)
+        let (t0, h, rcont) = (self.step.t0, self.step.h, &self.step.rcont);
+        match rcont.first_chunk::<5>() {
+            Some(five) if M::DENSE_TERMS == 5 => DenseProjection::of(t0, h, five, c),
+            _ => DenseProjection::of(t0, h, rcont, c),
+        }
     }
 
     fn rhs_evaluations(&self) -> u64 {

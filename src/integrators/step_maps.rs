@@ -198,7 +198,8 @@ impl<const N: usize> StepMaps<N> {
     }
 
     /// The yields of a step of length `h` from rest under `sys` with the
-    /// first stage `f0`.
+    /// first stage `f0`. Always inlined, so that `sys` is too.
+    #[inline(always)]
     fn column(
         sys: &impl Fn(f64, &SVector<f64, N>) -> SVector<f64, N>,
         f0: SVector<f64, N>,

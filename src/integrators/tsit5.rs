@@ -132,7 +132,7 @@ impl Method<7> for Tsitouras {
     fn start_dense<const N: usize>(step: &mut Step<N, 7>, _: &Before<N>) {
         let mut q = [SVector::<f64, N>::zeros(); 8];
         q[0] = step.y0;
-        for (q, weights) in q[1..5].iter_mut().zip(&DENSE) {
+        for (q, weights) in q[1..5].iter_mut().zip(Self::TABLEAU.dense) {
             *q = combine(weights, &step.k) * step.h;
         }
         let c = from_monomials(q);

@@ -396,7 +396,7 @@ impl Method<STAGES_DENSE> for Verner7 {
         let mut q = [SVector::<f64, N>::zeros(); 8];
         q[0] = step.y0;
         q[1] = k1 * h;
-        for (q, weights) in q[2..].iter_mut().zip(&DENSE[1..]) {
+        for (q, weights) in q[2..].iter_mut().zip(&Self::TABLEAU.dense[1..]) {
             *q = (0..STAGES_DENSE).fold(SVector::zeros(), |sum, i| sum + (k[i] - k1) * weights[i])
                 * h;
         }
