@@ -437,7 +437,7 @@ impl Method<STAGES_DENSE> for DormandPrince853 {
     const STEP_MAPS: bool = true;
 
     /// Hairer's: the 5th-order estimate's norm, damped by the 3rd-order
-    /// one's ([`combined_error`]).
+    /// one's (`combined_error`).
     #[inline(always)]
     fn error<const N: usize>(
         tol: &Tolerance<N>,

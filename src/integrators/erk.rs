@@ -32,7 +32,7 @@ pub trait Method<const S: usize>: Sized {
     const TABLEAU: Tableau<S>;
     /// The step-size controller's parameters.
     const CONTROL: Control;
-    /// How many of [`Step::rcont`] the dense output has: 5, the DOPRI5
+    /// How many of the coefficients `Step::rcont` the dense output has: 5, the DOPRI5
     /// form `(r1 + r2 s) + (r3 + r4 s) p + r5 p^2`, or all 8.
     const DENSE_TERMS: usize;
     /// Whether a linear system is stepped on the ladder, by precomputed
@@ -64,7 +64,7 @@ pub trait Method<const S: usize>: Sized {
     }
 
     /// A step of a linear system by precomputed maps, where the method has
-    /// them ([`super::step_maps`]); `None` steps it by its stages.
+    /// them (`step_maps.rs`); `None` steps it by its stages.
     fn mapped_step<const N: usize>(
         erk: &mut Erk<Self, N, S>,
         form: &LinearForm<N>,

@@ -4,10 +4,11 @@
 //! (`Vern7`) and Dormand-Prince 8(5,3) (`Dop853`).
 
 //!
-//! Each method is data, its Butcher tableau ([`tableau`]) and its
-//! controller's parameters ([`controller`]), plus what it has beyond them
+//! Each method is data, its Butcher tableau (`tableau.rs`) and its
+//! controller's parameters (`controller.rs`), plus what it has beyond them
 //! (its dense output; DOP853's error estimate and step maps), all run by
-//! one generic explicit Runge-Kutta stepper ([`erk`]).
+//! one generic explicit Runge-Kutta stepper (`erk.rs`); DOP853 steps linear
+//! systems by precomputed maps (`step_maps.rs`).
 
 mod controller;
 mod dense;

@@ -388,8 +388,8 @@ impl Method<STAGES_DENSE> for Verner7 {
     /// projection's basis; its `s` coefficient the step's own increment, so
     /// that the interpolant ends on y1. The columns of R sum to 1 (the s
     /// term) and 0 exactly, their f64 values only to some 1e-13 (entries
-    /// reach 1,200): taken against k_1, q_1 = h k_1 and q_j = h sum_i
-    /// R[i][j-1] (k_i - k_1), so that a constant derivative is followed
+    /// reach 1,200): taken against `k_1`, `q_1 = h k_1` and `q_j = h sum_i
+    /// R[i][j-1] (k_i - k_1)`, so that a constant derivative is followed
     /// exactly.
     fn finish_dense<const N: usize>(step: &mut Step<N, STAGES_DENSE>) {
         let (h, k, k1) = (step.h, &step.k, step.k[0]);
