@@ -219,6 +219,17 @@ impl<const K: usize> GuardLine<K> {
     /// `mu_static = mu_kinetic` makes `g'` vanish), so it is taken as zero
     /// up to [`FROM_REST_ULPS`]; beyond that it would be no rounding, and is
     /// left to show.
+    /// At a slip's start: whether its velocity guard's polynomial `p` (from
+    /// `z0`, over `len`) is rounding in every coefficient, as
+    /// [`GuardLine::drop_rounding`] judges it: the coordinates then carry
+    /// the slider's velocity as a difference of terms whose rounding hides
+    /// all of its motion over the sub-step.
+    pub fn all_rounding(&self, p: &[f64; TAYLOR_TERMS], z0: &SVector<f64, K>, len: f64) -> bool {
+        let mut q = *p;
+        self.drop_rounding(&mut q, z0, len);
+        q.iter().all(|&x| x == 0.0)
+    }
+
     fn drop_rounding(&self, p: &mut [f64; TAYLOR_TERMS], z0: &SVector<f64, K>, len: f64) {
         let magnitude = z0.abs();
         let mut lk = 1.0;

@@ -807,6 +807,9 @@ where
                             p[0] += floor(line);
                             let a = End { t: s, z: &zt };
                             let exempt = s == mode_start;
+                            if exempt {
+                                refuse_hidden_slip(engine, piece, mode, line, p, &zt, s, len)?;
+                            }
                             let hit = first_crossing(line, p, a, s1, len, exempt, tol, &mut evals);
                             engine.stats.guard_evaluations += evals;
                             engine.stats.isolation_evaluations += evals;
@@ -871,6 +874,50 @@ where
     fn evaluations(&self) -> u64 {
         self.evaluations
     }
+}
+
+/// Refuses a slip that starts from rest with the static limit above the
+/// kinetic one (so it accelerates by at least `(Fs - Fk)/m`, resolvably
+/// away from zero) where the velocity guard's polynomial over the first
+/// sub-step is rounding in every coefficient: its search would place a
+/// crossing at the first tolerance, again and again (a false Zeno), and a
+/// raised floor would only let the rounding decide the reversals. A stiff
+/// support times the drive's cancelling position terms does this.
+#[allow(clippy::too_many_arguments)]
+fn refuse_hidden_slip<M, O, const N: usize, const K: usize>(
+    engine: &Engine<'_, M, Exact<K>, O, N>,
+    piece: &Piece,
+    mode: Mode,
+    line: &GuardLine<K>,
+    p: &[f64; TAYLOR_TERMS],
+    zt: &SVector<f64, K>,
+    s: f64,
+    len: f64,
+) -> Result<(), SimError>
+where
+    M: LinearModel<N, K>,
+    O: Observer,
+{
+    let Guard::VelocityZero(dir) = line.guard else {
+        return Ok(());
+    };
+    let friction = engine.model.friction();
+    let (fs, fk) = (friction.static_limit(dir), friction.kinetic(dir));
+    if fs <= fk || !line.all_rounding(p, zt, len) {
+        return Ok(());
+    }
+    Err(SimError::ExactDomain {
+        reason: format!(
+            "the slip {mode} from rest at t = {:e} s accelerates (Fs = {fs:e} N > Fk = {fk:e} N), \
+             but the exact engine's coordinates carry the slider's velocity there as a \
+             difference of terms whose rounding hides all of its motion over a sub-step of \
+             {len:e} s (a stiff support against the drive's position terms)",
+            piece.absolute_time(s)
+        ),
+        remedy: "run it with solver.engine = \"adaptive\", or with softer supports \
+                 (supports.k1, supports.k3)"
+            .into(),
+    })
 }
 
 /// [`guard_functional`] as a [`GuardForm`] ([`HybridModel::guard_form`]).
