@@ -101,3 +101,117 @@ fn the_exact_engine_refuses_a_slip_its_coordinates_cannot_resolve() {
         Ok(r) => panic!("not refused: {} events", r.events.len()),
     }
 }
+
+/// Both engines, in the order adaptive, exact.
+fn both(name: &str) -> [Report; 2] {
+    [EngineKind::Adaptive, EngineKind::Exact].map(|engine| {
+        let s = with_engine(fixture(name), engine);
+        stickslip::run(&s).unwrap_or_else(|e| panic!("{engine:?}: {e}"))
+    })
+}
+
+#[test]
+fn jumps_move_a_stuck_rigid_slider_by_m1_dxp_over_m_to_the_stick_placement_bound() {
+    // tau = 0, Fs = 382 N against drive forces of 0.05 N: the slider sticks
+    // but at the drive's jumps and corners. A jump of u moves x2 by
+    // m1 gain du / M; a corner gives v2 some 1e-14 m/s, which friction
+    // stops within v2 M / Fk = 6e-20 s after v2^2 M / (2 Fk) = 1e-33 m. So
+    // every cycle's step is m1 gain A sum(du) / M = 8.2919708750e-10 m.
+    // Neither engine reaches it exactly (the soak saw them 5e-5 apart): a
+    // stick is placed at the far side of its bracket, up to one event
+    // tolerance `4 eps t_cycle` (7.4e-10 s late in the cycle) past the
+    // root, and over that overshoot the slip's friction moves the slider by
+    // (Fk / M) delta^2 / 2 (7.4e-14 m at 0.93 T). The bound is the sum of
+    // that over the cycle's four slips; reached: 0.7 of it (adaptive), 0.3
+    // (exact).
+    let s = fixture("adaptive_exact_step_disagreement_5e-5");
+    let (m1, m) = (s.masses.m1, s.masses.m1 + s.masses.m2);
+    let points = s.drive.points.as_ref().expect("a pwl drive");
+    let du: f64 = points
+        .windows(2)
+        .filter(|w| w[0][0] == w[1][0])
+        .map(|w| w[1][1] - w[0][1])
+        .sum();
+    let expected = m1 * s.gain() * s.drive.amplitude * du / m;
+    let f = &s.friction;
+    let normal = m * s.environment.g * s.environment.incline.cos()
+        + f.spring_stiffness * f.spring_compression;
+    let fk = f.mu_kinetic.max(f.mu_kinetic_backward.unwrap_or(0.0)) * normal;
+    let period = 1.0 / s.drive.frequency;
+    let slips = [
+        0.1778778045844283,
+        0.3223192281547035,
+        0.5459204981314063,
+        0.9316343168199264,
+    ];
+    let bound: f64 = slips
+        .iter()
+        .map(|phase| 0.5 * fk / m * (4.0 * f64::EPSILON * phase * period).powi(2))
+        .sum();
+    for r in both("adaptive_exact_step_disagreement_5e-5") {
+        for c in &r.cycles {
+            assert!(
+                (c.step - expected).abs() <= bound,
+                "{:?} cycle {}: step {:e}, expected {expected:e} within {bound:e}",
+                r.engine,
+                c.index,
+                c.step
+            );
+        }
+    }
+}
+
+#[test]
+fn an_overdamped_slide_to_a_support_spring_ends_where_the_spring_holds_it() {
+    // A level slider pushed by load = -0.54 N against Fk = 0.083 N onto
+    // k3 = 2.4e-3 N/m, with c1 = 0.029 N s/m (damping ratio 4.4): after the
+    // start's impulse (v0 = -1.3e-13 m/s) friction and load reverse it at
+    // t = |v0| M / (|load| + Fk) = 9.81e-16 s, and it creeps to
+    // (|load| - Fk) / k3 = 190.387 m at the slow rate 0.082 /s, never
+    // reaching v2 = 0 in exact arithmetic: where an engine sticks on the way
+    // (the exact engine at 383 s, with v2 at the rounding of x2) is rounding.
+    // The reversal is checked to the event tolerance 4 eps 1e-6 T, and the
+    // second cycle's step, zero (the transient has decayed by e^-1600 and
+    // the drive repeats), to 16 eps of x2, the positions' rounding
+    // (reached: 0.7 eps x2 adaptive, 4.7 exact: the soak's disagreement was
+    // a comparison relative to the step), as is the place it rests at
+    // (reached: 0.7 and 2).
+    let s = fixture("adaptive_exact_event_count_6_vs_7");
+    let m = s.masses.m1 + s.masses.m2;
+    let f = &s.friction;
+    let fk = f.mu_kinetic * m * s.environment.g;
+    let tolerance = 4.0 * f64::EPSILON * 1e-6 / s.drive.frequency;
+    let rest = (s.environment.load.abs() - fk) / s.supports.k3;
+    // At a cycle's start the slider rests where the spring also takes the
+    // damper's c1 xp' of the drive's last segment (0.5 nm).
+    let points = s.drive.points.as_ref().expect("a pwl drive");
+    let [a, b] = [points[points.len() - 2], points[points.len() - 1]];
+    let xp_dot = s.gain() * s.drive.amplitude * (b[1] - a[1]) / (b[0] - a[0]) * s.drive.frequency;
+    let held = rest + s.supports.c1 * xp_dot / s.supports.k3;
+    for r in both("adaptive_exact_event_count_6_vs_7") {
+        let v0 = r.events[0].v2;
+        let reversal = r.events[1];
+        assert_eq!(reversal.kind, EventKind::Reversal, "{:?}", r.engine);
+        let expected = v0.abs() * m / (s.environment.load.abs() + fk);
+        assert!(
+            (reversal.t - expected).abs() <= tolerance,
+            "{:?}: reversal at {:e}, expected {expected:e} within {tolerance:e}",
+            r.engine,
+            reversal.t
+        );
+        let last = r.cycles.last().expect("two cycles");
+        let ulp = 16.0 * f64::EPSILON * rest;
+        assert!(
+            last.step.abs() <= ulp,
+            "{:?}: step {:e} beyond {ulp:e}",
+            r.engine,
+            last.step
+        );
+        assert!(
+            (last.x2_start - held).abs() <= ulp,
+            "{:?}: x2 = {:e}, spring's rest {held:e}",
+            r.engine,
+            last.x2_start
+        );
+    }
+}
