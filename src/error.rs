@@ -108,6 +108,25 @@ pub enum SimError {
         /// State at the last switch.
         state: PhysState,
     },
+    /// Mode switches too dense to follow one by one, but evenly spaced: a
+    /// slider ringing on a stiff mode (a reversal every half period), not
+    /// chattering.
+    #[error(
+        "events too dense to follow: {count} mode switches {spacing:.3e} s apart at t = {t:e} s, evenly spaced, so no chattering but a mode ringing at about pi/spacing = {omega:.3e} rad/s (a reversal every half period); to run it: a softer or more damped device (supports.k1, supports.k3, supports.c1, supports.c3, piezo.stiffness, piezo.damping), mode {mode}, state {state}",
+        omega = std::f64::consts::PI / spacing
+    )]
+    Ringing {
+        /// Time of the last switch.
+        t: f64,
+        /// Switches counted.
+        count: usize,
+        /// Their mean spacing, s.
+        spacing: f64,
+        /// Mode at the last switch.
+        mode: Mode,
+        /// State at the last switch.
+        state: PhysState,
+    },
     /// The step size fell below what the time resolution allows.
     #[error("step size underflow (h = {h:e} s) at t = {t:e} s, mode {mode}, state {state}")]
     StepSizeUnderflow {

@@ -542,7 +542,7 @@ fn soak_run(s: &Scenario) -> Result<Result<Report, SimError>, TestCaseError> {
                 Err(e) => {
                     bump(&TALLY.other_errors);
                     bump(match e {
-                        SimError::Zeno { .. } => &TALLY.zeno,
+                        SimError::Zeno { .. } | SimError::Ringing { .. } => &TALLY.zeno,
                         SimError::StepSizeUnderflow { .. } => &TALLY.underflow,
                         SimError::TooManySteps { .. } => &TALLY.too_many_steps,
                         SimError::Unresolvable { .. } => &TALLY.unresolvable,

@@ -192,3 +192,43 @@ proptest! {
         }
     }
 }
+
+/// A slider released on a support of 1e23 N/m (Den Hartog's free Coulomb
+/// oscillator, undriven) reverses every half period `pi sqrt(M / k3)`,
+/// whatever the friction, some 6e3 times before it sticks: evenly spaced
+/// switches, no accumulation point. Both engines stop, as 200 of them fall
+/// within the chattering window, but say it rings at `w = sqrt(k3 / M)`
+/// rather than chatters. Before: "chattering (Zeno)".
+#[test]
+fn a_slider_ringing_on_a_stiff_support_is_not_called_chattering() {
+    let mut s = Scenario::table1();
+    s.supports.k3 = 1e23;
+    s.drive.amplitude = 0.0;
+    s.drive.cycles = 1;
+    s.initial = Some(stickslip::scenario::Initial {
+        x1: 0.0,
+        v1: 0.0,
+        x2: 1e-15,
+        v2: 0.0,
+    });
+    let half_period = std::f64::consts::PI * ((s.masses.m1 + s.masses.m2) / s.supports.k3).sqrt();
+    for engine in [EngineKind::Adaptive, EngineKind::Exact] {
+        match stickslip::run(&on(s.clone(), engine)) {
+            // The mean spacing of 199 half periods. Exact: closed forms,
+            // events to 4 ulp of ~1e-10 s (measured: equal to the bit).
+            // Adaptive: the phase error of its steps, which rtol (1e-10)
+            // bounds; measured 5.8e-12, so 2e-11.
+            Err(SimError::Ringing { spacing, .. }) => {
+                let tol = match engine {
+                    EngineKind::Adaptive => 2e-11,
+                    EngineKind::Exact => 1e-14,
+                };
+                assert!(
+                    (spacing / half_period - 1.0).abs() < tol,
+                    "{engine:?}: {spacing:e} against {half_period:e}"
+                )
+            }
+            other => panic!("{engine:?}: {other:?}"),
+        }
+    }
+}

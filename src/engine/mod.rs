@@ -178,6 +178,19 @@ fn unframed_error(error: SimError, origin: f64) -> SimError {
             mode,
             state: unframed(&state, origin),
         },
+        SimError::Ringing {
+            t,
+            count,
+            spacing,
+            mode,
+            state,
+        } => SimError::Ringing {
+            t,
+            count,
+            spacing,
+            mode,
+            state: unframed(&state, origin),
+        },
         SimError::StepSizeUnderflow { t, h, mode, state } => SimError::StepSizeUnderflow {
             t,
             h,
