@@ -4,10 +4,13 @@
 //! checks what a user of the command line sees: exit codes, stdout, stderr
 //! and the files written.
 
+mod common;
+
 use std::collections::BTreeSet;
 use std::path::Path;
 use std::process::Command;
 
+use common::{Tol, assert_close};
 use serde_json::Value;
 
 /// Table 1 masses, kg.
@@ -157,7 +160,13 @@ fn default_run_reports_the_contract_fields() {
     for (i, c) in cycles.iter().enumerate() {
         assert_eq!(c["index"].as_u64(), Some(i as u64), "{c}");
         let t_start = f(&c["t_start"]);
-        assert!((t_start - i as f64 * PERIOD).abs() <= 1e-15, "{c}");
+        // Edges are i/f, correctly rounded: within 6 ulps of i*T (measured 1.7e-18 s).
+        assert_close(
+            t_start,
+            i as f64 * PERIOD,
+            Tol::Abs(1e-17),
+            format_args!("{c}"),
+        );
         f(&c["step"]);
         f(&c["x2_start"]);
     }
@@ -170,20 +179,31 @@ fn default_run_reports_the_contract_fields() {
     for w in cycles.windows(2) {
         let (a, b) = (&w[0], &w[1]);
         let next = f(&a["x2_start"]) + f(&a["step"]);
-        assert!((next - f(&b["x2_start"])).abs() <= 1e-18, "{a} then {b}");
+        // Measured: exact; 4 ulps for a different rounding order.
+        assert_close(
+            next,
+            f(&b["x2_start"]),
+            Tol::Rel(4.0 * f64::EPSILON),
+            format_args!("{a} then {b}"),
+        );
     }
     // §7: mean velocity over all cycles, steady velocity from the last step.
     let travel: f64 = cycles.iter().map(|c| f(&c["step"])).sum();
     let mean = f(&r["mean_velocity"]);
-    assert!(
-        (mean - travel / (10.0 * PERIOD)).abs() <= 1e-9 * mean.abs(),
-        "mean {mean}"
+    // Measured: exact for both; 1e-15 is 4.5 ulps.
+    assert_close(
+        travel / (10.0 * PERIOD),
+        mean,
+        Tol::Rel(1e-15),
+        format_args!("mean {mean}"),
     );
     let steady = f(&r["steady_velocity"]);
     let last = f(&cycles[9]["step"]);
-    assert!(
-        (steady - last / PERIOD).abs() <= 1e-9 * steady.abs(),
-        "steady {steady}"
+    assert_close(
+        last / PERIOD,
+        steady,
+        Tol::Rel(1e-15),
+        format_args!("steady {steady}"),
     );
     assert!(
         steady > 0.0,
@@ -225,7 +245,7 @@ fn default_run_reports_the_contract_fields() {
     // conserved and x1 = x2 - xp, so v2 jumps by m1/(m1+m2) * delta(xp')
     // = 3.14/7.32 * 0.5 = 0.21448... m/s (the contract's 0.2145 m/s).
     let xp_dot_jump: f64 = 50.0 * 720e-12 * 150.0 / (60.0 * 0.18e-6);
-    assert!((xp_dot_jump - 0.5).abs() < 1e-12);
+    assert_close(xp_dot_jump, 0.5, Tol::Abs(1e-15), "xp_dot_jump");
     let v2_expected = M1 / (M1 + M2) * xp_dot_jump;
     let first = &events[0];
     assert_eq!(first["kind"], "impulse", "{first}");
@@ -233,14 +253,23 @@ fn default_run_reports_the_contract_fields() {
     assert_eq!(f(&first["t"]), 0.0, "{first}");
     assert_eq!(f(&first["x2"]), 0.0, "{first}");
     let v2 = f(&first["v2"]);
-    assert!((v2 - 0.2145).abs() < 1e-4, "v2 = {v2}");
-    assert!(
-        (v2 - v2_expected).abs() <= 1e-12 * v2_expected,
-        "v2 = {v2}, expected {v2_expected}"
+    // The contract quotes 4 digits: within half a unit of the last.
+    assert_close(v2, 0.2145, Tol::Abs(5e-5), format_args!("v2 = {v2}"));
+    // Measured: exact for v2 and v1; 1e-15 is 4.5 ulps of v2, 4 of v1.
+    assert_close(
+        v2,
+        v2_expected,
+        Tol::Rel(1e-15),
+        format_args!("v2 = {v2}, expected {v2_expected}"),
     );
     // The inertial mass recoils: v1 = v2 - xp'.
     let v1 = f(&first["v1"]);
-    assert!((v1 - (v2 - xp_dot_jump)).abs() <= 1e-12, "v1 = {v1}");
+    assert_close(
+        v1,
+        v2 - xp_dot_jump,
+        Tol::Abs(2e-16),
+        format_args!("v1 = {v1}"),
+    );
 
     // Every later cycle: the edge, the reversal in the RC transient, the stick.
     let by_cycle = events_by_cycle(&r);
@@ -251,10 +280,11 @@ fn default_run_reports_the_contract_fields() {
             ["impulse", "reversal", "slip_to_stick"],
             "cycle {i}: {evs:?}"
         );
-        assert!(
-            (f(&evs[0]["t"]) - i as f64 * PERIOD).abs() <= 1e-15,
-            "cycle {i}: {:?}",
-            evs[0]
+        assert_close(
+            f(&evs[0]["t"]),
+            i as f64 * PERIOD,
+            Tol::Abs(1e-17),
+            format_args!("cycle {i}: {:?}", evs[0]),
         );
         assert_eq!(evs[0]["mode"], "slip_forward");
         assert_eq!(evs[1]["mode"], "slip_backward");
@@ -356,26 +386,40 @@ fn out_and_trajectory_files() {
             row[8]
         );
         // §2: xp = n*d33*V; §4 (rigid): x1 = x2 - xp.
-        assert!(
-            (xp - gain * v).abs() <= 1e-12 * xp.abs().max(1e-12),
-            "row {i}: {row:?}"
+        // Measured: xp exact on every row (bound 4 ulps); x1 off by up to
+        // 8.5e-21 m, 2.5 ulps of x2 ~ 2e-5 m (bound 6x).
+        assert_close(
+            xp,
+            gain * v,
+            Tol::Abs(4.0 * f64::EPSILON * xp.abs()),
+            format_args!("row {i}: {row:?}"),
         );
-        assert!((x1 - (x2 - xp)).abs() <= 1e-17, "row {i}: {row:?}");
+        assert_close(
+            x1,
+            x2 - xp,
+            Tol::Abs(5e-20),
+            format_args!("row {i}: {row:?}"),
+        );
         if row[8] == "stick" {
             assert_eq!(num[7], 0.0, "row {i}: v2 in stick: {row:?}");
         }
     }
     let t0: f64 = rows[0][0].parse().unwrap();
     assert_eq!(t0, 0.0);
-    assert!(
-        (prev_t - 10.0 * PERIOD).abs() <= 1e-15,
-        "trajectory ends at {prev_t}"
+    // Measured: exact; 1e-17 s is 6 ulps of the end, 2e-20 m 6 of x2.
+    assert_close(
+        prev_t,
+        10.0 * PERIOD,
+        Tol::Abs(1e-17),
+        format_args!("trajectory ends at {prev_t}"),
     );
     let last_x2: f64 = rows.last().unwrap()[5].parse().unwrap();
     let end_x2 = f(&cycles[9]["x2_start"]) + f(&cycles[9]["step"]);
-    assert!(
-        (last_x2 - end_x2).abs() <= 1e-18,
-        "last row x2 {last_x2}, report {end_x2}"
+    assert_close(
+        last_x2,
+        end_x2,
+        Tol::Abs(2e-20),
+        format_args!("last row x2 {last_x2}, report {end_x2}"),
     );
 }
 
@@ -414,9 +458,12 @@ fn set_overrides() {
     assert!(vb < 0.0, "backward steady_velocity {vb}");
     // With symmetric friction the backward sawtooth is U - u(t): the mirror
     // image once settled, so the steady velocities are opposite.
-    assert!(
-        (vb + vf).abs() <= 1e-6 * vf.abs(),
-        "forward {vf}, backward {vb}"
+    // Measured: exact; 1e-15 is 4.5 ulps.
+    assert_close(
+        -vb,
+        vf,
+        Tol::Rel(1e-15),
+        "backward steady velocity, mirrored",
     );
     // §2: the slow rise starts at t = 0 with V'' = U*f/tau, so the stick guard
     // is already broken: a backward run slips at once.
@@ -427,9 +474,13 @@ fn set_overrides() {
     let tight = report(&["run", "--quiet", "--set", "solver.rtol=1e-12"]);
     assert_eq!(tight["cycles"].as_array().unwrap().len(), 10);
     let vt = f(&tight["steady_velocity"]);
-    assert!(
-        (vt - vf).abs() <= 1e-8 * vf.abs(),
-        "rtol 1e-12: {vt}, default {vf}"
+    // In slip the rigid model integrates momentum, polynomial in t, so the
+    // integrator is exact to rounding at either rtol (measured: equal).
+    assert_close(
+        vt,
+        vf,
+        Tol::Rel(1e-15),
+        format_args!("rtol 1e-12: {vt}, default {vf}"),
     );
 
     // Several overrides apply together; spaces around `=` are allowed.
@@ -443,10 +494,11 @@ fn set_overrides() {
     ]);
     let cycles = two["cycles"].as_array().unwrap();
     assert_eq!(cycles.len(), 2);
-    assert!(
-        (f(&cycles[1]["t_start"]) - 2e-3).abs() <= 1e-15,
-        "{}",
-        cycles[1]
+    assert_close(
+        f(&cycles[1]["t_start"]),
+        2e-3,
+        Tol::Abs(1e-17),
+        format_args!("{}", cycles[1]),
     );
 }
 
@@ -526,7 +578,12 @@ fn step_maps_off_evaluates_every_stage_and_agrees() {
     assert_eq!(em.len(), ee.len());
     for (a, b) in em.iter().zip(ee) {
         assert_eq!(a["kind"], b["kind"]);
-        assert!((f(&a["t"]) - f(&b["t"])).abs() <= 4e-13, "{a} vs {b}");
+        assert_close(
+            f(&a["t"]),
+            f(&b["t"]),
+            Tol::Abs(4e-13),
+            format_args!("{a} vs {b}"),
+        );
     }
     // Evaluated, every attempted step costs at least DOP853's 11 new stages;
     // mapped, one derivative a step besides building the maps (16 stages
@@ -718,32 +775,32 @@ fn simulation_failure_exits_1() {
     );
 }
 
-// 9. A drive period far below the RC time constant (f*tau = 1e11) must not give
-// a slider faster than the impulses can make it: 10 edges give at most
-// 10 * 0.2145 m/s. Either the run is refused (exit 1 or 2) or it is physical.
+// 9. A drive period far below the RC time constant: up to the top of the
+// frequency range, 1e12 Hz (f*tau = 1e7), the run is physical: 10 edges
+// give a slider at most 10 * 0.2145 m/s. Past it the value is bad input
+// (exit 2, src/cli/mod.rs), refused with the range it left.
 #[test]
 fn extreme_frequency_is_refused_or_physical() {
     let bound = 10.0 * M1 / (M1 + M2) * 0.5 * 1.01;
+    let out = stickslip(&["run", "--quiet", "--set", "drive.frequency=1e12"], None);
+    assert_eq!(out.code, Some(0), "{}", out.stderr);
+    let r: Value = serde_json::from_str(&out.stdout).unwrap();
+    for key in ["steady_velocity", "mean_velocity"] {
+        let v = f(&r[key]);
+        assert!(v.abs() <= bound, "{key} = {v} m/s (at most {bound})");
+    }
     for freq in ["1e16", "1e20"] {
         let set = format!("drive.frequency={freq}");
         let out = stickslip(&["run", "--quiet", "--set", &set], None);
-        match out.code {
-            Some(0) => {
-                let r: Value = serde_json::from_str(&out.stdout).unwrap();
-                for key in ["steady_velocity", "mean_velocity"] {
-                    let v = f(&r[key]);
-                    assert!(
-                        v.abs() <= bound,
-                        "f = {freq} Hz: {key} = {v} m/s (at most {bound})"
-                    );
-                }
-            }
-            Some(1 | 2) => {
-                assert!(out.stdout.is_empty());
-                assert_eq!(out.stderr.trim_end().lines().count(), 1, "{:?}", out.stderr);
-            }
-            other => panic!("f = {freq} Hz: exit {other:?}: {}", out.stderr),
-        }
+        assert_eq!(out.code, Some(2), "f = {freq} Hz: {}", out.stderr);
+        assert!(out.stdout.is_empty());
+        assert_eq!(out.stderr.trim_end().lines().count(), 1, "{:?}", out.stderr);
+        assert!(
+            out.stderr
+                .contains("drive.frequency must be within [1e-6, 1000000000000]"),
+            "{:?}",
+            out.stderr
+        );
     }
 }
 

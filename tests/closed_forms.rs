@@ -2,6 +2,9 @@
 //! here, in the comments and helper functions, from the equations of
 //! MODEL.md; none is copied from the engine's output.
 
+mod common;
+
+use common::{Tol, assert_close};
 use stickslip::Scenario;
 use stickslip::events::EventKind;
 use stickslip::model::Mode;
@@ -16,10 +19,6 @@ const U: f64 = 150.0;
 const T: f64 = 1e-3;
 const G: f64 = 9.81;
 const MU: f64 = 0.3;
-
-fn rel(a: f64, b: f64) -> f64 {
-    (a - b).abs() / b.abs()
-}
 
 /// Principal branch W0 of Lambert's W (w e^w = z, z >= -1/e), by Halley's
 /// iteration; an independent helper for the closed forms below.
@@ -108,8 +107,13 @@ fn lambert_helper_is_right() {
             "z = {z}, w = {w}"
         );
     }
-    // W0(e) = 1.
-    assert!((lambert_w0(std::f64::consts::E) - 1.0).abs() < 1e-15);
+    // W0(e) = 1 to 2 ulps (measured: exactly).
+    assert_close(
+        lambert_w0(std::f64::consts::E),
+        1.0,
+        Tol::Abs(4.5e-16),
+        "W0(e)",
+    );
 }
 
 // Every closed form is checked with every integrator and with the exact engine.
@@ -140,13 +144,15 @@ macro_rules! closed_form_suite {
                     (e.t, e.kind, e.mode),
                     (0.0, EventKind::Impulse, Mode::SlipForward)
                 );
-                assert!(
-                    rel(e.v2, expected) < 1e-14,
-                    "v2 = {}, expected {expected}",
-                    e.v2
-                );
+                // Measured: v2 1.3e-16 relative, v1 exact; 1e-15 and 4 ulps of |v1| = 0.29.
+                assert_close(e.v2, expected, Tol::Rel(1e-15), "v2 after the edge");
                 // The inertial mass takes the rest of the edge: v1 = v2 - xp' = v2 - 0.5.
-                assert!((e.v1 - (expected - GAIN * U / TAU)).abs() < 1e-14);
+                assert_close(
+                    e.v1,
+                    expected - GAIN * U / TAU,
+                    Tol::Abs(2e-16),
+                    "v1 after the edge",
+                );
             }
 
             #[test]
@@ -161,29 +167,15 @@ macro_rules! closed_form_suite {
                 let ev = &report.events;
                 assert_eq!(ev[1].kind, EventKind::Reversal);
                 assert_eq!(ev[2].kind, EventKind::SlipToStick);
-                assert!(
-                    rel(ev[1].t, cf.s1) < 1e-12,
-                    "reversal at {} vs closed form {}",
-                    ev[1].t,
-                    cf.s1
-                );
-                assert!(
-                    rel(ev[2].t, cf.s2) < 1e-12,
-                    "stick at {} vs closed form {}",
-                    ev[2].t,
-                    cf.s2
-                );
-                assert!(
-                    rel(ev[1].x2, cf.x_s1) < 1e-12,
-                    "x2(s1) {} vs {}",
-                    ev[1].x2,
-                    cf.x_s1
-                );
-                assert!(
-                    rel(report.cycles[0].step, cf.step) < 1e-12,
-                    "step {} vs {}",
+                // Measured: reversal 3.1e-15, stick 1.3e-14, x2 1.9e-16, step 2.4e-14; 4-7x.
+                assert_close(ev[1].t, cf.s1, Tol::Rel(2e-14), "reversal time");
+                assert_close(ev[2].t, cf.s2, Tol::Rel(1e-13), "stick time");
+                assert_close(ev[1].x2, cf.x_s1, Tol::Rel(1e-15), "x2 at the reversal");
+                assert_close(
                     report.cycles[0].step,
-                    cf.step
+                    cf.step,
+                    Tol::Rel(1e-13),
+                    "cycle 0 step",
                 );
             }
 
@@ -198,13 +190,14 @@ macro_rules! closed_form_suite {
                 let vk = alpha + b * T / (1.0 - e);
                 let cf = sawtooth_cycle(vk, b + (alpha - vk) / TAU * e);
                 let report = stickslip::run(&table1()).unwrap();
-                assert!(
-                    rel(report.steady_step, cf.step) < 1e-9,
-                    "steady step {} vs closed form {}",
-                    report.steady_step,
-                    cf.step
+                // Measured 3.7e-16 for step and velocity (a few ulps): 5x.
+                assert_close(report.steady_step, cf.step, Tol::Rel(2e-15), "steady step");
+                assert_close(
+                    report.steady_velocity,
+                    cf.step / T,
+                    Tol::Rel(2e-15),
+                    "steady velocity",
                 );
-                assert!(rel(report.steady_velocity, cf.step / T) < 1e-9);
                 assert!(report.settled);
                 // Cycle 0 starts from V = 0, so it differs; all later cycles are periodic.
                 assert_eq!(report.transient_cycles, 1);
@@ -223,8 +216,19 @@ macro_rules! closed_form_suite {
                     // Breakpoints are i/f, correctly rounded (i*T would be off by an ulp).
                     assert_eq!(chunk[0].t, i as f64 / 1000.0);
                     if i > 0 {
-                        assert!(rel(chunk[1].t - chunk[0].t, cf.s1) < 1e-9);
-                        assert!(rel(chunk[2].t - chunk[0].t, cf.s2) < 1e-9);
+                        // Measured over cycles 1-9: reversal 6.7e-15 (exact), stick 1.8e-14; 4.5-5.4x.
+                        assert_close(
+                            chunk[1].t - chunk[0].t,
+                            cf.s1,
+                            Tol::Rel(3e-14),
+                            format_args!("cycle {i}: reversal time"),
+                        );
+                        assert_close(
+                            chunk[2].t - chunk[0].t,
+                            cf.s2,
+                            Tol::Rel(1e-13),
+                            format_args!("cycle {i}: stick time"),
+                        );
                     }
                 }
                 assert_eq!(report.events.len(), 30);
@@ -255,16 +259,9 @@ macro_rules! closed_form_suite {
                 let r = stickslip::run(&s).unwrap();
                 assert_eq!(r.events.len(), 1, "{:?}", r.events);
                 assert_eq!(r.events[0].kind, EventKind::SlipToStick);
-                assert!(
-                    rel(r.events[0].t, t_stop) < 1e-12,
-                    "{} vs {t_stop}",
-                    r.events[0].t
-                );
-                assert!(
-                    rel(r.final_state.x2, x_stop) < 1e-12,
-                    "{} vs {x_stop}",
-                    r.final_state.x2
-                );
+                // Measured: time 1.1e-15, position 4.0e-15 (vern7); 4.5-5x.
+                assert_close(r.events[0].t, t_stop, Tol::Rel(5e-15), "stop time");
+                assert_close(r.final_state.x2, x_stop, Tol::Rel(2e-14), "stop position");
                 assert_eq!(r.final_mode, Mode::Stick);
             }
 
@@ -315,15 +312,27 @@ macro_rules! closed_form_suite {
                 assert_eq!(r.events[0].mode, Mode::SlipBackward);
                 for (n, e) in r.events.iter().enumerate().skip(1) {
                     let t = n as f64 * std::f64::consts::PI / w;
-                    assert!(rel(e.t, t) < 1e-9, "turning point {n}: t = {} vs {t}", e.t);
-                    assert!(
-                        (e.x2 - turning[n]).abs() < 1e-12 * x0,
-                        "turning point {n}: x = {} vs {}",
+                    // Measured 5.6e-14 (dop853), 3.9e-15 (dopri5, tsit5): 5x.
+                    assert_close(
+                        e.t,
+                        t,
+                        Tol::Rel(3e-13),
+                        format_args!("turning point {n}: time"),
+                    );
+                    assert_close(
                         e.x2,
-                        turning[n]
+                        turning[n],
+                        Tol::Abs(1e-12 * x0),
+                        format_args!("turning point {n}: position"),
                     );
                 }
-                assert!((r.final_state.x2 - turning[half_cycles]).abs() < 1e-12 * x0);
+                // Measured 1.4e-15 m = 0.7e-12 x0 (dopri5): the margin is 1.5x.
+                assert_close(
+                    r.final_state.x2,
+                    turning[half_cycles],
+                    Tol::Abs(1e-12 * x0),
+                    "rest position",
+                );
             }
 
             /// Threshold amplitude of the triangle drive (`rise_fraction = 0.5`,

@@ -3,6 +3,7 @@
 
 mod common;
 
+use common::{Tol, assert_close, prop_close};
 use proptest::prelude::*;
 
 use stickslip::drive::Piece;
@@ -101,19 +102,21 @@ fn held_slider_inertial_mass_rings_at_the_stack_frequency() {
     // oscillator: w0 = sqrt(kp/m1), zeta = cp/(2 sqrt(kp m1)), and from
     // x1(0) = A, v1(0) = 0:
     // x1 = A e^{-zeta w0 t} (cos wd t + zeta w0/wd sin wd t), wd = w0 sqrt(1 - zeta^2).
-    // The adaptive engines at rtol 1e-11 keep 1e-7 of the amplitude after
-    // ~40 periods (their global error); the exact engine, whose sub-steps
-    // this far from the static limit are double ones, keeps 1e-13: a few
-    // ulps per radian over ~250 radians of phase (measured 1e-15).
+    // The adaptive engines at rtol 1e-11 are off by their global error after
+    // ~40 periods (measured, of the amplitude: dopri5 1.7e-10, tsit5
+    // 1.4e-10, dop853 1.1e-10, vern7 7.4e-12); the exact engine, whose
+    // sub-steps this far from the static limit are double ones, by a few
+    // ulps per radian over ~250 radians of phase (measured 3.7e-15). Bounds
+    // 5-7x those.
     for (form, engine, method, bound) in [DampingForm::Relative, DampingForm::Elastic]
         .into_iter()
         .flat_map(|f| {
             [
-                (f, EngineKind::Adaptive, Method::Dopri5, 1e-7),
-                (f, EngineKind::Adaptive, Method::Tsit5, 1e-7),
-                (f, EngineKind::Adaptive, Method::Vern7, 1e-7),
-                (f, EngineKind::Adaptive, Method::Dop853, 1e-7),
-                (f, EngineKind::Exact, Method::Dop853, 1e-13),
+                (f, EngineKind::Adaptive, Method::Dopri5, 1e-9),
+                (f, EngineKind::Adaptive, Method::Tsit5, 1e-9),
+                (f, EngineKind::Adaptive, Method::Vern7, 5e-11),
+                (f, EngineKind::Adaptive, Method::Dop853, 5e-10),
+                (f, EngineKind::Exact, Method::Dop853, 2e-14),
             ]
         })
     {
@@ -131,9 +134,11 @@ fn held_slider_inertial_mass_rings_at_the_stack_frequency() {
             a * (-zeta * w0 * t).exp() * ((wd * t).cos() + zeta * w0 / wd * (wd * t).sin())
         };
         let worst = worst_ringing_error(&s, exact, 100);
-        assert!(
-            worst < bound * a,
-            "{form:?} {engine:?}: worst error {worst:e} of amplitude {a:e}"
+        assert_close(
+            worst / a,
+            0.0,
+            Tol::Abs(bound),
+            format_args!("{form:?} {engine:?} {method:?}: worst error over the amplitude"),
         );
     }
 }
@@ -145,8 +150,8 @@ fn exact_engine_is_exact_through_critical_and_over_damping() {
     // From x1(0) = A, v1(0) = 0, with r = -w0 (zeta -+ sqrt(zeta^2 - 1)):
     // zeta = 1: x1 = A (1 + w0 t) e^{-w0 t};
     // zeta > 1: x1 = A (r2 e^{r1 t} - r1 e^{r2 t}) / (r2 - r1).
-    // The matrix exponential needs no special case: 1e-13 of A (measured
-    // 1.0e-15 and 6.5e-16).
+    // The matrix exponential needs no special case: within 1e-14 of A
+    // (measured 1.6e-15 at zeta = 2: 6x).
     let a = 1e-10;
     for zeta in [1.0, 2.0] {
         let mut s = held_slider(a);
@@ -164,9 +169,11 @@ fn exact_engine_is_exact_through_critical_and_over_damping() {
             }
         };
         let worst = worst_ringing_error(&s, closed, 20);
-        assert!(
-            worst < 1e-13 * a,
-            "zeta {zeta}: worst error {worst:e} of {a:e}"
+        assert_close(
+            worst / a,
+            0.0,
+            Tol::Abs(1e-14),
+            format_args!("zeta {zeta}: worst error over the amplitude"),
         );
     }
 }
@@ -315,13 +322,13 @@ fn energy_balance_in_every_mode_and_both_damping_forms() {
             let de = audit.last - audit.first.unwrap();
             let residual = de - audit.net_input;
             // The balance holds for the exact solution; the numerical one
-            // drifts by its global error, a small multiple of rtol (measured:
-            // 1e-11 of the gross energy flow at rtol 1e-11).
-            assert!(
-                residual.abs() <= 1e2 * s.solver.rtol * audit.gross,
-                "{form:?} {direction:?}: dE = {de:e}, net input = {:e}, residual {residual:e} of gross {:e}",
-                audit.net_input,
-                audit.gross
+            // drifts by its global error, below rtol of the gross energy
+            // flow (measured: 1.1e-12 at rtol 1e-11; 9x).
+            assert_close(
+                residual / audit.gross,
+                0.0,
+                Tol::Abs(s.solver.rtol),
+                format_args!("{form:?} {direction:?}: residual over the gross flow"),
             );
         }
     }
@@ -358,7 +365,12 @@ fn rigid_limit_as_the_stack_stiffens() {
             "gap ratio per decade {ratio}: {gaps:?}"
         );
     }
-    assert!(gaps[2] < 1e-6, "{gaps:?}");
+    assert_close(
+        gaps[2],
+        0.0,
+        Tol::Abs(1e-6),
+        format_args!("gap at 2.083e12: {gaps:?}"),
+    );
 }
 
 #[test]
@@ -375,7 +387,8 @@ fn static_equilibrium_start_on_an_incline() {
     assert!(r.events.is_empty());
     let x1 = -s.masses.m1 * 9.81 * 0.1f64.sin() / (s.piezo.stiffness + 100.0);
     for (_, _, x, _) in &dense.rows {
-        assert!((x.x1 - x1).abs() <= 1e-12 * x1.abs(), "{} vs {x1}", x.x1);
+        // Measured: exact to the bit; 4 ulps for a different rounding order.
+        assert_close(x.x1, x1, Tol::Rel(4.0 * f64::EPSILON), "x1 at rest");
         assert_eq!(x.x2, 0.0);
     }
 }
@@ -415,7 +428,8 @@ fn a_reversal_at_rounding_level_is_not_undone_at_once() {
     assert_eq!(adaptive.events.len(), exact.events.len());
     for (a, x) in adaptive.events.iter().zip(&exact.events) {
         assert_eq!(a.kind, x.kind, "at {}", x.t);
-        assert!((a.t - x.t).abs() < 1e-12, "{} vs {}", a.t, x.t);
+        // Measured 9.3e-16 s: 5x.
+        assert_close(a.t, x.t, Tol::Abs(5e-15), "event time");
     }
     // Every slip row off an event instant moves in its direction.
     let event_times: Vec<f64> = adaptive.events.iter().map(|e| e.t).collect();
@@ -491,8 +505,8 @@ proptest! {
         // P = -m1 (a1 + g). a1 comes from differentiating the dense output,
         // whose error is relative to the whole solution: compare against the
         // run's peak stack force (measured at rtol 1e-12: typically 1e-7 of
-        // it, up to 1.2e-5 in the first steps after a drive jump). A wrong
-        // sign, term or damping form would miss by far more.
+        // it, up to 1.2e-5 in the first steps after a drive jump; bound 4x
+        // that). A wrong sign, term or damping form would miss by far more.
         let stack = |t: f64, x: &PhysState, piece: &Piece, a1: f64| {
             let k = piece.kinematics(t);
             let d_dot = x.v2 - x.v1;
@@ -502,10 +516,7 @@ proptest! {
         let peak = dense.accelerations.iter().map(|(t, x, p, a)| stack(*t, x, p, *a).1.abs()).fold(0.0, f64::max);
         for (t, x, piece, a1) in &dense.accelerations {
             let (from_strain, from_motion) = stack(*t, x, piece, *a1);
-            prop_assert!(
-                (from_strain - from_motion).abs() <= 1e-4 * peak,
-                "t = {}: kp e = {}, P - damper = {} (peak {})", t, from_strain, from_motion, peak
-            );
+            prop_close(from_strain / peak, from_motion / peak, Tol::Abs(5e-5), format_args!("t = {t}: kp e against P - damper, over the peak"))?;
         }
     }
 }
@@ -616,7 +627,9 @@ fn grazing_touch_near_the_threshold_is_found_at_every_tolerance() {
     let t_touch = start
         .first_above
         .expect("the held force passes Fs just above U*");
-    for rtol in [1e-12, 1e-10, 1e-8, 1e-6] {
+    // The touch's time against the held force's, by rtol (measured 7.3e-16,
+    // 5.0e-16, 5.2e-15 and 1.9e-11 s): 5-10x.
+    for (rtol, dt) in [(1e-12, 5e-15), (1e-10, 5e-15), (1e-8, 3e-14), (1e-6, 1e-10)] {
         let mut s = compliant();
         s.drive.cycles = 1;
         s.drive.amplitude = u;
@@ -634,9 +647,11 @@ fn grazing_touch_near_the_threshold_is_found_at_every_tolerance() {
             "rtol {rtol}: slip lasts {:e} s",
             t1 - t0
         );
-        assert!(
-            (t0 - t_touch).abs() < 1e-9 + 1e3 * rtol * t_touch,
-            "rtol {rtol}: touch at {t0:e}, held force reaches Fs at {t_touch:e}"
+        assert_close(
+            t0,
+            t_touch,
+            Tol::Abs(dt),
+            format_args!("rtol {rtol}: touch against where the held force reaches Fs"),
         );
         let moved = r.cycles[0].step.abs();
         assert!(
@@ -659,19 +674,20 @@ fn dopri5_and_dop853_agree_event_for_event() {
     };
     let high = with(Method::Dop853, 1e-12);
     let low = with(Method::Dopri5, 1e-11);
-    assert!(
-        (high.steady_step - low.steady_step).abs() <= 1e-9 * high.steady_step.abs(),
-        "dop853 {} vs dopri5 {}",
+    assert_close(
+        low.steady_step,
         high.steady_step,
-        low.steady_step
+        Tol::Rel(2e-10),
+        "dopri5 against dop853: steady step",
     );
     assert_eq!(high.events.len(), low.events.len());
-    // Measured: event times agree to 4e-14 s, positions to 5e-16 m. Allow
-    // 1e3 * rtol of the period and of the stroke xp = 5.4 um.
+    // Measured: steady steps agree to 3.6e-11 relative (dopri5's rtol
+    // 1e-11 sets it), event times to 1.7e-13 s, positions to 6.3e-16 m.
+    // Bounds 5-6x those.
     for (a, b) in high.events.iter().zip(&low.events) {
         assert_eq!((a.kind, a.mode), (b.kind, b.mode), "at t = {}", a.t);
-        assert!((a.t - b.t).abs() <= 1e-8 * 1e-3, "{} vs {}", a.t, b.t);
-        assert!((a.x2 - b.x2).abs() <= 1e-8 * 5.4e-6, "{} vs {}", a.x2, b.x2);
+        assert_close(b.t, a.t, Tol::Abs(1e-12), "event time");
+        assert_close(b.x2, a.x2, Tol::Abs(3e-15), "event position");
     }
 }
 
@@ -680,8 +696,8 @@ fn elastic_damper_impulse_makes_tau_zero_the_limit_of_small_tau() {
     // With the Kelvin-Voigt damper cp (xp' - d'), a jump of xp (tau = 0)
     // is an impulse cp * delta(xp) on the masses. With it, the ideal edge
     // is the limit of ever faster RC charging: R = 1e-3 ohm (tau = 0.18 ns)
-    // and R = 0 give the same steady step (measured: 1e-7 relative apart;
-    // without the impulse they were 1.7e-4 apart).
+    // and R = 0 give the same steady step (measured: 1.1e-7 relative apart,
+    // bound 5x that; without the impulse they were 1.7e-4 apart).
     let with_r = |r: f64| {
         let mut s = compliant();
         s.piezo.damping_form = DampingForm::Elastic;
@@ -690,11 +706,11 @@ fn elastic_damper_impulse_makes_tau_zero_the_limit_of_small_tau() {
     };
     let (fast, ideal) = (with_r(1e-3), with_r(0.0));
     assert_eq!(ideal.events[0].kind, EventKind::Impulse);
-    assert!(
-        (fast.steady_step - ideal.steady_step).abs() <= 1e-6 * ideal.steady_step.abs(),
-        "R = 1e-3: {}, R = 0: {}",
+    assert_close(
         fast.steady_step,
-        ideal.steady_step
+        ideal.steady_step,
+        Tol::Rel(5e-7),
+        "steady step, R = 1e-3 against R = 0",
     );
 }
 
@@ -702,8 +718,9 @@ fn elastic_damper_impulse_makes_tau_zero_the_limit_of_small_tau() {
 fn far_from_the_origin_nothing_changes() {
     // Without supports the model is invariant under a uniform shift of both
     // masses. Started 1 m from the origin (with the same stack length), the
-    // steps may differ only by the rounding of positions near 1 m
-    // (ulp(1 m) = 2.2e-16 m, a few of them against a 2.3e-6 m step: 1e-9),
+    // steps may differ only by rounding (measured 1.3e-14 relative, bound
+    // 7x: steps are measured from each cycle's start, not as differences
+    // of positions near 1 m, whose ulp, 2.2e-16 m, is 1e-10 of a step),
     // and the run must cost the same steps (the stack force is computed
     // from the stack's length change, never from x2 - x1 near 1 m).
     let at = |offset: f64| {
@@ -716,11 +733,11 @@ fn far_from_the_origin_nothing_changes() {
         run(&s)
     };
     let (near, far) = (at(0.0), at(1.0));
-    assert!(
-        (near.steady_step - far.steady_step).abs() <= 1e-8 * near.steady_step,
-        "{} vs {}",
+    assert_close(
+        far.steady_step,
         near.steady_step,
-        far.steady_step
+        Tol::Rel(1e-13),
+        "steady step 1 m out",
     );
     assert_eq!(near.events.len(), far.events.len());
     let ratio = far.stats.steps_accepted as f64 / near.stats.steps_accepted as f64;

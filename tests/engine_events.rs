@@ -2,6 +2,9 @@
 //! crossings inside one long step, a crossing that coincides with a drive
 //! breakpoint, and a chattering model that must stop, not hang.
 
+mod common;
+
+use common::{Tol, assert_close};
 use nalgebra::{SVector, Vector2};
 
 use stickslip::SimError;
@@ -143,10 +146,11 @@ fn two_crossings_inside_one_stick_step_are_found() {
     assert_eq!(first.kind, EventKind::StickToSlip);
     assert_eq!(first.mode, Mode::SlipForward);
     let expected = 1e-3 / 6.0;
-    assert!(
-        (first.t - expected).abs() <= 8.0 * f64::EPSILON * 1e-3,
-        "{} vs {expected}",
-        first.t
+    assert_close(
+        first.t,
+        expected,
+        Tol::Abs(8.0 * f64::EPSILON * 1e-3),
+        format_args!("{} vs {expected}", first.t),
     );
 }
 

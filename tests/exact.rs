@@ -3,6 +3,7 @@
 
 mod common;
 
+use common::{Tol, assert_close, prop_close};
 use proptest::prelude::*;
 
 use stickslip::drive::Drive;
@@ -42,9 +43,16 @@ fn without_grazes(events: &[Event], dt: f64) -> Vec<Event> {
     out
 }
 
-/// Event logs agree: same kinds and modes, times within `dt`, positions within `dx`.
-fn assert_same_events(a: &[Event], b: &[Event], dt: f64, dx: f64) -> Result<(), TestCaseError> {
-    let (a, b) = (without_grazes(a, dt), without_grazes(b, dt));
+/// Event logs agree once grazes shorter than `graze` are dropped: same
+/// kinds and modes, times within `dt`, positions within `dx`.
+#[track_caller]
+fn assert_same_events(
+    a: &[Event],
+    b: &[Event],
+    graze: f64,
+    (dt, dx): (f64, f64),
+) -> Result<(), TestCaseError> {
+    let (a, b) = (without_grazes(a, graze), without_grazes(b, graze));
     prop_assert_eq!(a.len(), b.len(), "event counts differ");
     for (x, y) in a.iter().zip(&b) {
         prop_assert_eq!(
@@ -54,14 +62,8 @@ fn assert_same_events(a: &[Event], b: &[Event], dt: f64, dx: f64) -> Result<(), 
             x.t,
             y.t
         );
-        prop_assert!((x.t - y.t).abs() <= dt, "times {} vs {}", x.t, y.t);
-        prop_assert!(
-            (x.x2 - y.x2).abs() <= dx,
-            "x2 {} vs {} at t = {}",
-            x.x2,
-            y.x2,
-            x.t
-        );
+        prop_close(x.t, y.t, Tol::Abs(dt), "event time")?;
+        prop_close(x.x2, y.x2, Tol::Abs(dx), format_args!("x2 at t = {}", y.t))?;
     }
     Ok(())
 }
@@ -208,16 +210,17 @@ proptest! {
     })]
 
     /// Rigid devices with supports, incline and load: the adaptive engine at
-    /// rtol 1e-12 sees the exact engine's events, at times within 1e-9 of
-    /// the period and positions within 1e-9 of the stroke n d33 U.
+    /// rtol 1e-12 sees the exact engine's events, at times within 1e-11 of
+    /// the period and positions and steps within 3e-11 of the stroke n d33 U
+    /// (measured over the default cases: 3.0e-12, 4.5e-12 and 5.4e-12).
     #[test]
     fn rigid_adaptive_matches_exact(s in rigid_device()) {
         let (a, e) = (run(&s), exact(&s));
         let period = 1.0 / s.drive.frequency;
         let stroke = s.gain() * s.drive.amplitude;
-        assert_same_events(&a.events, &e.events, 1e-9 * period, 1e-9 * stroke)?;
+        assert_same_events(&a.events, &e.events, 1e-9 * period, (1e-11 * period, 3e-11 * stroke))?;
         for (x, y) in a.cycles.iter().zip(&e.cycles) {
-            prop_assert!((x.step - y.step).abs() <= 1e-9 * stroke, "step {} vs {}", x.step, y.step);
+            prop_close(x.step, y.step, Tol::Abs(3e-11 * stroke), "step")?;
         }
     }
 
@@ -249,10 +252,13 @@ proptest! {
         // sampling at any tolerance can miss (seen: 40 and 120 ns); after it
         // the two runs differ by that stick. Such runs are not compared.
         prop_assume!(!has_touch(&e.events, 1e-3 * 1e-3));
+        // At rtol 1e-14 (measured over the default cases: times 4.4e-16 s,
+        // positions 6.1e-14 and steps 4.3e-14 of the stroke; a soak of 4,000
+        // found 8.7e-16 s): bounds 3.4-8x.
         let stroke = s.gain() * s.drive.amplitude;
-        assert_same_events(&a.events, &e.events, 1e-9 * 1e-3, 1e-8 * stroke)?;
+        assert_same_events(&a.events, &e.events, 1e-9 * 1e-3, (3e-15, 5e-13 * stroke))?;
         for (x, y) in a.cycles.iter().zip(&e.cycles) {
-            prop_assert!((x.step - y.step).abs() <= 1e-8 * stroke, "step {} vs {}", x.step, y.step);
+            prop_close(x.step, y.step, Tol::Abs(3e-13 * stroke), "step")?;
         }
     }
 }
@@ -333,46 +339,34 @@ fn assert_matches_by_tolerance(s: &Scenario, a: &Report, e: &Report) -> Result<(
             x.t,
             y.t
         );
-        prop_assert!(
-            (x.x2 - y.x2).abs() <= dx,
-            "x2 {} vs {} at t = {} (bound {dx:e})",
-            x.x2,
-            y.x2,
-            y.t
-        );
+        prop_close(x.x2, y.x2, Tol::Abs(dx), format_args!("x2 at t = {}", y.t))?;
         let slope = guard_slope(&model, &drive, before, y).abs();
         let dg = if before == Mode::Stick { df } else { dv };
         // The located crossing itself is within 4 ulps of t.
         let dt = 8.0 * f64::EPSILON * y.t.abs() + dg / slope;
-        prop_assert!(
-            (x.t - y.t).abs() <= dt,
-            "{:?} at t = {} vs {}: off {:e} s, bound {dt:e} s (slope {slope:e})",
-            y.kind,
+        prop_close(
             x.t,
             y.t,
-            (x.t - y.t).abs()
-        );
+            Tol::Abs(dt),
+            format_args!("{:?} time (slope {slope:e})", y.kind),
+        )?;
         before = y.mode;
     }
     for (x, y) in a.cycles.iter().zip(&e.cycles) {
-        prop_assert!(
-            (x.step - y.step).abs() <= 2.0 * dx,
-            "step {} vs {}",
-            x.step,
-            y.step
-        );
+        prop_close(x.step, y.step, Tol::Abs(2.0 * dx), "step")?;
     }
     Ok(())
 }
 
 /// Events of `s` against the exact engine's: same kinds and modes, times
 /// within `dt`.
+#[track_caller]
 fn assert_events_match(s: &Scenario, dt: f64) {
     let (a, e) = (run(s), exact(s));
     assert_eq!(a.events.len(), e.events.len());
     for (x, y) in a.events.iter().zip(&e.events) {
         assert_eq!((x.kind, x.mode), (y.kind, y.mode));
-        assert!((x.t - y.t).abs() <= dt, "{} vs {}", x.t, y.t);
+        assert_close(x.t, y.t, Tol::Abs(dt), "event time");
     }
 }
 
@@ -384,7 +378,7 @@ fn a_long_ramp_with_supports_matches_exact() {
     // maps at this rtol, each mapped step had covered its rung's length
     // while the clock advanced by the rounded `s + h` (since corrected; see
     // `tests/step_maps.rs`), and the slip ended 3.4e-12 s early. Now every
-    // event is within 3.5e-16 s by maps (6.7e-15 s by the stages).
+    // event is within 4.9e-16 s by maps (6.7e-15 s by the stages): 6x.
     let mut s = Scenario::table1();
     s.model = ModelKind::Compliant;
     s.masses.m1 = 0.0038627040784993487;
@@ -409,7 +403,7 @@ fn a_long_ramp_with_supports_matches_exact() {
     s.drive.rise_fraction = 0.16822548738765286;
     s.drive.cycles = 2;
     s.solver.rtol = 1e-14;
-    assert_events_match(&s, 1e-12);
+    assert_events_match(&s, 3e-15);
 }
 
 #[test]
@@ -424,7 +418,8 @@ fn dead_modes_stay_inside_the_stability_region() {
     // 1e-17 s off.
     // The reversal is well conditioned (v2' = 877 m/s^2): its time is off by
     // the velocity's error over that slope, some n rtol v = 500 x 1e-10 x
-    // 1.7e-3 m/s, over 877 m/s^2: 1e-13 s.
+    // 1.7e-3 m/s, over 877 m/s^2: 1e-13 s. Measured over all events:
+    // 1.7e-15 s; bound 6x that.
     let mut s = Scenario::table1();
     s.model = ModelKind::Compliant;
     s.masses.m1 = 0.004362277062571075;
@@ -449,7 +444,7 @@ fn dead_modes_stay_inside_the_stability_region() {
     s.drive.cycles = 2;
     s.solver.method = Method::Dop853;
     s.solver.rtol = 1e-10;
-    assert_events_match(&s, 1e-13);
+    assert_events_match(&s, 1e-14);
 }
 
 #[test]
@@ -458,8 +453,8 @@ fn reference_tolerances_by_maps_match_exact() {
     // 0.69 ms slip that comes slowly to rest, at rtol 1e-14. By maps, whose
     // rounding repeats at every step that reuses them, it ended 1.6e-12 s
     // late, with steps beyond DOP853's trusted radius; maps were then kept
-    // to rtol >= 1e-11. Within the radius every event is 3.8e-16 s off by
-    // maps (7.6e-17 s by the stages).
+    // to rtol >= 1e-11. Within the radius every event is 4.5e-16 s off by
+    // maps (7.6e-17 s by the stages): bound 6.7x.
     let mut s = Scenario::table1();
     s.model = ModelKind::Compliant;
     s.masses.m1 = 0.002758941913237618;
@@ -483,11 +478,11 @@ fn reference_tolerances_by_maps_match_exact() {
     s.drive.rise_fraction = 0.22296268008918244;
     s.drive.cycles = 2;
     s.solver.rtol = 1e-14;
-    assert_events_match(&s, 1e-12);
+    assert_events_match(&s, 3e-15);
 
     // Soak seed 11 of a mapped cross-validation proptest (4,000 cases, then
     // at rtol 1e-12): the same kind of slow come-to-rest ended 1.6e-10 s
-    // early by maps; now 9.5e-17 s (1.5e-15 s by the stages).
+    // early by maps; now 1.3e-16 s (1.5e-15 s by the stages): bound 7.8x.
     let mut s = Scenario::table1();
     s.model = ModelKind::Compliant;
     s.masses.m1 = 0.006454191983990466;
@@ -508,7 +503,7 @@ fn reference_tolerances_by_maps_match_exact() {
     s.drive.rise_fraction = 0.13108556082900885;
     s.drive.cycles = 2;
     s.solver.rtol = 1e-12;
-    assert_events_match(&s, 1e-11);
+    assert_events_match(&s, 1e-15);
 }
 
 #[test]
@@ -518,7 +513,8 @@ fn adaptive_error_falls_at_the_integrators_order() {
     // sqrt(kp/m1) = 41 kHz): against the
     // exact engine, the error of the final state after N accepted steps
     // falls like N^-p for a method of order p (the work-precision slope).
-    // Fit the slope over rtol 1e-6..1e-10.
+    // Fit the slope over rtol 1e-6..1e-10: within 0.5 of the order
+    // (measured: dopri5 -5.11, dop853 -7.95).
     let mut s = Scenario::table1();
     s.model = ModelKind::Compliant;
     s.piezo.resistance = 0.0;
@@ -554,9 +550,11 @@ fn adaptive_error_falls_at_the_integrators_order() {
         );
         let slope = points.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum::<f64>()
             / points.iter().map(|p| (p.0 - mx).powi(2)).sum::<f64>();
-        assert!(
-            (slope + order).abs() < 1.5,
-            "{method:?}: error falls like steps^{slope:.2}, expected about -{order}: {points:?}"
+        assert_close(
+            slope,
+            -order,
+            Tol::Abs(0.5),
+            format_args!("{method:?}: work-precision slope of {points:?}"),
         );
     }
 }
@@ -566,8 +564,11 @@ fn a_sub_step_cut_short_by_rounding_is_not_propagated_in_full() {
     // A 1.4 us rise piece (rise_fraction 1.4e-3) whose last sub-step fell
     // an ulp short of the piece's end: the exact engine once propagated it
     // by a whole sub-step anyway, and v2 jumped by 17% at the breakpoint.
-    // The first reversal must agree with DOP853 at rtol 1e-14
-    // (2.9243396768706e-5 s; DOPRI5 at 1e-14 gives 2.9243396768704e-5 s).
+    // The first reversal must agree with the adaptive engine's, an
+    // independent integration: DOP853 and Vern7 at rtol 1e-14, whose
+    // spread bounds their own error. Measured: the two 3.3e-18 s apart
+    // (about 1,000 ulps of t), the exact engine 3.3e-18 s from DOP853 (and
+    // on Vern7); bound 3x. The bug moved the reversal by far more.
     let mut s = Scenario::table1();
     s.model = ModelKind::Compliant;
     s.masses.m1 = 0.004502736225284927;
@@ -580,16 +581,26 @@ fn a_sub_step_cut_short_by_rounding_is_not_propagated_in_full() {
     s.drive.amplitude = 118.81920081807296;
     s.drive.rise_fraction = 0.0013777878323150334;
     s.drive.cycles = 1;
-    let e = exact(&s);
-    let reversal = e
-        .events
-        .iter()
-        .find(|e| e.kind == stickslip::events::EventKind::Reversal)
-        .unwrap();
-    assert!(
-        (reversal.t - 2.9243396768706e-5).abs() < 1e-17,
-        "{}",
-        reversal.t
+    let first_reversal = |r: &Report| {
+        r.events
+            .iter()
+            .find(|e| e.kind == stickslip::events::EventKind::Reversal)
+            .expect("a reversal")
+            .t
+    };
+    let adaptive = |method| {
+        let mut s = s.clone();
+        s.solver.method = method;
+        s.solver.rtol = 1e-14;
+        first_reversal(&run(&s))
+    };
+    let (dop853, vern7) = (adaptive(Method::Dop853), adaptive(Method::Vern7));
+    assert_close(vern7, dop853, Tol::Abs(1e-17), "Vern7 against DOP853");
+    assert_close(
+        first_reversal(&exact(&s)),
+        dop853,
+        Tol::Abs(1e-17),
+        "the exact engine against DOP853",
     );
 }
 
@@ -601,11 +612,12 @@ fn assert_apart(events: &[Event], dt: f64) {
 }
 
 /// `a` logs `e`'s events one for one: kinds and modes, times within `dt`.
+#[track_caller]
 fn assert_one_for_one(a: &[Event], e: &[Event], dt: f64, what: &str) {
     assert_eq!(a.len(), e.len(), "{what}: event counts");
     for (x, y) in a.iter().zip(e) {
         assert_eq!((x.kind, x.mode), (y.kind, y.mode), "{what}: at t = {}", x.t);
-        assert!((x.t - y.t).abs() < dt, "{what}: {} vs {}", x.t, y.t);
+        assert_close(x.t, y.t, Tol::Abs(dt), format_args!("{what}: event time"));
     }
 }
 
@@ -616,7 +628,7 @@ fn a_slip_that_starts_with_zero_acceleration_does_not_chatter() {
     // pure rounding. The exact engine once read a negative rounding as the
     // slip's end, and logged slip/stick/slip within 3e-16 s (at 1.4698 ms).
     // DOP853 at rtol 1e-13, an independent integration, is the reference:
-    // the same events, within 1e-14 s (seen: 2e-15 s).
+    // the same events, within 5e-15 s (measured 1.3e-15 s).
     let mut s = Scenario::table1();
     s.model = ModelKind::Compliant;
     s.drive.cycles = 3;
@@ -624,7 +636,7 @@ fn a_slip_that_starts_with_zero_acceleration_does_not_chatter() {
     assert_apart(&e.events, 1e-9);
     s.solver.method = Method::Dop853;
     s.solver.rtol = 1e-13;
-    assert_one_for_one(&run(&s).events, &e.events, 1e-14, "DOP853 at rtol 1e-13");
+    assert_one_for_one(&run(&s).events, &e.events, 5e-15, "DOP853 at rtol 1e-13");
 }
 
 #[test]
@@ -635,15 +647,14 @@ fn a_slip_from_rest_never_leaves_backwards_over_many_cycles() {
     // a cycle. The transition rule makes a slip from rest leave forwards
     // (g' = (s F - Fk)/m2 >= 0), so over 150 cycles no two events are a
     // nanosecond apart, and the events are the adaptive engine's at rtol
-    // 1e-12, one for one, within 1e-8 of the period (the bound of the dip
-    // test below).
+    // 1e-12, one for one, within 5e-14 s (measured 9.1e-15 s).
     let mut s = Scenario::table1();
     s.model = ModelKind::Compliant;
     s.drive.cycles = 150;
     let e = exact(&s);
     assert_apart(&e.events, 1e-9);
     s.solver.rtol = 1e-12;
-    assert_one_for_one(&run(&s).events, &e.events, 1e-11, "adaptive at rtol 1e-12");
+    assert_one_for_one(&run(&s).events, &e.events, 5e-14, "adaptive at rtol 1e-12");
 }
 
 /// Counts what an observer is shown.
@@ -742,7 +753,8 @@ fn dip_at_a_step_end(brief_slip: bool) -> Scenario {
 fn a_dip_whose_bottom_ends_a_step_is_found() {
     // The exact engine isolates both excursions with a proof; the adaptive
     // engine at rtol 1e-12 and 1e-13 must log the same events (it missed
-    // both pairs before the end-of-step slope check: 58 of 60, 35 of 37).
+    // both pairs before the end-of-step slope check: 58 of 60, 35 of 37),
+    // within 3e-12 s (measured 5.7e-13 s).
     for brief_slip in [true, false] {
         let s = dip_at_a_step_end(brief_slip);
         let e = exact(&s);
@@ -751,7 +763,7 @@ fn a_dip_whose_bottom_ends_a_step_is_found() {
             let mut s = s.clone();
             s.solver.rtol = rtol;
             let what = format!("rtol {rtol}");
-            assert_one_for_one(&run(&s).events, &e.events, 1e-11, &what);
+            assert_one_for_one(&run(&s).events, &e.events, 3e-12, &what);
         }
     }
 }
@@ -764,8 +776,8 @@ fn an_rc_time_constant_on_an_eigenvalue_needs_no_special_case() {
     // forcing e^{-s/tau} is then resonant with the stick mode, where a
     // modal or undetermined-coefficients solution needs an s e^{-s/tau}
     // term. The matrix exponential needs none: the events are DOP853's at
-    // rtol 1e-14 (an independent integration), one for one, within 1e-13 s
-    // (measured: 6 events, 1.6e-14 s).
+    // rtol 1e-14 (an independent integration), one for one, within 2e-15 s
+    // (measured: 6 events, 2.6e-16 s).
     let mut s = Scenario::table1();
     s.model = ModelKind::Compliant;
     s.drive.cycles = 2;
@@ -778,7 +790,7 @@ fn an_rc_time_constant_on_an_eigenvalue_needs_no_special_case() {
     assert!(e.events.len() >= 4, "{} events", e.events.len());
     s.solver.method = Method::Dop853;
     s.solver.rtol = 1e-14;
-    assert_one_for_one(&run(&s).events, &e.events, 1e-13, "DOP853 at rtol 1e-14");
+    assert_one_for_one(&run(&s).events, &e.events, 2e-15, "DOP853 at rtol 1e-14");
 }
 
 #[test]
@@ -786,9 +798,10 @@ fn momentum_changes_only_by_friction_between_reversals() {
     // In slip, with no supports, load or incline, the stack force is
     // internal: m1 v1 + m2 v2 changes by -s Fk dt alone (MODEL.md §5). Between
     // two events of one slip (reversal to reversal, the state after each)
-    // the exact engine's momentum must follow that to its rounding, 1e-18
-    // N s (~10 ulps of the momentum scale M x 0.2 m/s). Zeroing v2 on the
-    // far side of each reversal's bracket once took ~1e-17 N s out at each.
+    // the exact engine's momentum must follow that to its rounding: within
+    // 5e-20 N s (measured 6.4e-21 N s, below an ulp of the momentum scale
+    // M x 0.2 m/s). Zeroing v2 on the far side of each reversal's bracket
+    // once took ~1e-17 N s out at each.
     let mut s = Scenario::table1();
     s.model = ModelKind::Compliant;
     s.drive.cycles = 2;
@@ -806,11 +819,14 @@ fn momentum_changes_only_by_friction_between_reversals() {
         }
         let dq = m1 * (b.v1 - a.v1) + m2 * (b.v2 - a.v2);
         let impulse = -dir.sign() * fk * (b.t - a.t);
-        assert!(
-            (dq - impulse).abs() < 1e-18,
-            "{} to {}: dq {dq:e}, friction {impulse:e}",
-            a.t,
-            b.t
+        assert_close(
+            dq,
+            impulse,
+            Tol::Abs(5e-20),
+            format_args!(
+                "{} to {}: momentum change against friction's impulse",
+                a.t, b.t
+            ),
         );
         checked += 1;
     }

@@ -5,6 +5,8 @@
 
 mod common;
 
+use common::{Tol, assert_close, prop_close};
+
 use proptest::prelude::*;
 
 use stickslip::exact::domain::{EDGE_ROUNDING, EDGE_ULPS};
@@ -79,13 +81,17 @@ fn assert_edge_steps(s: &Scenario, r: &Report) -> Result<(), TestCaseError> {
         + r.final_state.x2.abs();
     let (step, bound) = edge_bound(s, x2_max);
     for c in &r.cycles[startup_cycles(s)..] {
-        prop_assert!(
-            (c.step - step).abs() <= bound,
-            "tau = {:e}: cycle {} steps {:e}, closed form {step:e} +- {bound:e}",
-            s.tau(),
-            c.index,
-            c.step
-        );
+        prop_close(
+            c.step,
+            step,
+            Tol::Abs(bound),
+            format_args!(
+                "tau = {:e}: cycle {} steps {:e}, closed form {step:e} +- {bound:e}",
+                s.tau(),
+                c.index,
+                c.step
+            ),
+        )?;
     }
     prop_assert_eq!(r.final_mode, Mode::Stick);
     prop_assert!(r.settled, "tau = {:e}: not settled", s.tau());
@@ -125,10 +131,14 @@ fn a_slide_through_impulses_keeps_accelerating_down_the_incline() {
     let bound = EDGE_ULPS * f64::EPSILON * jump * period + 16.0 * f64::EPSILON * x2_end;
     for w in r.cycles[1..].windows(2) {
         let gained = w[1].step - w[0].step;
-        assert!(
-            (gained - expected).abs() <= bound,
-            "cycle {}: {gained:e} more than the one before, a T^2 = {expected:e} +- {bound:e}",
-            w[1].index
+        assert_close(
+            gained,
+            expected,
+            Tol::Abs(bound),
+            format_args!(
+                "cycle {}: {gained:e} more than the one before, a T^2 = {expected:e} +- {bound:e}",
+                w[1].index
+            ),
         );
     }
     assert_eq!(r.final_mode, Mode::SlipForward);
@@ -220,12 +230,14 @@ fn a_long_period_costs_what_the_dynamics_need() {
     // distance to the run at 1e-10; the exact engine's own is rounding.
     for ((x, t), l) in exact.cycles.iter().zip(&tight.cycles).zip(&loose.cycles) {
         let bound = (t.step - l.step).abs() + 8.0 * f64::EPSILON * t.x2_start.abs().max(t.step);
-        assert!(
-            (x.step - t.step).abs() <= bound,
-            "cycle {}: exact {:e}, adaptive {:e} +- {bound:e}",
-            x.index,
+        assert_close(
             x.step,
-            t.step
+            t.step,
+            Tol::Abs(bound),
+            format_args!(
+                "cycle {}: exact {:e}, adaptive {:e} +- {bound:e}",
+                x.index, x.step, t.step
+            ),
         );
     }
 }
@@ -279,14 +291,7 @@ proptest! {
             .fold(0.0, f64::max);
         let bound = spread + 16.0 * f64::EPSILON * x2_max;
         for (x, t) in exact.cycles.iter().zip(&tight.cycles) {
-            prop_assert!(
-                (x.step - t.step).abs() <= bound,
-                "tau = {:e}, cycle {}: exact {:e}, adaptive {:e} +- {bound:e}",
-                s.tau(),
-                x.index,
-                x.step,
-                t.step
-            );
+            prop_close(x.step, t.step, Tol::Abs(bound), format_args!("tau = {:e}, cycle {}: exact {:e}, adaptive {:e} +- {bound:e}", s.tau(), x.index, x.step, t.step))?;
         }
     }
 }
@@ -363,9 +368,10 @@ fn the_adaptive_engine_refuses_edges_too_sharp_for_the_breakpoint() {
     s.drive.cycles = 3;
     let r = run(&s);
     let (step, bound) = edge_bound(&s, r.final_state.x2.abs());
-    assert!(
-        (r.steady_step - step).abs() <= bound,
-        "{:e} vs {step:e} (bound {bound:e})",
-        r.steady_step
+    assert_close(
+        r.steady_step,
+        step,
+        Tol::Abs(bound),
+        format_args!("{:e} vs {step:e} (bound {bound:e})", r.steady_step),
     );
 }

@@ -5,6 +5,8 @@
 
 mod common;
 
+use common::{Tol, assert_close, prop_close};
+
 use std::time::Instant;
 
 use proptest::prelude::*;
@@ -76,14 +78,16 @@ fn a_short_slide_after_an_impulse_moves_the_slider_by_half_v0_t() {
     let s = exact(fixture("exact_short_slip_after_impulse"));
     let expected = slide_after_impulse(&s);
     let step = run(&s).cycles[0].step;
-    assert!(
-        (step - expected).abs() <= SLIDE_TOLERANCE * expected,
-        "{step:e} vs {expected:e}"
+    assert_close(
+        step,
+        expected,
+        Tol::Rel(SLIDE_TOLERANCE),
+        format_args!("{step:e} vs {expected:e}"),
     );
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 24, ..common::fixed_seed() })]
+    #![proptest_config(common::cases(24))]
 
     /// Slides of 1e-12 .. 1e-8 s after the impulse (set through the
     /// amplitude, to which the slide's length is proportional).
@@ -95,10 +99,7 @@ proptest! {
         s.drive.amplitude *= length / base;
         let expected = slide_after_impulse(&s);
         let step = run(&s).cycles[0].step;
-        prop_assert!(
-            (step - expected).abs() <= SLIDE_TOLERANCE * expected,
-            "slide {length:e} s: {step:e} vs {expected:e}"
-        );
+        prop_close(step, expected, Tol::Rel(SLIDE_TOLERANCE), format_args!("slide {length:e} s: {step:e} vs {expected:e}"))?;
     }
 }
 
@@ -129,7 +130,7 @@ fn a_tau_far_above_the_period_is_refused_where_the_drive_basis_cancels() {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 16, ..common::fixed_seed() })]
+    #![proptest_config(common::cases(16))]
 
     /// Table 1 (either model) with `tau / T` in 1e2 .. 1e9: refused, or
     /// each cycle's step as the adaptive engine at rtol 1e-13 has it, to
@@ -157,7 +158,7 @@ proptest! {
         let n = a.stats.steps_accepted as f64;
         for (x, y) in steps(&e).into_iter().zip(steps(&a)) {
             let bound = (BASIS_ROUNDING + n * 1e-13) * y.abs();
-            prop_assert!((x - y).abs() <= bound, "tau/T = 1e{log_ratio}: {x:e} vs {y:e}");
+            prop_close(x, y, Tol::Abs(bound), format_args!("tau/T = 1e{log_ratio}: {x:e} vs {y:e}"))?;
         }
     }
 }
@@ -203,9 +204,9 @@ fn a_subnormal_velocity_does_not_slow_the_exact_engine() {
     let e = run(&s);
     let elapsed = started.elapsed().as_secs_f64();
     assert!(elapsed < 5.0, "{elapsed} s");
-    // The answer is the adaptive engine's (rtol 1e-12, some 1e3 steps:
-    // within 1e-9 of the step).
+    // The answer is the adaptive engine's (rtol 1e-12, some 1e3 steps):
+    // within 3e-15 of the step (measured 4.1e-16).
     let a = run(&adaptive(s, 1e-12));
     let (x, y) = (e.cycles[0].step, a.cycles[0].step);
-    assert!((x - y).abs() <= 1e-9 * y.abs(), "{x:e} vs {y:e}");
+    assert_close(x, y, Tol::Rel(3e-15), format_args!("{x:e} vs {y:e}"));
 }

@@ -10,6 +10,8 @@
 
 mod common;
 
+use common::{Tol, assert_close, prop_close};
+
 use proptest::prelude::*;
 
 use stickslip::Scenario;
@@ -126,11 +128,15 @@ fn check<M: HybridModel<N>, const N: usize>(
                         .max((terms.d[1] * t).abs())
                         .max(terms.d[2].abs());
                     let bound = 64.0 * f64::EPSILON * terms;
-                    prop_assert!(
-                        (got - want).abs() <= bound,
-                        "{mode:?} {guard:?} piece {} t {t:e}: form {got:e}, model {want:e}, bound {bound:e}",
-                        piece.segment
-                    );
+                    prop_close(
+                        got,
+                        want,
+                        Tol::Abs(bound),
+                        format_args!(
+                            "{mode:?} {guard:?} piece {} t {t:e}: form {got:e}, model {want:e}, bound {bound:e}",
+                            piece.segment
+                        ),
+                    )?;
                 }
             }
         }
@@ -167,7 +173,12 @@ fn stick_forms_mirror_across_the_two_limits() {
         + model.friction().static_limit(Direction::Backward);
     let (f, b) = (fwd.drive.unwrap().d, bwd.drive.unwrap().d);
     let sum = f[0] + b[0];
-    assert!((sum - limits).abs() <= 4.0 * f64::EPSILON * f[0].abs().max(limits));
+    assert_close(
+        sum,
+        limits,
+        Tol::Abs(4.0 * f64::EPSILON * f[0].abs().max(limits)),
+        "sum",
+    );
     assert_eq!(f[1], -b[1]);
     assert_eq!(f[2], -b[2]);
     // The force follows the drive: the first piece has a transient.

@@ -25,6 +25,10 @@
 #[path = "common/hp.rs"]
 mod hp;
 
+mod common;
+
+use common::{Tol, assert_close};
+
 use hp::{Hp, Worst};
 use stickslip::Scenario;
 use stickslip::events::EventKind;
@@ -209,6 +213,7 @@ struct Measured {
 /// Compares a report with the reference: kinds exactly, event times
 /// within `bound` relative, steps within `bound` relative, positions
 /// within `bound` of the largest position.
+#[track_caller]
 fn compare(name: &str, report: &Report, want: &Reference, bound: f64) -> Measured {
     let mut m = Measured::default();
     let kinds: Vec<_> = report.events.iter().map(|e| e.kind).collect();
@@ -229,39 +234,55 @@ fn compare(name: &str, report: &Report, want: &Reference, bound: f64) -> Measure
             assert_eq!(e.t, t.to_f64());
         } else {
             let rel = m.times.note(e.t, t, t.to_f64());
-            assert!(
-                rel <= bound,
-                "{name}: event {k} ({:?}) at {} vs {}: {rel:e} relative",
-                e.kind,
-                e.t,
-                t.to_f64()
+            assert_close(
+                rel,
+                0.0,
+                Tol::Abs(bound),
+                format_args!(
+                    "{name}: event {k} ({:?}) at {} vs {}: {rel:e} relative",
+                    e.kind,
+                    e.t,
+                    t.to_f64()
+                ),
             );
             // Not asserted: the offset from the edge, t - t_i, rounds t_i away.
             let offset = t - &Hp::f(edge);
             m.offsets.note(e.t - edge, &offset, offset.to_f64());
         }
         let rel = m.positions.note(e.x2, &want.event_x2[k], x_scale);
-        assert!(
-            rel <= bound,
-            "{name}: event {k} x2 {} vs {}: {rel:e} of the largest",
-            e.x2,
-            want.event_x2[k].to_f64()
+        assert_close(
+            rel,
+            0.0,
+            Tol::Abs(bound),
+            format_args!(
+                "{name}: event {k} x2 {} vs {}: {rel:e} of the largest",
+                e.x2,
+                want.event_x2[k].to_f64()
+            ),
         );
     }
     for (i, c) in report.cycles.iter().enumerate() {
         let rel = m.steps.note(c.step, &want.steps[i], want.steps[i].to_f64());
-        assert!(
-            rel <= bound,
-            "{name}: cycle {i} step {} vs {}: {rel:e} relative",
-            c.step,
-            want.steps[i].to_f64()
+        assert_close(
+            rel,
+            0.0,
+            Tol::Abs(bound),
+            format_args!(
+                "{name}: cycle {i} step {} vs {}: {rel:e} relative",
+                c.step,
+                want.steps[i].to_f64()
+            ),
         );
         let rel = m.positions.note(c.x2_start, &want.x2_start[i], x_scale);
-        assert!(
-            rel <= bound,
-            "{name}: cycle {i} x2_start {} vs {}: {rel:e} of the largest",
-            c.x2_start,
-            want.x2_start[i].to_f64()
+        assert_close(
+            rel,
+            0.0,
+            Tol::Abs(bound),
+            format_args!(
+                "{name}: cycle {i} x2_start {} vs {}: {rel:e} of the largest",
+                c.x2_start,
+                want.x2_start[i].to_f64()
+            ),
         );
     }
     eprintln!("{name}: {m:?}");
@@ -316,12 +337,13 @@ fn reference_solves_its_own_equations() {
     // puts the reversal at 48.376 us and the stick at 883.84 us.
     let r = reference(&table1(EngineKind::Exact));
     let t: Vec<f64> = r.events.iter().map(|e| e.1.to_f64()).collect();
-    assert!((t[1] - 4.837648e-5).abs() < 1e-11, "{}", t[1]);
-    assert!((t[2] - 8.838387e-4).abs() < 1e-10, "{}", t[2]);
-    // Cycles 1 and 2 start from V_k that agree to e^{-T/tau} ~ 1e-40: the
-    // same step to far beyond f64.
+    // To half a unit of the quoted digits.
+    assert_close(t[1], 4.837648e-5, Tol::Abs(5e-12), "reversal");
+    assert_close(t[2], 8.838387e-4, Tol::Abs(5e-11), "stick");
+    // Cycles 1 and 2 start from V_k that agree to e^{-T/tau} = 5.2e-41: the
+    // same step to far beyond f64 (measured 7.4e-42 relative).
     let d = (&r.steps[1] - &r.steps[2]).abs() / r.steps[2].abs();
-    assert!(d.to_f64() < 1e-35, "{}", d.to_f64());
+    assert_close(d.to_f64(), 0.0, Tol::Abs(5e-41), "steps of cycles 1 and 2");
 }
 
 #[test]
@@ -340,10 +362,17 @@ fn exact_engine_matches_multiprecision() {
     // (**) relative to the largest position, ulps of the position itself.
     // The worst event times are the sticks (slip_to_stick), 5..22 bracket
     // widths off: see the sharp-edge test below for why.
+    // Bounds: each scenario's worst, with a margin of 2.7-8x.
     for (name, s) in scenarios() {
+        let bound = match name {
+            "table1" => 1e-14,
+            "prototype" => 3e-14,
+            "fast_rc" => 1e-13,
+            _ => 3e-15,
+        };
         let want = reference(&s);
         let report = stickslip::run(&s).unwrap();
-        compare(name, &report, &want, 1e-13);
+        compare(name, &report, &want, bound);
     }
 }
 

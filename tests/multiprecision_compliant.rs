@@ -35,6 +35,10 @@
 #[path = "common/hp.rs"]
 mod hp;
 
+mod common;
+
+use common::{Tol, assert_close};
+
 use std::time::Instant;
 
 use hp::{Hp, Worst};
@@ -491,6 +495,7 @@ struct Bounds {
 /// Compares a report with the reference: kinds and modes exactly, then
 /// every event time, `x2` at every event and cycle start, and every step
 /// within its bound. `MPC_VERBOSE=1` prints each event's differences.
+#[track_caller]
 fn compare(name: &str, report: &Report, want: &Reference, bounds: &Bounds) -> Measured {
     let mut m = Measured::default();
     let got: Vec<_> = report.events.iter().map(|e| (e.kind, e.mode)).collect();
@@ -531,34 +536,50 @@ fn compare(name: &str, report: &Report, want: &Reference, bounds: &Bounds) -> Me
         } else {
             (bounds.times, bounds.positions)
         };
-        assert!(
-            rel_t <= bt,
-            "{name}: event {k} ({kind:?}) at {} vs {t64}: {rel_t:e} of max(t, T)",
-            e.t
+        assert_close(
+            rel_t,
+            0.0,
+            Tol::Abs(bt),
+            format_args!(
+                "{name}: event {k} ({kind:?}) at {} vs {t64}: {rel_t:e} of max(t, T)",
+                e.t
+            ),
         );
-        assert!(
-            rel_x <= bx,
-            "{name}: event {k} x2 {} vs {}: {rel_x:e} of the largest",
-            e.x2,
-            x2.to_f64()
+        assert_close(
+            rel_x,
+            0.0,
+            Tol::Abs(bx),
+            format_args!(
+                "{name}: event {k} x2 {} vs {}: {rel_x:e} of the largest",
+                e.x2,
+                x2.to_f64()
+            ),
         );
     }
     for (i, c) in report.cycles.iter().enumerate() {
         let (a, b) = (&want.x2_at_edges[i], &want.x2_at_edges[i + 1]);
         let step = b - a;
         let rel = m.steps.note(c.step, &step, step.to_f64().abs());
-        assert!(
-            rel <= bounds.steps,
-            "{name}: cycle {i} step {} vs {}: {rel:e} relative",
-            c.step,
-            step.to_f64()
+        assert_close(
+            rel,
+            0.0,
+            Tol::Abs(bounds.steps),
+            format_args!(
+                "{name}: cycle {i} step {} vs {}: {rel:e} relative",
+                c.step,
+                step.to_f64()
+            ),
         );
         let rel = m.positions.note(c.x2_start, a, x_scale);
-        assert!(
-            rel <= bounds.positions,
-            "{name}: cycle {i} x2_start {} vs {}: {rel:e} of the largest",
-            c.x2_start,
-            a.to_f64()
+        assert_close(
+            rel,
+            0.0,
+            Tol::Abs(bounds.positions),
+            format_args!(
+                "{name}: cycle {i} x2_start {} vs {}: {rel:e} of the largest",
+                c.x2_start,
+                a.to_f64()
+            ),
         );
     }
     eprintln!("{name}: {} events, {m:?}", want.events.len());

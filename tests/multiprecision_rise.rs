@@ -24,6 +24,10 @@
 #[path = "common/hp.rs"]
 mod hp;
 
+mod common;
+
+use common::{Tol, assert_close};
+
 use hp::{Hp, Worst};
 use stickslip::Scenario;
 use stickslip::events::EventKind;
@@ -188,6 +192,7 @@ struct Measured {
     positions: Worst,
 }
 
+#[track_caller]
 fn measure(report: &Report, want: &Reference) -> Measured {
     let kinds: Vec<_> = report.events.iter().map(|e| e.kind).collect();
     let want_kinds: Vec<_> = want.events.iter().map(|e| e.0).collect();
@@ -240,9 +245,24 @@ fn finite_rise_matches_multiprecision() {
             let report = stickslip::run(&scenario(engine, rise, CYCLES)).unwrap();
             let m = measure(&report, &want);
             eprintln!("rise {rise} {engine:?}: {m:?}");
-            assert!(m.times.rel <= 1e-14, "rise {rise} {engine:?}: {m:?}");
-            assert!(m.steps.rel <= 5e-15, "rise {rise} {engine:?}: {m:?}");
-            assert!(m.positions.rel <= 4e-15, "rise {rise} {engine:?}: {m:?}");
+            assert_close(
+                m.times.rel,
+                0.0,
+                Tol::Abs(1e-14),
+                format_args!("rise {rise} {engine:?}: times"),
+            );
+            assert_close(
+                m.steps.rel,
+                0.0,
+                Tol::Abs(5e-15),
+                format_args!("rise {rise} {engine:?}: steps"),
+            );
+            assert_close(
+                m.positions.rel,
+                0.0,
+                Tol::Abs(4e-15),
+                format_args!("rise {rise} {engine:?}: positions"),
+            );
         }
     }
 }
@@ -262,9 +282,11 @@ fn finite_rise_forward_backward_mirror() {
             s.drive.direction = DriveDirection::Backward;
             let backward = stickslip::run(&s).unwrap();
             let (f, b) = (forward.steady_step, backward.steady_step);
-            assert!(
-                (f + b).abs() <= 5e-15 * f.abs(),
-                "rise {rise} {engine:?}: forward {f:e}, backward {b:e}"
+            assert_close(
+                -b,
+                f,
+                Tol::Rel(5e-15),
+                format_args!("rise {rise} {engine:?}: the backward step, mirrored"),
             );
         }
     }

@@ -3,6 +3,8 @@
 
 mod common;
 
+use common::{Tol, assert_close, prop_close};
+
 use proptest::prelude::*;
 
 use stickslip::events::{Event, EventKind};
@@ -195,10 +197,12 @@ proptest! {
             let max_slope = d.amplitude / period * (1.0 / (1.0 - r) + if r > 0.0 { 1.0 / r } else { 0.0 });
             let force = d.m1 * s.gain() * max_slope / s.tau() + fk + f_ext.abs();
             let located = |t: f64| 4.0 * f64::EPSILON * t.max(period) * force;
-            prop_assert!(
-                (p(b) - p(a) - expected).abs() <= 1e-12 * scale + located(a.t) + located(b.t),
-                "from t={} to t={}: dp = {}, expected {}", a.t, b.t, p(b) - p(a), expected
-            );
+            prop_close(
+                p(b) - p(a),
+                expected,
+                Tol::Abs(1e-12 * scale + located(a.t) + located(b.t)),
+                format_args!("from t={} to t={}: dp", a.t, b.t),
+            )?;
         }
     }
 
@@ -213,12 +217,10 @@ proptest! {
         let rb = run(&bwd.scenario(6));
         prop_assume!(rf.settled && rb.settled);
         // A step is a difference of positions: rounding scales with the
-        // largest excursion of the run, which can dwarf a tiny net step.
+        // largest excursion of the run, which can dwarf a tiny net step
+        // (measured over the default cases: 2.4e-14 of it; bound 8x).
         let scale = motion_scale(&rf);
-        prop_assert!(
-            (rf.steady_step + rb.steady_step).abs() <= 1e-8 * scale,
-            "forward {} backward {}", rf.steady_step, rb.steady_step
-        );
+        prop_close(-rb.steady_step, rf.steady_step, Tol::Abs(2e-13 * scale), "the backward step, mirrored")?;
     }
 
     /// Without supports, load or preload, every force is proportional to the
@@ -239,18 +241,21 @@ proptest! {
         let b = exact(scaled.scenario(3));
         prop_assert_eq!(a.events.len(), b.events.len());
         // Scaling changes the rounding, not the physics. A crossing of v2 = 0
-        // moves by dv/|a2|: velocity rounding dv of up to 1e3 ulp of the
+        // moves by dv/|a2|: velocity rounding dv of up to 10 ulps of the
         // velocity scale (the stack's peak xp', at most n d33 U / tau) over a
-        // deceleration of at least mu_k g (on a slow ramp only friction acts).
+        // deceleration of at least mu_k g (on a slow ramp only friction acts),
+        // plus 1e-14 of the period. Measured over the default cases: 0.14 of
+        // that bound for times, and steps within 6.8e-14 of the motion's
+        // scale (bound 5e-13).
         let s = d.scenario(3);
         let v_scale = s.gain() * d.amplitude / s.tau();
-        let time_tol = 1e-12 * a.period + 1e3 * f64::EPSILON * v_scale / (d.mu_kinetic * 9.81);
+        let time_tol = 1e-14 * a.period + 10.0 * f64::EPSILON * v_scale / (d.mu_kinetic * 9.81);
         for (x, y) in a.events.iter().zip(&b.events) {
             prop_assert_eq!(x.kind, y.kind);
-            prop_assert!((x.t - y.t).abs() <= time_tol, "{} vs {} (tolerance {})", x.t, y.t, time_tol);
+            prop_close(x.t, y.t, Tol::Abs(time_tol), format_args!("{} vs {} (tolerance {})", x.t, y.t, time_tol))?;
         }
         for (x, y) in a.cycles.iter().zip(&b.cycles) {
-            prop_assert!((x.step - y.step).abs() <= 1e-9 * motion_scale(&a), "{} vs {}", x.step, y.step);
+            prop_close(x.step, y.step, Tol::Abs(5e-13 * motion_scale(&a)), format_args!("{} vs {}", x.step, y.step))?;
         }
     }
 
@@ -269,7 +274,8 @@ proptest! {
     }
 
     /// Shrinking rtol converges: against a run at rtol 1e-12, the error in
-    /// every cycle's step is bounded by a fixed multiple of rtol.
+    /// every cycle's step is bounded by a fixed multiple of rtol: 100 rtol of
+    /// the largest step (measured over the default cases: 22 rtol).
     #[test]
     fn shrinking_rtol_converges(d in any_device()) {
         let with_rtol = |rtol: f64| {
@@ -283,10 +289,7 @@ proptest! {
             let r = with_rtol(rtol);
             prop_assert_eq!(r.events.len(), reference.events.len(), "rtol {}", rtol);
             for (x, y) in r.cycles.iter().zip(&reference.cycles) {
-                prop_assert!(
-                    (x.step - y.step).abs() <= 1e3 * rtol * scale,
-                    "rtol {}: step {} vs reference {}", rtol, x.step, y.step
-                );
+                prop_close(x.step, y.step, Tol::Abs(1e2 * rtol * scale), format_args!("rtol {}: step {} vs reference {}", rtol, x.step, y.step))?;
             }
         }
     }
@@ -404,12 +407,14 @@ fn released_slider_on_a_steep_incline_starts_in_slip() {
     let r = run(&s);
     assert_eq!(r.events[0].kind, EventKind::StickToSlip);
     assert_eq!(r.events[0].mode, Mode::SlipBackward);
-    // Constant acceleration g (sin - mu cos) downhill: x = -a t^2 / 2 at t = T.
+    // Constant acceleration g (sin - mu cos) downhill: x = -a t^2 / 2 at t = T
+    // (measured 4.0e-16 relative; bound 5x).
     let a = 9.81 * (0.5f64.sin() - 0.3 * 0.5f64.cos());
     let expected = -0.5 * a * 1e-6;
-    assert!(
-        (r.final_state.x2 - expected).abs() < 1e-12 * expected.abs(),
-        "{} vs {expected}",
-        r.final_state.x2
+    assert_close(
+        r.final_state.x2,
+        expected,
+        Tol::Rel(2e-15),
+        format_args!("{} vs {expected}", r.final_state.x2),
     );
 }

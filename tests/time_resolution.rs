@@ -9,6 +9,9 @@
 //! leaves behind (the slope of `v2` times the located bracket) grew from
 //! 3e-16 m/s in cycle 2 to 3e-11 m/s in cycle 4,000.
 
+mod common;
+
+use common::{Tol, assert_close};
 use stickslip::Scenario;
 use stickslip::events::{Event, EventKind};
 use stickslip::scenario::{EngineKind, ModelKind};
@@ -73,7 +76,12 @@ fn long_run_resolves_events_as_a_short_one(engine: EngineKind) {
     // they agree to the rounding of the absolute time (2 ulp at t < 16 s).
     for e in &long.events {
         let t = e.cycle as f64 * period + e.t_cycle;
-        assert!((t - e.t).abs() <= 2.0 * (16f64.next_up() - 16.0), "{e:?}");
+        assert_close(
+            t,
+            e.t,
+            Tol::Abs(2.0 * (16f64.next_up() - 16.0)),
+            format_args!("{e:?}"),
+        );
     }
     // A reversal is located as finely late as early: what it leaves of the
     // slider's speed does not grow (seen: 3.2e-16 and 2.1e-16 m/s on the
@@ -86,13 +94,14 @@ fn long_run_resolves_events_as_a_short_one(engine: EngineKind) {
         "{engine:?}: reversals leave {late:e} m/s in cycle 9999, {early:e} in cycle 11"
     );
     // And the steady step is the short run's (the slider's drift over the
-    // run changes nothing: the compliant coordinates are relative).
+    // run changes nothing: the compliant coordinates are relative), to
+    // 2e-13 of it (measured 3.0e-14).
     let step = |r: &stickslip::Report| r.cycles.last().unwrap().step;
-    assert!(
-        (step(&long) - step(&short)).abs() <= 1e-9 * step(&short),
-        "{engine:?}: {} vs {}",
+    assert_close(
         step(&long),
-        step(&short)
+        step(&short),
+        Tol::Rel(2e-13),
+        format_args!("{engine:?}: {} vs {}", step(&long), step(&short)),
     );
 }
 
