@@ -20,6 +20,9 @@
 //! breakpoints `(i + phase)/f` in f64 (for the absolute times), slopes
 //! `(u1 - u0)/((p1 - p0)/f)` over pieces `(p1 - p0)/f` long in f64, the
 //! same in every period; everything else is exact.
+//!
+//! Soak: `STICKSLIP_SOAK=1` runs 1,000 cycles instead of 100 (ten times
+//! the time).
 
 #[path = "common/hp.rs"]
 mod hp;
@@ -225,8 +228,10 @@ fn scenario(engine: EngineKind, rise: f64, cycles: u64) -> Scenario {
 
 /// Cycles per run: long enough that a step's resolution, and the drive's,
 /// would show a dependence on the run's length (x2 reaches 0.24 mm, the
-/// absolute time 0.1 s).
-const CYCLES: u64 = 100;
+/// absolute time 0.1 s); ten times that in a soak.
+fn cycles() -> u64 {
+    if common::soak() { 1000 } else { 100 }
+}
 
 #[test]
 fn finite_rise_matches_multiprecision() {
@@ -240,9 +245,9 @@ fn finite_rise_matches_multiprecision() {
     // whose breakpoints rounded unluckily. Bounds: the measured values
     // with a margin of about 3.
     for rise in [0.05, 0.02] {
-        let want = reference(&scenario(EngineKind::Exact, rise, CYCLES));
+        let want = reference(&scenario(EngineKind::Exact, rise, cycles()));
         for engine in [EngineKind::Exact, EngineKind::Adaptive] {
-            let report = stickslip::run(&scenario(engine, rise, CYCLES)).unwrap();
+            let report = stickslip::run(&scenario(engine, rise, cycles())).unwrap();
             let m = measure(&report, &want);
             eprintln!("rise {rise} {engine:?}: {m:?}");
             assert_close(
@@ -277,8 +282,8 @@ fn finite_rise_forward_backward_mirror() {
     // absolute breakpoints. Bound: 5e-15.
     for rise in [0.05, 0.02] {
         for engine in [EngineKind::Exact, EngineKind::Adaptive] {
-            let forward = stickslip::run(&scenario(engine, rise, CYCLES)).unwrap();
-            let mut s = scenario(engine, rise, CYCLES);
+            let forward = stickslip::run(&scenario(engine, rise, cycles())).unwrap();
+            let mut s = scenario(engine, rise, cycles());
             s.drive.direction = DriveDirection::Backward;
             let backward = stickslip::run(&s).unwrap();
             let (f, b) = (forward.steady_step, backward.steady_step);
