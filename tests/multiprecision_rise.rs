@@ -20,9 +20,16 @@
 //! breakpoints `(i + phase)/f` in f64 (for the absolute times), slopes
 //! `(u1 - u0)/((p1 - p0)/f)` over pieces `(p1 - p0)/f` long in f64, the
 //! same in every period; everything else is exact.
+//!
+//! Soak: `STICKSLIP_SOAK=1` runs 1,000 cycles instead of 100 (ten times
+//! the time).
 
 #[path = "common/hp.rs"]
 mod hp;
+
+mod common;
+
+use common::{Tol, assert_close};
 
 use hp::{Hp, Worst};
 use stickslip::Scenario;
@@ -188,6 +195,7 @@ struct Measured {
     positions: Worst,
 }
 
+#[track_caller]
 fn measure(report: &Report, want: &Reference) -> Measured {
     let kinds: Vec<_> = report.events.iter().map(|e| e.kind).collect();
     let want_kinds: Vec<_> = want.events.iter().map(|e| e.0).collect();
@@ -220,8 +228,10 @@ fn scenario(engine: EngineKind, rise: f64, cycles: u64) -> Scenario {
 
 /// Cycles per run: long enough that a step's resolution, and the drive's,
 /// would show a dependence on the run's length (x2 reaches 0.24 mm, the
-/// absolute time 0.1 s).
-const CYCLES: u64 = 100;
+/// absolute time 0.1 s); ten times that in a soak.
+fn cycles() -> u64 {
+    if common::soak() { 1000 } else { 100 }
+}
 
 #[test]
 fn finite_rise_matches_multiprecision() {
@@ -235,14 +245,29 @@ fn finite_rise_matches_multiprecision() {
     // whose breakpoints rounded unluckily. Bounds: the measured values
     // with a margin of about 3.
     for rise in [0.05, 0.02] {
-        let want = reference(&scenario(EngineKind::Exact, rise, CYCLES));
+        let want = reference(&scenario(EngineKind::Exact, rise, cycles()));
         for engine in [EngineKind::Exact, EngineKind::Adaptive] {
-            let report = stickslip::run(&scenario(engine, rise, CYCLES)).unwrap();
+            let report = stickslip::run(&scenario(engine, rise, cycles())).unwrap();
             let m = measure(&report, &want);
             eprintln!("rise {rise} {engine:?}: {m:?}");
-            assert!(m.times.rel <= 1e-14, "rise {rise} {engine:?}: {m:?}");
-            assert!(m.steps.rel <= 5e-15, "rise {rise} {engine:?}: {m:?}");
-            assert!(m.positions.rel <= 4e-15, "rise {rise} {engine:?}: {m:?}");
+            assert_close(
+                m.times.rel,
+                0.0,
+                Tol::Abs(1e-14),
+                format_args!("rise {rise} {engine:?}: times"),
+            );
+            assert_close(
+                m.steps.rel,
+                0.0,
+                Tol::Abs(5e-15),
+                format_args!("rise {rise} {engine:?}: steps"),
+            );
+            assert_close(
+                m.positions.rel,
+                0.0,
+                Tol::Abs(4e-15),
+                format_args!("rise {rise} {engine:?}: positions"),
+            );
         }
     }
 }
@@ -257,14 +282,16 @@ fn finite_rise_forward_backward_mirror() {
     // absolute breakpoints. Bound: 5e-15.
     for rise in [0.05, 0.02] {
         for engine in [EngineKind::Exact, EngineKind::Adaptive] {
-            let forward = stickslip::run(&scenario(engine, rise, CYCLES)).unwrap();
-            let mut s = scenario(engine, rise, CYCLES);
+            let forward = stickslip::run(&scenario(engine, rise, cycles())).unwrap();
+            let mut s = scenario(engine, rise, cycles());
             s.drive.direction = DriveDirection::Backward;
             let backward = stickslip::run(&s).unwrap();
             let (f, b) = (forward.steady_step, backward.steady_step);
-            assert!(
-                (f + b).abs() <= 5e-15 * f.abs(),
-                "rise {rise} {engine:?}: forward {f:e}, backward {b:e}"
+            assert_close(
+                -b,
+                f,
+                Tol::Rel(5e-15),
+                format_args!("rise {rise} {engine:?}: the backward step, mirrored"),
             );
         }
     }
