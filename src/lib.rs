@@ -12,9 +12,10 @@ pub mod model;
 pub mod report;
 pub mod scenario;
 
-pub use error::{ScenarioError, SimError};
+pub use error::SimError;
 pub use report::{Report, Trajectory};
 pub use scenario::Scenario;
+pub use scenario::ScenarioError;
 
 use drive::Drive;
 use engine::budget::{self, Work};

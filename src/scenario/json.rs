@@ -9,7 +9,7 @@
 
 use serde_json::{Map, Number, Value};
 
-use crate::error::ScenarioError;
+use super::ScenarioError;
 
 use super::text::{NAME_CHARS, clip, clip_to};
 

@@ -5,9 +5,9 @@
 use std::io::Read;
 use std::path::Path;
 
+use super::ScenarioError;
 use super::text::{NAME_CHARS, clip_to};
 use super::{Scenario, TABLE1_JSON, json, overrides};
-use crate::error::ScenarioError;
 
 /// Largest scenario file read. A scenario is a few kB; the bound keeps
 /// `stickslip run /dev/zero` from reading without end.

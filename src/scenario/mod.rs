@@ -5,19 +5,19 @@
 //! object (not an array read by position), and [`Scenario::validate`]
 //! checks every value, naming the field and the value in its error.
 
+mod error;
 mod json;
 mod load;
 mod overrides;
 pub mod text;
 mod validate;
 
+pub use error::ScenarioError;
 pub use json::{MAX_NESTING, parse as parse_json};
 pub use load::{EMBEDDED_ORIGIN, MAX_FILE_BYTES, load, load_text, read_file};
 pub use overrides::{MAX_PATH_KEYS, apply_override, apply_set};
 
 use serde::{Deserialize, Serialize};
-
-use crate::error::ScenarioError;
 
 /// The Table 1 scenario of the paper, embedded as the default run.
 pub const TABLE1_JSON: &str = include_str!("../../fixtures/table1.json");

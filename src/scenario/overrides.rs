@@ -2,8 +2,8 @@
 
 use serde_json::{Map, Value};
 
+use super::ScenarioError;
 use super::text::{NAME_CHARS, clip_to};
-use crate::error::ScenarioError;
 
 /// Most keys in a `--set` path. A scenario's paths have two
 /// (`drive.cycles`); a bound keeps a path of 50,000 keys from building a

@@ -1,7 +1,7 @@
 //! Range checks on every scenario value; each error names the field and value.
 
+use super::ScenarioError;
 use super::{Scenario, Shape};
-use crate::error::ScenarioError;
 
 /// The tightest relative tolerance accepted: below about 100 ulp an
 /// embedded error estimate is rounding noise and the step size collapses.
