@@ -21,69 +21,12 @@ use crate::engine::{
     Collect, Crossed, Engine, EngineConfig, Observer, PieceEnd, RunEnd, RunOutput, Stepper,
 };
 use crate::error::SimError;
-use crate::events::{Bracket, DriveTerms, Guard, GuardForm};
-use crate::integrators::LinearForm;
-use crate::model::{HybridModel, Mode, PhysState};
+use crate::events::{Bracket, Guard};
+use crate::model::linear::guard_functional;
+use crate::model::{LinearModel, Mode, PhysState, drive_terms};
 
 use isolate::{End, ExpLinear, Found, GuardLine, MAX_GUARDS, first_crossing, sub_step};
 use linear::{Augmented, TAYLOR_TERMS};
-
-/// A model whose modes are linear on every drive piece. `K = N + 3`: the
-/// augmented state `z = (y, w)`, `w = (1, s, gamma e^{-s/tau})` with
-/// `s = t - piece.t0` and `gamma = V(t0) - (a - b tau)`, so that
-/// `V = (a - b tau) w1 + b w2 + w3`, `V' = b w1 - w3/tau`, `V'' = w3/tau^2`
-/// (with `tau = 0`: `V = a w1 + b w2`, `w3 = 0`).
-pub trait LinearModel<const N: usize, const K: usize>: HybridModel<N> {
-    /// `M = [[A, F], [0, W]]` of the mode on the piece (depends on the
-    /// piece's shape, not on `V(t0)`).
-    fn augmented_matrix(&self, mode: Mode, piece: &Piece) -> SMatrix<f64, K, K>;
-
-    /// `v2` as a functional of `z`.
-    fn velocity_functional(&self, mode: Mode, piece: &Piece) -> SVector<f64, K>;
-
-    /// The non-friction force on the held slider as a functional of `z`.
-    fn force_functional(&self, mode: Mode, piece: &Piece) -> SVector<f64, K>;
-
-    /// Whether no force depends on where the bodies are (no support
-    /// springs), so that both positions may be measured from any origin.
-    fn translation_invariant(&self) -> bool;
-}
-
-/// The mode's ODE on `piece` as a [`LinearForm`]: the state and drive
-/// blocks of [`LinearModel::augmented_matrix`], and the transient's
-/// amplitude (the third drive term at the piece's start).
-pub fn linear_form<M, const N: usize, const K: usize>(
-    model: &M,
-    mode: Mode,
-    piece: &Piece,
-) -> LinearForm<N>
-where
-    M: LinearModel<N, K>,
-{
-    let m = model.augmented_matrix(mode, piece);
-    LinearForm {
-        a: m.fixed_view::<N, N>(0, 0).into_owned(),
-        f: m.fixed_view::<N, 3>(0, N).into_owned(),
-        inv_tau: piece.inv_tau,
-        gamma: drive_terms(piece, 0.0)[2],
-    }
-}
-
-/// The drive terms `w` at local time `s` on `piece`.
-pub fn drive_terms(piece: &Piece, s: f64) -> [f64; 3] {
-    if piece.tau == 0.0 {
-        return [1.0, s, 0.0];
-    }
-    let gamma = piece.v0 - (piece.a - piece.b * piece.tau);
-    [1.0, s, gamma * (-s * piece.inv_tau).exp()]
-}
-
-/// The rows of `W` in `M`: `w1' = 0`, `w2' = w1`, `w3' = -w3/tau`.
-pub fn drive_block<const K: usize>(m: &mut SMatrix<f64, K, K>, piece: &Piece) {
-    let n = K - 3;
-    m[(n + 1, n)] = 1.0;
-    m[(n + 2, n + 2)] = -piece.inv_tau;
-}
 
 /// The exact stepper: closed-form propagation, proven isolation.
 #[derive(Debug, Default)]
@@ -873,44 +816,6 @@ where
     }
 }
 
-/// [`guard_functional`] as a [`GuardForm`] ([`HybridModel::guard_form`]).
-pub fn guard_form<M, const N: usize, const K: usize>(
-    model: &M,
-    guard: Guard,
-    mode: Mode,
-    piece: &Piece,
-) -> GuardForm<N>
-where
-    M: LinearModel<N, K>,
-{
-    let c = guard_functional(model, guard, mode, piece);
-    let gamma = drive_terms(piece, 0.0)[2];
-    GuardForm {
-        state: c.fixed_rows::<N>(0).into_owned(),
-        drive: Some(DriveTerms {
-            d: [c[N], c[N + 1], c[N + 2] * gamma],
-            inv_tau: piece.inv_tau,
-        }),
-    }
-}
-
-/// The guard's value as a functional of `z`: `s v2` for slip, `Fs - s F` for stick.
-fn guard_functional<M: LinearModel<N, K>, const N: usize, const K: usize>(
-    model: &M,
-    guard: Guard,
-    mode: Mode,
-    piece: &Piece,
-) -> SVector<f64, K> {
-    match guard {
-        Guard::VelocityZero(dir) => model.velocity_functional(mode, piece) * dir.sign(),
-        Guard::StaticLimit(dir) => {
-            let mut c = -model.force_functional(mode, piece) * dir.sign();
-            c[N] += model.friction().static_limit(dir);
-            c
-        }
-    }
-}
-
 /// The augmented state (unbalanced) at local time `s`, coupled form.
 #[cfg(test)]
 fn augment<M: LinearModel<N, K>, const N: usize, const K: usize>(
@@ -965,7 +870,7 @@ fn record<M, O, const N: usize, const K: usize>(
 mod tests {
     use super::*;
     use crate::engine::Observer;
-    use crate::model::Compliant;
+    use crate::model::{Compliant, HybridModel};
     use crate::scenario::{ModelKind, Scenario};
     use proptest::prelude::*;
 

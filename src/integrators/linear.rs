@@ -2,7 +2,7 @@
 //!
 //! Every mode of both models is a linear ODE with drive terms,
 //! `y' = A y + F w(s)`, `w(s) = (1, s, gamma exp(-s/tau))` (MODEL.md's
-//! pieces; [`crate::exact::drive_terms`]). One Runge-Kutta step of such a
+//! pieces; [`crate::model::drive_terms`]). One Runge-Kutta step of such a
 //! system, of a given length `h`, is a linear map of its start. It is taken
 //! in residual form: with `w(s0 + u) - w(s0) = (0, u, e0 (exp(-u/tau) - 1))`,
 //! `e0 = w3(s0)`, every stage is
@@ -20,61 +20,9 @@
 //! of the step-size controller only: the method, its error estimate and
 //! its acceptance test are unchanged.
 
-use nalgebra::{SMatrix, SVector};
+use nalgebra::SVector;
 
-use crate::drive::SATURATED_X;
-
-/// `y' = A y + F w(s)` on a drive piece, `s` piece-local time, with the
-/// drive terms `w(s) = (1, s, gamma exp(-s/tau))`.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct LinearForm<const N: usize> {
-    /// The state matrix `A`.
-    pub a: SMatrix<f64, N, N>,
-    /// The drive matrix `F`.
-    pub f: SMatrix<f64, N, 3>,
-    /// `1/tau` (0 for an ideal drive, `tau = 0`).
-    pub inv_tau: f64,
-    /// The amplitude of the RC transient on this piece (0 when `tau = 0`).
-    /// It enters `w(s)` only, not the step maps: pieces that differ in it
-    /// alone share their maps.
-    pub gamma: f64,
-}
-
-impl<const N: usize> LinearForm<N> {
-    /// The drive terms `w(s)`.
-    #[inline]
-    pub fn drive_terms(&self, s: f64) -> [f64; 3] {
-        let x = s * self.inv_tau;
-        let e = if self.gamma == 0.0 || x >= SATURATED_X {
-            0.0
-        } else {
-            self.gamma * (-x).exp()
-        };
-        [1.0, s, e]
-    }
-
-    /// `A y + F w`.
-    #[inline]
-    pub fn rhs(&self, y: &SVector<f64, N>, w: &[f64; 3]) -> SVector<f64, N> {
-        self.a * y + self.f * SVector::<f64, 3>::from(*w)
-    }
-
-    /// Whether `other` has the same step maps: `A`, the ramp's and the
-    /// transient's columns of `F` and `tau` equal, bit for bit (NaN never
-    /// is, so a broken form is never shared). The constant column of `F`
-    /// (friction, load, weight) and `gamma` enter a step through `f0` and
-    /// `e0` only, so a slip's two directions share their maps.
-    fn same_maps(&self, other: &Self) -> bool {
-        let same = |x: &[f64], y: &[f64]| {
-            x.iter()
-                .zip(y)
-                .all(|(a, b)| a.to_bits() == b.to_bits() && !a.is_nan())
-        };
-        same(&[self.inv_tau], &[other.inv_tau])
-            && same(&self.f.as_slice()[N..], &other.f.as_slice()[N..])
-            && same(self.a.as_slice(), other.a.as_slice())
-    }
-}
+use crate::model::LinearForm;
 
 /// The drive's change over `u` from a step's start, `F (w(s0 + u) - w(s0))`,
 /// as columns: the ramp's part (`u F[:,1]`) for `j = 0`, the transient's per
@@ -267,8 +215,8 @@ mod tests {
     fn drive_terms_shift_as_phi_says() {
         // w(s0 + u) = (w1, w2 + u w1, w3 exp(-u/tau)): the identity the maps rest on.
         let form = LinearForm::<1> {
-            a: SMatrix::zeros(),
-            f: SMatrix::zeros(),
+            a: nalgebra::SMatrix::zeros(),
+            f: nalgebra::SMatrix::zeros(),
             inv_tau: 1.0 / 1.08e-5,
             gamma: -150.0,
         };

@@ -11,10 +11,11 @@ mod rk54;
 mod tsit5;
 mod vern7;
 
+pub use crate::model::LinearForm;
 pub use dense::DenseProjection;
 pub use dop853::Dop853;
 pub use dopri5::{Dopri5, DormandPrince};
-pub use linear::{LADDER_PER_OCTAVE, Ladder, LinearForm, StepMapCache, drive_change};
+pub use linear::{LADDER_PER_OCTAVE, Ladder, StepMapCache, drive_change};
 pub use rk54::{Pair54, Rk54};
 pub use tsit5::{Tsit5, Tsitouras};
 pub use vern7::Vern7;

@@ -2,9 +2,11 @@
 //! [`HybridModel`] trait that gives each mode its own ODE.
 
 mod compliant;
+pub(crate) mod linear;
 mod rigid;
 
 pub use compliant::Compliant;
+pub use linear::{LinearForm, LinearModel, drive_block, drive_terms, guard_form, linear_form};
 pub use rigid::Rigid;
 
 use std::fmt;
@@ -15,7 +17,6 @@ use serde::{Deserialize, Serialize};
 use crate::drive::{Jump, Piece};
 use crate::events::{Guard, GuardForm};
 use crate::friction::{Direction, Friction};
-use crate::integrators::LinearForm;
 
 /// The slider's mode (MODEL.md §6). Each is its own ODE; the friction
 /// direction is frozen by the mode, never read off the velocity.

@@ -10,12 +10,12 @@
 
 use nalgebra::{SMatrix, SVector, Vector2};
 
-use super::{HybridModel, Mode, PhysState};
+use super::{
+    HybridModel, LinearForm, LinearModel, Mode, PhysState, drive_block, guard_form, linear_form,
+};
 use crate::drive::{Jump, Piece};
 use crate::events::{Guard, GuardForm};
-use crate::exact::{LinearModel, drive_block, guard_form, linear_form};
 use crate::friction::Friction;
-use crate::integrators::LinearForm;
 use crate::scenario::Scenario;
 
 /// Rigid-stack model, two mode coordinates.

@@ -1,0 +1,160 @@
+//! The linear description of a model's modes: on every (mode, piece) the
+//! ODE is `y' = A y + F w(s)` with the drive terms `w = (1, s, gamma
+//! e^{-s/tau})`, and each guard is a functional of `(y, w)`. Both engines
+//! consume it: the exact one propagates and isolates in closed form, the
+//! adaptive one steps it by maps and samples guards along a step. The
+//! scalar right-hand side and guard inputs are derived from it here, once
+//! for every model ([`rhs`], [`slider_velocity`], [`nonfriction_force`]).
+
+use nalgebra::{SMatrix, SVector};
+
+use super::{HybridModel, Mode};
+use crate::drive::{Piece, SATURATED_X};
+use crate::events::{DriveTerms, Guard, GuardForm};
+
+/// `y' = A y + F w(s)` on a drive piece, `s` piece-local time, with the
+/// drive terms `w(s) = (1, s, gamma exp(-s/tau))`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LinearForm<const N: usize> {
+    /// The state matrix `A`.
+    pub a: SMatrix<f64, N, N>,
+    /// The drive matrix `F`.
+    pub f: SMatrix<f64, N, 3>,
+    /// `1/tau` (0 for an ideal drive, `tau = 0`).
+    pub inv_tau: f64,
+    /// The amplitude of the RC transient on this piece (0 when `tau = 0`).
+    /// It enters `w(s)` only, not the step maps: pieces that differ in it
+    /// alone share their maps.
+    pub gamma: f64,
+}
+
+impl<const N: usize> LinearForm<N> {
+    /// The drive terms `w(s)`.
+    #[inline]
+    pub fn drive_terms(&self, s: f64) -> [f64; 3] {
+        let x = s * self.inv_tau;
+        let e = if self.gamma == 0.0 || x >= SATURATED_X {
+            0.0
+        } else {
+            self.gamma * (-x).exp()
+        };
+        [1.0, s, e]
+    }
+
+    /// `A y + F w`.
+    #[inline]
+    pub fn rhs(&self, y: &SVector<f64, N>, w: &[f64; 3]) -> SVector<f64, N> {
+        self.a * y + self.f * SVector::<f64, 3>::from(*w)
+    }
+
+    /// Whether `other` has the same step maps: `A`, the ramp's and the
+    /// transient's columns of `F` and `tau` equal, bit for bit (NaN never
+    /// is, so a broken form is never shared). The constant column of `F`
+    /// (friction, load, weight) and `gamma` enter a step through `f0` and
+    /// `e0` only, so a slip's two directions share their maps.
+    pub(crate) fn same_maps(&self, other: &Self) -> bool {
+        let same = |x: &[f64], y: &[f64]| {
+            x.iter()
+                .zip(y)
+                .all(|(a, b)| a.to_bits() == b.to_bits() && !a.is_nan())
+        };
+        same(&[self.inv_tau], &[other.inv_tau])
+            && same(&self.f.as_slice()[N..], &other.f.as_slice()[N..])
+            && same(self.a.as_slice(), other.a.as_slice())
+    }
+}
+
+/// A model whose modes are linear on every drive piece. `K = N + 3`: the
+/// augmented state `z = (y, w)`, `w = (1, s, gamma e^{-s/tau})` with
+/// `s = t - piece.t0` and `gamma = V(t0) - (a - b tau)`, so that
+/// `V = (a - b tau) w1 + b w2 + w3`, `V' = b w1 - w3/tau`, `V'' = w3/tau^2`
+/// (with `tau = 0`: `V = a w1 + b w2`, `w3 = 0`).
+pub trait LinearModel<const N: usize, const K: usize>: HybridModel<N> {
+    /// `M = [[A, F], [0, W]]` of the mode on the piece (depends on the
+    /// piece's shape, not on `V(t0)`).
+    fn augmented_matrix(&self, mode: Mode, piece: &Piece) -> SMatrix<f64, K, K>;
+
+    /// `v2` as a functional of `z`.
+    fn velocity_functional(&self, mode: Mode, piece: &Piece) -> SVector<f64, K>;
+
+    /// The non-friction force on the held slider as a functional of `z`.
+    fn force_functional(&self, mode: Mode, piece: &Piece) -> SVector<f64, K>;
+
+    /// Whether no force depends on where the bodies are (no support
+    /// springs), so that both positions may be measured from any origin.
+    fn translation_invariant(&self) -> bool;
+}
+
+/// The mode's ODE on `piece` as a [`LinearForm`]: the state and drive
+/// blocks of [`LinearModel::augmented_matrix`], and the transient's
+/// amplitude (the third drive term at the piece's start).
+pub fn linear_form<M, const N: usize, const K: usize>(
+    model: &M,
+    mode: Mode,
+    piece: &Piece,
+) -> LinearForm<N>
+where
+    M: LinearModel<N, K>,
+{
+    let m = model.augmented_matrix(mode, piece);
+    LinearForm {
+        a: m.fixed_view::<N, N>(0, 0).into_owned(),
+        f: m.fixed_view::<N, 3>(0, N).into_owned(),
+        inv_tau: piece.inv_tau,
+        gamma: drive_terms(piece, 0.0)[2],
+    }
+}
+
+/// The drive terms `w` at local time `s` on `piece`.
+pub fn drive_terms(piece: &Piece, s: f64) -> [f64; 3] {
+    if piece.tau == 0.0 {
+        return [1.0, s, 0.0];
+    }
+    let gamma = piece.v0 - (piece.a - piece.b * piece.tau);
+    [1.0, s, gamma * (-s * piece.inv_tau).exp()]
+}
+
+/// The rows of `W` in `M`: `w1' = 0`, `w2' = w1`, `w3' = -w3/tau`.
+pub fn drive_block<const K: usize>(m: &mut SMatrix<f64, K, K>, piece: &Piece) {
+    let n = K - 3;
+    m[(n + 1, n)] = 1.0;
+    m[(n + 2, n + 2)] = -piece.inv_tau;
+}
+
+/// [`guard_functional`] as a [`GuardForm`] ([`HybridModel::guard_form`]).
+pub fn guard_form<M, const N: usize, const K: usize>(
+    model: &M,
+    guard: Guard,
+    mode: Mode,
+    piece: &Piece,
+) -> GuardForm<N>
+where
+    M: LinearModel<N, K>,
+{
+    let c = guard_functional(model, guard, mode, piece);
+    let gamma = drive_terms(piece, 0.0)[2];
+    GuardForm {
+        state: c.fixed_rows::<N>(0).into_owned(),
+        drive: Some(DriveTerms {
+            d: [c[N], c[N + 1], c[N + 2] * gamma],
+            inv_tau: piece.inv_tau,
+        }),
+    }
+}
+
+/// The guard's value as a functional of `z`: `s v2` for slip, `Fs - s F` for stick.
+pub(crate) fn guard_functional<M: LinearModel<N, K>, const N: usize, const K: usize>(
+    model: &M,
+    guard: Guard,
+    mode: Mode,
+    piece: &Piece,
+) -> SVector<f64, K> {
+    match guard {
+        Guard::VelocityZero(dir) => model.velocity_functional(mode, piece) * dir.sign(),
+        Guard::StaticLimit(dir) => {
+            let mut c = -model.force_functional(mode, piece) * dir.sign();
+            c[N] += model.friction().static_limit(dir);
+            c
+        }
+    }
+}
