@@ -14,7 +14,8 @@
 use nalgebra::{SMatrix, SVector, Vector4};
 
 use super::{
-    HybridModel, LinearForm, LinearModel, Mode, PhysState, drive_block, guard_form, linear_form,
+    HybridModel, LinearForm, LinearModel, Mode, PhysState, drive_block, guard_form, linear,
+    linear_form,
 };
 use crate::drive::{Jump, Piece};
 use crate::events::{Guard, GuardForm};
@@ -102,12 +103,6 @@ impl Compliant {
         self.kp * (xp - d) + damper
     }
 
-    /// Non-friction force on the slider: `P - k3*x2 - c3*v2 - load - m2*g*sin(incline)`.
-    #[inline]
-    fn slider_force(&self, p: f64, x2: f64, v2: f64) -> f64 {
-        p - self.k3 * x2 - self.c3 * v2 - self.load - self.m2 * self.g_along
-    }
-
     /// The velocities `(v1, v2)` in a mode's coordinates.
     #[inline]
     fn velocities(&self, mode: Mode, y: &SVector<f64, 4>) -> (f64, f64) {
@@ -150,6 +145,10 @@ impl HybridModel<4> for Compliant {
         }
     }
 
+    // Written out, not derived from the augmented matrix as the rigid
+    // model's is: `A y + F w` rounds otherwise than this sum, and the
+    // integrators that call it (all but DOP853 with step maps) would move
+    // the reference runs' bits (refactoring changes no number).
     #[inline]
     fn rhs(&self, mode: Mode, piece: &Piece, s: f64, y: &SVector<f64, 4>) -> SVector<f64, 4> {
         let (d, x2) = (y[0], y[2]);
@@ -175,16 +174,13 @@ impl HybridModel<4> for Compliant {
     }
 
     #[inline]
-    fn slider_velocity(&self, mode: Mode, _: &Piece, _: f64, y: &SVector<f64, 4>) -> f64 {
-        self.velocities(mode, y).1
+    fn slider_velocity(&self, mode: Mode, piece: &Piece, s: f64, y: &SVector<f64, 4>) -> f64 {
+        linear::slider_velocity(self, mode, piece, s, y)
     }
 
     #[inline]
     fn nonfriction_force(&self, mode: Mode, piece: &Piece, s: f64, y: &SVector<f64, 4>) -> f64 {
-        // F2 with the slider held (v2 = 0).
-        let v1 = self.velocities(mode, y).0;
-        let p = self.stack_force(piece, s, y[0], -v1);
-        self.slider_force(p, y[2], 0.0)
+        linear::nonfriction_force(self, mode, piece, s, y)
     }
 
     fn drive_force_gains(&self, piece: &Piece) -> [f64; 2] {
@@ -301,10 +297,13 @@ impl LinearModel<4, 7> for Compliant {
     }
 
     fn force_functional(&self, mode: Mode, piece: &Piece) -> SVector<f64, 7> {
-        // F2 = P - k3 x2 - load - m2 g sin with the slider held: a stick's
-        // guard (its coordinates have v2 = 0).
-        debug_assert_eq!(mode, Mode::Stick, "the static limit guards a stick");
-        let mut c = self.stack_force_row(mode, piece);
+        // F2 = P - k3 x2 - load - m2 g sin with the slider held (v2 = 0): in
+        // stick as its coordinates are; in slip d' = -v1 = -(q - m2 w)/M.
+        let mut c = self.stack_force_row(Mode::Stick, piece);
+        if mode != Mode::Stick {
+            c[1] = -self.cp * self.m2 * self.inv_total;
+            c[3] = self.cp * self.inv_total;
+        }
         c[2] -= self.k3;
         c[4] -= self.load + self.m2 * self.g_along;
         c

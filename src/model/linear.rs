@@ -131,15 +131,7 @@ pub fn guard_form<M, const N: usize, const K: usize>(
 where
     M: LinearModel<N, K>,
 {
-    let c = guard_functional(model, guard, mode, piece);
-    let gamma = drive_terms(piece, 0.0)[2];
-    GuardForm {
-        state: c.fixed_rows::<N>(0).into_owned(),
-        drive: Some(DriveTerms {
-            d: [c[N], c[N + 1], c[N + 2] * gamma],
-            inv_tau: piece.inv_tau,
-        }),
-    }
+    functional_form(&guard_functional(model, guard, mode, piece), piece)
 }
 
 /// The guard's value as a functional of `z`: `s v2` for slip, `Fs - s F` for stick.
@@ -157,4 +149,84 @@ pub(crate) fn guard_functional<M: LinearModel<N, K>, const N: usize, const K: us
             c
         }
     }
+}
+
+/// The value at local time `s` of a functional `c` of `z = (y, w(s))`,
+/// summed as the adaptive engine samples a guard ([`GuardForm`]): the
+/// state part, then the drive terms.
+#[inline]
+fn functional_value<const N: usize, const K: usize>(
+    c: &SVector<f64, K>,
+    piece: &Piece,
+    s: f64,
+    y: &SVector<f64, N>,
+) -> f64 {
+    let form = functional_form::<N, K>(c, piece);
+    form.state.dot(y) + form.drive.map_or(0.0, |d| d.value(s))
+}
+
+/// A functional `c` of `z` as a [`GuardForm`]: its state part, and its
+/// drive part with the transient's amplitude folded in.
+fn functional_form<const N: usize, const K: usize>(
+    c: &SVector<f64, K>,
+    piece: &Piece,
+) -> GuardForm<N> {
+    let gamma = drive_terms(piece, 0.0)[2];
+    GuardForm {
+        state: c.fixed_rows::<N>(0).into_owned(),
+        drive: Some(DriveTerms {
+            d: [c[N], c[N + 1], c[N + 2] * gamma],
+            inv_tau: piece.inv_tau,
+        }),
+    }
+}
+
+/// The mode's right-hand side `A y + F w(s)` ([`HybridModel::rhs`] of a
+/// linear model).
+#[inline]
+pub fn rhs<M, const N: usize, const K: usize>(
+    model: &M,
+    mode: Mode,
+    piece: &Piece,
+    s: f64,
+    y: &SVector<f64, N>,
+) -> SVector<f64, N>
+where
+    M: LinearModel<N, K>,
+{
+    let form = linear_form(model, mode, piece);
+    form.rhs(y, &form.drive_terms(s))
+}
+
+/// The slider's velocity from [`LinearModel::velocity_functional`]
+/// ([`HybridModel::slider_velocity`] of a linear model).
+#[inline]
+pub fn slider_velocity<M, const N: usize, const K: usize>(
+    model: &M,
+    mode: Mode,
+    piece: &Piece,
+    s: f64,
+    y: &SVector<f64, N>,
+) -> f64
+where
+    M: LinearModel<N, K>,
+{
+    functional_value(&model.velocity_functional(mode, piece), piece, s, y)
+}
+
+/// The held slider's non-friction force from
+/// [`LinearModel::force_functional`] ([`HybridModel::nonfriction_force`]
+/// of a linear model).
+#[inline]
+pub fn nonfriction_force<M, const N: usize, const K: usize>(
+    model: &M,
+    mode: Mode,
+    piece: &Piece,
+    s: f64,
+    y: &SVector<f64, N>,
+) -> f64
+where
+    M: LinearModel<N, K>,
+{
+    functional_value(&model.force_functional(mode, piece), piece, s, y)
 }

@@ -11,7 +11,8 @@
 use nalgebra::{SMatrix, SVector, Vector2};
 
 use super::{
-    HybridModel, LinearForm, LinearModel, Mode, PhysState, drive_block, guard_form, linear_form,
+    HybridModel, LinearForm, LinearModel, Mode, PhysState, drive_block, guard_form, linear,
+    linear_form,
 };
 use crate::drive::{Jump, Piece};
 use crate::events::{Guard, GuardForm};
@@ -123,32 +124,17 @@ impl HybridModel<2> for Rigid {
 
     #[inline]
     fn rhs(&self, mode: Mode, piece: &Piece, s: f64, y: &SVector<f64, 2>) -> SVector<f64, 2> {
-        let Some(dir) = mode.direction() else {
-            return Vector2::zeros();
-        };
-        let m = self.total_mass;
-        let mut dp = -dir.sign() * self.friction.kinetic(dir) - self.external_force;
-        // The supports need the physical state; without them p' is constant.
-        if self.k1 != 0.0 || self.c1 != 0.0 || self.k3 != 0.0 || self.c3 != 0.0 {
-            let k = piece.kinematics_local(s);
-            let x2 = (y[0] + self.m1 * k.xp) / m;
-            let v2 = (y[1] + self.m1 * k.xp_dot) / m;
-            dp += -self.k1 * (x2 - k.xp) - self.c1 * (v2 - k.xp_dot) - self.k3 * x2 - self.c3 * v2;
-        }
-        Vector2::new(y[1], dp)
+        linear::rhs(self, mode, piece, s, y)
     }
 
     #[inline]
     fn slider_velocity(&self, mode: Mode, piece: &Piece, s: f64, y: &SVector<f64, 2>) -> f64 {
-        match mode {
-            Mode::Stick => 0.0,
-            Mode::SlipForward | Mode::SlipBackward => {
-                let (_, v_dot, _) = piece.voltage_local(s);
-                (y[1] + self.m1 * piece.gain * v_dot) / self.total_mass
-            }
-        }
+        linear::slider_velocity(self, mode, piece, s, y)
     }
 
+    // Written out, not derived from the force functional: summing that
+    // functional's drive terms rounds otherwise, and moves the guard
+    // screen's count on the default run (refactoring changes no number).
     #[inline]
     fn nonfriction_force(&self, mode: Mode, piece: &Piece, s: f64, y: &SVector<f64, 2>) -> f64 {
         let x2 = match mode {
