@@ -9,7 +9,7 @@ mod waveform;
 
 pub use waveform::{Segment, Waveform};
 
-use crate::scenario::Scenario;
+use crate::scenario::{DriveParams, Piezo, Scenario};
 
 /// Free elongation and its first two time derivatives at one instant.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -239,12 +239,17 @@ pub struct Drive {
 impl Drive {
     /// The drive of a validated scenario.
     pub fn new(s: &Scenario) -> Self {
+        Self::of(&s.drive, &s.piezo)
+    }
+
+    /// The drive of its own section and the stack it charges.
+    pub fn of(drive: &DriveParams, piezo: &Piezo) -> Self {
         Self {
-            waveform: Waveform::from_params(&s.drive),
-            frequency: s.drive.frequency,
-            cycles: s.drive.cycles,
-            tau: s.tau(),
-            gain: s.gain(),
+            waveform: Waveform::from_params(drive),
+            frequency: drive.frequency,
+            cycles: drive.cycles,
+            tau: piezo.tau(),
+            gain: piezo.gain(),
         }
     }
 

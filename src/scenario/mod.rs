@@ -114,6 +114,18 @@ pub struct Piezo {
     pub damping_form: DampingForm,
 }
 
+impl Piezo {
+    /// The RC time constant `tau = R C`, s.
+    pub fn tau(&self) -> f64 {
+        self.resistance * self.capacitance
+    }
+
+    /// Free elongation per volt, `n * d33`, in m/V (Eq. 3-4).
+    pub fn gain(&self) -> f64 {
+        f64::from(self.layers) * self.d33
+    }
+}
+
 impl Default for Piezo {
     fn default() -> Self {
         Self {
@@ -375,12 +387,12 @@ impl Scenario {
 
     /// The RC time constant `tau = R*C` in s.
     pub fn tau(&self) -> f64 {
-        self.piezo.resistance * self.piezo.capacitance
+        self.piezo.tau()
     }
 
     /// Free elongation per volt, `n * d33`, in m/V (Eq. 3-4).
     pub fn gain(&self) -> f64 {
-        f64::from(self.piezo.layers) * self.piezo.d33
+        self.piezo.gain()
     }
 }
 
