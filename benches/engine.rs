@@ -74,7 +74,13 @@ fn one_step_with_guard_sampling(c: &mut Criterion) {
     // The first slip step after the edge: the RC transient is at its
     // steepest, the step 0.2 tau long, as the engine takes it there.
     let s = Scenario::table1();
-    let model = Rigid::new(&s);
+    let model = Rigid::new(
+        &s.masses,
+        &s.supports,
+        &s.environment,
+        s.initial.as_ref(),
+        stickslip::friction::Friction::new(&s),
+    );
     let drive = Drive::new(&s);
     let piece = drive.first_piece();
     let mode = Mode::SlipForward;

@@ -107,19 +107,51 @@ pub fn run_streamed<O: Observer>(
         }
     }
     match (scenario.solver.engine, scenario.model) {
-        (EngineKind::Adaptive, ModelKind::Rigid) => {
-            with_method(&Rigid::new(scenario), scenario, &drive, observer)
-        }
-        (EngineKind::Adaptive, ModelKind::Compliant) => {
-            with_method(&Compliant::new(scenario), scenario, &drive, observer)
-        }
+        (EngineKind::Adaptive, ModelKind::Rigid) => with_method(
+            &Rigid::new(
+                &scenario.masses,
+                &scenario.supports,
+                &scenario.environment,
+                scenario.initial.as_ref(),
+                crate::friction::Friction::new(&scenario),
+            ),
+            scenario,
+            &drive,
+            observer,
+        ),
+        (EngineKind::Adaptive, ModelKind::Compliant) => with_method(
+            &Compliant::new(
+                &scenario.masses,
+                &scenario.piezo,
+                &scenario.supports,
+                &scenario.environment,
+                scenario.initial.as_ref(),
+                crate::friction::Friction::new(&scenario),
+            ),
+            scenario,
+            &drive,
+            observer,
+        ),
         (EngineKind::Exact, ModelKind::Rigid) => {
-            let model = Rigid::new(scenario);
+            let model = Rigid::new(
+                &scenario.masses,
+                &scenario.supports,
+                &scenario.environment,
+                scenario.initial.as_ref(),
+                crate::friction::Friction::new(&scenario),
+            );
             budget::check(&model, &drive, Work::Exact, config.max_steps)?;
             exact::simulate_exact_streamed::<_, _, 2, 5>(&model, &drive, &config, observer)
         }
         (EngineKind::Exact, ModelKind::Compliant) => {
-            let model = Compliant::new(scenario);
+            let model = Compliant::new(
+                &scenario.masses,
+                &scenario.piezo,
+                &scenario.supports,
+                &scenario.environment,
+                scenario.initial.as_ref(),
+                crate::friction::Friction::new(&scenario),
+            );
             budget::check(&model, &drive, Work::Exact, config.max_steps)?;
             exact::simulate_exact_streamed::<_, _, 4, 7>(&model, &drive, &config, observer)
         }

@@ -145,8 +145,8 @@ proptest! {
     #[test]
     fn guard_forms_are_the_models_guards(s in device(), x in state(), fraction in 0.0..1.0f64) {
         match s.model {
-            ModelKind::Rigid => check(&Rigid::new(&s), &s, &x, fraction)?,
-            ModelKind::Compliant => check(&Compliant::new(&s), &s, &x, fraction)?,
+            ModelKind::Rigid => check(&Rigid::new(&s.masses, &s.supports, &s.environment, s.initial.as_ref(), stickslip::friction::Friction::new(&s)), &s, &x, fraction)?,
+            ModelKind::Compliant => check(&Compliant::new(&s.masses, &s.piezo, &s.supports, &s.environment, s.initial.as_ref(), stickslip::friction::Friction::new(&s)), &s, &x, fraction)?,
         }
     }
 }
@@ -158,7 +158,14 @@ fn stick_forms_mirror_across_the_two_limits() {
     // transient left over.
     let mut s = Scenario::table1();
     s.model = ModelKind::Compliant;
-    let model = Compliant::new(&s);
+    let model = Compliant::new(
+        &s.masses,
+        &s.piezo,
+        &s.supports,
+        &s.environment,
+        s.initial.as_ref(),
+        stickslip::friction::Friction::new(&s),
+    );
     let piece = Drive::new(&s).first_piece();
     let fwd = model.guard_form(Mode::Stick, &piece, Guard::StaticLimit(Direction::Forward));
     let bwd = model.guard_form(Mode::Stick, &piece, Guard::StaticLimit(Direction::Backward));

@@ -238,12 +238,29 @@ fn check_model<M: HybridModel<N>, const N: usize>(kind: ModelKind, new: impl Fn(
 
 #[test]
 fn compliant_steps_by_maps_match_evaluated_stages() {
-    check_model::<Compliant, 4>(ModelKind::Compliant, Compliant::new);
+    check_model::<Compliant, 4>(ModelKind::Compliant, |s: &Scenario| {
+        Compliant::new(
+            &s.masses,
+            &s.piezo,
+            &s.supports,
+            &s.environment,
+            s.initial.as_ref(),
+            stickslip::friction::Friction::new(s),
+        )
+    });
 }
 
 #[test]
 fn rigid_steps_by_maps_match_evaluated_stages() {
-    check_model::<Rigid, 2>(ModelKind::Rigid, Rigid::new);
+    check_model::<Rigid, 2>(ModelKind::Rigid, |s: &Scenario| {
+        Rigid::new(
+            &s.masses,
+            &s.supports,
+            &s.environment,
+            s.initial.as_ref(),
+            stickslip::friction::Friction::new(s),
+        )
+    });
 }
 
 #[test]
@@ -363,7 +380,14 @@ fn a_held_slider_stays_put_bit_for_bit() {
     // coordinate) exactly zero.
     let mut s = Scenario::table1();
     s.model = ModelKind::Compliant;
-    let model = Compliant::new(&s);
+    let model = Compliant::new(
+        &s.masses,
+        &s.piezo,
+        &s.supports,
+        &s.environment,
+        s.initial.as_ref(),
+        stickslip::friction::Friction::new(&s),
+    );
     let drive = Drive::new(&s);
     let piece = drive.first_piece();
     let form = model.linear_form(Mode::Stick, &piece).unwrap();

@@ -903,8 +903,17 @@ mod tests {
 
     fn stick_lines() -> (GuardLine<7>, GuardLine<7>, Augmented<7>) {
         let s = device();
-        let ([forward, backward], aug) =
-            stick_lines_on(&Compliant::new(&s), &Drive::new(&s).first_piece());
+        let ([forward, backward], aug) = stick_lines_on(
+            &Compliant::new(
+                &s.masses,
+                &s.piezo,
+                &s.supports,
+                &s.environment,
+                s.initial.as_ref(),
+                crate::friction::Friction::new(&s),
+            ),
+            &Drive::new(&s).first_piece(),
+        );
         (forward, backward, aug)
     }
 
@@ -927,7 +936,14 @@ mod tests {
         // guards are positive at 400 points of [0, 2h], sampled on the
         // state propagated in closed form, each half from its own start.
         let s = device();
-        let model = Compliant::new(&s);
+        let model = Compliant::new(
+            &s.masses,
+            &s.piezo,
+            &s.supports,
+            &s.environment,
+            s.initial.as_ref(),
+            crate::friction::Friction::new(&s),
+        );
         let mut s3 = s.clone();
         s3.drive.cycles = 3;
         let mut sticks = Sticks::default();
@@ -976,7 +992,14 @@ mod tests {
         let mut s = device();
         s.piezo.resistance = 1.0;
         s.piezo.capacitance = 1e-9;
-        let model = Compliant::new(&s);
+        let model = Compliant::new(
+            &s.masses,
+            &s.piezo,
+            &s.supports,
+            &s.environment,
+            s.initial.as_ref(),
+            crate::friction::Friction::new(&s),
+        );
         let piece = Drive::new(&s).first_piece();
         let mode = Mode::SlipForward;
         let split = ModePiece::new(&model, mode, &piece).unwrap();

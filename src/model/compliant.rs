@@ -20,7 +20,7 @@ use super::{
 use crate::drive::{Jump, Piece};
 use crate::events::{Guard, GuardForm};
 use crate::friction::Friction;
-use crate::scenario::{DampingForm, Scenario};
+use crate::scenario::{DampingForm, Environment, Initial, Masses, Piezo, Supports};
 
 /// Compliant-stack model, four coordinates.
 #[derive(Debug, Clone, PartialEq)]
@@ -47,11 +47,18 @@ pub struct Compliant {
 }
 
 impl Compliant {
-    /// The compliant model of a validated scenario.
-    pub fn new(s: &Scenario) -> Self {
-        let g_along = s.environment.g * s.environment.incline.sin();
-        let (m1, kp, k1) = (s.masses.m1, s.piezo.stiffness, s.supports.k1);
-        let initial = match &s.initial {
+    /// The compliant model of a validated scenario's sections, with its contact.
+    pub fn new(
+        masses: &Masses,
+        piezo: &Piezo,
+        supports: &Supports,
+        environment: &Environment,
+        initial: Option<&Initial>,
+        friction: Friction,
+    ) -> Self {
+        let g_along = environment.g * environment.incline.sin();
+        let (m1, kp, k1) = (masses.m1, piezo.stiffness, supports.k1);
+        let initial = match initial {
             Some(i) => PhysState {
                 x1: i.x1,
                 v1: i.v1,
@@ -69,20 +76,20 @@ impl Compliant {
         };
         Self {
             m1,
-            m2: s.masses.m2,
+            m2: masses.m2,
             inv_m1: 1.0 / m1,
-            inv_m2: 1.0 / s.masses.m2,
-            inv_total: 1.0 / (m1 + s.masses.m2),
+            inv_m2: 1.0 / masses.m2,
+            inv_total: 1.0 / (m1 + masses.m2),
             kp,
-            cp: s.piezo.damping,
-            damping_form: s.piezo.damping_form,
+            cp: piezo.damping,
+            damping_form: piezo.damping_form,
             k1,
-            c1: s.supports.c1,
-            k3: s.supports.k3,
-            c3: s.supports.c3,
+            c1: supports.c1,
+            k3: supports.k3,
+            c3: supports.c3,
             g_along,
-            load: s.environment.load,
-            friction: Friction::new(s),
+            load: environment.load,
+            friction,
             initial,
         }
     }

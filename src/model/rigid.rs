@@ -17,7 +17,7 @@ use super::{
 use crate::drive::{Jump, Piece};
 use crate::events::{Guard, GuardForm};
 use crate::friction::Friction;
-use crate::scenario::Scenario;
+use crate::scenario::{Environment, Initial, Masses, Supports};
 
 /// Rigid-stack model, two mode coordinates.
 #[derive(Debug, Clone, PartialEq)]
@@ -35,20 +35,26 @@ pub struct Rigid {
 }
 
 impl Rigid {
-    /// The rigid model of a validated scenario.
-    pub fn new(s: &Scenario) -> Self {
-        let total_mass = s.masses.m1 + s.masses.m2;
-        let env = &s.environment;
-        let (x2, v2) = s.initial.as_ref().map_or((0.0, 0.0), |i| (i.x2, i.v2));
+    /// The rigid model of a validated scenario's sections, with its contact.
+    pub fn new(
+        masses: &Masses,
+        supports: &Supports,
+        environment: &Environment,
+        initial: Option<&Initial>,
+        friction: Friction,
+    ) -> Self {
+        let total_mass = masses.m1 + masses.m2;
+        let env = environment;
+        let (x2, v2) = initial.map_or((0.0, 0.0), |i| (i.x2, i.v2));
         Self {
-            m1: s.masses.m1,
+            m1: masses.m1,
             total_mass,
-            k1: s.supports.k1,
-            c1: s.supports.c1,
-            k3: s.supports.k3,
-            c3: s.supports.c3,
+            k1: supports.k1,
+            c1: supports.c1,
+            k3: supports.k3,
+            c3: supports.c3,
             external_force: env.load + total_mass * env.g * env.incline.sin(),
-            friction: Friction::new(s),
+            friction,
             // Before t = 0, xp = xp' = 0, so x1 = x2 and v1 = v2.
             initial: PhysState {
                 x1: x2,
