@@ -7,6 +7,7 @@ use crate::scenario::ScenarioError;
 
 /// A simulation that started but could not finish to its tolerance.
 #[derive(Debug, Error, Clone, PartialEq)]
+#[non_exhaustive]
 pub enum SimError {
     /// The scenario does not validate.
     #[error(transparent)]
@@ -65,6 +66,15 @@ pub enum SimError {
     /// velocity jump at the breakpoint shows in a step (both engines).
     #[error("edge too sharp for the breakpoint's rounding: {reason}; {remedy}")]
     SharpEdge {
+        /// Which range was left, with the numbers.
+        reason: String,
+        /// What to change.
+        remedy: String,
+    },
+    /// An RC transient too short for the adaptive engine's time resolution
+    /// at the breakpoint that starts it (refused before the run).
+    #[error("RC transient shorter than the time resolution at its breakpoint: {reason}; {remedy}")]
+    TransientUnresolved {
         /// Which range was left, with the numbers.
         reason: String,
         /// What to change.

@@ -1,5 +1,36 @@
-#![doc = include_str!("../README.md")]
+//! Exact hybrid simulation of piezoelectric inertial stick-slip drives.
+//!
+//! A scenario ([`Scenario`], the JSON file of `docs/MODEL.md` §9) describes
+//! the device, the drive and the solver; [`run`] simulates it and returns a
+//! [`Report`]: each cycle's step, the velocities, every event (impulse,
+//! stick to slip, slip to stick, reversal) with its time and state, and
+//! statistics. Every stick/slip switch is an event located exactly; a
+//! scenario outside an engine's domain is refused with a [`SimError`] that
+//! names the range left and what to change.
+//!
+//! ```
+//! use stickslip::{Scenario, events::EventKind, scenario::EngineKind};
+//!
+//! // The paper's Table 1 device, 20 cycles, on the exact engine.
+//! let mut scenario = Scenario::table1();
+//! scenario.drive.cycles = 20;
+//! scenario.solver.engine = EngineKind::Exact;
+//! let report = stickslip::run(&scenario)?;
+//!
+//! // Each cycle starts with the edge's impulse: v2 jumps by m1/M n d33 U / tau.
+//! assert_eq!(report.events[0].kind, EventKind::Impulse);
+//! // The adaptive engine integrates the rigid slip exactly too: the same step to 1e-14.
+//! scenario.solver.engine = EngineKind::Adaptive;
+//! let adaptive = stickslip::run(&scenario)?;
+//! assert!((report.steady_step - adaptive.steady_step).abs() < 1e-14 * report.steady_step);
+//! # Ok::<(), stickslip::SimError>(())
+//! ```
+//!
+//! To watch a long run without holding it, hand an [`engine::Observer`] to
+//! [`run_streamed`]; [`run_with_trajectory`] also returns the trajectory.
+//! The command line (`stickslip run`) is the `cli` feature, on by default.
 #![deny(missing_docs)]
+#![forbid(unsafe_code)]
 
 pub mod drive;
 pub mod engine;
@@ -17,12 +48,17 @@ pub use report::{Report, Trajectory};
 pub use scenario::Scenario;
 pub use scenario::ScenarioError;
 
+/// The README's examples, run as doctests.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+pub struct ReadmeDoctests;
+
 use drive::Drive;
 use engine::budget::{self, Work};
 use engine::{EngineConfig, NoTrajectory, Observer, RunEnd, Tee, simulate_streamed};
 use integrators::{Dop853, Dopri5, Integrator, Tsit5, Vern7};
 use model::{Compliant, HybridModel, Rigid};
-use report::{Header, Keep, ReportBuilder};
+use report::{Header, Keep, MethodUsed, ReportBuilder};
 use scenario::{EngineKind, Method, ModelKind};
 
 /// Simulates a validated scenario and returns its report.
@@ -66,12 +102,12 @@ pub fn run_kept<O: Observer>(
 pub fn header(scenario: &Scenario) -> Result<Header, SimError> {
     scenario.validate()?;
     let method = match scenario.solver.engine {
-        EngineKind::Exact => "closed_form",
+        EngineKind::Exact => MethodUsed::ClosedForm,
         EngineKind::Adaptive => match scenario.solver.method.resolve(scenario.model) {
-            Method::Dopri5 | Method::Auto => Dopri5::<2>::new().name(),
-            Method::Tsit5 => Tsit5::<2>::new().name(),
-            Method::Vern7 => Vern7::<2>::new().name(),
-            Method::Dop853 => Dop853::<2>::new().name(),
+            Method::Dopri5 | Method::Auto => MethodUsed::Dopri5,
+            Method::Tsit5 => MethodUsed::Tsit5,
+            Method::Vern7 => MethodUsed::Vern7,
+            Method::Dop853 => MethodUsed::Dop853,
         },
     };
     Ok(Header {
@@ -100,6 +136,12 @@ pub fn run_streamed<O: Observer>(
         EngineKind::Adaptive => {
             if let Some(e) = exact::domain::edge_rounding(scenario) {
                 return Err(SimError::SharpEdge {
+                    reason: e.reason,
+                    remedy: e.remedy,
+                });
+            }
+            if let Some(e) = exact::domain::transient_resolution(scenario) {
+                return Err(SimError::TransientUnresolved {
                     reason: e.reason,
                     remedy: e.remedy,
                 });

@@ -12,6 +12,7 @@
 //! edge's own step `m1 n d33 |du| / M`.
 
 use crate::drive::{Drive, Piece};
+use crate::engine::{STEP_FLOOR_ULPS, TRANSIENT_STEP_TAUS};
 use crate::error::SimError;
 use crate::friction::{Direction, Friction};
 use crate::scenario::{ModelKind, Scenario};
@@ -194,4 +195,102 @@ fn stopping_deceleration(s: &Scenario, total: f64) -> Option<f64> {
     let backward = friction.kinetic(Direction::Backward) - external;
     let a = forward.min(backward) / total;
     (a > 0.0).then_some(a)
+}
+
+/// Whether some RC transient of the drive is too short for the adaptive
+/// engine to step through at all: a breakpoint at time `t_c` within its
+/// cycle that starts a transient ([`has_transient`]) resolves time only to the
+/// engine's step floor ([`STEP_FLOOR_ULPS`] ulp of `t_c`), and inside a
+/// transient its steps are at most [`TRANSIENT_STEP_TAUS`]` tau`. Such a
+/// scenario is refused before it runs, with the range that was left.
+pub fn transient_resolution(s: &Scenario) -> Option<EdgeRounding> {
+    let tau = s.tau();
+    if tau == 0.0 {
+        return None;
+    }
+    let drive = Drive::new(s);
+    let period = drive.period();
+    // Every segment's start within its cycle (cycle 0); a segment is
+    // checked where it starts a transient in cycle 0 or 1 (the first
+    // cycle starts from rest, the second from the first's end).
+    let mut starts: Vec<f64> = Vec::new();
+    let mut worst: Option<(f64, f64)> = None;
+    let mut piece = drive.first_piece();
+    loop {
+        if piece.period == 0 {
+            starts.push(piece.t0);
+        }
+        let t_cycle = starts.get(piece.segment).copied().unwrap_or(0.0);
+        let reach = t_cycle + piece.transient_duration().min(piece.duration());
+        let floor = step_floor(reach, period);
+        if has_transient(&piece)
+            && TRANSIENT_STEP_TAUS * tau < floor
+            && worst.is_none_or(|(f, _)| floor > f)
+        {
+            worst = Some((floor, t_cycle));
+        }
+        match drive.next_piece(&piece) {
+            Some(next) if next.period <= 1 => piece = next,
+            _ => break,
+        }
+    }
+    let (floor, t_cycle) = worst?;
+    Some(transient_unresolved(
+        Transient { tau, period },
+        t_cycle,
+        floor,
+        TRANSIENT_STEP_TAUS * tau,
+    ))
+}
+
+/// Whether `piece` has an RC transient: `V'` and `V''` carry
+/// `(b - (a - v0)/tau) e^{-s/tau}` ([`Piece::voltage_local`]), which is
+/// exactly 0 only without one (no drive, or `V` already on the ramp's lag).
+/// Its rounding can make `gamma = v0 - a + b tau` 0 where that is not.
+pub fn has_transient(piece: &Piece) -> bool {
+    piece.tau > 0.0 && piece.b != (piece.a - piece.v0) * piece.inv_tau
+}
+
+/// The adaptive engine's shortest step at time `t_cycle` within a cycle of
+/// `period`: steps shorter than this many ulps of the time cannot tell
+/// their ends apart (of `1e-6 T` near the cycle's start).
+pub fn step_floor(t_cycle: f64, period: f64) -> f64 {
+    STEP_FLOOR_ULPS * f64::EPSILON * t_cycle.abs().max(1e-6 * period)
+}
+
+/// An RC time constant and the drive period it runs in, s.
+#[derive(Debug, Clone, Copy)]
+pub struct Transient {
+    /// `tau = R C`.
+    pub tau: f64,
+    /// The drive period `T`.
+    pub period: f64,
+}
+
+/// Why an RC transient from a breakpoint `t_cycle` into its cycle cannot
+/// be followed where time resolves to `floor` and the transient needs
+/// steps of `step`, and what to change.
+pub fn transient_unresolved(
+    Transient { tau, period }: Transient,
+    t_cycle: f64,
+    floor: f64,
+    step: f64,
+) -> EdgeRounding {
+    // The steps needed scale with tau.
+    let tau_min = tau * floor / step;
+    EdgeRounding {
+        reason: format!(
+            "the RC transient of tau = {tau:e} s (piezo.resistance * piezo.capacitance) \
+             starts at a drive breakpoint {t_cycle:e} s into its cycle (period {period:e} s, \
+             drive.frequency = {:e} Hz), where time resolves only to {floor:e} s \
+             ({STEP_FLOOR_ULPS} ulp), and the adaptive engine needs steps of {step:e} s \
+             to follow it",
+            1.0 / period
+        ),
+        remedy: format!(
+            "raise tau to {tau_min:e} s or more, set piezo.resistance = 0 (tau = 0, V = u: \
+             the limit of a transient this short), raise drive.frequency (a shorter cycle \
+             resolves time more finely), or use solver.engine = \"exact\""
+        ),
+    }
 }

@@ -230,7 +230,8 @@ mod tests {
             (v3 - shifted).abs() <= 4.0 * f64::EPSILON * v3.abs(),
             "{v3} {shifted}"
         );
-        // Past 38 tau the term is dropped.
-        assert_eq!(form.drive_terms(40.0 / form.inv_tau)[2], 0.0);
+        // Past 38 tau the term is kept, as the model's forces keep it.
+        let late = form.drive_terms(40.0 / form.inv_tau)[2];
+        assert!((late - form.gamma * (-40f64).exp()).abs() <= 4.0 * f64::EPSILON * late.abs());
     }
 }

@@ -9,7 +9,7 @@
 use nalgebra::{SMatrix, SVector};
 
 use super::{HybridModel, Mode};
-use crate::drive::{Piece, SATURATED_X};
+use crate::drive::Piece;
 use crate::events::{DriveTerms, Guard, GuardForm};
 
 /// `y' = A y + F w(s)` on a drive piece, `s` piece-local time, with the
@@ -32,11 +32,12 @@ impl<const N: usize> LinearForm<N> {
     /// The drive terms `w(s)`.
     #[inline]
     pub fn drive_terms(&self, s: f64) -> [f64; 3] {
-        let x = s * self.inv_tau;
-        let e = if self.gamma == 0.0 || x >= SATURATED_X {
+        // Kept however far it has decayed, as the model's forces keep it:
+        // past `SATURATED_X` it leaves `V` but not `V'`, `V''`.
+        let e = if self.gamma == 0.0 {
             0.0
         } else {
-            self.gamma * (-x).exp()
+            self.gamma * (-s * self.inv_tau).exp()
         };
         [1.0, s, e]
     }

@@ -7,6 +7,7 @@ use thiserror::Error;
 /// the field or the text it comes from; quoted input is escaped and clipped
 /// (`scenario::text`), so a message is one bounded line.
 #[derive(Debug, Error, Clone, PartialEq)]
+#[non_exhaustive]
 pub enum ScenarioError {
     /// The scenario file cannot be read.
     #[error("cannot read scenario file {file}: {message}")]
