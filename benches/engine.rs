@@ -15,9 +15,10 @@ use stickslip::drive::Drive;
 use stickslip::engine::GUARD_SAMPLES_PER_STEP;
 use stickslip::engine::NoTrajectory;
 use stickslip::integrators::{Dopri5, Integrator, Tolerance};
-use stickslip::model::{HybridModel, Mode, PhysState, Rigid};
+use stickslip::model::{HybridModel, Rigid};
 use stickslip::report::{CyclesKept, EventsKept, Keep};
 use stickslip::scenario::{EngineKind, Method, ModelKind, Scenario};
+use stickslip::vocabulary::{Mode, PhysState};
 
 const CYCLES: u64 = 1000;
 const COMPLIANT_CYCLES: u64 = 20;

@@ -2,8 +2,8 @@
 
 use thiserror::Error;
 
-use crate::model::{Mode, PhysState};
 use crate::scenario::ScenarioError;
+use crate::vocabulary::{Mode, PhysState};
 
 /// A simulation that started but could not finish to its tolerance.
 #[derive(Debug, Error, Clone, PartialEq)]

@@ -35,13 +35,12 @@
 pub mod drive;
 pub mod engine;
 pub mod error;
-pub mod events;
-pub mod exact;
 pub mod friction;
 pub mod integrators;
 pub mod model;
 pub mod report;
 pub mod scenario;
+pub mod vocabulary;
 
 pub use error::SimError;
 pub use report::{Report, Trajectory};
@@ -132,15 +131,15 @@ pub fn run_streamed<O: Observer>(
     // Before any engine's own refusals: no engine can run a frictionless contact.
     friction::check_frictional(scenario)?;
     match scenario.solver.engine {
-        EngineKind::Exact => exact::domain::check(scenario)?,
+        EngineKind::Exact => engine::exact::domain::check(scenario)?,
         EngineKind::Adaptive => {
-            if let Some(e) = exact::domain::edge_rounding(scenario) {
+            if let Some(e) = engine::exact::domain::edge_rounding(scenario) {
                 return Err(SimError::SharpEdge {
                     reason: e.reason,
                     remedy: e.remedy,
                 });
             }
-            if let Some(e) = exact::domain::transient_resolution(scenario) {
+            if let Some(e) = engine::exact::domain::transient_resolution(scenario) {
                 return Err(SimError::TransientUnresolved {
                     reason: e.reason,
                     remedy: e.remedy,
@@ -183,7 +182,7 @@ pub fn run_streamed<O: Observer>(
                 crate::friction::Friction::new(&scenario),
             );
             budget::check(&model, &drive, Work::Exact, config.max_steps)?;
-            exact::simulate_exact_streamed::<_, _, 2, 5>(&model, &drive, &config, observer)
+            engine::exact::simulate_exact_streamed::<_, _, 2, 5>(&model, &drive, &config, observer)
         }
         (EngineKind::Exact, ModelKind::Compliant) => {
             let model = Compliant::new(
@@ -195,7 +194,7 @@ pub fn run_streamed<O: Observer>(
                 crate::friction::Friction::new(&scenario),
             );
             budget::check(&model, &drive, Work::Exact, config.max_steps)?;
-            exact::simulate_exact_streamed::<_, _, 4, 7>(&model, &drive, &config, observer)
+            engine::exact::simulate_exact_streamed::<_, _, 4, 7>(&model, &drive, &config, observer)
         }
     }
 }

@@ -253,7 +253,7 @@ fn a_thinned_report_says_what_it_left_out() {
     let impulses = full
         .events
         .iter()
-        .filter(|e| e.kind == stickslip::events::EventKind::Impulse)
+        .filter(|e| e.kind == stickslip::vocabulary::EventKind::Impulse)
         .count() as u64;
     // Table 1 forward: an impulse at each edge, then slips that end in stick.
     assert_eq!(impulses, 20);
@@ -301,7 +301,7 @@ fn a_thinned_report_says_what_it_left_out() {
             let t: f64 = if lines_of == 1 {
                 line.split(',').next().unwrap().parse().unwrap()
             } else {
-                serde_json::from_str::<stickslip::events::Event>(line)
+                serde_json::from_str::<stickslip::vocabulary::Event>(line)
                     .unwrap()
                     .t
             };

@@ -3,9 +3,9 @@
 //! MODEL.md; none is copied from the engine's output.
 
 use stickslip::Scenario;
-use stickslip::events::EventKind;
-use stickslip::model::Mode;
 use stickslip::scenario::{EngineKind, Initial, Method, Shape};
+use stickslip::vocabulary::EventKind;
+use stickslip::vocabulary::Mode;
 
 /// Table 1 constants (MODEL.md §8).
 const M1: f64 = 3.14e-3;

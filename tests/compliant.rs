@@ -7,9 +7,9 @@ use proptest::prelude::*;
 
 use stickslip::drive::Piece;
 use stickslip::engine::Observer;
-use stickslip::events::EventKind;
-use stickslip::model::{Mode, PhysState};
 use stickslip::scenario::{DampingForm, DriveDirection, EngineKind, Initial, Method, ModelKind};
+use stickslip::vocabulary::EventKind;
+use stickslip::vocabulary::{Mode, PhysState};
 use stickslip::{Report, Scenario};
 
 fn compliant() -> Scenario {

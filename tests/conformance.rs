@@ -12,7 +12,7 @@
 use std::f64::consts::PI;
 
 use nalgebra::Vector2;
-use stickslip::events::locate;
+use stickslip::engine::locate::locate;
 use stickslip::integrators::{
     Dop853, Dopri5, Integrator, OdeSystem, StepOutcome, Tolerance, Tsit5, Vern7,
 };

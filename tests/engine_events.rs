@@ -7,11 +7,13 @@ use nalgebra::{SVector, Vector2};
 use stickslip::SimError;
 use stickslip::drive::{Drive, Jump, Piece};
 use stickslip::engine::{EngineConfig, NoTrajectory, RunOutput, simulate};
-use stickslip::events::{EventKind, Guard, GuardForm};
 use stickslip::friction::Friction;
 use stickslip::integrators::Dopri5;
-use stickslip::model::{HybridModel, Mode, PhysState};
+use stickslip::model::HybridModel;
+use stickslip::model::{Guard, GuardForm};
 use stickslip::scenario::Scenario;
+use stickslip::vocabulary::EventKind;
+use stickslip::vocabulary::{Mode, PhysState};
 
 /// A slider of unit mass whose non-friction force is a given function of
 /// time; in slip, `v' = (F(t) - s Fk) + extra`. Coordinates `(x2, v2)`.
@@ -126,7 +128,7 @@ fn two_crossings_inside_one_stick_step_are_found() {
     // T/6, to the event tolerance.
     let (drive, friction) = setup(0.0, 1);
     assert_eq!(
-        friction.static_limit(stickslip::friction::Direction::Forward),
+        friction.static_limit(stickslip::vocabulary::Direction::Forward),
         1.0
     );
     let toy = Toy {

@@ -6,9 +6,11 @@ mod common;
 use proptest::prelude::*;
 
 use stickslip::drive::Drive;
-use stickslip::events::{Event, Guard};
-use stickslip::model::{Compliant, HybridModel, Mode, PhysState};
+use stickslip::model::Guard;
+use stickslip::model::{Compliant, HybridModel};
 use stickslip::scenario::{DampingForm, DriveDirection, EngineKind, Initial, Method, ModelKind};
+use stickslip::vocabulary::Event;
+use stickslip::vocabulary::{Mode, PhysState};
 use stickslip::{Report, Scenario};
 
 fn run(s: &Scenario) -> Report {
@@ -69,8 +71,8 @@ fn assert_same_events(a: &[Event], b: &[Event], dt: f64, dx: f64) -> Result<(), 
 /// Whether a stick shorter than `dt` sits between two slips in the same direction.
 fn has_touch(events: &[Event], dt: f64) -> bool {
     events.windows(3).any(|w| {
-        w[0].mode != stickslip::model::Mode::Stick
-            && w[1].mode == stickslip::model::Mode::Stick
+        w[0].mode != stickslip::vocabulary::Mode::Stick
+            && w[1].mode == stickslip::vocabulary::Mode::Stick
             && w[2].t - w[1].t < dt
             && w[2].mode == w[0].mode
     })
@@ -591,7 +593,7 @@ fn a_sub_step_cut_short_by_rounding_is_not_propagated_in_full() {
     let reversal = e
         .events
         .iter()
-        .find(|e| e.kind == stickslip::events::EventKind::Reversal)
+        .find(|e| e.kind == stickslip::vocabulary::EventKind::Reversal)
         .unwrap();
     assert!(
         (reversal.t - 2.9243396768706e-5).abs() < 1e-17,
@@ -666,8 +668,8 @@ impl stickslip::engine::Observer for Watcher {
         &mut self,
         t: f64,
         _: &stickslip::drive::Piece,
-        _: stickslip::model::Mode,
-        x: &stickslip::model::PhysState,
+        _: stickslip::vocabulary::Mode,
+        x: &stickslip::vocabulary::PhysState,
     ) {
         assert!(t >= self.last, "recorded {t} after {}", self.last);
         assert!(x.is_finite());
@@ -677,10 +679,10 @@ impl stickslip::engine::Observer for Watcher {
     fn step(
         &mut self,
         _: &stickslip::drive::Piece,
-        _: stickslip::model::Mode,
+        _: stickslip::vocabulary::Mode,
         t0: f64,
         t1: f64,
-        dense: &dyn Fn(f64) -> stickslip::model::PhysState,
+        dense: &dyn Fn(f64) -> stickslip::vocabulary::PhysState,
     ) {
         assert!(dense(0.5 * (t0 + t1)).is_finite());
         self.dense += 1;
@@ -808,7 +810,7 @@ fn momentum_changes_only_by_friction_between_reversals() {
         let Some(dir) = a.mode.direction() else {
             continue;
         };
-        if b.kind != stickslip::events::EventKind::Reversal {
+        if b.kind != stickslip::vocabulary::EventKind::Reversal {
             continue;
         }
         let dq = m1 * (b.v1 - a.v1) + m2 * (b.v2 - a.v2);

@@ -7,9 +7,9 @@ mod common;
 
 use proptest::prelude::*;
 
-use stickslip::exact::domain::{EDGE_ROUNDING, EDGE_ULPS};
-use stickslip::model::Mode;
+use stickslip::engine::exact::domain::{EDGE_ROUNDING, EDGE_ULPS};
 use stickslip::scenario::{EngineKind, ModelKind};
+use stickslip::vocabulary::Mode;
 use stickslip::{Report, Scenario, SimError};
 
 /// Table 1 (rigid) with `tau = R C` set through `C` (`R = 1`), on the exact engine.

@@ -9,7 +9,7 @@ use std::time::Instant;
 
 use proptest::prelude::*;
 
-use stickslip::exact::domain::BASIS_ROUNDING;
+use stickslip::engine::exact::domain::BASIS_ROUNDING;
 use stickslip::scenario::{EngineKind, ModelKind};
 use stickslip::{Report, Scenario, SimError};
 

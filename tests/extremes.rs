@@ -28,11 +28,11 @@ use std::time::{Duration, Instant};
 use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
 
-use stickslip::events::{Event, EventKind};
-use stickslip::model::Mode;
 use stickslip::scenario::{
     DampingForm, DriveDirection, EngineKind, Initial, Method, ModelKind, Shape,
 };
+use stickslip::vocabulary::Mode;
+use stickslip::vocabulary::{Event, EventKind};
 use stickslip::{Report, Scenario, SimError};
 
 /// Wall-clock limit of one run. The step budget ([`MAX_STEPS`]) ends a

@@ -8,9 +8,9 @@ mod common;
 use proptest::prelude::*;
 
 use stickslip::engine::STEP_FLOOR_ULPS;
-use stickslip::events::EventKind;
-use stickslip::exact::domain::transient_resolution;
+use stickslip::engine::exact::domain::transient_resolution;
 use stickslip::scenario::EngineKind;
+use stickslip::vocabulary::EventKind;
 use stickslip::{Report, Scenario, SimError};
 
 fn fixture(name: &str) -> Scenario {

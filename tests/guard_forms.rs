@@ -14,10 +14,11 @@ use proptest::prelude::*;
 
 use stickslip::Scenario;
 use stickslip::drive::Drive;
-use stickslip::events::Guard;
-use stickslip::friction::Direction;
-use stickslip::model::{Compliant, HybridModel, Mode, PhysState, Rigid};
+use stickslip::model::Guard;
+use stickslip::model::{Compliant, HybridModel, Rigid};
 use stickslip::scenario::{DampingForm, DriveDirection, ModelKind};
+use stickslip::vocabulary::Direction;
+use stickslip::vocabulary::{Mode, PhysState};
 
 /// A random device: the drive's shape, the stack's damping form and
 /// everything that enters a guard (supports, incline, load, asymmetric

@@ -27,9 +27,9 @@ mod hp;
 
 use hp::{Hp, Worst};
 use stickslip::Scenario;
-use stickslip::events::EventKind;
 use stickslip::report::Report;
 use stickslip::scenario::{DriveDirection, EngineKind, ModelKind, Shape};
+use stickslip::vocabulary::EventKind;
 
 /// Newton's method for `f(s) = 0` from `s0`, `f` returning `(f, f')`. The
 /// callers start on the side where the convex `f` makes Newton monotone;

@@ -39,10 +39,10 @@ use std::time::Instant;
 
 use hp::{Hp, Worst};
 use stickslip::Scenario;
-use stickslip::events::EventKind;
-use stickslip::model::Mode;
 use stickslip::report::Report;
 use stickslip::scenario::{DampingForm, DriveDirection, EngineKind, ModelKind, Shape};
+use stickslip::vocabulary::EventKind;
+use stickslip::vocabulary::Mode;
 
 /// Taylor terms per sub-step (powers 0..TERMS-1 of the step).
 const TERMS: usize = 36;

@@ -26,9 +26,9 @@ mod hp;
 
 use hp::{Hp, Worst};
 use stickslip::Scenario;
-use stickslip::events::EventKind;
 use stickslip::report::Report;
 use stickslip::scenario::{DriveDirection, EngineKind};
+use stickslip::vocabulary::EventKind;
 
 /// The reference run: events `(kind, t, x2)`, and per cycle `x2(t_i)`.
 struct Reference {

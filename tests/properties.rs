@@ -5,9 +5,9 @@ mod common;
 
 use proptest::prelude::*;
 
-use stickslip::events::{Event, EventKind};
-use stickslip::model::Mode;
 use stickslip::scenario::{DriveDirection, EngineKind, Initial};
+use stickslip::vocabulary::Mode;
+use stickslip::vocabulary::{Event, EventKind};
 use stickslip::{Report, Scenario, Trajectory};
 
 /// A random device and drive. Kept within physical ranges around Table 1.

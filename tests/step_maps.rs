@@ -11,10 +11,12 @@ use nalgebra::{SMatrix, SVector, Vector2};
 use stickslip::Scenario;
 use stickslip::drive::{Drive, Piece};
 use stickslip::integrators::{
-    Dop853, Integrator, LADDER_PER_OCTAVE, Ladder, LinearForm, OdeSystem, StepOutcome, Tolerance,
+    Dop853, Integrator, LADDER_PER_OCTAVE, Ladder, OdeSystem, StepOutcome, Tolerance,
 };
-use stickslip::model::{Compliant, HybridModel, Mode, PhysState, Rigid};
+use stickslip::model::LinearForm;
+use stickslip::model::{Compliant, HybridModel, Rigid};
 use stickslip::scenario::ModelKind;
+use stickslip::vocabulary::{Mode, PhysState};
 
 /// A model's mode on a piece, with its linear form.
 struct ModeSystem<'a, M, const N: usize> {

@@ -13,8 +13,8 @@ mod common;
 
 use proptest::prelude::*;
 use stickslip::Scenario;
-use stickslip::events::EventKind;
 use stickslip::scenario::EngineKind;
+use stickslip::vocabulary::EventKind;
 
 /// Table 1 constants (MODEL.md §8).
 const M1: f64 = 3.14e-3;

@@ -10,8 +10,8 @@
 //! 3e-16 m/s in cycle 2 to 3e-11 m/s in cycle 4,000.
 
 use stickslip::Scenario;
-use stickslip::events::{Event, EventKind};
 use stickslip::scenario::{EngineKind, ModelKind};
+use stickslip::vocabulary::{Event, EventKind};
 
 /// Compliant Table 1 over `cycles` cycles on `engine`.
 fn compliant(engine: EngineKind, cycles: u64) -> stickslip::Report {

@@ -30,10 +30,11 @@ use nalgebra::SMatrix;
 
 use crate::drive::{Drive, Piece, SATURATED_X};
 use crate::error::SimError;
-use crate::events::Guard;
-use crate::friction::Direction;
 use crate::integrators::Integrator;
-use crate::model::{HybridModel, Mode, PhysState};
+use crate::model::Guard;
+use crate::model::HybridModel;
+use crate::vocabulary::Direction;
+use crate::vocabulary::{Mode, PhysState};
 
 /// E-folds after which a damped mode is taken as gone (`e^-37 < 2^-53`):
 /// it has decayed below the rounding of the state it was part of.

@@ -8,9 +8,10 @@ use nalgebra::SVector;
 
 use super::guard_value;
 use crate::drive::Piece;
-use crate::events::{Guard, GuardForm};
 use crate::integrators::{DenseProjection, Integrator};
-use crate::model::{HybridModel, Mode};
+use crate::model::HybridModel;
+use crate::model::{Guard, GuardForm};
+use crate::vocabulary::Mode;
 
 /// The guards of `mode` (in [`Guard::of_mode`]'s order) along the last
 /// accepted step of an integrator.

@@ -4,6 +4,8 @@
 
 pub(crate) mod budget;
 mod dense_guards;
+pub mod exact;
+pub mod locate;
 mod observer;
 pub(crate) mod stability;
 pub(crate) mod zeno;
@@ -14,13 +16,17 @@ use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};
 
 use crate::drive::{Drive, Piece};
+use crate::engine::locate::locate;
 use crate::error::SimError;
-use crate::events::{Event, EventKind, EventTime, Guard, GuardForm, locate};
 use crate::friction::StickTest;
-use crate::integrators::{Integrator, Ladder, LinearForm, OdeSystem, StepOutcome, Tolerance};
-use crate::model::{HybridModel, Mode, PhysState};
+use crate::integrators::{Integrator, Ladder, OdeSystem, StepOutcome, Tolerance};
+use crate::model::HybridModel;
+use crate::model::LinearForm;
+use crate::model::{Guard, GuardForm};
+use crate::vocabulary::{Event, EventKind, EventTime};
+use crate::vocabulary::{Mode, PhysState};
 
-use crate::exact::domain::has_transient;
+use crate::engine::exact::domain::has_transient;
 use dense_guards::DenseGuards;
 pub use observer::{Collect, CycleBoundary, NoTrajectory, Observer, RunEnd, RunOutput, Tee};
 use zeno::ZenoGuard;
@@ -446,7 +452,7 @@ where
 
 /// The hybrid loop's state, shared by the ways of carrying a mode across a
 /// piece ([`Stepper`]): the adaptive integrators here, the exact
-/// propagation in `crate::exact`.
+/// propagation in `crate::engine::exact`.
 pub struct Engine<'a, M, S, O, const N: usize> {
     pub(crate) model: &'a M,
     pub(crate) drive: &'a Drive,
@@ -744,14 +750,14 @@ where
 
     /// The refusal of an RC transient whose steps (`step`, as the error
     /// control asks) fall below the time resolution `floor` on `piece`:
-    /// the before-the-run check ([`crate::exact::domain::transient_resolution`])
+    /// the before-the-run check ([`crate::engine::exact::domain::transient_resolution`])
     /// takes the step cap `2 tau`, the error control may ask for less.
     fn transient_unresolved(&self, piece: &Piece, step: f64, floor: f64) -> SimError {
-        let transient = crate::exact::domain::Transient {
+        let transient = crate::engine::exact::domain::Transient {
             tau: piece.tau,
             period: self.drive.period(),
         };
-        let e = crate::exact::domain::transient_unresolved(
+        let e = crate::engine::exact::domain::transient_unresolved(
             transient,
             self.cycle_time(piece, 0.0),
             floor,
@@ -1032,8 +1038,10 @@ where
             // Steps too short for the time within the cycle to tell their
             // ends apart are an underflow.
             let t = piece.absolute_time(s);
-            let min_step =
-                crate::exact::domain::step_floor(self.cycle_time(piece, s), self.drive.period());
+            let min_step = crate::engine::exact::domain::step_floor(
+                self.cycle_time(piece, s),
+                self.drive.period(),
+            );
             if s1 - s < min_step && s1 < stop {
                 // Within a transient, and not held short by the mode's own
                 // stiffness (that is `Unresolvable`), the transient is the cause.

@@ -3,8 +3,8 @@
 //! length need be held in memory.
 
 use crate::drive::Piece;
-use crate::events::Event;
-use crate::model::{Mode, PhysState};
+use crate::vocabulary::Event;
+use crate::vocabulary::{Mode, PhysState};
 
 use super::Stats;
 

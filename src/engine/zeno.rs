@@ -3,8 +3,8 @@
 use std::collections::VecDeque;
 
 use crate::error::SimError;
-use crate::events::EventTime;
-use crate::model::{Mode, PhysState};
+use crate::vocabulary::EventTime;
+use crate::vocabulary::{Mode, PhysState};
 
 /// Switches allowed within one window before the run is stopped.
 pub const MAX_SWITCHES_IN_WINDOW: usize = 200;

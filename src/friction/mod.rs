@@ -3,34 +3,7 @@
 use crate::error::SimError;
 use crate::scenario::ModelKind;
 use crate::scenario::Scenario;
-
-/// Direction of (attempted) slider motion.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum Direction {
-    /// Towards `+`.
-    Forward,
-    /// Towards `-`.
-    Backward,
-}
-
-impl Direction {
-    /// `+1` forward, `-1` backward.
-    #[inline]
-    pub fn sign(self) -> f64 {
-        match self {
-            Direction::Forward => 1.0,
-            Direction::Backward => -1.0,
-        }
-    }
-
-    /// The other direction.
-    pub fn opposite(self) -> Self {
-        match self {
-            Direction::Forward => Direction::Backward,
-            Direction::Backward => Direction::Forward,
-        }
-    }
-}
+use crate::vocabulary::Direction;
 
 /// Static limits and kinetic forces per direction, in N.
 #[derive(Debug, Clone, Copy, PartialEq)]

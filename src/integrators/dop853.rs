@@ -29,9 +29,10 @@ use nalgebra::{SMatrix, SVector};
 
 use super::dense::basis_value;
 use super::{
-    DenseProjection, Integrator, Ladder, LinearForm, OdeSystem, StepMapCache, StepOutcome,
-    Tolerance, combine, drive_change, starting_step,
+    DenseProjection, Integrator, Ladder, OdeSystem, StepMapCache, StepOutcome, Tolerance, combine,
+    drive_change, starting_step,
 };
+use crate::model::LinearForm;
 
 /// Stages that produce the solution and its error estimate.
 const STAGES: usize = 12;

@@ -11,7 +11,6 @@ mod rk54;
 mod tsit5;
 mod vern7;
 
-pub use crate::model::LinearForm;
 pub use dense::DenseProjection;
 pub use dop853::Dop853;
 pub use dopri5::{Dopri5, DormandPrince};
@@ -21,6 +20,8 @@ pub use tsit5::{Tsit5, Tsitouras};
 pub use vern7::Vern7;
 
 use nalgebra::SVector;
+
+use crate::model::LinearForm;
 
 /// `sum_j w[j] k[j]` over the stages that `w` covers, in stage order,
 /// skipping zero weights (a stage a row does not use cannot spoil it).

@@ -18,8 +18,8 @@ use super::{
     linear_form,
 };
 use crate::drive::{Jump, Piece};
-use crate::events::{Guard, GuardForm};
 use crate::friction::Friction;
+use crate::model::{Guard, GuardForm};
 use crate::scenario::{DampingForm, Environment, Initial, Masses, Piezo, Supports};
 
 /// Compliant-stack model, four coordinates.

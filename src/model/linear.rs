@@ -10,7 +10,7 @@ use nalgebra::{SMatrix, SVector};
 
 use super::{HybridModel, Mode};
 use crate::drive::Piece;
-use crate::events::{DriveTerms, Guard, GuardForm};
+use crate::model::{DriveTerms, Guard, GuardForm};
 
 /// `y' = A y + F w(s)` on a drive piece, `s` piece-local time, with the
 /// drive terms `w(s) = (1, s, gamma exp(-s/tau))`.

@@ -2,118 +2,20 @@
 //! [`HybridModel`] trait that gives each mode its own ODE.
 
 mod compliant;
+mod guard;
 pub(crate) mod linear;
 mod rigid;
 
 pub use compliant::Compliant;
+pub use guard::{DriveTerms, Guard, GuardForm};
 pub use linear::{LinearForm, LinearModel, drive_block, drive_terms, guard_form, linear_form};
 pub use rigid::Rigid;
 
-use std::fmt;
-
 use nalgebra::SVector;
-use serde::{Deserialize, Serialize};
 
 use crate::drive::{Jump, Piece};
-use crate::events::{Guard, GuardForm};
-use crate::friction::{Direction, Friction};
-
-/// The slider's mode (MODEL.md §6). Each is its own ODE; the friction
-/// direction is frozen by the mode, never read off the velocity.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Mode {
-    /// `v2 = 0`, friction holds the slider.
-    Stick,
-    /// `v2 > 0`, kinetic friction `-Fk`.
-    SlipForward,
-    /// `v2 < 0`, kinetic friction `+Fk`.
-    SlipBackward,
-}
-
-impl Mode {
-    /// The slip mode of a direction.
-    pub fn slip(dir: Direction) -> Self {
-        match dir {
-            Direction::Forward => Mode::SlipForward,
-            Direction::Backward => Mode::SlipBackward,
-        }
-    }
-
-    /// The slip mode a non-zero velocity implies; `None` at rest.
-    pub fn of_velocity(v2: f64) -> Option<Self> {
-        if v2 > 0.0 {
-            Some(Mode::SlipForward)
-        } else if v2 < 0.0 {
-            Some(Mode::SlipBackward)
-        } else {
-            None
-        }
-    }
-
-    /// The slip direction, `None` in stick.
-    pub fn direction(self) -> Option<Direction> {
-        match self {
-            Mode::Stick => None,
-            Mode::SlipForward => Some(Direction::Forward),
-            Mode::SlipBackward => Some(Direction::Backward),
-        }
-    }
-
-    /// The name used in reports and trajectories.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Mode::Stick => "stick",
-            Mode::SlipForward => "slip_forward",
-            Mode::SlipBackward => "slip_backward",
-        }
-    }
-}
-
-impl fmt::Display for Mode {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.as_str())
-    }
-}
-
-/// Positions (m) and velocities (m/s) of inertial mass and slider.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
-pub struct PhysState {
-    /// Inertial mass position.
-    pub x1: f64,
-    /// Inertial mass velocity.
-    pub v1: f64,
-    /// Slider position.
-    pub x2: f64,
-    /// Slider velocity.
-    pub v2: f64,
-}
-
-impl PhysState {
-    /// Both bodies moved by `dx`.
-    pub fn shifted(&self, dx: f64) -> Self {
-        Self {
-            x1: self.x1 + dx,
-            x2: self.x2 + dx,
-            ..*self
-        }
-    }
-
-    /// True when every component is finite.
-    pub fn is_finite(&self) -> bool {
-        self.x1.is_finite() && self.v1.is_finite() && self.x2.is_finite() && self.v2.is_finite()
-    }
-}
-
-impl fmt::Display for PhysState {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(
-            f,
-            "(x1 = {:e} m, v1 = {:e} m/s, x2 = {:e} m, v2 = {:e} m/s)",
-            self.x1, self.v1, self.x2, self.v2
-        )
-    }
-}
+use crate::friction::Friction;
+use crate::vocabulary::{Mode, PhysState};
 
 /// A device model as a hybrid system: per mode, an ODE in mode coordinates
 /// `y` (N of them), the slider's velocity and non-friction force as guard

@@ -15,8 +15,8 @@ use super::{
     linear_form,
 };
 use crate::drive::{Jump, Piece};
-use crate::events::{Guard, GuardForm};
 use crate::friction::Friction;
+use crate::model::{Guard, GuardForm};
 use crate::scenario::{Environment, Initial, Masses, Supports};
 
 /// Rigid-stack model, two mode coordinates.

@@ -6,7 +6,7 @@ use std::path::Path;
 
 use super::json::kind_name;
 use super::output::AtomicFile;
-use crate::events::Event;
+use crate::vocabulary::Event;
 
 /// The format of an events file.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

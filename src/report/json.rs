@@ -124,8 +124,8 @@ fn write_f64<W: Write>(w: &mut W, v: f64) -> io::Result<()> {
 }
 
 /// An event kind's name, as serde names it (snake case).
-pub(crate) fn kind_name(kind: crate::events::EventKind) -> &'static str {
-    use crate::events::EventKind::*;
+pub(crate) fn kind_name(kind: crate::vocabulary::EventKind) -> &'static str {
+    use crate::vocabulary::EventKind::*;
     match kind {
         Impulse => "impulse",
         StickToSlip => "stick_to_slip",
@@ -193,7 +193,7 @@ impl Element for crate::report::Cycle {
     }
 }
 
-impl Element for crate::events::Event {
+impl Element for crate::vocabulary::Event {
     fn write_element<W: Write>(&self, w: &mut W) -> io::Result<()> {
         let mut f = Fields::open(w)?;
         f.f64("t", self.t)?;
@@ -250,9 +250,9 @@ impl ArrayWriter {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::events::{Event, EventKind};
-    use crate::model::Mode;
     use crate::report::Cycle;
+    use crate::vocabulary::Mode;
+    use crate::vocabulary::{Event, EventKind};
 
     /// `value` as serde_json pretty-prints it two levels deep.
     fn by_serde<T: Serialize>(value: &T) -> String {
@@ -301,13 +301,13 @@ mod tests {
                 EventKind::Reversal,
             ] {
                 for mode in [Mode::Stick, Mode::SlipForward, Mode::SlipBackward] {
-                    let state = crate::model::PhysState {
+                    let state = crate::vocabulary::PhysState {
                         x1: v,
                         v1: w,
                         x2: -w,
                         v2: v * 3.0,
                     };
-                    let at = crate::events::EventTime {
+                    let at = crate::vocabulary::EventTime {
                         t: w,
                         cycle: i as u64 * 1_000_003,
                         t_cycle: v,

@@ -21,9 +21,9 @@ pub use trajectory::{CSV_HEADER, Trajectory, TrajectoryRow, TrajectoryWriter, Wi
 use serde::{Deserialize, Serialize};
 
 use crate::engine::Stats;
-use crate::events::Event;
-use crate::model::{Mode, PhysState};
 use crate::scenario::{EngineKind, ModelKind};
+use crate::vocabulary::Event;
+use crate::vocabulary::{Mode, PhysState};
 
 /// Two steps "agree" when they differ by at most this, relative (§7).
 pub const SETTLE_RTOL: f64 = 1e-6;

@@ -10,8 +10,8 @@ use serde::{Deserialize, Serialize};
 
 use super::{Cycle, steps_agree};
 use crate::engine::CycleBoundary;
-use crate::events::{Event, EventKind};
 use crate::scenario::{EngineKind, ModelKind};
+use crate::vocabulary::{Event, EventKind};
 
 /// What integrated a run: an adaptive engine's method, or the exact
 /// engine's closed forms.

@@ -15,8 +15,8 @@ use super::observables::{
 use super::{Cycle, Report};
 use crate::drive::Piece;
 use crate::engine::{CycleBoundary, Observer, RunEnd, Stats};
-use crate::events::Event;
-use crate::model::{Mode, PhysState};
+use crate::vocabulary::Event;
+use crate::vocabulary::{Mode, PhysState};
 
 /// Where a report's steps, kept cycles and kept events go.
 pub trait Store {

@@ -5,7 +5,7 @@ use std::io::{self, Write};
 
 use crate::drive::Piece;
 use crate::engine::{CycleBoundary, Observer};
-use crate::model::{Mode, PhysState};
+use crate::vocabulary::{Mode, PhysState};
 
 /// Dense-output points recorded inside each integrator step. Inside the RC
 /// transient steps are at most 2 tau, so slips get a point every tau/2.

@@ -14,8 +14,9 @@
 use crate::drive::{Drive, Piece};
 use crate::engine::{STEP_FLOOR_ULPS, TRANSIENT_STEP_TAUS};
 use crate::error::SimError;
-use crate::friction::{Direction, Friction};
+use crate::friction::Friction;
 use crate::scenario::{ModelKind, Scenario};
+use crate::vocabulary::Direction;
 
 /// The largest share of an edge's step that its rounding may move the slider a cycle.
 pub const EDGE_ROUNDING: f64 = 1e-5;

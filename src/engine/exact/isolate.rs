@@ -44,7 +44,8 @@
 use nalgebra::{SMatrix, SVector};
 
 use super::linear::{Augmented, TAYLOR_TERMS};
-use crate::events::{Bracket, Guard, locate_newton};
+use crate::engine::locate::{Bracket, locate_newton};
+use crate::model::Guard;
 
 /// Degree of a guard's polynomial on a sub-step.
 pub const DEGREE: usize = TAYLOR_TERMS - 1;

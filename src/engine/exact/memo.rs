@@ -16,8 +16,8 @@
 //! one mode start in [`SAMPLE_EVERY`] is tried, until one hits again.
 
 use crate::drive::Piece;
-use crate::events::Guard;
-use crate::model::{Mode, PhysState};
+use crate::model::Guard;
+use crate::vocabulary::{Mode, PhysState};
 
 /// Slots of the table (a power of two).
 const SLOTS: usize = 1 << 10;

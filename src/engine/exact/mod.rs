@@ -16,14 +16,16 @@ use nalgebra::{SMatrix, SVector};
 
 use crate::drive::Drive;
 use crate::drive::Piece;
+use crate::engine::locate::Bracket;
 use crate::engine::zeno::ZenoGuard;
 use crate::engine::{
     Collect, Crossed, Engine, EngineConfig, Observer, PieceEnd, RunEnd, RunOutput, Stepper,
 };
 use crate::error::SimError;
-use crate::events::{Bracket, Guard};
+use crate::model::Guard;
 use crate::model::linear::guard_functional;
-use crate::model::{LinearModel, Mode, PhysState, drive_terms};
+use crate::model::{LinearModel, drive_terms};
+use crate::vocabulary::{Mode, PhysState};
 
 use isolate::{End, ExpLinear, Found, GuardLine, MAX_GUARDS, first_crossing, sub_step};
 use linear::{Augmented, TAYLOR_TERMS};

@@ -1,103 +1,9 @@
-//! Events of the hybrid system: their kinds, the guards that raise them,
-//! and bracketed location of a guard's crossing.
-
-mod locate;
-
-pub use locate::{Bracket, locate, locate_newton};
+//! The guards of a mode: the conditions that end it, and their affine
+//! forms in the mode's coordinates, which both engines evaluate.
 
 use nalgebra::SVector;
-use serde::{Deserialize, Serialize};
 
-use crate::friction::Direction;
-use crate::model::{Mode, PhysState};
-
-/// What happened at an event (MODEL.md §10). Drive breakpoints are not events.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum EventKind {
-    /// A jump of `xp'` (or `xp`) changed the slider's velocity.
-    Impulse,
-    /// The non-friction force reached the static limit.
-    StickToSlip,
-    /// `v2` reached 0 with the force within the static limit.
-    SlipToStick,
-    /// `v2` reached 0 with the force beyond the limit the other way.
-    Reversal,
-}
-
-impl EventKind {
-    /// The kind of a mode change at one instant; `None` when nothing changed.
-    /// Everything that happens at one instant is one event, so event times
-    /// strictly increase.
-    pub fn of_transition(before: Mode, after: Mode, impulse: bool) -> Option<Self> {
-        if impulse {
-            return Some(EventKind::Impulse);
-        }
-        match (before, after) {
-            (b, a) if b == a => None,
-            (Mode::Stick, _) => Some(EventKind::StickToSlip),
-            (_, Mode::Stick) => Some(EventKind::SlipToStick),
-            _ => Some(EventKind::Reversal),
-        }
-    }
-}
-
-/// When an event happened: the drive cycle and the time within it, which
-/// keep their resolution at any run length, and the absolute time formed
-/// from them for output.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct EventTime {
-    /// Absolute time, s (rounded to the ulp of a late `t`).
-    pub t: f64,
-    /// Cycle (drive period) index.
-    pub cycle: u64,
-    /// Time since the cycle's start, s, at full resolution.
-    pub t_cycle: f64,
-}
-
-/// One entry of the event log: time, kind, mode after, state after.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Event {
-    /// Absolute time, s (MODEL.md §10). Late in a long run it is rounded
-    /// to the ulp of `t`; `cycle` and `t_cycle` hold it at full resolution.
-    pub t: f64,
-    /// Index of the drive cycle the event falls in.
-    #[serde(default)]
-    pub cycle: u64,
-    /// Time since the start of cycle `cycle`, s: as fine in cycle 10^4 as
-    /// in cycle 0.
-    #[serde(default)]
-    pub t_cycle: f64,
-    /// Kind.
-    pub kind: EventKind,
-    /// Mode after the event.
-    pub mode: Mode,
-    /// Inertial mass position after the event.
-    pub x1: f64,
-    /// Inertial mass velocity after the event.
-    pub v1: f64,
-    /// Slider position after the event.
-    pub x2: f64,
-    /// Slider velocity after the event.
-    pub v2: f64,
-}
-
-impl Event {
-    /// An event with the state after it.
-    pub fn new(at: EventTime, kind: EventKind, mode: Mode, x: &PhysState) -> Self {
-        Self {
-            t: at.t,
-            cycle: at.cycle,
-            t_cycle: at.t_cycle,
-            kind,
-            mode,
-            x1: x.x1,
-            v1: x.v1,
-            x2: x.x2,
-            v2: x.v2,
-        }
-    }
-}
+use crate::vocabulary::{Direction, Mode};
 
 /// A condition watched while the system stays in a mode. Each guard has a
 /// value `g`; the mode ends where `g` becomes "triggered".
@@ -124,7 +30,7 @@ pub struct GuardForm<const N: usize> {
 }
 
 /// A guard's state-free part as a functional of the drive terms `w(s) =
-/// (1, s, gamma e^{-s/tau})` of [`crate::integrators::LinearForm`]:
+/// (1, s, gamma e^{-s/tau})` of [`crate::model::LinearForm`]:
 /// `d1 + d2 s + d3 e^{-s/tau}` (`d3` includes `gamma`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DriveTerms {
