@@ -80,9 +80,9 @@ fn one_step_with_guard_sampling(c: &mut Criterion) {
         &s.supports,
         &s.environment,
         s.initial.as_ref(),
-        stickslip::friction::Friction::new(&s),
+        stickslip::friction::Friction::new(&s.friction, &s.masses, &s.environment),
     );
-    let drive = Drive::new(&s);
+    let drive = Drive::new(&s.drive, &s.piezo);
     let piece = drive.first_piece();
     let mode = Mode::SlipForward;
     let start = model

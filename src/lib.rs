@@ -113,7 +113,7 @@ pub fn header(scenario: &Scenario) -> Result<Header, SimError> {
         model: scenario.model,
         engine: scenario.solver.engine,
         method,
-        period: Drive::new(scenario).period(),
+        period: Drive::new(&scenario.drive, &scenario.piezo).period(),
     })
 }
 
@@ -126,7 +126,7 @@ pub fn run_streamed<O: Observer>(
     observer: &mut O,
 ) -> Result<RunEnd, SimError> {
     scenario.validate()?;
-    let drive = Drive::new(scenario);
+    let drive = Drive::new(&scenario.drive, &scenario.piezo);
     let config = EngineConfig::of(&scenario.solver);
     // Before any engine's own refusals: no engine can run a frictionless contact.
     friction::check_frictional(scenario)?;
@@ -154,7 +154,11 @@ pub fn run_streamed<O: Observer>(
                 &scenario.supports,
                 &scenario.environment,
                 scenario.initial.as_ref(),
-                crate::friction::Friction::new(&scenario),
+                crate::friction::Friction::new(
+                    &scenario.friction,
+                    &scenario.masses,
+                    &scenario.environment,
+                ),
             ),
             scenario,
             &drive,
@@ -167,7 +171,11 @@ pub fn run_streamed<O: Observer>(
                 &scenario.supports,
                 &scenario.environment,
                 scenario.initial.as_ref(),
-                crate::friction::Friction::new(&scenario),
+                crate::friction::Friction::new(
+                    &scenario.friction,
+                    &scenario.masses,
+                    &scenario.environment,
+                ),
             ),
             scenario,
             &drive,
@@ -179,7 +187,11 @@ pub fn run_streamed<O: Observer>(
                 &scenario.supports,
                 &scenario.environment,
                 scenario.initial.as_ref(),
-                crate::friction::Friction::new(&scenario),
+                crate::friction::Friction::new(
+                    &scenario.friction,
+                    &scenario.masses,
+                    &scenario.environment,
+                ),
             );
             budget::check(&model, &drive, Work::Exact, config.max_steps)?;
             engine::exact::simulate_exact_streamed::<_, _, 2, 5>(&model, &drive, &config, observer)
@@ -191,7 +203,11 @@ pub fn run_streamed<O: Observer>(
                 &scenario.supports,
                 &scenario.environment,
                 scenario.initial.as_ref(),
-                crate::friction::Friction::new(&scenario),
+                crate::friction::Friction::new(
+                    &scenario.friction,
+                    &scenario.masses,
+                    &scenario.environment,
+                ),
             );
             budget::check(&model, &drive, Work::Exact, config.max_steps)?;
             engine::exact::simulate_exact_streamed::<_, _, 4, 7>(&model, &drive, &config, observer)

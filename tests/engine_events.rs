@@ -104,8 +104,8 @@ fn setup(amplitude: f64, cycles: u64) -> (Drive, Friction) {
     let n = (s.masses.m1 + s.masses.m2) * s.environment.g;
     s.friction.mu_static = 1.0 / n;
     s.friction.mu_kinetic = 1.0 / n;
-    let drive = Drive::new(&s);
-    let friction = Friction::new(&s);
+    let drive = Drive::new(&s.drive, &s.piezo);
+    let friction = Friction::new(&s.friction, &s.masses, &s.environment);
     (drive, friction)
 }
 

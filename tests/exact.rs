@@ -310,9 +310,9 @@ fn assert_matches_by_tolerance(s: &Scenario, a: &Report, e: &Report) -> Result<(
         &s.supports,
         &s.environment,
         s.initial.as_ref(),
-        stickslip::friction::Friction::new(&s),
+        stickslip::friction::Friction::new(&s.friction, &s.masses, &s.environment),
     );
-    let drive = Drive::new(s);
+    let drive = Drive::new(&s.drive, &s.piezo);
     let eps = a.stats.steps_accepted as f64 * s.solver.rtol;
     let stroke = s.gain() * s.drive.amplitude;
     let x_scale = e

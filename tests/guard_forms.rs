@@ -104,7 +104,7 @@ fn check<M: HybridModel<N>, const N: usize>(
     x: &PhysState,
     fraction: f64,
 ) -> Result<(), TestCaseError> {
-    let drive = Drive::new(s);
+    let drive = Drive::new(&s.drive, &s.piezo);
     let mut piece = drive.first_piece();
     for _ in 0..4 {
         for mode in [Mode::Stick, Mode::SlipForward, Mode::SlipBackward] {
@@ -146,8 +146,8 @@ proptest! {
     #[test]
     fn guard_forms_are_the_models_guards(s in device(), x in state(), fraction in 0.0..1.0f64) {
         match s.model {
-            ModelKind::Rigid => check(&Rigid::new(&s.masses, &s.supports, &s.environment, s.initial.as_ref(), stickslip::friction::Friction::new(&s)), &s, &x, fraction)?,
-            ModelKind::Compliant => check(&Compliant::new(&s.masses, &s.piezo, &s.supports, &s.environment, s.initial.as_ref(), stickslip::friction::Friction::new(&s)), &s, &x, fraction)?,
+            ModelKind::Rigid => check(&Rigid::new(&s.masses, &s.supports, &s.environment, s.initial.as_ref(), stickslip::friction::Friction::new(&s.friction, &s.masses, &s.environment)), &s, &x, fraction)?,
+            ModelKind::Compliant => check(&Compliant::new(&s.masses, &s.piezo, &s.supports, &s.environment, s.initial.as_ref(), stickslip::friction::Friction::new(&s.friction, &s.masses, &s.environment)), &s, &x, fraction)?,
         }
     }
 }
@@ -165,9 +165,9 @@ fn stick_forms_mirror_across_the_two_limits() {
         &s.supports,
         &s.environment,
         s.initial.as_ref(),
-        stickslip::friction::Friction::new(&s),
+        stickslip::friction::Friction::new(&s.friction, &s.masses, &s.environment),
     );
-    let piece = Drive::new(&s).first_piece();
+    let piece = Drive::new(&s.drive, &s.piezo).first_piece();
     let fwd = model.guard_form(Mode::Stick, &piece, Guard::StaticLimit(Direction::Forward));
     let bwd = model.guard_form(Mode::Stick, &piece, Guard::StaticLimit(Direction::Backward));
     assert_eq!(fwd.state, -bwd.state);

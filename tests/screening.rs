@@ -82,7 +82,7 @@ fn simulate_with<M: HybridModel<N>, I: Integrator<N>, const N: usize>(
     };
     simulate(
         model,
-        &Drive::new(s),
+        &Drive::new(&s.drive, &s.piezo),
         integrator,
         &config,
         &mut NoTrajectory,
@@ -101,7 +101,7 @@ fn compare(s: &Scenario) -> (usize, f64) {
                 &s.supports,
                 &s.environment,
                 s.initial.as_ref(),
-                stickslip::friction::Friction::new(&s),
+                stickslip::friction::Friction::new(&s.friction, &s.masses, &s.environment),
             );
             (
                 simulate_with(&m, s, &mut Dop853::<4>::new()),
@@ -114,7 +114,7 @@ fn compare(s: &Scenario) -> (usize, f64) {
                 &s.supports,
                 &s.environment,
                 s.initial.as_ref(),
-                stickslip::friction::Friction::new(&s),
+                stickslip::friction::Friction::new(&s.friction, &s.masses, &s.environment),
             );
             (
                 simulate_with(&m, s, &mut Dop853::<2>::new()),

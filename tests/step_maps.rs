@@ -195,7 +195,7 @@ fn check_model<M: HybridModel<N>, const N: usize>(kind: ModelKind, new: impl Fn(
             (s.supports.k3, s.supports.c3) = (50.0, 0.1);
         }
         let model = new(&s);
-        let drive = Drive::new(&s);
+        let drive = Drive::new(&s.drive, &s.piezo);
         let first = drive.first_piece();
         let second = drive.next_piece(&first).unwrap();
         for piece in [first, second] {
@@ -247,7 +247,7 @@ fn compliant_steps_by_maps_match_evaluated_stages() {
             &s.supports,
             &s.environment,
             s.initial.as_ref(),
-            stickslip::friction::Friction::new(s),
+            stickslip::friction::Friction::new(&s.friction, &s.masses, &s.environment),
         )
     });
 }
@@ -260,7 +260,7 @@ fn rigid_steps_by_maps_match_evaluated_stages() {
             &s.supports,
             &s.environment,
             s.initial.as_ref(),
-            stickslip::friction::Friction::new(s),
+            stickslip::friction::Friction::new(&s.friction, &s.masses, &s.environment),
         )
     });
 }
@@ -388,9 +388,9 @@ fn a_held_slider_stays_put_bit_for_bit() {
         &s.supports,
         &s.environment,
         s.initial.as_ref(),
-        stickslip::friction::Friction::new(&s),
+        stickslip::friction::Friction::new(&s.friction, &s.masses, &s.environment),
     );
-    let drive = Drive::new(&s);
+    let drive = Drive::new(&s.drive, &s.piezo);
     let piece = drive.first_piece();
     let form = model.linear_form(Mode::Stick, &piece).unwrap();
     let sys = ModeSystem {

@@ -9,7 +9,7 @@ mod waveform;
 
 pub use waveform::{Segment, Waveform};
 
-use crate::scenario::{DriveParams, Piezo, Scenario};
+use crate::scenario::{DriveParams, Piezo};
 
 /// Free elongation and its first two time derivatives at one instant.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -237,13 +237,8 @@ pub struct Drive {
 }
 
 impl Drive {
-    /// The drive of a validated scenario.
-    pub fn new(s: &Scenario) -> Self {
-        Self::of(&s.drive, &s.piezo)
-    }
-
     /// The drive of its own section and the stack it charges.
-    pub fn of(drive: &DriveParams, piezo: &Piezo) -> Self {
+    pub fn new(drive: &DriveParams, piezo: &Piezo) -> Self {
         Self {
             waveform: Waveform::from_params(drive),
             frequency: drive.frequency,
@@ -382,7 +377,7 @@ mod tests {
     fn table1_elongation_and_edge() {
         // MODEL.md §8: xp at 150 V is n*d33*U = 50 * 720e-12 * 150 = 5.4 um.
         let s = table1();
-        let d = Drive::new(&s);
+        let d = Drive::new(&s.drive, &s.piezo);
         assert!((s.gain() * 150.0 - 5.4e-6).abs() < 1e-18);
         // The ideal forward edge makes xp' jump by n*d33*U/tau = 5.4e-6/10.8e-6 = 0.5 m/s.
         let j = d.jump(&d.rest_piece(), &d.first_piece());
@@ -395,7 +390,7 @@ mod tests {
         // tau*V' = u - V must hold to rounding at any time on any piece.
         let mut s = table1();
         s.drive.rise_fraction = 0.3;
-        let d = Drive::new(&s);
+        let d = Drive::new(&s.drive, &s.piezo);
         let mut p = d.first_piece();
         for _ in 0..6 {
             for k in 0..=10 {
@@ -453,7 +448,7 @@ mod tests {
     #[test]
     fn voltage_value_is_voltage_bit_for_bit() {
         // Both slopes and starts, on both sides of the saturation at 38 tau.
-        let d = Drive::new(&table1());
+        let d = Drive::new(&table1().drive, &table1().piezo);
         let mut p = d.first_piece();
         for (a, b, v0) in [(150.0, -1.5e5, 0.0), (0.0, 1.5e5, 150.0), (7.0, 0.0, -3.0)] {
             (p.a, p.b, p.v0) = (a, b, v0);
@@ -476,7 +471,7 @@ mod tests {
         let mut s = table1();
         s.drive.rise_fraction = 0.25;
         s.drive.cycles = 3;
-        let d = Drive::new(&s);
+        let d = Drive::new(&s.drive, &s.piezo);
         let mut p = d.first_piece();
         let mut count = 1;
         while let Some(q) = d.next_piece(&p) {
@@ -492,7 +487,7 @@ mod tests {
     fn backward_ideal_edge_comes_at_t_equals_period() {
         let mut s = table1();
         s.drive.direction = crate::scenario::DriveDirection::Backward;
-        let d = Drive::new(&s);
+        let d = Drive::new(&s.drive, &s.piezo);
         let first = d.first_piece();
         assert!(
             !d.jump(&d.rest_piece(), &first).is_impulse(),

@@ -1,8 +1,7 @@
 //! Friction between slider and guide (MODEL.md §3, Eq. 12-13).
 
 use crate::error::SimError;
-use crate::scenario::ModelKind;
-use crate::scenario::Scenario;
+use crate::scenario::{Environment, FrictionParams, Masses, ModelKind, Scenario};
 use crate::vocabulary::Direction;
 
 /// Static limits and kinetic forces per direction, in N.
@@ -27,10 +26,9 @@ pub enum StickTest {
 
 impl Friction {
     /// `N = (m1 + m2) g cos(incline) + k_spring * compression`; `Fs = mu_s N`, `Fk = mu_k N`.
-    pub fn new(s: &Scenario) -> Self {
-        let f = &s.friction;
-        let m = s.masses.m1 + s.masses.m2;
-        let normal_force = m * s.environment.g * s.environment.incline.cos()
+    pub fn new(f: &FrictionParams, masses: &Masses, environment: &Environment) -> Self {
+        let m = masses.m1 + masses.m2;
+        let normal_force = m * environment.g * environment.incline.cos()
             + f.spring_stiffness * f.spring_compression;
         Self {
             normal_force,
@@ -85,7 +83,7 @@ impl Friction {
 /// events are, fall at the rounding. A rigid slider without supports
 /// moves with the drive alone (`M v2 = m1 xp' - F_ext t + const`).
 pub fn check_frictional(s: &Scenario) -> Result<(), SimError> {
-    let friction = Friction::new(s);
+    let friction = Friction::new(&s.friction, &s.masses, &s.environment);
     let sup = &s.supports;
     let own_dynamics =
         s.model == ModelKind::Compliant || [sup.k1, sup.c1, sup.k3, sup.c3] != [0.0; 4];

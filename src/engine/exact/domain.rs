@@ -62,7 +62,7 @@ pub fn check_basis(s: &Scenario) -> Result<(), SimError> {
     if s.tau() == 0.0 {
         return Ok(());
     }
-    let drive = Drive::new(s);
+    let drive = Drive::new(&s.drive, &s.piezo);
     let mut piece = drive.first_piece();
     let mut worst: Option<(f64, Piece)> = None;
     loop {
@@ -126,7 +126,7 @@ pub fn edge_rounding(s: &Scenario) -> Option<EdgeRounding> {
     if s.model != ModelKind::Rigid || tau == 0.0 {
         return None;
     }
-    let du = largest_edge(&Drive::new(s));
+    let du = largest_edge(&Drive::new(&s.drive, &s.piezo));
     if du == 0.0 {
         return None;
     }
@@ -188,7 +188,7 @@ fn stopping_deceleration(s: &Scenario, total: f64) -> Option<f64> {
     if sp.k1 != 0.0 || sp.k3 != 0.0 || sp.c1 != 0.0 || sp.c3 != 0.0 {
         return None;
     }
-    let friction = Friction::new(s);
+    let friction = Friction::new(&s.friction, &s.masses, &s.environment);
     let env = &s.environment;
     // F_ext pushes towards -: it slows a forward slide and drives a backward one.
     let external = env.load + total * env.g * env.incline.sin();
@@ -209,7 +209,7 @@ pub fn transient_resolution(s: &Scenario) -> Option<EdgeRounding> {
     if tau == 0.0 {
         return None;
     }
-    let drive = Drive::new(s);
+    let drive = Drive::new(&s.drive, &s.piezo);
     let period = drive.period();
     // Every segment's start within its cycle (cycle 0); a segment is
     // checked where it starts a transient in cycle 0 or 1 (the first

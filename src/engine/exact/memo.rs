@@ -172,7 +172,8 @@ mod tests {
     use crate::scenario::Scenario;
 
     fn key(x1: f64) -> Key {
-        let piece = crate::drive::Drive::new(&Scenario::table1()).first_piece();
+        let piece = crate::drive::Drive::new(&Scenario::table1().drive, &Scenario::table1().piezo)
+            .first_piece();
         let state = PhysState {
             x1,
             v1: -0.3,
@@ -277,7 +278,8 @@ mod tests {
     #[test]
     fn every_input_of_a_mode_is_in_its_key() {
         // One ulp more in any input, or another mode or segment, is another key.
-        let piece = crate::drive::Drive::new(&Scenario::table1()).first_piece();
+        let piece = crate::drive::Drive::new(&Scenario::table1().drive, &Scenario::table1().piezo)
+            .first_piece();
         let state = PhysState {
             x1: -5.8e-8,
             v1: -0.28,

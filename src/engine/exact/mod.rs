@@ -912,9 +912,9 @@ mod tests {
                 &s.supports,
                 &s.environment,
                 s.initial.as_ref(),
-                crate::friction::Friction::new(&s),
+                crate::friction::Friction::new(&s.friction, &s.masses, &s.environment),
             ),
-            &Drive::new(&s).first_piece(),
+            &Drive::new(&s.drive, &s.piezo).first_piece(),
         );
         (forward, backward, aug)
     }
@@ -944,7 +944,7 @@ mod tests {
             &s.supports,
             &s.environment,
             s.initial.as_ref(),
-            crate::friction::Friction::new(&s),
+            crate::friction::Friction::new(&s.friction, &s.masses, &s.environment),
         );
         let mut s3 = s.clone();
         s3.drive.cycles = 3;
@@ -1000,9 +1000,9 @@ mod tests {
             &s.supports,
             &s.environment,
             s.initial.as_ref(),
-            crate::friction::Friction::new(&s),
+            crate::friction::Friction::new(&s.friction, &s.masses, &s.environment),
         );
-        let piece = Drive::new(&s).first_piece();
+        let piece = Drive::new(&s.drive, &s.piezo).first_piece();
         let mode = Mode::SlipForward;
         let split = ModePiece::new(&model, mode, &piece).unwrap();
         assert!(split.pulse.is_some(), "tau |A| is small: split");
