@@ -122,7 +122,8 @@ pub fn drive_block<const K: usize>(m: &mut SMatrix<f64, K, K>, piece: &Piece) {
     m[(n + 2, n + 2)] = -piece.inv_tau;
 }
 
-/// [`guard_functional`] as a [`GuardForm`] ([`HybridModel::guard_form`]).
+/// The guard's functional of `z` (`s v2` for slip, `Fs - s F` for stick) as a
+/// [`GuardForm`] ([`HybridModel::guard_form`]).
 pub fn guard_form<M, const N: usize, const K: usize>(
     model: &M,
     guard: Guard,

@@ -1,5 +1,6 @@
-//! What is simulated: the device's modes, its physical state, and the
-//! [`HybridModel`] trait that gives each mode its own ODE.
+//! What is simulated: the [`HybridModel`] trait that gives each mode its
+//! own ODE, the linear description both models write, their guards, and
+//! the rigid and compliant models.
 
 mod compliant;
 mod guard;
