@@ -9,7 +9,7 @@
 //! names the range left and what to change.
 //!
 //! ```
-//! use stickslip::{Scenario, events::EventKind, scenario::EngineKind};
+//! use stickslip::{Scenario, scenario::EngineKind, vocabulary::EventKind};
 //!
 //! // The paper's Table 1 device, 20 cycles, on the exact engine.
 //! let mut scenario = Scenario::table1();
@@ -46,6 +46,13 @@ pub use error::SimError;
 pub use report::{Report, Trajectory};
 pub use scenario::Scenario;
 pub use scenario::ScenarioError;
+
+/// The event words' old path, kept only while README.md's example names it
+/// (`stickslip::events::EventKind`); they live in [`vocabulary`].
+#[doc(hidden)]
+pub mod events {
+    pub use crate::vocabulary::{Event, EventKind, EventTime};
+}
 
 /// The README's examples, run as doctests.
 #[cfg(doctest)]

@@ -82,7 +82,7 @@ fn assert_still_or_refused(s: &Scenario) -> Result<(), TestCaseError> {
             }
             Err(SimError::DriveRounding { .. }) => {}
             // The exact engine's drive basis cancels first where tau is far
-            // above a piece (`exact::domain::check_basis`): the same rounding.
+            // above a piece (`engine::exact::domain::check_basis`): the same rounding.
             Err(SimError::ExactDomain { reason, .. })
                 if engine == EngineKind::Exact && reason.contains("drive basis") => {}
             Err(e) => prop_assert!(false, "{:?}: {}", engine, e),

@@ -194,7 +194,7 @@ fn a_subnormal_velocity_does_not_slow_the_exact_engine() {
     // bound is 20 times the debug build's time, far below the old one. The
     // soak's device had no normal force, which is now refused (no friction
     // decides its events); a preload of 1e-9 m gives it one. The flush
-    // itself is unit-tested in `exact::linear`.
+    // itself is unit-tested in `engine::exact::linear`.
     let mut s = fixture("exact_subnormal_slow");
     s.friction.spring_compression = 1e-9;
     s.drive.frequency = 1e-2;

@@ -47,7 +47,7 @@ fn late_cycles_cost_what_early_ones_do() {
         "steps per cycle: {early_steps} for 2 cycles, {late_steps} for 20"
     );
     // DOP853 builds the step map of each step length it meets once and
-    // then steps by it (`integrators::LinearForm`): its evaluations come
+    // then steps by it (`model::LinearForm`): its evaluations come
     // early in a run, so a late cycle may cost fewer of them, never more.
     assert!(
         growth(late_rhs, early_rhs) < 0.03,

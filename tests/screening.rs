@@ -7,7 +7,7 @@
 //! agree bit for bit.
 //!
 //! The models' ODEs are linear, and DOP853 steps them by precomputed maps
-//! whose dense output needs no screen (`integrators::LinearForm`). So both
+//! whose dense output needs no screen (`model::LinearForm`). So both
 //! runs here go without (`step_maps: false`): the screen is tested on the
 //! evaluated stages it exists for, as any non-linear model would use them.
 

@@ -1,4 +1,4 @@
-//! DOP853's step maps (`integrators::LinearForm`): a linear system's step
+//! DOP853's step maps (`model::LinearForm`): a linear system's step
 //! taken as one product must be the step its stages give, to rounding, and
 //! must keep what the stages keep exactly (a held slider, a state at rest).
 //!

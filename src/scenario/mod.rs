@@ -338,7 +338,7 @@ pub struct SolverParams {
     /// Cap on integrator steps (accepted and rejected) for the whole run.
     pub max_steps: u64,
     /// Whether an integrator may step a linear mode by precomputed step
-    /// maps (DOP853 does; `integrators::LinearForm`). `false` evaluates
+    /// maps (DOP853 does; `model::LinearForm`). `false` evaluates
     /// every stage, as for a non-linear model: the method's own cost, for
     /// benchmarking integrators against each other.
     pub step_maps: bool,
