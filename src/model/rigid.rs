@@ -74,19 +74,6 @@ impl Rigid {
     pub fn external_force(&self) -> f64 {
         self.external_force
     }
-
-    /// The non-friction force on the slider at `(s, x2, v2)` (local time `s`):
-    /// `m1*xp'' - k1*(x2 - xp) - c1*(v2 - xp') - k3*x2 - c3*v2 - F_ext`.
-    #[inline]
-    fn drive_force(&self, piece: &Piece, s: f64, x2: f64, v2: f64) -> f64 {
-        let k = piece.kinematics_local(s);
-        self.m1 * k.xp_ddot
-            - self.k1 * (x2 - k.xp)
-            - self.c1 * (v2 - k.xp_dot)
-            - self.k3 * x2
-            - self.c3 * v2
-            - self.external_force
-    }
 }
 
 impl HybridModel<2> for Rigid {
@@ -138,16 +125,9 @@ impl HybridModel<2> for Rigid {
         linear::slider_velocity(self, mode, piece, s, y)
     }
 
-    // Written out, not derived from the force functional: summing that
-    // functional's drive terms rounds otherwise, and moves the guard
-    // screen's count on the default run (refactoring changes no number).
     #[inline]
     fn nonfriction_force(&self, mode: Mode, piece: &Piece, s: f64, y: &SVector<f64, 2>) -> f64 {
-        let x2 = match mode {
-            Mode::Stick => y[0],
-            Mode::SlipForward | Mode::SlipBackward => self.physical(mode, piece, s, y).x2,
-        };
-        self.drive_force(piece, s, x2, 0.0)
+        linear::nonfriction_force(self, mode, piece, s, y)
     }
 
     fn drive_force_gains(&self, piece: &Piece) -> [f64; 2] {
