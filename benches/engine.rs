@@ -15,9 +15,10 @@ use stickslip::drive::Drive;
 use stickslip::engine::GUARD_SAMPLES_PER_STEP;
 use stickslip::engine::NoTrajectory;
 use stickslip::integrators::{Dopri5, Integrator, Tolerance};
-use stickslip::model::{HybridModel, Mode, PhysState, Rigid};
+use stickslip::model::{HybridModel, Rigid};
 use stickslip::report::{CyclesKept, EventsKept, Keep};
 use stickslip::scenario::{EngineKind, Method, ModelKind, Scenario};
+use stickslip::vocabulary::{Mode, PhysState};
 
 const CYCLES: u64 = 1000;
 const COMPLIANT_CYCLES: u64 = 20;
@@ -74,8 +75,14 @@ fn one_step_with_guard_sampling(c: &mut Criterion) {
     // The first slip step after the edge: the RC transient is at its
     // steepest, the step 0.2 tau long, as the engine takes it there.
     let s = Scenario::table1();
-    let model = Rigid::new(&s);
-    let drive = Drive::new(&s);
+    let model = Rigid::new(
+        &s.masses,
+        &s.supports,
+        &s.environment,
+        s.initial.as_ref(),
+        stickslip::friction::Friction::new(&s.friction, &s.masses, &s.environment),
+    );
+    let drive = Drive::new(&s.drive, &s.piezo);
     let piece = drive.first_piece();
     let mode = Mode::SlipForward;
     let start = model

@@ -9,7 +9,7 @@
 //! names the range left and what to change.
 //!
 //! ```
-//! use stickslip::{Scenario, events::EventKind, scenario::EngineKind};
+//! use stickslip::{Scenario, scenario::EngineKind, vocabulary::EventKind};
 //!
 //! // The paper's Table 1 device, 20 cycles, on the exact engine.
 //! let mut scenario = Scenario::table1();
@@ -35,17 +35,24 @@
 pub mod drive;
 pub mod engine;
 pub mod error;
-pub mod events;
-pub mod exact;
 pub mod friction;
 pub mod integrators;
 pub mod model;
 pub mod report;
 pub mod scenario;
+pub mod vocabulary;
 
-pub use error::{ScenarioError, SimError};
+pub use error::SimError;
 pub use report::{Report, Trajectory};
 pub use scenario::Scenario;
+pub use scenario::ScenarioError;
+
+/// The event words' old path, kept only while README.md's example names it
+/// (`stickslip::events::EventKind`); they live in [`vocabulary`].
+#[doc(hidden)]
+pub mod events {
+    pub use crate::vocabulary::{Event, EventKind, EventTime};
+}
 
 /// The README's examples, run as doctests.
 #[cfg(doctest)]
@@ -113,7 +120,7 @@ pub fn header(scenario: &Scenario) -> Result<Header, SimError> {
         model: scenario.model,
         engine: scenario.solver.engine,
         method,
-        period: Drive::new(scenario).period(),
+        period: Drive::new(&scenario.drive, &scenario.piezo).period(),
     })
 }
 
@@ -126,20 +133,20 @@ pub fn run_streamed<O: Observer>(
     observer: &mut O,
 ) -> Result<RunEnd, SimError> {
     scenario.validate()?;
-    let drive = Drive::new(scenario);
+    let drive = Drive::new(&scenario.drive, &scenario.piezo);
     let config = EngineConfig::of(&scenario.solver);
     // Before any engine's own refusals: no engine can run a frictionless contact.
     friction::check_frictional(scenario)?;
     match scenario.solver.engine {
-        EngineKind::Exact => exact::domain::check(scenario)?,
+        EngineKind::Exact => engine::exact::domain::check(scenario)?,
         EngineKind::Adaptive => {
-            if let Some(e) = exact::domain::edge_rounding(scenario) {
+            if let Some(e) = engine::exact::domain::edge_rounding(scenario) {
                 return Err(SimError::SharpEdge {
                     reason: e.reason,
                     remedy: e.remedy,
                 });
             }
-            if let Some(e) = exact::domain::transient_resolution(scenario) {
+            if let Some(e) = engine::exact::domain::transient_resolution(scenario) {
                 return Err(SimError::TransientUnresolved {
                     reason: e.reason,
                     remedy: e.remedy,
@@ -148,21 +155,69 @@ pub fn run_streamed<O: Observer>(
         }
     }
     match (scenario.solver.engine, scenario.model) {
-        (EngineKind::Adaptive, ModelKind::Rigid) => {
-            with_method(&Rigid::new(scenario), scenario, &drive, observer)
-        }
-        (EngineKind::Adaptive, ModelKind::Compliant) => {
-            with_method(&Compliant::new(scenario), scenario, &drive, observer)
-        }
+        (EngineKind::Adaptive, ModelKind::Rigid) => with_method(
+            &Rigid::new(
+                &scenario.masses,
+                &scenario.supports,
+                &scenario.environment,
+                scenario.initial.as_ref(),
+                crate::friction::Friction::new(
+                    &scenario.friction,
+                    &scenario.masses,
+                    &scenario.environment,
+                ),
+            ),
+            scenario,
+            &drive,
+            observer,
+        ),
+        (EngineKind::Adaptive, ModelKind::Compliant) => with_method(
+            &Compliant::new(
+                &scenario.masses,
+                &scenario.piezo,
+                &scenario.supports,
+                &scenario.environment,
+                scenario.initial.as_ref(),
+                crate::friction::Friction::new(
+                    &scenario.friction,
+                    &scenario.masses,
+                    &scenario.environment,
+                ),
+            ),
+            scenario,
+            &drive,
+            observer,
+        ),
         (EngineKind::Exact, ModelKind::Rigid) => {
-            let model = Rigid::new(scenario);
+            let model = Rigid::new(
+                &scenario.masses,
+                &scenario.supports,
+                &scenario.environment,
+                scenario.initial.as_ref(),
+                crate::friction::Friction::new(
+                    &scenario.friction,
+                    &scenario.masses,
+                    &scenario.environment,
+                ),
+            );
             budget::check(&model, &drive, Work::Exact, config.max_steps)?;
-            exact::simulate_exact_streamed::<_, _, 2, 5>(&model, &drive, &config, observer)
+            engine::exact::simulate_exact_streamed::<_, _, 2, 5>(&model, &drive, &config, observer)
         }
         (EngineKind::Exact, ModelKind::Compliant) => {
-            let model = Compliant::new(scenario);
+            let model = Compliant::new(
+                &scenario.masses,
+                &scenario.piezo,
+                &scenario.supports,
+                &scenario.environment,
+                scenario.initial.as_ref(),
+                crate::friction::Friction::new(
+                    &scenario.friction,
+                    &scenario.masses,
+                    &scenario.environment,
+                ),
+            );
             budget::check(&model, &drive, Work::Exact, config.max_steps)?;
-            exact::simulate_exact_streamed::<_, _, 4, 7>(&model, &drive, &config, observer)
+            engine::exact::simulate_exact_streamed::<_, _, 4, 7>(&model, &drive, &config, observer)
         }
     }
 }

@@ -6,9 +6,9 @@ mod common;
 
 use common::{Tol, assert_close};
 use stickslip::Scenario;
-use stickslip::events::EventKind;
-use stickslip::model::Mode;
 use stickslip::scenario::{EngineKind, Initial, Method, Shape};
+use stickslip::vocabulary::EventKind;
+use stickslip::vocabulary::Mode;
 
 /// Table 1 constants (MODEL.md §8).
 const M1: f64 = 3.14e-3;

@@ -10,11 +10,13 @@ use nalgebra::{SVector, Vector2};
 use stickslip::SimError;
 use stickslip::drive::{Drive, Jump, Piece};
 use stickslip::engine::{EngineConfig, NoTrajectory, RunOutput, simulate};
-use stickslip::events::{EventKind, Guard, GuardForm};
 use stickslip::friction::Friction;
 use stickslip::integrators::Dopri5;
-use stickslip::model::{HybridModel, Mode, PhysState};
+use stickslip::model::HybridModel;
+use stickslip::model::{Guard, GuardForm};
 use stickslip::scenario::Scenario;
+use stickslip::vocabulary::EventKind;
+use stickslip::vocabulary::{Mode, PhysState};
 
 /// A slider of unit mass whose non-friction force is a given function of
 /// time; in slip, `v' = (F(t) - s Fk) + extra`. Coordinates `(x2, v2)`.
@@ -105,8 +107,8 @@ fn setup(amplitude: f64, cycles: u64) -> (Drive, Friction) {
     let n = (s.masses.m1 + s.masses.m2) * s.environment.g;
     s.friction.mu_static = 1.0 / n;
     s.friction.mu_kinetic = 1.0 / n;
-    let drive = Drive::new(&s);
-    let friction = Friction::new(&s);
+    let drive = Drive::new(&s.drive, &s.piezo);
+    let friction = Friction::new(&s.friction, &s.masses, &s.environment);
     (drive, friction)
 }
 
@@ -129,7 +131,7 @@ fn two_crossings_inside_one_stick_step_are_found() {
     // T/6, to the event tolerance.
     let (drive, friction) = setup(0.0, 1);
     assert_eq!(
-        friction.static_limit(stickslip::friction::Direction::Forward),
+        friction.static_limit(stickslip::vocabulary::Direction::Forward),
         1.0
     );
     let toy = Toy {

@@ -7,9 +7,11 @@ use common::{Tol, assert_close, prop_close};
 use proptest::prelude::*;
 
 use stickslip::drive::Drive;
-use stickslip::events::{Event, Guard};
-use stickslip::model::{Compliant, HybridModel, Mode, PhysState};
+use stickslip::model::Guard;
+use stickslip::model::{Compliant, HybridModel};
 use stickslip::scenario::{DampingForm, DriveDirection, EngineKind, Initial, Method, ModelKind};
+use stickslip::vocabulary::Event;
+use stickslip::vocabulary::{Mode, PhysState};
 use stickslip::{Report, Scenario};
 
 fn run(s: &Scenario) -> Report {
@@ -71,8 +73,8 @@ fn assert_same_events(
 /// Whether a stick shorter than `dt` sits between two slips in the same direction.
 fn has_touch(events: &[Event], dt: f64) -> bool {
     events.windows(3).any(|w| {
-        w[0].mode != stickslip::model::Mode::Stick
-            && w[1].mode == stickslip::model::Mode::Stick
+        w[0].mode != stickslip::vocabulary::Mode::Stick
+            && w[1].mode == stickslip::vocabulary::Mode::Stick
             && w[2].t - w[1].t < dt
             && w[2].mode == w[0].mode
     })
@@ -308,8 +310,15 @@ fn guard_slope(model: &Compliant, drive: &Drive, before: Mode, e: &Event) -> f64
 ///   `eps` of the velocity scale for a slip's end, `eps` of the force the
 ///   state's error makes (`kp dx + cp dv`) for a stick's.
 fn assert_matches_by_tolerance(s: &Scenario, a: &Report, e: &Report) -> Result<(), TestCaseError> {
-    let model = Compliant::new(s);
-    let drive = Drive::new(s);
+    let model = Compliant::new(
+        &s.masses,
+        &s.piezo,
+        &s.supports,
+        &s.environment,
+        s.initial.as_ref(),
+        stickslip::friction::Friction::new(&s.friction, &s.masses, &s.environment),
+    );
+    let drive = Drive::new(&s.drive, &s.piezo);
     let eps = a.stats.steps_accepted as f64 * s.solver.rtol;
     let stroke = s.gain() * s.drive.amplitude;
     let x_scale = e
@@ -584,7 +593,7 @@ fn a_sub_step_cut_short_by_rounding_is_not_propagated_in_full() {
     let first_reversal = |r: &Report| {
         r.events
             .iter()
-            .find(|e| e.kind == stickslip::events::EventKind::Reversal)
+            .find(|e| e.kind == stickslip::vocabulary::EventKind::Reversal)
             .expect("a reversal")
             .t
     };
@@ -670,8 +679,8 @@ impl stickslip::engine::Observer for Watcher {
         &mut self,
         t: f64,
         _: &stickslip::drive::Piece,
-        _: stickslip::model::Mode,
-        x: &stickslip::model::PhysState,
+        _: stickslip::vocabulary::Mode,
+        x: &stickslip::vocabulary::PhysState,
     ) {
         assert!(t >= self.last, "recorded {t} after {}", self.last);
         assert!(x.is_finite());
@@ -681,10 +690,10 @@ impl stickslip::engine::Observer for Watcher {
     fn step(
         &mut self,
         _: &stickslip::drive::Piece,
-        _: stickslip::model::Mode,
+        _: stickslip::vocabulary::Mode,
         t0: f64,
         t1: f64,
-        dense: &dyn Fn(f64) -> stickslip::model::PhysState,
+        dense: &dyn Fn(f64) -> stickslip::vocabulary::PhysState,
     ) {
         assert!(dense(0.5 * (t0 + t1)).is_finite());
         self.dense += 1;
@@ -814,7 +823,7 @@ fn momentum_changes_only_by_friction_between_reversals() {
         let Some(dir) = a.mode.direction() else {
             continue;
         };
-        if b.kind != stickslip::events::EventKind::Reversal {
+        if b.kind != stickslip::vocabulary::EventKind::Reversal {
             continue;
         }
         let dq = m1 * (b.v1 - a.v1) + m2 * (b.v2 - a.v2);

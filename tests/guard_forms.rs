@@ -16,10 +16,11 @@ use proptest::prelude::*;
 
 use stickslip::Scenario;
 use stickslip::drive::Drive;
-use stickslip::events::Guard;
-use stickslip::friction::Direction;
-use stickslip::model::{Compliant, HybridModel, Mode, PhysState, Rigid};
+use stickslip::model::Guard;
+use stickslip::model::{Compliant, HybridModel, Rigid};
 use stickslip::scenario::{DampingForm, DriveDirection, ModelKind};
+use stickslip::vocabulary::Direction;
+use stickslip::vocabulary::{Mode, PhysState};
 
 /// A random device: the drive's shape, the stack's damping form and
 /// everything that enters a guard (supports, incline, load, asymmetric
@@ -105,7 +106,7 @@ fn check<M: HybridModel<N>, const N: usize>(
     x: &PhysState,
     fraction: f64,
 ) -> Result<(), TestCaseError> {
-    let drive = Drive::new(s);
+    let drive = Drive::new(&s.drive, &s.piezo);
     let mut piece = drive.first_piece();
     for _ in 0..4 {
         for mode in [Mode::Stick, Mode::SlipForward, Mode::SlipBackward] {
@@ -151,8 +152,8 @@ proptest! {
     #[test]
     fn guard_forms_are_the_models_guards(s in device(), x in state(), fraction in 0.0..1.0f64) {
         match s.model {
-            ModelKind::Rigid => check(&Rigid::new(&s), &s, &x, fraction)?,
-            ModelKind::Compliant => check(&Compliant::new(&s), &s, &x, fraction)?,
+            ModelKind::Rigid => check(&Rigid::new(&s.masses, &s.supports, &s.environment, s.initial.as_ref(), stickslip::friction::Friction::new(&s.friction, &s.masses, &s.environment)), &s, &x, fraction)?,
+            ModelKind::Compliant => check(&Compliant::new(&s.masses, &s.piezo, &s.supports, &s.environment, s.initial.as_ref(), stickslip::friction::Friction::new(&s.friction, &s.masses, &s.environment)), &s, &x, fraction)?,
         }
     }
 }
@@ -164,8 +165,15 @@ fn stick_forms_mirror_across_the_two_limits() {
     // transient left over.
     let mut s = Scenario::table1();
     s.model = ModelKind::Compliant;
-    let model = Compliant::new(&s);
-    let piece = Drive::new(&s).first_piece();
+    let model = Compliant::new(
+        &s.masses,
+        &s.piezo,
+        &s.supports,
+        &s.environment,
+        s.initial.as_ref(),
+        stickslip::friction::Friction::new(&s.friction, &s.masses, &s.environment),
+    );
+    let piece = Drive::new(&s.drive, &s.piezo).first_piece();
     let fwd = model.guard_form(Mode::Stick, &piece, Guard::StaticLimit(Direction::Forward));
     let bwd = model.guard_form(Mode::Stick, &piece, Guard::StaticLimit(Direction::Backward));
     assert_eq!(fwd.state, -bwd.state);

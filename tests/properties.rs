@@ -7,9 +7,9 @@ use common::{Tol, assert_close, prop_close};
 
 use proptest::prelude::*;
 
-use stickslip::events::{Event, EventKind};
-use stickslip::model::Mode;
 use stickslip::scenario::{DriveDirection, EngineKind, Initial};
+use stickslip::vocabulary::Mode;
+use stickslip::vocabulary::{Event, EventKind};
 use stickslip::{Report, Scenario, Trajectory};
 
 /// A random device and drive. Kept within physical ranges around Table 1.

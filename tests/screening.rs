@@ -7,7 +7,7 @@
 //! agree bit for bit.
 //!
 //! The models' ODEs are linear, and DOP853 steps them by precomputed maps
-//! whose dense output needs no screen (`integrators::LinearForm`). So both
+//! whose dense output needs no screen (`model::LinearForm`). So both
 //! runs here go without (`step_maps: false`): the screen is tested on the
 //! evaluated stages it exists for, as any non-linear model would use them.
 
@@ -82,7 +82,7 @@ fn simulate_with<M: HybridModel<N>, I: Integrator<N>, const N: usize>(
     };
     simulate(
         model,
-        &Drive::new(s),
+        &Drive::new(&s.drive, &s.piezo),
         integrator,
         &config,
         &mut NoTrajectory,
@@ -95,14 +95,27 @@ fn compare(s: &Scenario) -> (usize, f64) {
     s.validate().unwrap();
     let (screened, unscreened) = match s.model {
         ModelKind::Compliant => {
-            let m = Compliant::new(s);
+            let m = Compliant::new(
+                &s.masses,
+                &s.piezo,
+                &s.supports,
+                &s.environment,
+                s.initial.as_ref(),
+                stickslip::friction::Friction::new(&s.friction, &s.masses, &s.environment),
+            );
             (
                 simulate_with(&m, s, &mut Dop853::<4>::new()),
                 simulate_with(&m, s, &mut Unscreened(Dop853::<4>::new())),
             )
         }
         ModelKind::Rigid => {
-            let m = Rigid::new(s);
+            let m = Rigid::new(
+                &s.masses,
+                &s.supports,
+                &s.environment,
+                s.initial.as_ref(),
+                stickslip::friction::Friction::new(&s.friction, &s.masses, &s.environment),
+            );
             (
                 simulate_with(&m, s, &mut Dop853::<2>::new()),
                 simulate_with(&m, s, &mut Unscreened(Dop853::<2>::new())),

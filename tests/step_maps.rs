@@ -1,4 +1,4 @@
-//! DOP853's step maps (`integrators::LinearForm`): a linear system's step
+//! DOP853's step maps (`model::LinearForm`): a linear system's step
 //! taken as one product must be the step its stages give, to rounding, and
 //! must keep what the stages keep exactly (a held slider, a state at rest).
 //!
@@ -11,10 +11,12 @@ use nalgebra::{SMatrix, SVector, Vector2};
 use stickslip::Scenario;
 use stickslip::drive::{Drive, Piece};
 use stickslip::integrators::{
-    Dop853, Integrator, LADDER_PER_OCTAVE, Ladder, LinearForm, OdeSystem, StepOutcome, Tolerance,
+    Dop853, Integrator, LADDER_PER_OCTAVE, Ladder, OdeSystem, StepOutcome, Tolerance,
 };
-use stickslip::model::{Compliant, HybridModel, Mode, PhysState, Rigid};
+use stickslip::model::LinearForm;
+use stickslip::model::{Compliant, HybridModel, Rigid};
 use stickslip::scenario::ModelKind;
+use stickslip::vocabulary::{Mode, PhysState};
 
 /// A model's mode on a piece, with its linear form.
 struct ModeSystem<'a, M, const N: usize> {
@@ -193,7 +195,7 @@ fn check_model<M: HybridModel<N>, const N: usize>(kind: ModelKind, new: impl Fn(
             (s.supports.k3, s.supports.c3) = (50.0, 0.1);
         }
         let model = new(&s);
-        let drive = Drive::new(&s);
+        let drive = Drive::new(&s.drive, &s.piezo);
         let first = drive.first_piece();
         let second = drive.next_piece(&first).unwrap();
         for piece in [first, second] {
@@ -238,12 +240,29 @@ fn check_model<M: HybridModel<N>, const N: usize>(kind: ModelKind, new: impl Fn(
 
 #[test]
 fn compliant_steps_by_maps_match_evaluated_stages() {
-    check_model::<Compliant, 4>(ModelKind::Compliant, Compliant::new);
+    check_model::<Compliant, 4>(ModelKind::Compliant, |s: &Scenario| {
+        Compliant::new(
+            &s.masses,
+            &s.piezo,
+            &s.supports,
+            &s.environment,
+            s.initial.as_ref(),
+            stickslip::friction::Friction::new(&s.friction, &s.masses, &s.environment),
+        )
+    });
 }
 
 #[test]
 fn rigid_steps_by_maps_match_evaluated_stages() {
-    check_model::<Rigid, 2>(ModelKind::Rigid, Rigid::new);
+    check_model::<Rigid, 2>(ModelKind::Rigid, |s: &Scenario| {
+        Rigid::new(
+            &s.masses,
+            &s.supports,
+            &s.environment,
+            s.initial.as_ref(),
+            stickslip::friction::Friction::new(&s.friction, &s.masses, &s.environment),
+        )
+    });
 }
 
 #[test]
@@ -363,8 +382,15 @@ fn a_held_slider_stays_put_bit_for_bit() {
     // coordinate) exactly zero.
     let mut s = Scenario::table1();
     s.model = ModelKind::Compliant;
-    let model = Compliant::new(&s);
-    let drive = Drive::new(&s);
+    let model = Compliant::new(
+        &s.masses,
+        &s.piezo,
+        &s.supports,
+        &s.environment,
+        s.initial.as_ref(),
+        stickslip::friction::Friction::new(&s.friction, &s.masses, &s.environment),
+    );
+    let drive = Drive::new(&s.drive, &s.piezo);
     let piece = drive.first_piece();
     let form = model.linear_form(Mode::Stick, &piece).unwrap();
     let sys = ModeSystem {

@@ -13,8 +13,8 @@ mod common;
 
 use common::{Tol, assert_close};
 use stickslip::Scenario;
-use stickslip::events::{Event, EventKind};
 use stickslip::scenario::{EngineKind, ModelKind};
+use stickslip::vocabulary::{Event, EventKind};
 
 /// Compliant Table 1 over `cycles` cycles on `engine`.
 fn compliant(engine: EngineKind, cycles: u64) -> stickslip::Report {

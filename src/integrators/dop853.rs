@@ -30,7 +30,8 @@ use super::controller::{self, Control};
 use super::dense::hermite;
 use super::erk::{Before, Erk, Method, Step};
 use super::tableau::{Fsal, Tableau};
-use super::{LinearForm, StepOutcome, Tolerance, combine, step_maps};
+use super::{StepOutcome, Tolerance, combine, step_maps};
+use crate::model::LinearForm;
 
 /// Stages that produce the solution and its error estimate.
 pub(super) const STAGES: usize = 12;

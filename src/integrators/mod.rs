@@ -25,12 +25,14 @@ pub use dense::DenseProjection;
 pub use dop853::{Dop853, DormandPrince853};
 pub use dopri5::{Dopri5, DormandPrince};
 pub use erk::{Erk, Method};
-pub use linear::{LinearForm, drive_change};
+pub use linear::drive_change;
 pub use step_maps::{LADDER_PER_OCTAVE, Ladder, StepMapCache};
 pub use tsit5::{Tsit5, Tsitouras};
 pub use vern7::{Vern7, Verner7};
 
 use nalgebra::SVector;
+
+use crate::model::LinearForm;
 
 /// `sum_j w[j] k[j]` over the stages that `w` covers, in stage order,
 /// skipping zero weights (a stage a row does not use cannot spoil it).

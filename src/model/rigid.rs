@@ -10,13 +10,14 @@
 
 use nalgebra::{SMatrix, SVector, Vector2};
 
-use super::{HybridModel, Mode, PhysState};
+use super::{
+    HybridModel, LinearForm, LinearModel, Mode, PhysState, drive_block, guard_form, linear,
+    linear_form,
+};
 use crate::drive::{Jump, Piece};
-use crate::events::{Guard, GuardForm};
-use crate::exact::{LinearModel, drive_block, guard_form, linear_form};
 use crate::friction::Friction;
-use crate::integrators::LinearForm;
-use crate::scenario::Scenario;
+use crate::model::{Guard, GuardForm};
+use crate::scenario::{Environment, Initial, Masses, Supports};
 
 /// Rigid-stack model, two mode coordinates.
 #[derive(Debug, Clone, PartialEq)]
@@ -34,20 +35,26 @@ pub struct Rigid {
 }
 
 impl Rigid {
-    /// The rigid model of a validated scenario.
-    pub fn new(s: &Scenario) -> Self {
-        let total_mass = s.masses.m1 + s.masses.m2;
-        let env = &s.environment;
-        let (x2, v2) = s.initial.as_ref().map_or((0.0, 0.0), |i| (i.x2, i.v2));
+    /// The rigid model of a validated scenario's sections, with its contact.
+    pub fn new(
+        masses: &Masses,
+        supports: &Supports,
+        environment: &Environment,
+        initial: Option<&Initial>,
+        friction: Friction,
+    ) -> Self {
+        let total_mass = masses.m1 + masses.m2;
+        let env = environment;
+        let (x2, v2) = initial.map_or((0.0, 0.0), |i| (i.x2, i.v2));
         Self {
-            m1: s.masses.m1,
+            m1: masses.m1,
             total_mass,
-            k1: s.supports.k1,
-            c1: s.supports.c1,
-            k3: s.supports.k3,
-            c3: s.supports.c3,
+            k1: supports.k1,
+            c1: supports.c1,
+            k3: supports.k3,
+            c3: supports.c3,
             external_force: env.load + total_mass * env.g * env.incline.sin(),
-            friction: Friction::new(s),
+            friction,
             // Before t = 0, xp = xp' = 0, so x1 = x2 and v1 = v2.
             initial: PhysState {
                 x1: x2,
@@ -66,19 +73,6 @@ impl Rigid {
     /// `load + M g sin(incline)`.
     pub fn external_force(&self) -> f64 {
         self.external_force
-    }
-
-    /// The non-friction force on the slider at `(s, x2, v2)` (local time `s`):
-    /// `m1*xp'' - k1*(x2 - xp) - c1*(v2 - xp') - k3*x2 - c3*v2 - F_ext`.
-    #[inline]
-    fn drive_force(&self, piece: &Piece, s: f64, x2: f64, v2: f64) -> f64 {
-        let k = piece.kinematics_local(s);
-        self.m1 * k.xp_ddot
-            - self.k1 * (x2 - k.xp)
-            - self.c1 * (v2 - k.xp_dot)
-            - self.k3 * x2
-            - self.c3 * v2
-            - self.external_force
     }
 }
 
@@ -123,39 +117,17 @@ impl HybridModel<2> for Rigid {
 
     #[inline]
     fn rhs(&self, mode: Mode, piece: &Piece, s: f64, y: &SVector<f64, 2>) -> SVector<f64, 2> {
-        let Some(dir) = mode.direction() else {
-            return Vector2::zeros();
-        };
-        let m = self.total_mass;
-        let mut dp = -dir.sign() * self.friction.kinetic(dir) - self.external_force;
-        // The supports need the physical state; without them p' is constant.
-        if self.k1 != 0.0 || self.c1 != 0.0 || self.k3 != 0.0 || self.c3 != 0.0 {
-            let k = piece.kinematics_local(s);
-            let x2 = (y[0] + self.m1 * k.xp) / m;
-            let v2 = (y[1] + self.m1 * k.xp_dot) / m;
-            dp += -self.k1 * (x2 - k.xp) - self.c1 * (v2 - k.xp_dot) - self.k3 * x2 - self.c3 * v2;
-        }
-        Vector2::new(y[1], dp)
+        linear::rhs(self, mode, piece, s, y)
     }
 
     #[inline]
     fn slider_velocity(&self, mode: Mode, piece: &Piece, s: f64, y: &SVector<f64, 2>) -> f64 {
-        match mode {
-            Mode::Stick => 0.0,
-            Mode::SlipForward | Mode::SlipBackward => {
-                let (_, v_dot, _) = piece.voltage_local(s);
-                (y[1] + self.m1 * piece.gain * v_dot) / self.total_mass
-            }
-        }
+        linear::slider_velocity(self, mode, piece, s, y)
     }
 
     #[inline]
     fn nonfriction_force(&self, mode: Mode, piece: &Piece, s: f64, y: &SVector<f64, 2>) -> f64 {
-        let x2 = match mode {
-            Mode::Stick => y[0],
-            Mode::SlipForward | Mode::SlipBackward => self.physical(mode, piece, s, y).x2,
-        };
-        self.drive_force(piece, s, x2, 0.0)
+        linear::nonfriction_force(self, mode, piece, s, y)
     }
 
     fn drive_force_gains(&self, piece: &Piece) -> [f64; 2] {

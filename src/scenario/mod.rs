@@ -5,19 +5,19 @@
 //! object (not an array read by position), and [`Scenario::validate`]
 //! checks every value, naming the field and the value in its error.
 
+mod error;
 mod json;
 mod load;
 mod overrides;
 pub mod text;
 mod validate;
 
+pub use error::ScenarioError;
 pub use json::{MAX_NESTING, parse as parse_json};
 pub use load::{EMBEDDED_ORIGIN, MAX_FILE_BYTES, load, load_text, read_file};
 pub use overrides::{MAX_PATH_KEYS, apply_override, apply_set};
 
 use serde::{Deserialize, Serialize};
-
-use crate::error::ScenarioError;
 
 /// The Table 1 scenario of the paper, embedded as the default run.
 pub const TABLE1_JSON: &str = include_str!("../../fixtures/table1.json");
@@ -112,6 +112,18 @@ pub struct Piezo {
     pub damping: f64,
     /// Damper form (compliant model).
     pub damping_form: DampingForm,
+}
+
+impl Piezo {
+    /// The RC time constant `tau = R C`, s.
+    pub fn tau(&self) -> f64 {
+        self.resistance * self.capacitance
+    }
+
+    /// Free elongation per volt, `n * d33`, in m/V (Eq. 3-4).
+    pub fn gain(&self) -> f64 {
+        f64::from(self.layers) * self.d33
+    }
 }
 
 impl Default for Piezo {
@@ -326,7 +338,7 @@ pub struct SolverParams {
     /// Cap on integrator steps (accepted and rejected) for the whole run.
     pub max_steps: u64,
     /// Whether an integrator may step a linear mode by precomputed step
-    /// maps (DOP853 does; `integrators::LinearForm`). `false` evaluates
+    /// maps (DOP853 does; `model::LinearForm`). `false` evaluates
     /// every stage, as for a non-linear model: the method's own cost, for
     /// benchmarking integrators against each other.
     pub step_maps: bool,
@@ -377,12 +389,12 @@ impl Scenario {
 
     /// The RC time constant `tau = R*C` in s.
     pub fn tau(&self) -> f64 {
-        self.piezo.resistance * self.piezo.capacitance
+        self.piezo.tau()
     }
 
     /// Free elongation per volt, `n * d33`, in m/V (Eq. 3-4).
     pub fn gain(&self) -> f64 {
-        f64::from(self.piezo.layers) * self.piezo.d33
+        self.piezo.gain()
     }
 }
 
