@@ -11,11 +11,11 @@ use std::time::{Duration, Instant};
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use nalgebra::Vector2;
 
-use stickslip::drive::Drive;
-use stickslip::engine::GUARD_SAMPLES_PER_STEP;
-use stickslip::engine::NoTrajectory;
-use stickslip::integrators::{Dopri5, Integrator, Tolerance};
-use stickslip::model::{HybridModel, Rigid};
+use stickslip::internals::drive::Drive;
+use stickslip::internals::engine::GUARD_SAMPLES_PER_STEP;
+use stickslip::internals::engine::NoTrajectory;
+use stickslip::internals::integrators::{Dopri5, Integrator, Tolerance};
+use stickslip::internals::model::{HybridModel, Rigid};
 use stickslip::report::{CyclesKept, EventsKept, Keep};
 use stickslip::scenario::{EngineKind, Method, ModelKind, Scenario};
 use stickslip::vocabulary::{Mode, PhysState};
@@ -80,7 +80,7 @@ fn one_step_with_guard_sampling(c: &mut Criterion) {
         &s.supports,
         &s.environment,
         s.initial.as_ref(),
-        stickslip::friction::Friction::new(&s.friction, &s.masses, &s.environment),
+        stickslip::internals::friction::Friction::new(&s.friction, &s.masses, &s.environment),
     );
     let drive = Drive::new(&s.drive, &s.piezo);
     let piece = drive.first_piece();

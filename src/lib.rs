@@ -32,26 +32,68 @@
 #![deny(missing_docs)]
 #![forbid(unsafe_code)]
 
-pub mod drive;
-pub mod engine;
 pub mod error;
-pub mod friction;
-pub mod integrators;
-pub mod model;
 pub mod report;
 pub mod scenario;
 pub mod vocabulary;
 
+// The machinery under `run`: its items are for the crate itself, and for
+// its own tests and benches through [`internals`].
+pub(crate) mod drive;
+pub(crate) mod engine;
+pub(crate) mod friction;
+pub(crate) mod integrators;
+pub(crate) mod model;
+
+pub use engine::{Collect, CycleBoundary, NoTrajectory, Observer, RunEnd, RunOutput, Tee};
 pub use error::SimError;
 pub use report::{Report, Trajectory};
-pub use scenario::Scenario;
-pub use scenario::ScenarioError;
+pub use scenario::{Scenario, ScenarioError};
 
-/// The event words' old path, kept only while README.md's example names it
-/// (`stickslip::events::EventKind`); they live in [`vocabulary`].
+/// Not part of the public API: the engines' parts, for this crate's own
+/// integration tests, conformance suite and benches. Anything here may
+/// change without notice.
 #[doc(hidden)]
-pub mod events {
-    pub use crate::vocabulary::{Event, EventKind, EventTime};
+pub mod internals {
+    /// The drive and its pieces.
+    pub mod drive {
+        pub use crate::drive::{Drive, Jump, Piece};
+    }
+    /// The contact.
+    pub mod friction {
+        pub use crate::friction::Friction;
+    }
+    /// The models, their guards and linear forms.
+    pub mod model {
+        pub use crate::model::{Compliant, Guard, GuardForm, HybridModel, LinearForm, Rigid};
+    }
+    /// The integrators and what a conformance test drives them by.
+    pub mod integrators {
+        pub use crate::integrators::{
+            DenseProjection, Dop853, Dopri5, Integrator, LADDER_PER_OCTAVE, Ladder, OdeSystem,
+            StepOutcome, Tolerance, Tsit5, Vern7,
+        };
+    }
+    /// The adaptive engine's loop and constants, the exact engine's domain.
+    pub mod engine {
+        pub use crate::engine::{
+            EngineConfig, GUARD_SAMPLES_PER_STEP, NoTrajectory, Observer, RunEnd, RunOutput,
+            STEP_FLOOR_ULPS, Tee, simulate,
+        };
+        /// Bracketed root location.
+        pub mod locate {
+            pub use crate::engine::locate::locate;
+        }
+        /// The exact engine.
+        pub mod exact {
+            /// Its domain checks.
+            pub mod domain {
+                pub use crate::engine::exact::domain::{
+                    BASIS_ROUNDING, EDGE_ROUNDING, EDGE_ULPS, transient_resolution,
+                };
+            }
+        }
+    }
 }
 
 /// The README's examples, run as doctests.
@@ -61,7 +103,7 @@ pub struct ReadmeDoctests;
 
 use drive::Drive;
 use engine::budget::{self, Work};
-use engine::{EngineConfig, NoTrajectory, Observer, RunEnd, Tee, simulate_streamed};
+use engine::{EngineConfig, simulate_streamed};
 use integrators::{Dop853, Dopri5, Integrator, Tsit5, Vern7};
 use model::{Compliant, HybridModel, Rigid};
 use report::{Header, Keep, MethodUsed, ReportBuilder};

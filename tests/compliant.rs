@@ -6,8 +6,8 @@ mod common;
 use common::{Tol, assert_close, prop_close};
 use proptest::prelude::*;
 
-use stickslip::drive::Piece;
-use stickslip::engine::Observer;
+use stickslip::internals::drive::Piece;
+use stickslip::internals::engine::Observer;
 use stickslip::scenario::{DampingForm, DriveDirection, EngineKind, Initial, Method, ModelKind};
 use stickslip::vocabulary::EventKind;
 use stickslip::vocabulary::{Mode, PhysState};

@@ -12,8 +12,8 @@
 use std::f64::consts::PI;
 
 use nalgebra::Vector2;
-use stickslip::engine::locate::locate;
-use stickslip::integrators::{
+use stickslip::internals::engine::locate::locate;
+use stickslip::internals::integrators::{
     Dop853, Dopri5, Integrator, OdeSystem, StepOutcome, Tolerance, Tsit5, Vern7,
 };
 

@@ -8,12 +8,12 @@ use common::{Tol, assert_close};
 use nalgebra::{SVector, Vector2};
 
 use stickslip::SimError;
-use stickslip::drive::{Drive, Jump, Piece};
-use stickslip::engine::{EngineConfig, NoTrajectory, RunOutput, simulate};
-use stickslip::friction::Friction;
-use stickslip::integrators::Dopri5;
-use stickslip::model::HybridModel;
-use stickslip::model::{Guard, GuardForm};
+use stickslip::internals::drive::{Drive, Jump, Piece};
+use stickslip::internals::engine::{EngineConfig, NoTrajectory, RunOutput, simulate};
+use stickslip::internals::friction::Friction;
+use stickslip::internals::integrators::Dopri5;
+use stickslip::internals::model::HybridModel;
+use stickslip::internals::model::{Guard, GuardForm};
 use stickslip::scenario::Scenario;
 use stickslip::vocabulary::EventKind;
 use stickslip::vocabulary::{Mode, PhysState};

@@ -6,9 +6,9 @@ mod common;
 use common::{Tol, assert_close, prop_close};
 use proptest::prelude::*;
 
-use stickslip::drive::Drive;
-use stickslip::model::Guard;
-use stickslip::model::{Compliant, HybridModel};
+use stickslip::internals::drive::Drive;
+use stickslip::internals::model::Guard;
+use stickslip::internals::model::{Compliant, HybridModel};
 use stickslip::scenario::{DampingForm, DriveDirection, EngineKind, Initial, Method, ModelKind};
 use stickslip::vocabulary::Event;
 use stickslip::vocabulary::{Mode, PhysState};
@@ -316,7 +316,7 @@ fn assert_matches_by_tolerance(s: &Scenario, a: &Report, e: &Report) -> Result<(
         &s.supports,
         &s.environment,
         s.initial.as_ref(),
-        stickslip::friction::Friction::new(&s.friction, &s.masses, &s.environment),
+        stickslip::internals::friction::Friction::new(&s.friction, &s.masses, &s.environment),
     );
     let drive = Drive::new(&s.drive, &s.piezo);
     let eps = a.stats.steps_accepted as f64 * s.solver.rtol;
@@ -674,11 +674,11 @@ struct Watcher {
     last: f64,
 }
 
-impl stickslip::engine::Observer for Watcher {
+impl stickslip::internals::engine::Observer for Watcher {
     fn record(
         &mut self,
         t: f64,
-        _: &stickslip::drive::Piece,
+        _: &stickslip::internals::drive::Piece,
         _: stickslip::vocabulary::Mode,
         x: &stickslip::vocabulary::PhysState,
     ) {
@@ -689,7 +689,7 @@ impl stickslip::engine::Observer for Watcher {
     }
     fn step(
         &mut self,
-        _: &stickslip::drive::Piece,
+        _: &stickslip::internals::drive::Piece,
         _: stickslip::vocabulary::Mode,
         t0: f64,
         t1: f64,

@@ -9,7 +9,7 @@ use common::{Tol, assert_close, prop_close};
 
 use proptest::prelude::*;
 
-use stickslip::engine::exact::domain::{EDGE_ROUNDING, EDGE_ULPS};
+use stickslip::internals::engine::exact::domain::{EDGE_ROUNDING, EDGE_ULPS};
 use stickslip::scenario::{EngineKind, ModelKind};
 use stickslip::vocabulary::Mode;
 use stickslip::{Report, Scenario, SimError};

@@ -11,7 +11,7 @@ use std::time::Instant;
 
 use proptest::prelude::*;
 
-use stickslip::engine::exact::domain::BASIS_ROUNDING;
+use stickslip::internals::engine::exact::domain::BASIS_ROUNDING;
 use stickslip::scenario::{EngineKind, ModelKind};
 use stickslip::{Report, Scenario, SimError};
 

@@ -7,8 +7,8 @@ mod common;
 
 use proptest::prelude::*;
 
-use stickslip::engine::STEP_FLOOR_ULPS;
-use stickslip::engine::exact::domain::transient_resolution;
+use stickslip::internals::engine::STEP_FLOOR_ULPS;
+use stickslip::internals::engine::exact::domain::transient_resolution;
 use stickslip::scenario::EngineKind;
 use stickslip::vocabulary::EventKind;
 use stickslip::{Report, Scenario, SimError};

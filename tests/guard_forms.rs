@@ -15,9 +15,9 @@ use common::{Tol, assert_close, prop_close};
 use proptest::prelude::*;
 
 use stickslip::Scenario;
-use stickslip::drive::Drive;
-use stickslip::model::Guard;
-use stickslip::model::{Compliant, HybridModel, Rigid};
+use stickslip::internals::drive::Drive;
+use stickslip::internals::model::Guard;
+use stickslip::internals::model::{Compliant, HybridModel, Rigid};
 use stickslip::scenario::{DampingForm, DriveDirection, ModelKind};
 use stickslip::vocabulary::Direction;
 use stickslip::vocabulary::{Mode, PhysState};
@@ -85,7 +85,7 @@ fn model_guard<M: HybridModel<N>, const N: usize>(
     model: &M,
     guard: Guard,
     mode: Mode,
-    piece: &stickslip::drive::Piece,
+    piece: &stickslip::internals::drive::Piece,
     s: f64,
     y: &nalgebra::SVector<f64, N>,
 ) -> f64 {
@@ -152,8 +152,8 @@ proptest! {
     #[test]
     fn guard_forms_are_the_models_guards(s in device(), x in state(), fraction in 0.0..1.0f64) {
         match s.model {
-            ModelKind::Rigid => check(&Rigid::new(&s.masses, &s.supports, &s.environment, s.initial.as_ref(), stickslip::friction::Friction::new(&s.friction, &s.masses, &s.environment)), &s, &x, fraction)?,
-            ModelKind::Compliant => check(&Compliant::new(&s.masses, &s.piezo, &s.supports, &s.environment, s.initial.as_ref(), stickslip::friction::Friction::new(&s.friction, &s.masses, &s.environment)), &s, &x, fraction)?,
+            ModelKind::Rigid => check(&Rigid::new(&s.masses, &s.supports, &s.environment, s.initial.as_ref(), stickslip::internals::friction::Friction::new(&s.friction, &s.masses, &s.environment)), &s, &x, fraction)?,
+            ModelKind::Compliant => check(&Compliant::new(&s.masses, &s.piezo, &s.supports, &s.environment, s.initial.as_ref(), stickslip::internals::friction::Friction::new(&s.friction, &s.masses, &s.environment)), &s, &x, fraction)?,
         }
     }
 }
@@ -171,7 +171,7 @@ fn stick_forms_mirror_across_the_two_limits() {
         &s.supports,
         &s.environment,
         s.initial.as_ref(),
-        stickslip::friction::Friction::new(&s.friction, &s.masses, &s.environment),
+        stickslip::internals::friction::Friction::new(&s.friction, &s.masses, &s.environment),
     );
     let piece = Drive::new(&s.drive, &s.piezo).first_piece();
     let fwd = model.guard_form(Mode::Stick, &piece, Guard::StaticLimit(Direction::Forward));

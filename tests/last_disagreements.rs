@@ -2,8 +2,8 @@
 //! (`tests/extremes/*.json`): each engine ends in the right answer,
 //! derived here from physics, or in a refusal that names the range left.
 
-use stickslip::events::EventKind;
 use stickslip::scenario::EngineKind;
+use stickslip::vocabulary::EventKind;
 use stickslip::{Report, Scenario, SimError};
 
 fn fixture(name: &str) -> Scenario {

@@ -112,7 +112,7 @@ static ALONE: std::sync::Mutex<()> = std::sync::Mutex::new(());
 /// Peak heap of a streamed run of `cycles` cycles: report, trajectory and
 /// events written to nowhere, as the CLI writes them to files.
 fn streamed_peak(mut s: Scenario, cycles: u64) -> usize {
-    use stickslip::engine::Tee;
+    use stickslip::internals::engine::Tee;
     use stickslip::report::{Keep, ReportWriter, TrajectoryWriter, Window};
     s.drive.cycles = cycles;
     let spill = tempfile::tempdir().unwrap();

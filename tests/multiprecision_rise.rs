@@ -302,7 +302,7 @@ fn every_period_has_the_same_pieces() {
     // A piece's length is its phase span over f, not the difference of
     // its absolute breakpoints, whose ulp grows with the run.
     let s = scenario(EngineKind::Exact, 0.05, 100_000);
-    let drive = stickslip::drive::Drive::new(&s.drive, &s.piezo);
+    let drive = stickslip::internals::drive::Drive::new(&s.drive, &s.piezo);
     let mut piece = Some(drive.first_piece());
     let mut first = Vec::new();
     while let Some(p) = piece {

@@ -13,12 +13,12 @@
 
 use nalgebra::SVector;
 
-use stickslip::drive::Drive;
-use stickslip::engine::{EngineConfig, NoTrajectory, RunOutput, simulate};
-use stickslip::integrators::{
+use stickslip::internals::drive::Drive;
+use stickslip::internals::engine::{EngineConfig, NoTrajectory, RunOutput, simulate};
+use stickslip::internals::integrators::{
     DenseProjection, Dop853, Integrator, OdeSystem, StepOutcome, Tolerance,
 };
-use stickslip::model::{Compliant, HybridModel, Rigid};
+use stickslip::internals::model::{Compliant, HybridModel, Rigid};
 use stickslip::scenario::{ModelKind, Shape};
 use stickslip::{Scenario, SimError};
 
@@ -101,7 +101,11 @@ fn compare(s: &Scenario) -> (usize, f64) {
                 &s.supports,
                 &s.environment,
                 s.initial.as_ref(),
-                stickslip::friction::Friction::new(&s.friction, &s.masses, &s.environment),
+                stickslip::internals::friction::Friction::new(
+                    &s.friction,
+                    &s.masses,
+                    &s.environment,
+                ),
             );
             (
                 simulate_with(&m, s, &mut Dop853::<4>::new()),
@@ -114,7 +118,11 @@ fn compare(s: &Scenario) -> (usize, f64) {
                 &s.supports,
                 &s.environment,
                 s.initial.as_ref(),
-                stickslip::friction::Friction::new(&s.friction, &s.masses, &s.environment),
+                stickslip::internals::friction::Friction::new(
+                    &s.friction,
+                    &s.masses,
+                    &s.environment,
+                ),
             );
             (
                 simulate_with(&m, s, &mut Dop853::<2>::new()),

@@ -9,12 +9,12 @@
 use nalgebra::{SMatrix, SVector, Vector2};
 
 use stickslip::Scenario;
-use stickslip::drive::{Drive, Piece};
-use stickslip::integrators::{
+use stickslip::internals::drive::{Drive, Piece};
+use stickslip::internals::integrators::{
     Dop853, Integrator, LADDER_PER_OCTAVE, Ladder, OdeSystem, StepOutcome, Tolerance,
 };
-use stickslip::model::LinearForm;
-use stickslip::model::{Compliant, HybridModel, Rigid};
+use stickslip::internals::model::LinearForm;
+use stickslip::internals::model::{Compliant, HybridModel, Rigid};
 use stickslip::scenario::ModelKind;
 use stickslip::vocabulary::{Mode, PhysState};
 
@@ -247,7 +247,7 @@ fn compliant_steps_by_maps_match_evaluated_stages() {
             &s.supports,
             &s.environment,
             s.initial.as_ref(),
-            stickslip::friction::Friction::new(&s.friction, &s.masses, &s.environment),
+            stickslip::internals::friction::Friction::new(&s.friction, &s.masses, &s.environment),
         )
     });
 }
@@ -260,7 +260,7 @@ fn rigid_steps_by_maps_match_evaluated_stages() {
             &s.supports,
             &s.environment,
             s.initial.as_ref(),
-            stickslip::friction::Friction::new(&s.friction, &s.masses, &s.environment),
+            stickslip::internals::friction::Friction::new(&s.friction, &s.masses, &s.environment),
         )
     });
 }
@@ -388,7 +388,7 @@ fn a_held_slider_stays_put_bit_for_bit() {
         &s.supports,
         &s.environment,
         s.initial.as_ref(),
-        stickslip::friction::Friction::new(&s.friction, &s.masses, &s.environment),
+        stickslip::internals::friction::Friction::new(&s.friction, &s.masses, &s.environment),
     );
     let drive = Drive::new(&s.drive, &s.piezo);
     let piece = drive.first_piece();

@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 
 use proptest::prelude::*;
 
-use stickslip::integrators::{Dopri5, Integrator};
+use stickslip::internals::integrators::{Dopri5, Integrator};
 use stickslip::scenario::EngineKind;
 use stickslip::{Report, Scenario, SimError};
 

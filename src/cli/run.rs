@@ -8,11 +8,11 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, anyhow};
 
-use stickslip::engine::{NoTrajectory, Observer, Tee};
 use stickslip::report::{
     AtomicFile, CyclesKept, EventFile, EventFormat, EventsKept, Keep, ReportWriter,
     TrajectoryWriter, Window, summary_line,
 };
+use stickslip::{NoTrajectory, Observer, Tee};
 
 use super::load::load_scenario;
 use super::{Failure, print_stderr};
@@ -131,7 +131,7 @@ fn simulate<O: Observer>(
     scenario: &stickslip::Scenario,
     writer: &mut ReportWriter<ReportOut>,
     trajectory: &mut O,
-) -> Result<stickslip::engine::RunEnd, Failure> {
+) -> Result<stickslip::RunEnd, Failure> {
     stickslip::run_streamed(scenario, &mut Tee(writer, trajectory))
         .map_err(|e| Failure::Failed(e.into()))
 }

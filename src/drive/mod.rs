@@ -7,7 +7,7 @@
 
 mod waveform;
 
-pub use waveform::{Segment, Waveform};
+pub use waveform::Waveform;
 
 use crate::scenario::{DriveParams, Piezo};
 

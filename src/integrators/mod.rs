@@ -22,13 +22,13 @@ mod tsit5;
 mod vern7;
 
 pub use dense::DenseProjection;
-pub use dop853::{Dop853, DormandPrince853};
-pub use dopri5::{Dopri5, DormandPrince};
-pub use erk::{Erk, Method};
+pub use dop853::Dop853;
+pub use dopri5::Dopri5;
+
 pub use linear::drive_change;
-pub use step_maps::{LADDER_PER_OCTAVE, Ladder, StepMapCache};
-pub use tsit5::{Tsit5, Tsitouras};
-pub use vern7::{Vern7, Verner7};
+pub use step_maps::{LADDER_PER_OCTAVE, Ladder};
+pub use tsit5::Tsit5;
+pub use vern7::Vern7;
 
 use nalgebra::SVector;
 

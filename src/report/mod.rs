@@ -10,12 +10,9 @@ mod sink;
 mod trajectory;
 
 pub use events_file::{EventFile, EventFormat};
-pub use observables::{
-    CyclesKept, EventsKept, Header, Keep, MethodUsed, Observables, StepSpill, Summary, Thinned,
-    transient_cycles,
-};
+pub use observables::{CyclesKept, EventsKept, Header, Keep, MethodUsed, Summary, Thinned};
 pub use output::{AtomicFile, write_atomic};
-pub use sink::{Memory, ReportBuilder, ReportWriter, Sink, Store, Stream, Written};
+pub use sink::{ReportBuilder, ReportWriter, Written};
 pub use trajectory::{CSV_HEADER, Trajectory, TrajectoryRow, TrajectoryWriter, Window};
 
 use serde::{Deserialize, Serialize};

@@ -202,7 +202,7 @@ const RUNS_IN_MEMORY: usize = 4096;
 /// Every step of a run, in order, as runs of bit-identical steps (a
 /// settled run repeats its step to the bit, so it keeps a few runs), for
 /// [`transient_cycles`], which needs the last step before it can count.
-/// Runs past [`RUNS_IN_MEMORY`] are spilled to an anonymous file (16 bytes
+/// Runs past `RUNS_IN_MEMORY` are spilled to an anonymous file (16 bytes
 /// a run): memory stays constant however long the run, and a settled one
 /// never writes to disk.
 pub struct StepSpill {

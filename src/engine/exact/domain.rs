@@ -200,9 +200,9 @@ fn stopping_deceleration(s: &Scenario, total: f64) -> Option<f64> {
 
 /// Whether some RC transient of the drive is too short for the adaptive
 /// engine to step through at all: a breakpoint at time `t_c` within its
-/// cycle that starts a transient ([`has_transient`]) resolves time only to the
+/// cycle that starts a transient (`has_transient`) resolves time only to the
 /// engine's step floor ([`STEP_FLOOR_ULPS`] ulp of `t_c`), and inside a
-/// transient its steps are at most [`TRANSIENT_STEP_TAUS`]` tau`. Such a
+/// transient its steps are at most `TRANSIENT_STEP_TAUS`` tau`. Such a
 /// scenario is refused before it runs, with the range that was left.
 pub fn transient_resolution(s: &Scenario) -> Option<EdgeRounding> {
     let tau = s.tau();

@@ -187,7 +187,7 @@ impl<const K: usize> GuardLine<K> {
     /// [mirrors](GuardLine::mirrors) from the same `z0` over the same
     /// length: only the value is a product of its own, the rest is `-p`
     /// (exactly what the negated rows would give).
-    #[inline]
+    #[cfg(test)]
     pub fn mirrored(&self, p: &[f64; TAYLOR_TERMS], z0: &SVector<f64, K>) -> [f64; TAYLOR_TERMS] {
         let mut q = [0.0; TAYLOR_TERMS];
         self.mirrored_into(p, z0, &mut q);

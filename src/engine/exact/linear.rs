@@ -59,8 +59,6 @@ pub struct Augmented<const K: usize> {
     /// `B^k / k!`, `k = 1, 2, ...`: the Taylor terms `s^k (B^k / k!) z` are
     /// then independent products, not a chain each waiting for the one before.
     scaled_powers: Vec<SMatrix<f64, K, K>>,
-    /// The piece's RC time constant (0: no exponential drive term).
-    pub tau: f64,
     /// The state components whose rows of `B` are not zero: a held body's
     /// never changes, and the drive terms (a decayed transient `w3` would
     /// take the whole series) are taken afresh at each mode start.
@@ -103,7 +101,7 @@ fn exp<const K: usize>(m: &SMatrix<f64, K, K>) -> SMatrix<f64, K, K> {
 
 impl<const K: usize> Augmented<K> {
     /// Balances `m` and prepares sub-steps over a piece of length `length`.
-    pub fn new(mut m: SMatrix<f64, K, K>, length: f64, tau: f64) -> Self {
+    pub fn new(mut m: SMatrix<f64, K, K>, length: f64) -> Self {
         let d = crate::engine::stability::balance(&mut m);
         let norm = (0..K)
             .map(|i| m.row(i).iter().map(|v| v.abs()).sum::<f64>())
@@ -130,7 +128,6 @@ impl<const K: usize> Augmented<K> {
             length,
             jumps: OnceCell::new(),
             scaled_powers,
-            tau,
             moving: std::array::from_fn(|i| i + 3 < K && m.row(i).iter().any(|&x| x != 0.0)),
         }
     }

@@ -18,9 +18,7 @@ use crate::drive::Drive;
 use crate::drive::Piece;
 use crate::engine::locate::Bracket;
 use crate::engine::zeno::ZenoGuard;
-use crate::engine::{
-    Collect, Crossed, Engine, EngineConfig, Observer, PieceEnd, RunEnd, RunOutput, Stepper,
-};
+use crate::engine::{Crossed, Engine, EngineConfig, Observer, PieceEnd, RunEnd, Stepper};
 use crate::error::SimError;
 use crate::model::Guard;
 use crate::model::linear::guard_functional;
@@ -164,7 +162,7 @@ impl<const K: usize> ModePiece<K> {
             Some((smooth, v)) => (smooth, Some(v)),
             None => (m, None),
         };
-        let aug = Augmented::new(matrix, piece.duration(), piece.tau);
+        let aug = Augmented::new(matrix, piece.duration());
         let sub_steps = piece.duration() / aug.h;
         if sub_steps > MAX_SUB_STEPS || sub_steps.is_nan() {
             return Err(SimError::ExactDomain {
@@ -413,23 +411,6 @@ impl<const K: usize> Exact<K> {
         self.cache[slot] = Some(Rc::clone(&built));
         Ok(built)
     }
-}
-
-/// Runs the hybrid system with the exact engine, its events and cycles
-/// collected in memory.
-pub fn simulate_exact<M, O, const N: usize, const K: usize>(
-    model: &M,
-    drive: &Drive,
-    config: &EngineConfig,
-    observer: &mut O,
-) -> Result<RunOutput, SimError>
-where
-    M: LinearModel<N, K>,
-    O: Observer,
-{
-    let mut collect = Collect::new(observer);
-    let end = simulate_exact_streamed(model, drive, config, &mut collect)?;
-    Ok(collect.finish(end))
 }
 
 /// Runs the hybrid system with the exact engine, handing its events and
@@ -935,11 +916,7 @@ mod tests {
 
     /// A stick's two static limits on `piece`, with the piece's propagator.
     fn stick_lines_on(model: &Compliant, piece: &Piece) -> ([GuardLine<7>; 2], Augmented<7>) {
-        let aug = Augmented::new(
-            model.augmented_matrix(Mode::Stick, piece),
-            piece.duration(),
-            piece.tau,
-        );
+        let aug = Augmented::new(model.augmented_matrix(Mode::Stick, piece), piece.duration());
         let line = |g: Guard| {
             let c = guard_functional(model, g, Mode::Stick, piece);
             GuardLine::new(g, aug.balance_functional(&c), &aug)
@@ -1053,11 +1030,7 @@ mod tests {
         let mode = Mode::SlipForward;
         let split = ModePiece::new(&model, mode, &piece).unwrap();
         assert!(split.pulse.is_some(), "tau |A| is small: split");
-        let coupled = Augmented::new(
-            model.augmented_matrix(mode, &piece),
-            piece.duration(),
-            piece.tau,
-        );
+        let coupled = Augmented::new(model.augmented_matrix(mode, &piece), piece.duration());
         assert!(coupled.h < 2.0 * piece.tau && split.aug.h > 100.0 * piece.tau);
         let start = PhysState {
             x1: 1e-7,
