@@ -183,23 +183,6 @@ fn functional_form<const N: usize, const K: usize>(
     }
 }
 
-/// The mode's right-hand side `A y + F w(s)` ([`HybridModel::rhs`] of a
-/// linear model).
-#[inline]
-pub fn rhs<M, const N: usize, const K: usize>(
-    model: &M,
-    mode: Mode,
-    piece: &Piece,
-    s: f64,
-    y: &SVector<f64, N>,
-) -> SVector<f64, N>
-where
-    M: LinearModel<N, K>,
-{
-    let form = linear_form(model, mode, piece);
-    form.rhs(y, &form.drive_terms(s))
-}
-
 /// The slider's velocity from [`LinearModel::velocity_functional`]
 /// ([`HybridModel::slider_velocity`] of a linear model).
 #[inline]

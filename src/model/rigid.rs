@@ -115,9 +115,26 @@ impl HybridModel<2> for Rigid {
         }
     }
 
+    // Written out, not derived from the augmented matrix: with supports the
+    // matrix form sums `(k1 + k3) q / M` against `k1 xp` terms that cancel,
+    // and on a stiff support (1e21 N/m) that rounding reads as a velocity
+    // and chatters; the physical form takes `x2 - xp` first.
+    // `tests/last_disagreements.rs` holds such a device.
     #[inline]
     fn rhs(&self, mode: Mode, piece: &Piece, s: f64, y: &SVector<f64, 2>) -> SVector<f64, 2> {
-        linear::rhs(self, mode, piece, s, y)
+        let Some(dir) = mode.direction() else {
+            return Vector2::zeros();
+        };
+        let m = self.total_mass;
+        let mut dp = -dir.sign() * self.friction.kinetic(dir) - self.external_force;
+        // The supports need the physical state; without them p' is constant.
+        if self.k1 != 0.0 || self.c1 != 0.0 || self.k3 != 0.0 || self.c3 != 0.0 {
+            let k = piece.kinematics_local(s);
+            let x2 = (y[0] + self.m1 * k.xp) / m;
+            let v2 = (y[1] + self.m1 * k.xp_dot) / m;
+            dp += -self.k1 * (x2 - k.xp) - self.c1 * (v2 - k.xp_dot) - self.k3 * x2 - self.c3 * v2;
+        }
+        Vector2::new(y[1], dp)
     }
 
     #[inline]
