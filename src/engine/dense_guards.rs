@@ -6,7 +6,7 @@
 
 use nalgebra::SVector;
 
-use super::guard_value;
+use super::transitions::guard_value;
 use crate::drive::Piece;
 use crate::integrators::{DenseProjection, Integrator};
 use crate::model::HybridModel;

@@ -1,0 +1,593 @@
+//! The adaptive stepper: steps with error control on each mode's ODE, its
+//! guards screened on a cheap interpolant and scanned on the dense output.
+
+use nalgebra::SVector;
+
+use crate::drive::Piece;
+use crate::engine::exact::domain::has_transient;
+use crate::engine::locate::locate;
+use crate::error::SimError;
+use crate::integrators::{Integrator, Ladder, OdeSystem, StepOutcome, Tolerance};
+use crate::model::{Guard, GuardForm, HybridModel, LinearForm};
+use crate::vocabulary::{Mode, PhysState};
+
+use super::dense_guards::DenseGuards;
+use super::search::dip_may_trigger;
+use super::transitions::{Crossed, guard_values};
+use super::zeno::ZenoGuard;
+use super::{Engine, Observer, PieceEnd, Stepper, budget, stability};
+
+/// Guard samples per step, besides the step's end. The samples, not the
+/// step size, decide which crossings are seen, so that two crossings
+/// inside one step are found unless they lie within one sample spacing.
+pub const GUARD_SAMPLES_PER_STEP: usize = 4;
+
+/// Inside a piece's RC transient (the first `40 tau`), guards move on the
+/// time scale `tau`: steps are at most `2 tau` long and sampled every `tau/4`.
+pub const TRANSIENT_STEP_TAUS: f64 = 2.0;
+const TRANSIENT_SAMPLE_TAUS: f64 = 0.25;
+/// The screen leaves to `scan` a guard that falls into the step's end and
+/// is within this many of its last falls of the trigger.
+const SCREEN_END_RISES: f64 = 16.0;
+/// A guard's slope at a step's end, by a difference over this fraction of
+/// the last sample interval (far above rounding, far below the interval).
+const END_SLOPE_FRACTION: f64 = 1e-3;
+
+/// A guard sample of the cheap interpolant ([`Integrator::dense_screen`])
+/// counts as clear of the trigger, and of the samples around it, only by
+/// more than this many times its error estimate (the largest over the
+/// step's samples; the estimate is good to some 10%).
+const SCREEN_MARGIN: f64 = 10.0;
+/// The screen trusts an error estimate only while it is this small against
+/// the guard's size over the step (so, steps short against the dynamics);
+/// otherwise the full dense output decides.
+const SCREEN_REGIME: f64 = 1e-3;
+/// At most this many samples per step are screened (more go straight to
+/// the full dense output).
+const SCREEN_MAX_SAMPLES: usize = 16;
+
+/// The ODE of one (mode, piece), as the integrator sees it: in piece-local
+/// time `s = t - piece.t0`.
+///
+/// Why local: at a late absolute time the stage times `t + c_i h` of a step
+/// are rounded to the ulp of `t` (4.4e-16 s at t = 2 s, against steps of
+/// some 5e-7 s), and the drive terms evaluated there carry that rounding
+/// into the embedded error estimate: long runs took ever more, and more
+/// often rejected, steps. On a piece `s` is at most one period, so stage
+/// times are as precise late in a run as early. Absolute times are formed
+/// once, `piece.absolute_time(s)`, only for events, the trajectory and
+/// errors. Event tolerances are 4 ulp of the time within the cycle
+/// ([`Engine::event_tolerance`]), so late events are located as finely as
+/// early ones.
+struct ModeOde<'a, M, const N: usize> {
+    model: &'a M,
+    mode: Mode,
+    piece: &'a Piece,
+    /// The model's [`HybridModel::linear_form`] of the mode on the piece.
+    linear: Option<&'a LinearForm<N>>,
+}
+
+impl<M: HybridModel<N>, const N: usize> OdeSystem<N> for ModeOde<'_, M, N> {
+    #[inline]
+    fn rhs(&self, s: f64, y: &SVector<f64, N>) -> SVector<f64, N> {
+        self.model.rhs(self.mode, self.piece, s, y)
+    }
+
+    fn linear(&self) -> Option<&LinearForm<N>> {
+        self.linear
+    }
+}
+
+impl<M, I, const N: usize> Stepper<M, N> for I
+where
+    M: HybridModel<N>,
+    I: Integrator<N>,
+{
+    fn integrate_piece<O: Observer>(
+        engine: &mut Engine<'_, M, Self, O, N>,
+        piece: &Piece,
+        mode: Mode,
+        state: PhysState,
+        zeno: &mut ZenoGuard,
+    ) -> Result<PieceEnd, SimError> {
+        engine.integrate_adaptive(piece, mode, state, zeno)
+    }
+
+    fn evaluations(&self) -> u64 {
+        self.rhs_evaluations()
+    }
+}
+
+impl<M, I, O, const N: usize> Engine<'_, M, I, O, N>
+where
+    M: HybridModel<N>,
+    I: Integrator<N>,
+    O: Observer,
+{
+    /// The refusal of an RC transient whose steps (`step`, as the error
+    /// control asks) fall below the time resolution `floor` on `piece`:
+    /// the before-the-run check ([`crate::engine::exact::domain::transient_resolution`])
+    /// takes the step cap `2 tau`, the error control may ask for less.
+    fn transient_unresolved(&self, piece: &Piece, step: f64, floor: f64) -> SimError {
+        let transient = crate::engine::exact::domain::Transient {
+            tau: piece.tau,
+            period: self.drive.period(),
+        };
+        let e = crate::engine::exact::domain::transient_unresolved(
+            transient,
+            self.cycle_time(piece, 0.0),
+            floor,
+            step,
+        );
+        SimError::TransientUnresolved {
+            reason: e.reason,
+            remedy: e.remedy,
+        }
+    }
+
+    /// The longest step that keeps the mode's ODE (its linear form `form`)
+    /// stable for the integrator, on the ladder of step maps (a cap between
+    /// rungs would make every capped step miss its maps); infinite for a
+    /// model with no linear form.
+    fn stable_step(&mut self, mode: Mode, form: Option<&LinearForm<N>>) -> f64 {
+        let Some(form) = form else {
+            return f64::INFINITY;
+        };
+        let radius = self.stepper.trusted_radius();
+        let cached = &mut self.stable_steps[mode as usize];
+        match cached {
+            Some((a, h)) if *a == form.a => *h,
+            _ => {
+                let h = stability::stable_step(&form.a, radius);
+                let h = Ladder::floor(h).map_or(h, |(_, rung)| rung);
+                *cached = Some((form.a, h));
+                h
+            }
+        }
+    }
+
+    /// [`guard_values`], a slip's with the velocity floor.
+    #[inline]
+    fn guard_values(&self, mode: Mode, piece: &Piece, s: f64, y: &SVector<f64, N>) -> [f64; 2] {
+        let mut values = guard_values(self.model, mode, piece, s, y);
+        if mode != Mode::Stick {
+            values[0] += self.velocity_floor;
+        }
+        values
+    }
+
+    fn tolerance(&self, mode: Mode) -> Tolerance<N> {
+        Tolerance {
+            rtol: self.config.rtol,
+            atol: self.model.error_scale(mode) * self.config.atol,
+        }
+    }
+
+    /// The adaptive [`Stepper::integrate_piece`]: steps with error control,
+    /// guards sampled on the dense output. It runs in piece-local time `s`
+    /// (see [`ModeOde`] for why); `piece.absolute_time` gives the absolute
+    /// time where events, the trajectory and errors need it.
+    fn integrate_adaptive(
+        &mut self,
+        piece: &Piece,
+        mut mode: Mode,
+        mut state: PhysState,
+        zeno: &mut ZenoGuard,
+    ) -> Result<PieceEnd, SimError> {
+        let model = self.model;
+        let s_end = piece.duration();
+        // A piece whose transient is exactly nil (no drive at all, or `V`
+        // already on the ramp's lag) has no `tau` time scale to step on.
+        let transient = if has_transient(piece) {
+            piece.transient_duration()
+        } else {
+            0.0
+        };
+        let mut s = 0.0;
+        let mut y = model.coords(mode, piece, s, &state);
+        let mut mode_start = s;
+        let mut tol = self.tolerance(mode);
+        // Each mode's linear form on this piece, formed on its first start
+        // (a piece sees some 50 mode starts, three modes). It sets the step
+        // cap; the integrator gets it, for step maps, where
+        // `solver.step_maps` asks.
+        let mut forms: [Option<Option<LinearForm<N>>>; 3] = [None; 3];
+        let step_maps = self.config.step_maps;
+        let mut linear_form = |mode: Mode| {
+            *forms[mode as usize].get_or_insert_with(|| model.linear_form(mode, piece))
+        };
+        let mut form = linear_form(mode);
+        let mut stable = self.stable_step(mode, form.as_ref());
+        // And its guards' forms (a slip's one guard twice).
+        let mut guard_forms: [Option<[GuardForm<N>; 2]>; 3] = [None; 3];
+        let mut guard_form = |mode: Mode| {
+            *guard_forms[mode as usize].get_or_insert_with(|| {
+                let guards = Guard::of_mode(mode);
+                std::array::from_fn(|k| {
+                    model.guard_form(mode, piece, guards[k.min(guards.len() - 1)])
+                })
+            })
+        };
+        let mut guards = guard_form(mode);
+        self.stepper.reset();
+        let mut h = f64::NAN;
+
+        while s < s_end {
+            let in_transient = piece.tau > 0.0 && s < transient;
+            let stop = if in_transient {
+                transient.min(s_end)
+            } else {
+                s_end
+            };
+            let h_max = if in_transient {
+                TRANSIENT_STEP_TAUS * piece.tau
+            } else {
+                stop - s
+            }
+            .min(stable);
+            if h.is_nan() {
+                let ode = ModeOde {
+                    model,
+                    mode,
+                    piece,
+                    linear: form.as_ref().filter(|_| step_maps),
+                };
+                h = self
+                    .stepper
+                    .initial_step(&ode, s, &y, h_max.min(stop - s), &tol);
+            }
+            h = h.min(h_max);
+            // Land on the stop exactly rather than leave a sliver behind it.
+            let s1 = if s + 1.01 * h >= stop { stop } else { s + h };
+            // Steps too short for the time within the cycle to tell their
+            // ends apart are an underflow.
+            let t = piece.absolute_time(s);
+            let min_step = crate::engine::exact::domain::step_floor(
+                self.cycle_time(piece, s),
+                self.drive.period(),
+            );
+            if s1 - s < min_step && s1 < stop {
+                // Within a transient, and not held short by the mode's own
+                // stiffness (that is `Unresolvable`), the transient is the cause.
+                if in_transient && stable >= min_step {
+                    return Err(self.transient_unresolved(piece, s1 - s, min_step));
+                }
+                let state = model.physical(mode, piece, s, &y);
+                let radius = self.stepper.trusted_radius();
+                return Err(budget::adaptive_underflow(
+                    s1 - s,
+                    stable,
+                    radius,
+                    min_step,
+                    t,
+                    mode,
+                    state,
+                ));
+            }
+            self.check_budget(t, mode, || model.physical(mode, piece, s, &y))?;
+            let ode = ModeOde {
+                model,
+                mode,
+                piece,
+                linear: form.as_ref().filter(|_| step_maps),
+            };
+            let (y1, h_next) = match self.stepper.try_step_deferred(&ode, s, &y, s1, &tol) {
+                StepOutcome::Rejected { h_next } => {
+                    self.stats.steps_rejected += 1;
+                    h = h_next;
+                    continue;
+                }
+                StepOutcome::Accepted { y, h_next } => (y, h_next),
+            };
+            self.stats.steps_accepted += 1;
+            if !y1.iter().all(|v| v.is_finite()) {
+                return Err(SimError::NonFinite {
+                    t: piece.absolute_time(s1),
+                    mode,
+                    state: model.physical(mode, piece, s1, &y1),
+                });
+            }
+
+            let samples = if in_transient {
+                (((s1 - s) / (TRANSIENT_SAMPLE_TAUS * piece.tau)).ceil() as usize)
+                    .max(GUARD_SAMPLES_PER_STEP)
+            } else {
+                GUARD_SAMPLES_PER_STEP
+            };
+            // Most steps are far from every guard: a cheap interpolant shows
+            // it, and the dense output's extra stages are then never needed.
+            let clear = self.screen(piece, mode, mode_start, s, s1, &y1, samples);
+            if !clear {
+                self.stepper.complete_dense(&ode);
+            } else if self.observer.is_recording() {
+                // Stages for the observer alone: kept out of the run's
+                // count, so that watching changes no figure of the report.
+                let before = self.stepper.rhs_evaluations();
+                self.stepper.complete_dense(&ode);
+                self.observer_evaluations += self.stepper.rhs_evaluations() - before;
+            }
+            let crossing = if clear {
+                None
+            } else {
+                let along = DenseGuards::new(
+                    model,
+                    mode,
+                    piece,
+                    &guards,
+                    &*self.stepper,
+                    self.velocity_floor,
+                );
+                self.scan(piece, &along, mode_start, s, s1, &y1, samples)
+                    .map(|crossing| (crossing, along))
+            };
+            let Some(((guard, mut lo, hi), along)) = crossing else {
+                self.record_step(piece, mode, s, s1, &y1);
+                s = s1;
+                y = y1;
+                h = h_next;
+                continue;
+            };
+
+            // A mode that began at its guard's root (a reversal, a slip from
+            // rest) has that guard at zero to rounding there, and a search
+            // from that end can stop on the rounding: search from the
+            // guard's peak, before which it cannot have crossed.
+            if lo == mode_start {
+                lo = self.guard_peak(&along, guard, lo, hi);
+            }
+            // A crossing: locate it, switch at the far side of its bracket.
+            let bracket = {
+                let g = |s: f64| along.value(guard, s);
+                let width = self.event_tolerance(piece, hi);
+                locate(lo, hi, width, g, |s, v| {
+                    guard.is_triggered(v, s == mode_start)
+                })
+            };
+            self.stats.guard_evaluations += bracket.evaluations;
+            // Within the event tolerance of the piece's end, the crossing and
+            // the breakpoint are one instant.
+            let at_end = s_end - bracket.hi <= self.event_tolerance(piece, s_end);
+            let se = if at_end { s_end } else { bracket.hi };
+            let ye = if se == s1 { y1 } else { self.stepper.dense(se) };
+            self.record_step(piece, mode, s, se, &ye);
+            let at_te = model.physical(mode, piece, se, &ye);
+            (mode, state) = match self.cross(zeno, piece, mode, guard, se, at_te)? {
+                Crossed::AtPieceEnd(end) => return Ok(end),
+                Crossed::Continue { mode, state } => (mode, state),
+            };
+            s = se;
+            y = model.coords(mode, piece, s, &state);
+            mode_start = s;
+            tol = self.tolerance(mode);
+            form = linear_form(mode);
+            guards = guard_form(mode);
+            stable = self.stable_step(mode, form.as_ref());
+            self.stepper.reset();
+            // The step that found the event is a fair guess for the new mode;
+            // a rejection costs one step, a fresh estimate two evaluations.
+            h = h_next;
+        }
+        let state = model.physical(mode, piece, s_end, &y);
+        Ok(PieceEnd {
+            mode,
+            state,
+            pending_from: None,
+        })
+    }
+
+    /// Samples the mode's guards on `(t0, t1]` (local times, as all times
+    /// of the adaptive engine); returns the first guard
+    /// triggered and an interval that brackets it. Where the samples of a
+    /// guard dip (a sample below both neighbours), the dip's bottom is
+    /// searched on the dense output too, so that two crossings between
+    /// samples (a brief excursion past the guard and back) are not missed.
+    #[allow(clippy::too_many_arguments)]
+    fn scan(
+        &mut self,
+        piece: &Piece,
+        along: &DenseGuards<'_, M, N>,
+        mode_start: f64,
+        t0: f64,
+        t1: f64,
+        y1: &SVector<f64, N>,
+        samples: usize,
+    ) -> Option<(Guard, f64, f64)> {
+        let mode = along.mode();
+        let guards = Guard::of_mode(mode);
+        // Per guard: the last two samples (time, value), oldest first; the
+        // previous step's when it ended here in this mode.
+        let mut history = self.samples;
+        let mut margins = self.sample_margins;
+        if history[0][1].0 != t0 || t0 == mode_start {
+            margins = [0.0; 2];
+            let values = along.values(t0);
+            for (k, &g0) in values.iter().enumerate().take(guards.len()) {
+                self.stats.guard_evaluations += 1;
+                history[k] = [(f64::NAN, f64::NAN), (t0, g0)];
+            }
+        }
+        for i in 1..=samples {
+            // The step's end from its solution, as the next step starts.
+            let (t, values) = if i == samples {
+                (t1, self.guard_values(mode, piece, t1, y1))
+            } else {
+                let t = t0 + (t1 - t0) * (i as f64 / samples as f64);
+                (t, along.values(t))
+            };
+            for (k, &guard) in guards.iter().enumerate() {
+                self.stats.guard_evaluations += 1;
+                let g = values[k];
+                let [(ta, ga), (tb, gb)] = history[k];
+                if guard.is_triggered(g, t == mode_start) {
+                    return Some((guard, tb, t));
+                }
+                // The dense output covers this step only: search from t0 on.
+                let from = ta.max(t0);
+                // A screened step's sample `ga` is known to within `ma`:
+                // the dip is searched if it may be one for any value there.
+                let ma = margins[k];
+                let may_trigger = |ga: f64| dip_may_trigger((ta, ga), (tb, gb), (t, g));
+                if gb < ga + ma
+                    && gb < g
+                    && (may_trigger(ga)
+                        || (ma > 0.0 && (may_trigger(ga - ma) || may_trigger(ga + ma))))
+                    && let Some(bottom) = self.dip_bottom(piece, along, guard, from, t, mode_start)
+                {
+                    return Some((guard, from, bottom));
+                }
+                history[k] = [(tb, gb), (t, g)];
+                margins[k] = 0.0;
+            }
+        }
+        // A dip whose bottom lies in the step's last sample interval shows
+        // as a dip only at the next step's first sample, when this step's
+        // dense output is gone: where a guard falls into the step's end,
+        // its slope there tells whether it has already turned.
+        for (k, &guard) in guards.iter().enumerate() {
+            let [(ta, ga), (tb, gb)] = history[k];
+            // Rising, level or NaN into the end: no dip can end here.
+            if gb.partial_cmp(&ga) != Some(std::cmp::Ordering::Less) {
+                continue;
+            }
+            let delta = END_SLOPE_FRACTION * (tb - ta);
+            self.stats.guard_evaluations += 1;
+            let before = along.value(guard, tb - delta);
+            let slope = (gb - before) / delta;
+            if slope <= 0.0 {
+                continue;
+            }
+            // The dip's far side, as the slope at the end projects it.
+            let beyond = (tb + (tb - ta), gb + slope * (tb - ta));
+            if dip_may_trigger((ta, ga), (tb, gb), beyond)
+                && let Some(bottom) =
+                    self.dip_bottom(piece, along, guard, ta.max(t0), tb, mode_start)
+            {
+                return Some((guard, ta.max(t0), bottom));
+            }
+        }
+        self.samples = history;
+        self.sample_margins = margins;
+        None
+    }
+
+    /// Screens the mode's guards on `(t0, t1]` (local times) with the integrator's cheap
+    /// interpolant ([`Integrator::dense_screen`]), before its full dense
+    /// output exists. True, with the guard history updated, when every
+    /// sample [`Engine::scan`] would take is certainly clear: beyond
+    /// `SCREEN_MARGIN` times its error estimate from the trigger, and no
+    /// sample possibly a dip's bottom (below both neighbours to within
+    /// their bounds). `scan` would then find nothing. False when it cannot
+    /// tell (or has no cheap interpolant): then `scan` decides.
+    #[allow(clippy::too_many_arguments)]
+    fn screen(
+        &mut self,
+        piece: &Piece,
+        mode: Mode,
+        mode_start: f64,
+        t0: f64,
+        t1: f64,
+        y1: &SVector<f64, N>,
+        samples: usize,
+    ) -> bool {
+        let history = self.samples;
+        if !self.stepper.can_screen()
+            || history[0][1].0 != t0
+            || t0 == mode_start
+            || samples > SCREEN_MAX_SAMPLES
+        {
+            return false;
+        }
+        let guards = Guard::of_mode(mode);
+        // Per guard: the history's two samples, then this step's; (value, bound).
+        let mut seq = [[(0.0, 0.0); SCREEN_MAX_SAMPLES + 2]; 2];
+        // One margin for all the step's cheap samples of a guard, the
+        // largest: the estimate at one sample can pass through zero while
+        // the error there does not.
+        let mut margins = [0.0f64; 2];
+        for (k, h) in history.iter().enumerate().take(guards.len()) {
+            seq[k][0] = (h[0].1, self.sample_margins[k]);
+            seq[k][1] = (h[1].1, 0.0);
+        }
+        for i in 1..=samples {
+            let t = t0 + (t1 - t0) * (i as f64 / samples as f64);
+            let cheap = if i == samples {
+                None
+            } else {
+                match self.stepper.dense_screen(t) {
+                    Some(c) => Some(c),
+                    None => return false,
+                }
+            };
+            let values = match cheap {
+                None => [self.guard_values(mode, piece, t, y1), [f64::NAN; 2]],
+                Some((y, e)) => [
+                    self.guard_values(mode, piece, t, &y),
+                    self.guard_values(mode, piece, t, &(y + e)),
+                ],
+            };
+            for k in 0..guards.len() {
+                let sample = match cheap {
+                    None => (values[0][k], 0.0),
+                    Some(_) => {
+                        self.stats.guard_evaluations += 1;
+                        let (g, g_better) = (values[0][k], values[1][k]);
+                        let m = SCREEN_MARGIN * (g - g_better).abs();
+                        // NaN is not clear.
+                        if m.is_nan() {
+                            return false;
+                        }
+                        margins[k] = margins[k].max(m);
+                        (g, m)
+                    }
+                };
+                self.stats.guard_evaluations += 1;
+                seq[k][i + 1] = sample;
+            }
+        }
+        for (seq, &margin) in seq.iter_mut().zip(&margins).take(guards.len()) {
+            let seq = &mut seq[..samples + 2];
+            seq[2..samples + 1]
+                .iter_mut()
+                .for_each(|(_, m)| *m = margin);
+            let size = seq.iter().fold(0.0f64, |a, &(g, _)| a.max(g.abs()));
+            // NaN fails every test here, and `scan` takes over.
+            let clear = seq[2..]
+                .iter()
+                .all(|&(g, m)| g - m > 0.0 && m <= SCREEN_REGIME * size);
+            let dip = seq
+                .windows(3)
+                .any(|w| w[1].0 - w[1].1 < w[0].0 + w[0].1 && w[1].0 - w[1].1 < w[2].0 + w[2].1);
+            // A guard falling into the step's end may have its dip's bottom
+            // inside the last interval, which `scan` checks from the slope
+            // at the end; near the trigger, that is left to it.
+            let (before, end) = (seq[samples].0, seq[samples + 1].0);
+            let falling_near = end < before && end <= SCREEN_END_RISES * (before - end);
+            if !clear || dip || falling_near {
+                return false;
+            }
+        }
+        for (k, seq) in seq.iter().enumerate().take(guards.len()) {
+            let t_before = t0 + (t1 - t0) * ((samples - 1) as f64 / samples as f64);
+            self.samples[k] = [(t_before, seq[samples].0), (t1, seq[samples + 1].0)];
+            self.sample_margins[k] = seq[samples].1;
+        }
+        true
+    }
+
+    /// Hands the observer the interior points and the end of a step over
+    /// local times `[s0, s1]`; the observer sees absolute times.
+    fn record_step(&mut self, piece: &Piece, mode: Mode, s0: f64, s1: f64, y1: &SVector<f64, N>) {
+        if !self.observer.is_recording() {
+            return;
+        }
+        let (model, integrator) = (self.model, &*self.stepper);
+        let dense = |t: f64| {
+            let s = t - piece.t0;
+            model.physical(mode, piece, s, &integrator.dense(s))
+        };
+        let (t0, t1) = (piece.absolute_time(s0), piece.absolute_time(s1));
+        self.observer.step(piece, mode, t0, t1, &dense);
+        let x = self.model.physical(mode, piece, s1, y1);
+        self.observer.record(t1, piece, mode, &x);
+    }
+}
