@@ -78,6 +78,19 @@ impl<M: HybridModel<N>, const N: usize> OdeSystem<N> for ModeOde<'_, M, N> {
     }
 }
 
+/// One accepted step whose guards are sampled ([`Engine::screen`],
+/// [`Engine::scan`]): local times `(t0, t1]` on `piece` in `samples` equal
+/// parts, the step's end state `y1`, in a mode begun at `mode_start`.
+#[derive(Clone, Copy)]
+struct SampledStep<'a, const N: usize> {
+    piece: &'a Piece,
+    mode_start: f64,
+    t0: f64,
+    t1: f64,
+    y1: &'a SVector<f64, N>,
+    samples: usize,
+}
+
 impl<M, I, const N: usize> Stepper<M, N> for I
 where
     M: HybridModel<N>,
@@ -254,15 +267,13 @@ where
                 }
                 let state = model.physical(mode, piece, s, &y);
                 let radius = self.stepper.trusted_radius();
-                return Err(budget::adaptive_underflow(
-                    s1 - s,
+                let short = budget::ShortStep {
+                    h: s1 - s,
                     stable,
                     radius,
                     min_step,
-                    t,
-                    mode,
-                    state,
-                ));
+                };
+                return Err(budget::adaptive_underflow(short, t, mode, state));
             }
             self.check_budget(t, mode, || model.physical(mode, piece, s, &y))?;
             let ode = ModeOde {
@@ -296,7 +307,15 @@ where
             };
             // Most steps are far from every guard: a cheap interpolant shows
             // it, and the dense output's extra stages are then never needed.
-            let clear = self.screen(piece, mode, mode_start, s, s1, &y1, samples);
+            let step = SampledStep {
+                piece,
+                mode_start,
+                t0: s,
+                t1: s1,
+                y1: &y1,
+                samples,
+            };
+            let clear = self.screen(&step, mode);
             if !clear {
                 self.stepper.complete_dense(&ode);
             } else if self.observer.is_recording() {
@@ -317,8 +336,7 @@ where
                     &*self.stepper,
                     self.velocity_floor,
                 );
-                self.scan(piece, &along, mode_start, s, s1, &y1, samples)
-                    .map(|crossing| (crossing, along))
+                self.scan(&step, &along).map(|crossing| (crossing, along))
             };
             let Some(((guard, mut lo, hi), along)) = crossing else {
                 self.record_step(piece, mode, s, s1, &y1);
@@ -381,17 +399,19 @@ where
     /// guard dip (a sample below both neighbours), the dip's bottom is
     /// searched on the dense output too, so that two crossings between
     /// samples (a brief excursion past the guard and back) are not missed.
-    #[allow(clippy::too_many_arguments)]
     fn scan(
         &mut self,
-        piece: &Piece,
+        step: &SampledStep<'_, N>,
         along: &DenseGuards<'_, M, N>,
-        mode_start: f64,
-        t0: f64,
-        t1: f64,
-        y1: &SVector<f64, N>,
-        samples: usize,
     ) -> Option<(Guard, f64, f64)> {
+        let SampledStep {
+            piece,
+            mode_start,
+            t0,
+            t1,
+            y1,
+            samples,
+        } = *step;
         let mode = along.mode();
         let guards = Guard::of_mode(mode);
         // Per guard: the last two samples (time, value), oldest first; the
@@ -478,17 +498,15 @@ where
     /// sample possibly a dip's bottom (below both neighbours to within
     /// their bounds). `scan` would then find nothing. False when it cannot
     /// tell (or has no cheap interpolant): then `scan` decides.
-    #[allow(clippy::too_many_arguments)]
-    fn screen(
-        &mut self,
-        piece: &Piece,
-        mode: Mode,
-        mode_start: f64,
-        t0: f64,
-        t1: f64,
-        y1: &SVector<f64, N>,
-        samples: usize,
-    ) -> bool {
+    fn screen(&mut self, step: &SampledStep<'_, N>, mode: Mode) -> bool {
+        let SampledStep {
+            piece,
+            mode_start,
+            t0,
+            t1,
+            y1,
+            samples,
+        } = *step;
         let history = self.samples;
         if !self.stepper.can_screen()
             || history[0][1].0 != t0

@@ -409,20 +409,34 @@ fn advice<M: HybridModel<N>, const N: usize>(
     text
 }
 
-/// The step error of the adaptive engine at local time `s` on `piece`
-/// where a step of length `h` is below `min_step`, the shortest the time
+/// The step sizes at an adaptive step below the time resolution.
+pub(crate) struct ShortStep {
+    /// The step asked for.
+    pub(crate) h: f64,
+    /// The mode's stability cap on the step.
+    pub(crate) stable: f64,
+    /// The integrator's trusted stability radius behind that cap.
+    pub(crate) radius: f64,
+    /// The shortest step the time resolution allows.
+    pub(crate) min_step: f64,
+}
+
+/// The step error of the adaptive engine at absolute time `t` where a step
+/// of length `h` is below `min_step`, the shortest the time
 /// resolution allows: [`SimError::Unresolvable`] where the mode's stability
-/// cap `stable` (radius `r`) set it, else a plain underflow.
-#[allow(clippy::too_many_arguments)]
+/// cap `stable` (radius `radius`) set it, else a plain underflow.
 pub(crate) fn adaptive_underflow(
-    h: f64,
-    stable: f64,
-    radius: f64,
-    min_step: f64,
+    short: ShortStep,
     t: f64,
     mode: Mode,
     state: PhysState,
 ) -> SimError {
+    let ShortStep {
+        h,
+        stable,
+        radius,
+        min_step,
+    } = short;
     if stable < min_step {
         SimError::Unresolvable {
             engine: "adaptive engine",
