@@ -86,6 +86,13 @@ pub trait LinearModel<const N: usize, const K: usize>: HybridModel<N> {
     fn translation_invariant(&self) -> bool;
 }
 
+/// `K = N + 3` at compile time: the augmented state is the state and the
+/// drive's three terms. [`linear_form`] and every functional's form pass
+/// through it, so a model declared with another `K` does not build.
+const fn assert_augmented<const N: usize, const K: usize>() {
+    const { assert!(K == N + 3, "LinearModel<N, K> needs K = N + 3") }
+}
+
 /// The mode's ODE on `piece` as a [`LinearForm`]: the state and drive
 /// blocks of [`LinearModel::augmented_matrix`], and the transient's
 /// amplitude (the third drive term at the piece's start).
@@ -97,6 +104,7 @@ pub fn linear_form<M, const N: usize, const K: usize>(
 where
     M: LinearModel<N, K>,
 {
+    assert_augmented::<N, K>();
     let m = model.augmented_matrix(mode, piece);
     LinearForm {
         a: m.fixed_view::<N, N>(0, 0).into_owned(),
@@ -173,6 +181,7 @@ fn functional_form<const N: usize, const K: usize>(
     c: &SVector<f64, K>,
     piece: &Piece,
 ) -> GuardForm<N> {
+    assert_augmented::<N, K>();
     let gamma = drive_terms(piece, 0.0)[2];
     GuardForm {
         state: c.fixed_rows::<N>(0).into_owned(),
