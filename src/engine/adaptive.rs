@@ -78,6 +78,16 @@ impl<M: HybridModel<N>, const N: usize> OdeSystem<N> for ModeOde<'_, M, N> {
     }
 }
 
+/// Guard samples on a step of length `h`: inside an RC transient, one per
+/// `TRANSIENT_SAMPLE_TAUS` of `tau` at the least.
+fn guard_samples(piece: &Piece, in_transient: bool, h: f64) -> usize {
+    if in_transient {
+        ((h / (TRANSIENT_SAMPLE_TAUS * piece.tau)).ceil() as usize).max(GUARD_SAMPLES_PER_STEP)
+    } else {
+        GUARD_SAMPLES_PER_STEP
+    }
+}
+
 /// One accepted step whose guards are sampled ([`Engine::screen`],
 /// [`Engine::scan`]): local times `(t0, t1]` on `piece` in `samples` equal
 /// parts, the step's end state `y1`, in a mode begun at `mode_start`.
@@ -299,12 +309,7 @@ where
                 });
             }
 
-            let samples = if in_transient {
-                (((s1 - s) / (TRANSIENT_SAMPLE_TAUS * piece.tau)).ceil() as usize)
-                    .max(GUARD_SAMPLES_PER_STEP)
-            } else {
-                GUARD_SAMPLES_PER_STEP
-            };
+            let samples = guard_samples(piece, in_transient, s1 - s);
             // Most steps are far from every guard: a cheap interpolant shows
             // it, and the dense output's extra stages are then never needed.
             let step = SampledStep {
@@ -338,7 +343,7 @@ where
                 );
                 self.scan(&step, &along).map(|crossing| (crossing, along))
             };
-            let Some(((guard, mut lo, hi), along)) = crossing else {
+            let Some(((guard, lo, hi), along)) = crossing else {
                 self.record_step(piece, mode, s, s1, &y1);
                 s = s1;
                 y = y1;
@@ -346,26 +351,7 @@ where
                 continue;
             };
 
-            // A mode that began at its guard's root (a reversal, a slip from
-            // rest) has that guard at zero to rounding there, and a search
-            // from that end can stop on the rounding: search from the
-            // guard's peak, before which it cannot have crossed.
-            if lo == mode_start {
-                lo = self.guard_peak(&along, guard, lo, hi);
-            }
-            // A crossing: locate it, switch at the far side of its bracket.
-            let bracket = {
-                let g = |s: f64| along.value(guard, s);
-                let width = self.event_tolerance(piece, hi);
-                locate(lo, hi, width, g, |s, v| {
-                    guard.is_triggered(v, s == mode_start)
-                })
-            };
-            self.stats.guard_evaluations += bracket.evaluations;
-            // Within the event tolerance of the piece's end, the crossing and
-            // the breakpoint are one instant.
-            let at_end = s_end - bracket.hi <= self.event_tolerance(piece, s_end);
-            let se = if at_end { s_end } else { bracket.hi };
+            let se = self.locate_crossing(&step, &along, guard, (lo, hi));
             let ye = if se == s1 { y1 } else { self.stepper.dense(se) };
             self.record_step(piece, mode, s, se, &ye);
             let at_te = model.physical(mode, piece, se, &ye);
@@ -391,6 +377,39 @@ where
             state,
             pending_from: None,
         })
+    }
+
+    /// Where the crossing of `guard` that `[lo, hi]` brackets on the step's
+    /// dense output switches modes: the far side of its located bracket.
+    fn locate_crossing(
+        &mut self,
+        step: &SampledStep<'_, N>,
+        along: &DenseGuards<'_, M, N>,
+        guard: Guard,
+        (mut lo, hi): (f64, f64),
+    ) -> f64 {
+        let (piece, mode_start) = (step.piece, step.mode_start);
+        let s_end = piece.duration();
+        // A mode that began at its guard's root (a reversal, a slip from
+        // rest) has that guard at zero to rounding there, and a search
+        // from that end can stop on the rounding: search from the
+        // guard's peak, before which it cannot have crossed.
+        if lo == mode_start {
+            lo = self.guard_peak(along, guard, lo, hi);
+        }
+        // A crossing: locate it, switch at the far side of its bracket.
+        let bracket = {
+            let g = |s: f64| along.value(guard, s);
+            let width = self.event_tolerance(piece, hi);
+            locate(lo, hi, width, g, |s, v| {
+                guard.is_triggered(v, s == mode_start)
+            })
+        };
+        self.stats.guard_evaluations += bracket.evaluations;
+        // Within the event tolerance of the piece's end, the crossing and
+        // the breakpoint are one instant.
+        let at_end = s_end - bracket.hi <= self.event_tolerance(piece, s_end);
+        if at_end { s_end } else { bracket.hi }
     }
 
     /// Samples the mode's guards on `(t0, t1]` (local times, as all times
