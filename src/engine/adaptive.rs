@@ -190,6 +190,8 @@ where
     /// guards sampled on the dense output. It runs in piece-local time `s`
     /// (see [`ModeOde`] for why); `piece.absolute_time` gives the absolute
     /// time where events, the trajectory and errors need it.
+    // Long on purpose: one loop over the step's state (s, y, h, mode and its
+    // forms), which every phase below updates; split, it would travel in a struct.
     fn integrate_adaptive(
         &mut self,
         piece: &Piece,
@@ -262,29 +264,8 @@ where
             h = h.min(h_max);
             // Land on the stop exactly rather than leave a sliver behind it.
             let s1 = if s + 1.01 * h >= stop { stop } else { s + h };
-            // Steps too short for the time within the cycle to tell their
-            // ends apart are an underflow.
+            self.check_step_floor(piece, mode, &y, (s, s1, stop), in_transient, stable)?;
             let t = piece.absolute_time(s);
-            let min_step = crate::engine::exact::domain::step_floor(
-                self.cycle_time(piece, s),
-                self.drive.period(),
-            );
-            if s1 - s < min_step && s1 < stop {
-                // Within a transient, and not held short by the mode's own
-                // stiffness (that is `Unresolvable`), the transient is the cause.
-                if in_transient && stable >= min_step {
-                    return Err(self.transient_unresolved(piece, s1 - s, min_step));
-                }
-                let state = model.physical(mode, piece, s, &y);
-                let radius = self.stepper.trusted_radius();
-                let short = budget::ShortStep {
-                    h: s1 - s,
-                    stable,
-                    radius,
-                    min_step,
-                };
-                return Err(budget::adaptive_underflow(short, t, mode, state));
-            }
             self.check_budget(t, mode, || model.physical(mode, piece, s, &y))?;
             let ode = ModeOde {
                 model,
@@ -379,6 +360,42 @@ where
         })
     }
 
+    /// Steps too short for the time within the cycle to tell their ends
+    /// apart are an underflow: the step `[s, s1]` towards `stop`, from `y`.
+    fn check_step_floor(
+        &self,
+        piece: &Piece,
+        mode: Mode,
+        y: &SVector<f64, N>,
+        (s, s1, stop): (f64, f64, f64),
+        in_transient: bool,
+        stable: f64,
+    ) -> Result<(), SimError> {
+        let model = self.model;
+        let t = piece.absolute_time(s);
+        let min_step = crate::engine::exact::domain::step_floor(
+            self.cycle_time(piece, s),
+            self.drive.period(),
+        );
+        if s1 - s < min_step && s1 < stop {
+            // Within a transient, and not held short by the mode's own
+            // stiffness (that is `Unresolvable`), the transient is the cause.
+            if in_transient && stable >= min_step {
+                return Err(self.transient_unresolved(piece, s1 - s, min_step));
+            }
+            let state = model.physical(mode, piece, s, y);
+            let radius = self.stepper.trusted_radius();
+            let short = budget::ShortStep {
+                h: s1 - s,
+                stable,
+                radius,
+                min_step,
+            };
+            return Err(budget::adaptive_underflow(short, t, mode, state));
+        }
+        Ok(())
+    }
+
     /// Where the crossing of `guard` that `[lo, hi]` brackets on the step's
     /// dense output switches modes: the far side of its located bracket.
     fn locate_crossing(
@@ -418,6 +435,7 @@ where
     /// guard dip (a sample below both neighbours), the dip's bottom is
     /// searched on the dense output too, so that two crossings between
     /// samples (a brief excursion past the guard and back) are not missed.
+    // Whole: the sample loop and the end-slope check share one guard history.
     fn scan(
         &mut self,
         step: &SampledStep<'_, N>,
@@ -517,6 +535,7 @@ where
     /// sample possibly a dip's bottom (below both neighbours to within
     /// their bounds). `scan` would then find nothing. False when it cannot
     /// tell (or has no cheap interpolant): then `scan` decides.
+    // Whole: one pass fills the samples with their bounds that all its tests read.
     fn screen(&mut self, step: &SampledStep<'_, N>, mode: Mode) -> bool {
         let SampledStep {
             piece,
