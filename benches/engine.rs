@@ -75,13 +75,7 @@ fn one_step_with_guard_sampling(c: &mut Criterion) {
     // The first slip step after the edge: the RC transient is at its
     // steepest, the step 0.2 tau long, as the engine takes it there.
     let s = Scenario::table1();
-    let model = Rigid::new(
-        &s.masses,
-        &s.supports,
-        &s.environment,
-        s.initial.as_ref(),
-        stickslip::internals::friction::Friction::new(&s.friction, &s.masses, &s.environment),
-    );
+    let model = Rigid::of(&s);
     let drive = Drive::new(&s.drive, &s.piezo);
     let piece = drive.first_piece();
     let mode = Mode::SlipForward;

@@ -198,50 +198,22 @@ pub fn run_streamed<O: Observer>(
     }
     match (scenario.solver.engine, scenario.model) {
         (EngineKind::Adaptive, ModelKind::Rigid) => {
-            with_method(&rigid(scenario), scenario, &drive, observer)
+            with_method(&Rigid::of(scenario), scenario, &drive, observer)
         }
         (EngineKind::Adaptive, ModelKind::Compliant) => {
-            with_method(&compliant(scenario), scenario, &drive, observer)
+            with_method(&Compliant::of(scenario), scenario, &drive, observer)
         }
         (EngineKind::Exact, ModelKind::Rigid) => {
-            let model = rigid(scenario);
+            let model = Rigid::of(scenario);
             budget::check(&model, &drive, Work::Exact, config.max_steps)?;
             engine::exact::simulate_exact_streamed::<_, _, 2, 5>(&model, &drive, &config, observer)
         }
         (EngineKind::Exact, ModelKind::Compliant) => {
-            let model = compliant(scenario);
+            let model = Compliant::of(scenario);
             budget::check(&model, &drive, Work::Exact, config.max_steps)?;
             engine::exact::simulate_exact_streamed::<_, _, 4, 7>(&model, &drive, &config, observer)
         }
     }
-}
-
-/// The contact of `scenario`.
-fn friction_of(scenario: &Scenario) -> friction::Friction {
-    friction::Friction::new(&scenario.friction, &scenario.masses, &scenario.environment)
-}
-
-/// The rigid model of `scenario`, from its sections.
-fn rigid(scenario: &Scenario) -> Rigid {
-    Rigid::new(
-        &scenario.masses,
-        &scenario.supports,
-        &scenario.environment,
-        scenario.initial.as_ref(),
-        friction_of(scenario),
-    )
-}
-
-/// The compliant model of `scenario`, from its sections.
-fn compliant(scenario: &Scenario) -> Compliant {
-    Compliant::new(
-        &scenario.masses,
-        &scenario.piezo,
-        &scenario.supports,
-        &scenario.environment,
-        scenario.initial.as_ref(),
-        friction_of(scenario),
-    )
 }
 
 /// Runs `model` with the integrator that `solver.method` names.

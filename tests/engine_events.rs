@@ -108,7 +108,7 @@ fn setup(amplitude: f64, cycles: u64) -> (Drive, Friction) {
     s.friction.mu_static = 1.0 / n;
     s.friction.mu_kinetic = 1.0 / n;
     let drive = Drive::new(&s.drive, &s.piezo);
-    let friction = Friction::new(&s.friction, &s.masses, &s.environment);
+    let friction = Friction::of(&s);
     (drive, friction)
 }
 

@@ -310,14 +310,7 @@ fn guard_slope(model: &Compliant, drive: &Drive, before: Mode, e: &Event) -> f64
 ///   `eps` of the velocity scale for a slip's end, `eps` of the force the
 ///   state's error makes (`kp dx + cp dv`) for a stick's.
 fn assert_matches_by_tolerance(s: &Scenario, a: &Report, e: &Report) -> Result<(), TestCaseError> {
-    let model = Compliant::new(
-        &s.masses,
-        &s.piezo,
-        &s.supports,
-        &s.environment,
-        s.initial.as_ref(),
-        stickslip::internals::friction::Friction::new(&s.friction, &s.masses, &s.environment),
-    );
+    let model = Compliant::of(s);
     let drive = Drive::new(&s.drive, &s.piezo);
     let eps = a.stats.steps_accepted as f64 * s.solver.rtol;
     let stroke = s.gain() * s.drive.amplitude;

@@ -152,8 +152,8 @@ proptest! {
     #[test]
     fn guard_forms_are_the_models_guards(s in device(), x in state(), fraction in 0.0..1.0f64) {
         match s.model {
-            ModelKind::Rigid => check(&Rigid::new(&s.masses, &s.supports, &s.environment, s.initial.as_ref(), stickslip::internals::friction::Friction::new(&s.friction, &s.masses, &s.environment)), &s, &x, fraction)?,
-            ModelKind::Compliant => check(&Compliant::new(&s.masses, &s.piezo, &s.supports, &s.environment, s.initial.as_ref(), stickslip::internals::friction::Friction::new(&s.friction, &s.masses, &s.environment)), &s, &x, fraction)?,
+            ModelKind::Rigid => check(&Rigid::of(&s), &s, &x, fraction)?,
+            ModelKind::Compliant => check(&Compliant::of(&s), &s, &x, fraction)?,
         }
     }
 }
@@ -165,14 +165,7 @@ fn stick_forms_mirror_across_the_two_limits() {
     // transient left over.
     let mut s = Scenario::table1();
     s.model = ModelKind::Compliant;
-    let model = Compliant::new(
-        &s.masses,
-        &s.piezo,
-        &s.supports,
-        &s.environment,
-        s.initial.as_ref(),
-        stickslip::internals::friction::Friction::new(&s.friction, &s.masses, &s.environment),
-    );
+    let model = Compliant::of(&s);
     let piece = Drive::new(&s.drive, &s.piezo).first_piece();
     let fwd = model.guard_form(Mode::Stick, &piece, Guard::StaticLimit(Direction::Forward));
     let bwd = model.guard_form(Mode::Stick, &piece, Guard::StaticLimit(Direction::Backward));

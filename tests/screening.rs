@@ -95,35 +95,14 @@ fn compare(s: &Scenario) -> (usize, f64) {
     s.validate().unwrap();
     let (screened, unscreened) = match s.model {
         ModelKind::Compliant => {
-            let m = Compliant::new(
-                &s.masses,
-                &s.piezo,
-                &s.supports,
-                &s.environment,
-                s.initial.as_ref(),
-                stickslip::internals::friction::Friction::new(
-                    &s.friction,
-                    &s.masses,
-                    &s.environment,
-                ),
-            );
+            let m = Compliant::of(s);
             (
                 simulate_with(&m, s, &mut Dop853::<4>::new()),
                 simulate_with(&m, s, &mut Unscreened(Dop853::<4>::new())),
             )
         }
         ModelKind::Rigid => {
-            let m = Rigid::new(
-                &s.masses,
-                &s.supports,
-                &s.environment,
-                s.initial.as_ref(),
-                stickslip::internals::friction::Friction::new(
-                    &s.friction,
-                    &s.masses,
-                    &s.environment,
-                ),
-            );
+            let m = Rigid::of(s);
             (
                 simulate_with(&m, s, &mut Dop853::<2>::new()),
                 simulate_with(&m, s, &mut Unscreened(Dop853::<2>::new())),

@@ -240,29 +240,12 @@ fn check_model<M: HybridModel<N>, const N: usize>(kind: ModelKind, new: impl Fn(
 
 #[test]
 fn compliant_steps_by_maps_match_evaluated_stages() {
-    check_model::<Compliant, 4>(ModelKind::Compliant, |s: &Scenario| {
-        Compliant::new(
-            &s.masses,
-            &s.piezo,
-            &s.supports,
-            &s.environment,
-            s.initial.as_ref(),
-            stickslip::internals::friction::Friction::new(&s.friction, &s.masses, &s.environment),
-        )
-    });
+    check_model::<Compliant, 4>(ModelKind::Compliant, Compliant::of);
 }
 
 #[test]
 fn rigid_steps_by_maps_match_evaluated_stages() {
-    check_model::<Rigid, 2>(ModelKind::Rigid, |s: &Scenario| {
-        Rigid::new(
-            &s.masses,
-            &s.supports,
-            &s.environment,
-            s.initial.as_ref(),
-            stickslip::internals::friction::Friction::new(&s.friction, &s.masses, &s.environment),
-        )
-    });
+    check_model::<Rigid, 2>(ModelKind::Rigid, Rigid::of);
 }
 
 #[test]
@@ -382,14 +365,7 @@ fn a_held_slider_stays_put_bit_for_bit() {
     // coordinate) exactly zero.
     let mut s = Scenario::table1();
     s.model = ModelKind::Compliant;
-    let model = Compliant::new(
-        &s.masses,
-        &s.piezo,
-        &s.supports,
-        &s.environment,
-        s.initial.as_ref(),
-        stickslip::internals::friction::Friction::new(&s.friction, &s.masses, &s.environment),
-    );
+    let model = Compliant::of(&s);
     let drive = Drive::new(&s.drive, &s.piezo);
     let piece = drive.first_piece();
     let form = model.linear_form(Mode::Stick, &piece).unwrap();

@@ -25,6 +25,11 @@ pub enum StickTest {
 }
 
 impl Friction {
+    /// The contact of a validated scenario: [`Friction::new`] of its sections.
+    pub fn of(s: &Scenario) -> Self {
+        Self::new(&s.friction, &s.masses, &s.environment)
+    }
+
     /// `N = (m1 + m2) g cos(incline) + k_spring * compression`; `Fs = mu_s N`, `Fk = mu_k N`.
     pub fn new(f: &FrictionParams, masses: &Masses, environment: &Environment) -> Self {
         let m = masses.m1 + masses.m2;
@@ -83,7 +88,7 @@ impl Friction {
 /// events are, fall at the rounding. A rigid slider without supports
 /// moves with the drive alone (`M v2 = m1 xp' - F_ext t + const`).
 pub fn check_frictional(s: &Scenario) -> Result<(), SimError> {
-    let friction = Friction::new(&s.friction, &s.masses, &s.environment);
+    let friction = Friction::of(s);
     let sup = &s.supports;
     let own_dynamics =
         s.model == ModelKind::Compliant || [sup.k1, sup.c1, sup.k3, sup.c3] != [0.0; 4];

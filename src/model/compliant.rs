@@ -20,7 +20,7 @@ use super::{
 use crate::drive::{Jump, Piece};
 use crate::friction::Friction;
 use crate::model::{Guard, GuardForm};
-use crate::scenario::{DampingForm, Environment, Initial, Masses, Piezo, Supports};
+use crate::scenario::{DampingForm, Environment, Initial, Masses, Piezo, Scenario, Supports};
 
 /// Compliant-stack model, four coordinates.
 #[derive(Debug, Clone, PartialEq)]
@@ -47,6 +47,19 @@ pub struct Compliant {
 }
 
 impl Compliant {
+    /// The compliant model of a validated scenario: [`Compliant::new`] of
+    /// its sections.
+    pub fn of(s: &Scenario) -> Self {
+        Self::new(
+            &s.masses,
+            &s.piezo,
+            &s.supports,
+            &s.environment,
+            s.initial.as_ref(),
+            Friction::of(s),
+        )
+    }
+
     /// The compliant model of a validated scenario's sections, with its contact.
     pub fn new(
         masses: &Masses,

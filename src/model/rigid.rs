@@ -17,7 +17,7 @@ use super::{
 use crate::drive::{Jump, Piece};
 use crate::friction::Friction;
 use crate::model::{Guard, GuardForm};
-use crate::scenario::{Environment, Initial, Masses, Supports};
+use crate::scenario::{Environment, Initial, Masses, Scenario, Supports};
 
 /// Rigid-stack model, two mode coordinates.
 #[derive(Debug, Clone, PartialEq)]
@@ -35,6 +35,17 @@ pub struct Rigid {
 }
 
 impl Rigid {
+    /// The rigid model of a validated scenario: [`Rigid::new`] of its sections.
+    pub fn of(s: &Scenario) -> Self {
+        Self::new(
+            &s.masses,
+            &s.supports,
+            &s.environment,
+            s.initial.as_ref(),
+            Friction::of(s),
+        )
+    }
+
     /// The rigid model of a validated scenario's sections, with its contact.
     pub fn new(
         masses: &Masses,

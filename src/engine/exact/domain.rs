@@ -188,7 +188,7 @@ fn stopping_deceleration(s: &Scenario, total: f64) -> Option<f64> {
     if sp.k1 != 0.0 || sp.k3 != 0.0 || sp.c1 != 0.0 || sp.c3 != 0.0 {
         return None;
     }
-    let friction = Friction::new(&s.friction, &s.masses, &s.environment);
+    let friction = Friction::of(s);
     let env = &s.environment;
     // F_ext pushes towards -: it slows a forward slide and drives a backward one.
     let external = env.load + total * env.g * env.incline.sin();

@@ -930,14 +930,7 @@ mod tests {
     fn stick_lines() -> (GuardLine<7>, GuardLine<7>, Augmented<7>) {
         let s = device();
         let ([forward, backward], aug) = stick_lines_on(
-            &Compliant::new(
-                &s.masses,
-                &s.piezo,
-                &s.supports,
-                &s.environment,
-                s.initial.as_ref(),
-                crate::friction::Friction::new(&s.friction, &s.masses, &s.environment),
-            ),
+            &Compliant::of(&s),
             &Drive::new(&s.drive, &s.piezo).first_piece(),
         );
         (forward, backward, aug)
@@ -962,14 +955,7 @@ mod tests {
         // guards are positive at 400 points of [0, 2h], sampled on the
         // state propagated in closed form, each half from its own start.
         let s = device();
-        let model = Compliant::new(
-            &s.masses,
-            &s.piezo,
-            &s.supports,
-            &s.environment,
-            s.initial.as_ref(),
-            crate::friction::Friction::new(&s.friction, &s.masses, &s.environment),
-        );
+        let model = Compliant::of(&s);
         let mut s3 = s.clone();
         s3.drive.cycles = 3;
         let mut sticks = Sticks::default();
@@ -1018,14 +1004,7 @@ mod tests {
         let mut s = device();
         s.piezo.resistance = 1.0;
         s.piezo.capacitance = 1e-9;
-        let model = Compliant::new(
-            &s.masses,
-            &s.piezo,
-            &s.supports,
-            &s.environment,
-            s.initial.as_ref(),
-            crate::friction::Friction::new(&s.friction, &s.masses, &s.environment),
-        );
+        let model = Compliant::of(&s);
         let piece = Drive::new(&s.drive, &s.piezo).first_piece();
         let mode = Mode::SlipForward;
         let split = ModePiece::new(&model, mode, &piece).unwrap();
