@@ -35,6 +35,7 @@
 pub mod error;
 pub mod report;
 pub mod scenario;
+pub mod studies;
 pub mod vocabulary;
 
 // The machinery under `run`: its items are for the crate itself, and for
@@ -45,9 +46,12 @@ pub(crate) mod friction;
 pub(crate) mod integrators;
 pub(crate) mod model;
 
+mod run;
+
 pub use engine::{Collect, CycleBoundary, NoTrajectory, Observer, RunEnd, RunOutput, Tee};
 pub use error::SimError;
 pub use report::{Report, Trajectory};
+pub use run::{header, run, run_kept, run_observed, run_streamed, run_with_trajectory};
 pub use scenario::{Scenario, ScenarioError};
 
 /// Not part of the public API: the engines' parts, for this crate's own
@@ -100,144 +104,3 @@ pub mod internals {
 #[cfg(doctest)]
 #[doc = include_str!("../README.md")]
 pub struct ReadmeDoctests;
-
-use drive::Drive;
-use engine::budget::{self, Work};
-use engine::{EngineConfig, simulate_streamed};
-use integrators::{Dop853, Dopri5, Integrator, Tsit5, Vern7};
-use model::{Compliant, HybridModel, Rigid};
-use report::{Header, Keep, MethodUsed, ReportBuilder};
-use scenario::{EngineKind, Method, ModelKind};
-
-/// Simulates a validated scenario and returns its report.
-pub fn run(scenario: &Scenario) -> Result<Report, SimError> {
-    run_observed(scenario, &mut NoTrajectory)
-}
-
-/// Simulates a validated scenario and also returns its trajectory.
-pub fn run_with_trajectory(scenario: &Scenario) -> Result<(Report, Trajectory), SimError> {
-    let mut trajectory = Trajectory::default();
-    let report = run_observed(scenario, &mut trajectory)?;
-    Ok((report, trajectory))
-}
-
-/// Simulates a validated scenario, handing every trajectory point to `observer`.
-///
-/// The scenario is validated again first, so a scenario built in code gets
-/// the same checks as one read from a file.
-pub fn run_observed<O: Observer>(
-    scenario: &Scenario,
-    observer: &mut O,
-) -> Result<Report, SimError> {
-    run_kept(scenario, Keep::default(), observer)
-}
-
-/// [`run_observed`] with a report that keeps only what `keep` asks (a
-/// thinned report says what it left out). The report is held in memory:
-/// for long runs, stream it ([`report::ReportWriter`], [`run_streamed`]).
-pub fn run_kept<O: Observer>(
-    scenario: &Scenario,
-    keep: Keep,
-    observer: &mut O,
-) -> Result<Report, SimError> {
-    let mut builder = ReportBuilder::in_memory(header(scenario)?, keep);
-    let end = run_streamed(scenario, &mut Tee(&mut builder, observer))?;
-    Ok(builder.finish(end))
-}
-
-/// What the report of `scenario` says before it runs (model, engine,
-/// method, period); validates the scenario.
-pub fn header(scenario: &Scenario) -> Result<Header, SimError> {
-    scenario.validate()?;
-    let method = match scenario.solver.engine {
-        EngineKind::Exact => MethodUsed::ClosedForm,
-        EngineKind::Adaptive => match scenario.solver.method.resolve(scenario.model) {
-            Method::Dopri5 | Method::Auto => MethodUsed::Dopri5,
-            Method::Tsit5 => MethodUsed::Tsit5,
-            Method::Vern7 => MethodUsed::Vern7,
-            Method::Dop853 => MethodUsed::Dop853,
-        },
-    };
-    Ok(Header {
-        model: scenario.model,
-        engine: scenario.solver.engine,
-        method,
-        period: Drive::new(&scenario.drive, &scenario.piezo).period(),
-    })
-}
-
-/// Simulates a validated scenario, handing its trajectory, events and
-/// cycle boundaries to `observer` as they happen: nothing of the run's
-/// length is held (a [`report::ReportWriter`] observer writes the report
-/// as it goes). The scenario is validated again first.
-pub fn run_streamed<O: Observer>(
-    scenario: &Scenario,
-    observer: &mut O,
-) -> Result<RunEnd, SimError> {
-    scenario.validate()?;
-    let drive = Drive::new(&scenario.drive, &scenario.piezo);
-    let config = EngineConfig::of(&scenario.solver);
-    // Before any engine's own refusals: no engine can run a frictionless contact.
-    friction::check_frictional(scenario)?;
-    match scenario.solver.engine {
-        EngineKind::Exact => engine::exact::domain::check(scenario)?,
-        EngineKind::Adaptive => {
-            if let Some(e) = engine::exact::domain::edge_rounding(scenario) {
-                return Err(SimError::SharpEdge {
-                    reason: e.reason,
-                    remedy: e.remedy,
-                });
-            }
-            if let Some(e) = engine::exact::domain::transient_resolution(scenario) {
-                return Err(SimError::TransientUnresolved {
-                    reason: e.reason,
-                    remedy: e.remedy,
-                });
-            }
-        }
-    }
-    match (scenario.solver.engine, scenario.model) {
-        (EngineKind::Adaptive, ModelKind::Rigid) => {
-            with_method(&Rigid::of(scenario), scenario, &drive, observer)
-        }
-        (EngineKind::Adaptive, ModelKind::Compliant) => {
-            with_method(&Compliant::of(scenario), scenario, &drive, observer)
-        }
-        (EngineKind::Exact, ModelKind::Rigid) => {
-            let model = Rigid::of(scenario);
-            budget::check(&model, &drive, Work::Exact, config.max_steps)?;
-            engine::exact::simulate_exact_streamed::<_, _, 2, 5>(&model, &drive, &config, observer)
-        }
-        (EngineKind::Exact, ModelKind::Compliant) => {
-            let model = Compliant::of(scenario);
-            budget::check(&model, &drive, Work::Exact, config.max_steps)?;
-            engine::exact::simulate_exact_streamed::<_, _, 4, 7>(&model, &drive, &config, observer)
-        }
-    }
-}
-
-/// Runs `model` with the integrator that `solver.method` names.
-fn with_method<M: HybridModel<N>, O: Observer, const N: usize>(
-    model: &M,
-    scenario: &Scenario,
-    drive: &Drive,
-    observer: &mut O,
-) -> Result<RunEnd, SimError> {
-    let config = EngineConfig::of(&scenario.solver);
-    fn go<M: HybridModel<N>, I: Integrator<N>, O: Observer, const N: usize>(
-        model: &M,
-        drive: &Drive,
-        mut integrator: I,
-        config: &EngineConfig,
-        observer: &mut O,
-    ) -> Result<RunEnd, SimError> {
-        budget::check(model, drive, Work::of(&integrator), config.max_steps)?;
-        simulate_streamed(model, drive, &mut integrator, config, observer)
-    }
-    match scenario.solver.method.resolve(scenario.model) {
-        Method::Dopri5 | Method::Auto => go(model, drive, Dopri5::<N>::new(), &config, observer),
-        Method::Tsit5 => go(model, drive, Tsit5::<N>::new(), &config, observer),
-        Method::Vern7 => go(model, drive, Vern7::<N>::new(), &config, observer),
-        Method::Dop853 => go(model, drive, Dop853::<N>::new(), &config, observer),
-    }
-}

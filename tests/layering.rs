@@ -20,6 +20,8 @@ const LAYERS: &[&str] = &[
     "integrators",
     "engine",
     "report",
+    "run",
+    "studies",
 ];
 
 /// Above every layer: they may use any of them.
