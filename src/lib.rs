@@ -46,12 +46,12 @@ pub(crate) mod friction;
 pub(crate) mod integrators;
 pub(crate) mod model;
 
-mod run;
+mod runner;
 
 pub use engine::{Collect, CycleBoundary, NoTrajectory, Observer, RunEnd, RunOutput, Tee};
 pub use error::SimError;
 pub use report::{Report, Trajectory};
-pub use run::{header, run, run_kept, run_observed, run_streamed, run_with_trajectory};
+pub use runner::{header, run, run_kept, run_observed, run_streamed, run_with_trajectory};
 pub use scenario::{Scenario, ScenarioError};
 
 /// Not part of the public API: the engines' parts, for this crate's own

@@ -20,7 +20,7 @@ const LAYERS: &[&str] = &[
     "integrators",
     "engine",
     "report",
-    "run",
+    "runner",
     "studies",
 ];
 

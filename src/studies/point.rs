@@ -4,7 +4,7 @@
 use crate::engine::NoTrajectory;
 use crate::error::SimError;
 use crate::report::{CyclesKept, EventsKept, Keep, Report};
-use crate::run::run_kept;
+use crate::runner::run_kept;
 use crate::scenario::{DriveDirection, Scenario, ScenarioError, apply_override};
 
 /// What a run says of its steady state: the figures a study plots. SI units.
