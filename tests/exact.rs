@@ -834,3 +834,83 @@ fn momentum_changes_only_by_friction_between_reversals() {
     }
     assert!(checked > 50, "{checked} slips checked");
 }
+
+/// Long periods: the stack's ringing dies out early in each stretch of a
+/// 1-20 Hz cycle, and the exact engine skips the quiet rest, whose
+/// sub-step the dead mode would set. DOP853 at rtol 1e-14 without maps, an
+/// independent integration of every step, sees the same events; times
+/// within 2e-10 of the period, positions and steps within 1e-11 of the
+/// stroke. Measured over the default cases: 5.5e-11 and 3.3e-12, both on
+/// slips that come slowly to rest (slope 0.5 m/s^2), where an event's time
+/// is the velocity's error over that slope, and a slip of 0.1 s carries
+/// rounding of some 1e-12 of the velocity in any engine: on the shrunk
+/// case, the exact engine with and without the skip differ by 3.7e-12 s,
+/// Vern7 and DOP853 at rtol 1e-14 by 1.3e-11 s. Elsewhere the skip moves
+/// no event by more than 2e-16 s; it takes 1.3-190 times fewer steps.
+fn long_period_device() -> impl Strategy<Value = Scenario> {
+    (compliant_device(), 1.0..20.0f64).prop_map(|(mut s, f)| {
+        s.drive.frequency = f;
+        s.solver.method = Method::Dop853;
+        s.solver.step_maps = false;
+        s
+    })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig {
+        max_global_rejects: 100_000,
+        ..common::cases(16)
+    })]
+
+    #[test]
+    fn long_periods_skip_the_quiet_rest_and_match_adaptive(s in long_period_device()) {
+        let (a, e) = (run(&s), exact(&s));
+        let period = 1.0 / s.drive.frequency;
+        prop_assume!(!has_touch(&e.events, 1e-6 * period));
+        let stroke = s.gain() * s.drive.amplitude;
+        assert_same_events(&a.events, &e.events, 1e-9 * period, (2e-10 * period, 1e-11 * stroke))?;
+        for (x, y) in a.cycles.iter().zip(&e.cycles) {
+            prop_close(x.step, y.step, Tol::Abs(1e-11 * stroke), "step")?;
+        }
+    }
+}
+
+/// Issue 11's long-period command: a stack mode damped out within 3 ms set
+/// the sub-step (4.4 us) of the whole 1 s ramp, 452,504 sub-steps for two
+/// cycles. The ringing reaches the rounding after ln(2^45)/(zeta omega) =
+/// 2.4 ms, 600 sub-steps, so the skip comes at the first try past them
+/// (1,024) in each long stretch, four of them: under 8,000 steps. The
+/// steps match DOP853 at rtol 1e-14 to 4e-13 of the step (measured 9e-14).
+#[test]
+fn a_damped_out_stack_mode_does_not_set_the_sub_step_of_a_long_ramp() {
+    let mut s = Scenario::table1();
+    s.model = ModelKind::Compliant;
+    s.drive.frequency = 1.0;
+    s.piezo.resistance = 0.01;
+    s.drive.cycles = 2;
+    let e = exact(&s);
+    assert!(
+        e.stats.steps_accepted < 8_000,
+        "{} steps",
+        e.stats.steps_accepted
+    );
+    s.solver.method = Method::Dop853;
+    s.solver.step_maps = false;
+    s.solver.rtol = 1e-14;
+    let a = run(&s);
+    for (x, y) in a.cycles.iter().zip(&e.cycles) {
+        assert_close(y.step, x.step, Tol::Rel(4e-13), "step");
+    }
+    // Watching the skipped stretch changes nothing.
+    let mut observed = s.clone();
+    observed.solver.engine = EngineKind::Exact;
+    let (watched, trajectory) = stickslip::run_with_trajectory(&observed).unwrap();
+    assert!(
+        trajectory.rows.len() > 200_000,
+        "{} points",
+        trajectory.rows.len()
+    );
+    assert_eq!(watched.cycles, e.cycles);
+    assert_eq!(watched.events, e.events);
+    assert_eq!(watched.stats.steps_accepted, e.stats.steps_accepted);
+}

@@ -709,3 +709,35 @@ fn exact_engine_matches_multiprecision_compliant() {
         compare(name, &report, &want, &bounds);
     }
 }
+
+/// A long period (20 Hz, one cycle): the stack's ringing dies out within
+/// some 3 ms of each mode start, and the exact engine skips the quiet rest
+/// of the 50 ms piece (11,300 sub-steps of 4.4 us) by sampled jumps
+/// (src/engine/exact/quiet.rs): a long slip after the edge, then a stick.
+#[test]
+fn the_skipped_quiet_rest_matches_multiprecision() {
+    let mut s = table1();
+    s.drive.frequency = 20.0;
+    s.drive.cycles = 1;
+    let started = Instant::now();
+    let want = reference(&s, H);
+    eprintln!(
+        "long: reference in {:.2} s",
+        started.elapsed().as_secs_f64()
+    );
+    let report = stickslip::run(&s).unwrap();
+    // Without the skip the piece alone is 5,650 double sub-steps; with it,
+    // the ringing's 54 events and its decay to the rounding (2.4 ms after
+    // the last, 550 sub-steps: skipped at the try at 1,024). Measured: 782.
+    let steps = report.stats.steps_accepted;
+    assert!(steps < 2_000, "{steps} steps");
+    // Measured: times 1.3e-14 of the period, positions 1.3e-14 of the
+    // largest, the step 1.5e-14: the README's 1e-13, a margin of 7x.
+    let bounds = Bounds {
+        first_cycle: 1e-13,
+        times: 1e-13,
+        positions: 1e-13,
+        steps: 1e-13,
+    };
+    compare("long", &report, &want, &bounds);
+}

@@ -9,6 +9,7 @@ pub mod domain;
 pub mod isolate;
 pub mod linear;
 mod memo;
+mod quiet;
 
 use std::rc::Rc;
 
@@ -61,6 +62,9 @@ struct ModePiece<const K: usize> {
     /// Whether the second guard [mirrors](GuardLine::mirrors) the first
     /// (a stick's two static limits): one polynomial serves both.
     mirrored: bool,
+    /// Whether the mode's fast dynamics can die out within the piece, so
+    /// that its quiet rest may be skipped ([`quiet`]).
+    quiet: bool,
 }
 
 /// The RC transient `w3 = gamma e^{-s/tau}` split off a mode whose own
@@ -200,6 +204,7 @@ impl<const K: usize> ModePiece<K> {
         };
         let still = (0..N).all(|i| aug.b.row(i).iter().all(|&x| x == 0.0));
         let mirrored = matches!(&lines[..], [a, b] if b.mirrors(a));
+        let quiet = !closed && quiet::eligible(&aug, piece.duration());
         Ok(Self {
             aug,
             lines,
@@ -208,6 +213,7 @@ impl<const K: usize> ModePiece<K> {
             closed,
             still,
             mirrored,
+            quiet,
         })
     }
 
@@ -380,7 +386,8 @@ impl<const K: usize> Exact<K> {
         let mut longest = 0.0f64;
         for mode in [Mode::Stick, Mode::SlipForward, Mode::SlipBackward] {
             if let Ok(cached) = self.mode_piece(model, mode, piece) {
-                if cached.closed {
+                // A closed mode jumps over the piece, a quiet one may.
+                if cached.closed || cached.quiet {
                     return (0.0, f64::INFINITY);
                 }
                 longest = longest.max(cached.aug.h);
@@ -674,6 +681,8 @@ where
                     };
                     break 'event (guard, se, at_se);
                 }
+                let mut sub_steps = 0u64;
+                let mut next_try = quiet::FIRST_TRY;
                 while s < dur {
                     engine
                         .check_budget(piece.absolute_time(s), mode, || {
@@ -684,6 +693,26 @@ where
                     // sub-steps are at most `tau` long, where its Taylor series
                     // joins the guard's polynomial.
                     let pulse = cached.pulse_matters(piece, s, &zt);
+                    sub_steps += 1;
+                    if cached.quiet && !pulse && sub_steps == next_try {
+                        next_try *= 2;
+                        let floors = std::array::from_fn(|i| lines.get(i).map_or(0.0, floor));
+                        let attempt = quiet::Try {
+                            cached: &cached,
+                            piece,
+                            floors,
+                        };
+                        let mut evals = 0;
+                        let until = attempt.quiet_until(s, &zt, &mut evals);
+                        engine.stats.guard_evaluations += evals;
+                        engine.stats.isolation_evaluations += evals;
+                        if let Some(until) = until {
+                            skip_quiet(engine, &cached, mode, piece, origin, s, &zt, until);
+                            zt = aug.advance_far(&zt, until - s);
+                            s = until;
+                            continue;
+                        }
+                    }
                     let h = if pulse { aug.h.min(piece.tau) } else { aug.h };
                     // A whole sub-step by exp(B h) only where it fits; the rest of
                     // the piece by Taylor (s + (dur - s) can fall an ulp short of
@@ -858,6 +887,37 @@ fn augment<M: LinearModel<N, K>, const N: usize, const K: usize>(
     let y = model.coords(mode, piece, s, state);
     let w = drive_terms(piece, s);
     SVector::<f64, K>::from_fn(|i, _| if i < N { y[i] } else { w[i - N] })
+}
+
+/// Counts the jump over a quiet stretch from `s0` (balanced state `zt0`)
+/// to `s1` as a step, and hands an observer the way in sub-steps, each
+/// taken from the jump's start, so that watching does not change the run.
+#[allow(clippy::too_many_arguments)]
+fn skip_quiet<M, O, const N: usize, const K: usize>(
+    engine: &mut Engine<'_, M, Exact<K>, O, N>,
+    cached: &ModePiece<K>,
+    mode: Mode,
+    piece: &Piece,
+    origin: f64,
+    s0: f64,
+    zt0: &SVector<f64, K>,
+    s1: f64,
+) where
+    M: LinearModel<N, K>,
+    O: Observer,
+{
+    engine.stepper.evaluations += 1;
+    engine.stats.steps_accepted += 1;
+    if !engine.observer.is_recording() {
+        return;
+    }
+    let mut a = s0;
+    while a < s1 {
+        let b = (a + cached.aug.h).min(s1);
+        let za = cached.aug.advance_far(zt0, a - s0);
+        record(engine, cached, mode, piece, origin, a, &za, b);
+        a = b;
+    }
 }
 
 /// Hands the observer the sub-step from local time `s0` (balanced state
