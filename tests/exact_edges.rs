@@ -296,11 +296,14 @@ proptest! {
     }
 }
 
-/// The compliant device (`tau = 1.8 ns`) at `frequency`, on the exact engine.
+/// The compliant device (`tau = 1.8 ns`) at `frequency`, on the
+/// exact engine, with an undamped stack: its ringing never dies, so it
+/// sets the sub-step of every piece (a damped one's quiet rest is skipped).
 fn slow_compliant(frequency: f64, max_steps: u64) -> Scenario {
     let mut s = Scenario::table1();
     s.model = ModelKind::Compliant;
     s.piezo.resistance = 0.01;
+    s.piezo.damping = 0.0;
     s.drive.frequency = frequency;
     s.drive.cycles = 2;
     s.solver.engine = EngineKind::Exact;
@@ -311,13 +314,15 @@ fn slow_compliant(frequency: f64, max_steps: u64) -> Scenario {
 #[test]
 fn a_run_that_cannot_finish_is_refused_before_it_starts_with_its_cause() {
     // At 1 Hz the stick's sub-step is 2.2 us (the stack's 54 kHz mode):
-    // two periods take at least 4.5e5 double sub-steps, so a budget of 2e5
+    // two periods take at least 4.5e5 double sub-steps, so a budget of 3e5
     // cannot be met; it used to run it out, then say only "too many steps".
-    match stickslip::run(&slow_compliant(1.0, 200_000)) {
+    // (The work estimate, a looser bound of 2.6e5 from the mode's
+    // frequency alone, lets 3e5 through to the engine's own count.)
+    match stickslip::run(&slow_compliant(1.0, 300_000)) {
         Err(e @ SimError::ExactDomain { .. }) => {
             let m = e.to_string();
             assert!(m.contains("at least"), "{m}");
-            assert!(m.contains("solver.max_steps = 2e5"), "{m}");
+            assert!(m.contains("solver.max_steps = 3e5"), "{m}");
             assert!(m.contains("frequency"), "{m}");
         }
         other => panic!("expected a refusal, got {other:?}"),

@@ -28,6 +28,7 @@
 
 use nalgebra::SMatrix;
 
+use super::exact::quiet;
 use crate::drive::{Drive, Piece, SATURATED_X};
 use crate::error::SimError;
 use crate::integrators::Integrator;
@@ -39,6 +40,11 @@ use crate::vocabulary::{Mode, PhysState};
 /// E-folds after which a damped mode is taken as gone (`e^-37 < 2^-53`):
 /// it has decayed below the rounding of the state it was part of.
 const DECAY_E_FOLDS: f64 = 37.0;
+
+/// Steps of the exact engine in a damped mode before it may skip the
+/// quiet rest of a piece: half its first try's sub-steps (each step takes
+/// one or two of them).
+const QUIET_STEPS: f64 = (quiet::FIRST_TRY / 2) as f64;
 
 /// Steps of the exact engine per radian of a mode: one step carries at
 /// most two sub-steps of at most one radian each.
@@ -106,7 +112,17 @@ impl ModeSpectrum {
             Work::Exact => self
                 .eigenvalues
                 .iter()
-                .map(|&(re, im, _)| im * len.min(DECAY_E_FOLDS / re) / EXACT_RADIANS_PER_STEP)
+                .map(|&(re, im, _)| {
+                    let walked = im * len.min(DECAY_E_FOLDS / re) / EXACT_RADIANS_PER_STEP;
+                    // A mode that dies out within the piece may have its
+                    // quiet rest skipped from the first try on, which can
+                    // come before the 37 e-folds.
+                    if re * len >= quiet::DECAY_E_FOLDS {
+                        walked.min(QUIET_STEPS)
+                    } else {
+                        walked
+                    }
+                })
                 .fold(0.0, f64::max),
             Work::ExactUndamped => len * self.radius() / EXACT_RADIANS_PER_STEP,
         }

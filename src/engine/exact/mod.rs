@@ -9,7 +9,7 @@ pub mod domain;
 pub mod isolate;
 pub mod linear;
 mod memo;
-mod quiet;
+pub(crate) mod quiet;
 
 use std::rc::Rc;
 

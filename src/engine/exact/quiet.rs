@@ -22,7 +22,11 @@ use crate::engine::stability::eigenvalues;
 /// Sub-steps after a mode start before the first try; the tries then
 /// double the count (64, 128, 256, ...), so a piece where nothing fits
 /// pays a few dozen samples per doubling of its length.
-pub(super) const FIRST_TRY: u64 = 64;
+pub(crate) const FIRST_TRY: u64 = 64;
+
+/// A mode may go quiet on a piece only if each eigenvalue that is not near
+/// zero decays by this many e-folds within the piece.
+pub(crate) const DECAY_E_FOLDS: f64 = 256.0;
 
 /// Only a piece with at least this many sub-steps left is worth a try.
 const MIN_SUB_STEPS: f64 = 4096.0;
@@ -62,7 +66,7 @@ pub(super) fn eligible<const K: usize>(aug: &Augmented<K>, length: f64) -> bool 
     };
     lambdas
         .iter()
-        .all(|l| l.norm() <= 1e-3 * aug.norm || -l.re * length >= 256.0)
+        .all(|l| l.norm() <= 1e-3 * aug.norm || -l.re * length >= DECAY_E_FOLDS)
 }
 
 /// What a try needs besides the state.
