@@ -16,6 +16,7 @@ use clap::{Parser, Subcommand};
 use stickslip::Scenario;
 
 mod load;
+mod plot;
 mod run;
 
 #[derive(Parser)]
@@ -71,6 +72,8 @@ enum Command {
     },
     /// Print the default scenario, a template to edit.
     Scenario,
+    /// Draw a figure as SVG: a run's trajectory (Fig. 4) or a study's curves.
+    Plot(plot::PlotArgs),
 }
 
 /// A failure and the exit code it maps to.
@@ -150,6 +153,7 @@ pub fn main() -> ExitCode {
             every,
             quiet,
         }),
+        Command::Plot(args) => plot::plot(&args),
         Command::Scenario => {
             let text =
                 serde_json::to_string_pretty(&Scenario::table1()).expect("a scenario serialises");
