@@ -460,14 +460,38 @@ fn the_time_plot_has_five_panels_and_shades_each_slip() {
         .collect();
     // One per slip per panel, and the legend's swatch.
     assert_eq!(shades.len(), 5 * slips + 1);
-    // The v2 panel is the last: its shading spans its rows; its line passes
-    // every point of the library's trajectory (the plot samples the same
-    // steps more densely, and thins only where a pixel column holds more).
-    let v2_rows = shades[shades.len() - 1];
-    let axes = axes(&svg, false, v2_rows);
-    let line = &lines[4];
-    for r in &trajectory.rows {
-        let (px, py) = (axes.0.px(r.t * 1e3), axes.1.px(r.state.v2 * 1e3));
+    // Panel i's shadings (after the legend's swatch, panel by panel) span its
+    // rows; its line passes every point of the library's trajectory (the
+    // plot samples the same steps more densely, and thins only where a
+    // pixel column holds more).
+    let quantities: [fn(&stickslip::report::TrajectoryRow) -> f64; 5] = [
+        |r| r.xp * 1e6,
+        |r| r.state.x1 * 1e6,
+        |r| r.state.x2 * 1e6,
+        |r| r.state.v1 * 1e3,
+        |r| r.state.v2 * 1e3,
+    ];
+    for (i, value) in quantities.iter().enumerate() {
+        let axes = axes(&svg, false, shades[1 + i * slips]);
+        assert_passes(&lines[i], &trajectory.rows, |r| (r.t * 1e3, value(r)), axes);
+        assert!(
+            lines[i].windows(2).all(|w| w[0].0 <= w[1].0),
+            "time runs left to right"
+        );
+    }
+}
+
+/// Asserts that `line` passes within `PX` of each row's `(t, value)`: the
+/// line's points in that pixel column (to `PX`) span the row's pixel.
+fn assert_passes<R>(
+    line: &[(f64, f64)],
+    rows: &[R],
+    at: impl Fn(&R) -> (f64, f64),
+    (xa, ya): (Axis, Axis),
+) {
+    for r in rows {
+        let (t, v) = at(r);
+        let (px, py) = (xa.px(t), ya.px(v));
         let near: Vec<f64> = line
             .iter()
             .filter(|p| (p.0 - px).abs() <= PX)
@@ -477,15 +501,9 @@ fn the_time_plot_has_five_panels_and_shades_each_slip() {
         let hi = near.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         assert!(
             lo - PX <= py && py <= hi + PX,
-            "v2 = {} at t = {}: pixel ({px}, {py}), line there spans {lo}..{hi}",
-            r.state.v2,
-            r.t
+            "value {v} at t = {t} ms: pixel ({px}, {py}), the line there spans {lo}..{hi}"
         );
     }
-    assert!(
-        line.windows(2).all(|w| w[0].0 <= w[1].0),
-        "time runs left to right"
-    );
 }
 
 // ---------- errors ----------
