@@ -125,7 +125,7 @@ fn time_figure(args: &PlotArgs) -> Result<String, Failure> {
             window.to, scenario.drive.cycles
         ))?;
     }
-    let run = time::simulate(&scenario, window).map_err(Failure::Failed)?;
+    let run = time::simulate(&scenario, window)?;
     let title = args
         .title
         .clone()

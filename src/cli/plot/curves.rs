@@ -299,10 +299,10 @@ where
     root.fill(&WHITE)?;
     let (top, bottom) = root.split_vertically(620);
     let mut chart = ChartBuilder::on(&top)
-        .caption(&ctx.spec.title, (FONT, 26))
+        .caption(&ctx.spec.title, (FONT, 28))
         .margin(18)
         .x_label_area_size(56)
-        .y_label_area_size(84)
+        .y_label_area_size(92)
         .build_cartesian_2d(xspec, yr)?;
     chart
         .configure_mesh()
@@ -310,8 +310,9 @@ where
         .y_desc(ctx.yshown.label())
         .x_label_formatter(&|v| tick(*v))
         .y_label_formatter(&|v| tick(*v))
-        .axis_desc_style((FONT, 18))
-        .label_style((FONT, 15))
+        .axis_desc_style((FONT, 20))
+        .label_style((FONT, 17))
+        .x_labels(12)
         .light_line_style(TRANSPARENT)
         .bold_line_style(RGBColor(215, 215, 215))
         .draw()?;
@@ -346,13 +347,13 @@ where
         })
         .background_style(WHITE.mix(0.85))
         .border_style(RGBColor(160, 160, 160))
-        .label_font((FONT, 15))
+        .label_font((FONT, 17))
         .draw()?;
     for (i, note) in ctx.notes.iter().enumerate() {
         bottom.draw(&Text::new(
             note.clone(),
             (100, 2 + 22 * i as i32),
-            (FONT, 15).into_font().color(&RGBColor(60, 60, 60)),
+            (FONT, 17).into_font().color(&RGBColor(60, 60, 60)),
         ))?;
     }
     root.present()?;
@@ -373,7 +374,9 @@ where
     chart
         .draw_series(LineSeries::new(
             curve.points.iter().map(|p| (p.0, p.1)),
-            color.stroke_width(2),
+            // Forward wider, under backward: a backward curve that
+            // mirrors the forward one exactly leaves both visible.
+            color.stroke_width(if curve.backward { 2 } else { 4 }),
         ))
         .map_err(|e| anyhow!("cannot draw the figure: {e}"))?
         .label(curve.label.clone())
@@ -388,7 +391,7 @@ where
             curve
                 .points
                 .iter()
-                .map(|p| Circle::new((p.0, p.1), 4, style)),
+                .map(|p| Circle::new((p.0, p.1), if curve.backward { 4 } else { 5 }, style)),
         )
         .map_err(|e| anyhow!("cannot draw the figure: {e}"))?;
     chart

@@ -12,6 +12,7 @@ use stickslip::vocabulary::{Event, EventKind, Mode, PhysState};
 use stickslip::{CycleBoundary, Observer, Scenario};
 
 use super::fmt::{num, tick};
+use crate::cli::Failure;
 
 /// At most this many cycles in a window: a figure 1000 px wide shows no
 /// more (a 10^6-cycle run is plotted by a window of it).
@@ -33,6 +34,10 @@ const SAMPLES_PER_WINDOW: f64 = 2000.0;
 
 /// Most samples inside one step.
 const MAX_STEP_SAMPLES: usize = 4 * 64;
+
+/// Events are marked up to this many in the window; past it their markers
+/// would hide the curves (and swell the file), and the legend says so.
+const MAX_MARKERS: usize = 2000;
 
 const FONT: &str = "sans-serif";
 
@@ -148,7 +153,9 @@ pub(crate) struct Run {
 }
 
 /// Runs `scenario` to the window's end, holding the window only.
-pub(crate) fn simulate(scenario: &Scenario, window: Cycles) -> anyhow::Result<Run> {
+/// A run that fails is a failure (exit 1); a window too dense to hold is
+/// refused as bad input (exit 2).
+pub(crate) fn simulate(scenario: &Scenario, window: Cycles) -> Result<Run, Failure> {
     let mut s = scenario.clone();
     s.drive.cycles = window.to;
     let period = 1.0 / s.drive.frequency;
@@ -161,13 +168,13 @@ pub(crate) fn simulate(scenario: &Scenario, window: Cycles) -> anyhow::Result<Ru
         events: Vec::new(),
         overflow: false,
     };
-    stickslip::run_streamed(&s, &mut c)?;
+    stickslip::run_streamed(&s, &mut c).map_err(|e| Failure::Failed(e.into()))?;
     if c.overflow {
-        return Err(anyhow!(
+        return Err(Failure::BadInput(anyhow!(
             "cycles {}:{} hold more than {MAX_POINTS} trajectory points; pick a shorter --cycles window",
             window.from,
             window.to
-        ));
+        )));
     }
     Ok(Run {
         rows: c.rows,
@@ -289,7 +296,7 @@ where
     head.draw(&Text::new(
         title.to_string(),
         (WIDTH as i32 / 2, 12),
-        (FONT, 24)
+        (FONT, 26)
             .into_font()
             .color(&BLACK)
             .pos(Pos::new(HPos::Center, VPos::Top)),
@@ -301,7 +308,7 @@ where
         Text::new(
             s.to_string(),
             (x, y),
-            (FONT, 15)
+            (FONT, 17)
                 .into_font()
                 .color(&BLACK)
                 .pos(Pos::new(HPos::Left, VPos::Center)),
@@ -314,7 +321,12 @@ where
     .map_err(err)?;
     head.draw(&text("slip (unshaded: stick)", x + 28))
         .map_err(err)?;
-    x += 230;
+    x += 250;
+    if run.events.len() > MAX_MARKERS {
+        let note = format!("{} events in the window: not marked", run.events.len());
+        head.draw(&text(&note, x)).map_err(err)?;
+        return Ok(());
+    }
     for kind in [
         EventKind::Impulse,
         EventKind::StickToSlip,
@@ -328,7 +340,7 @@ where
         head.draw(&Circle::new((x + 6, y), 5, color.filled()))
             .map_err(err)?;
         head.draw(&text(name, x + 16)).map_err(err)?;
-        x += 150;
+        x += 160;
     }
     Ok(())
 }
@@ -366,7 +378,7 @@ where
         .margin_right(24)
         .margin_top(6)
         .x_label_area_size(if last { 48 } else { 0 })
-        .y_label_area_size(84)
+        .y_label_area_size(92)
         .build_cartesian_2d(t0..t1, ylo..yhi)
         .map_err(err)?;
     let mut mesh = chart.configure_mesh();
@@ -375,8 +387,8 @@ where
         .x_labels(12)
         .x_label_formatter(&|v| tick(*v))
         .y_label_formatter(&|v| tick(*v))
-        .axis_desc_style((FONT, 15))
-        .label_style((FONT, 14))
+        .axis_desc_style((FONT, 18))
+        .label_style((FONT, 16))
         .light_line_style(TRANSPARENT)
         .bold_line_style(RGBColor(220, 220, 220));
     if last {
@@ -394,11 +406,14 @@ where
             CURVE.stroke_width(2),
         ))
         .map_err(err)?;
-    if let Some(at) = panel.at_event {
+    // Markers shrink where many events crowd the window (the compliant
+    // stack's ringing reverses the slider dozens of times per cycle).
+    let radius = if run.events.len() > 40 { 2 } else { 4 };
+    if let Some(at) = panel.at_event.filter(|_| run.events.len() <= MAX_MARKERS) {
         chart
             .draw_series(run.events.iter().map(|e| {
                 let (color, _) = event_style(e.kind);
-                Circle::new((e.t * 1e3, at(e)), 4, color.filled())
+                Circle::new((e.t * 1e3, at(e)), radius, color.filled())
             }))
             .map_err(err)?;
     }
