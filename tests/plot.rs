@@ -422,6 +422,34 @@ fn a_frequency_response_over_two_decades_has_a_log_axis() {
     );
 }
 
+#[test]
+fn the_step_is_drawn_in_micrometres_on_request() {
+    let dir = tempfile::tempdir().unwrap();
+    let f = DriveDirection::Forward;
+    // made_up: step = v * 1 ms, so 2, 5, 3 mm/s are 2, 5, 3 um.
+    let rows = vec![
+        row("0", f, made_up(2e-3, true)),
+        row("0.005", f, made_up(5e-3, true)),
+        row("0.01", f, made_up(3e-3, true)),
+    ];
+    let csv = write_csv(dir.path(), "s.csv", &["friction.spring_compression"], &rows);
+    let svg = plot(
+        dir.path(),
+        &["--sweep", csv.to_str().unwrap(), "--y", "steady_step"],
+    );
+    let lines = polylines(&svg, FORWARD);
+    assert_eq!(lines.len(), 1);
+    let axes = axes(&svg, false, all_rows());
+    assert_points(&lines[0], &[(0.0, 2.0), (5.0, 5.0), (10.0, 3.0)], axes);
+    let words: Vec<String> = texts(&svg).into_iter().map(|t| t.3).collect();
+    for label in ["spring compression (mm)", "steady step (µm)"] {
+        assert!(
+            words.iter().any(|w| w == label),
+            "no {label:?} in {words:?}"
+        );
+    }
+}
+
 // ---------- Fig. 4 ----------
 
 #[test]
@@ -504,6 +532,39 @@ fn assert_passes<R>(
             "value {v} at t = {t} ms: pixel ({px}, {py}), the line there spans {lo}..{hi}"
         );
     }
+}
+
+#[test]
+fn a_window_past_the_scenarios_cycles_runs_the_run_longer() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("late.svg");
+    let r = stickslip(&[
+        "plot",
+        "--set",
+        "solver.engine=exact",
+        "--set",
+        "drive.cycles=2",
+        "--cycles",
+        "2:4",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
+    assert!(
+        r.stderr
+            .contains("the run goes to cycle 4 (drive.cycles was 2)"),
+        "{}",
+        r.stderr
+    );
+    let svg = std::fs::read_to_string(&out).unwrap();
+    // The time axis starts at cycle 2: its first tick label is 2 ms or later.
+    let first = texts(&svg)
+        .into_iter()
+        .filter(|t| t.0 == "middle")
+        .filter_map(|t| t.3.parse::<f64>().ok())
+        .fold(f64::INFINITY, f64::min);
+    assert!((2.0..2.3).contains(&first), "first time tick {first} ms");
+    assert_eq!(polylines(&svg, TIME_CURVE).len(), 5);
 }
 
 // ---------- errors ----------

@@ -43,7 +43,7 @@ pub(crate) struct PlotArgs {
     #[arg(long, value_name = "PATH")]
     x: Option<String>,
     /// The figure on the y axis.
-    #[arg(long, value_enum, default_value = "steady-velocity")]
+    #[arg(long, value_enum, default_value = "steady_velocity")]
     y: Figure,
     /// A log x axis (on by itself where x spans over two decades).
     #[arg(long)]

@@ -28,9 +28,13 @@ pub(crate) struct Point {
     pub values: Vec<String>,
     /// Driven backward.
     pub backward: bool,
+    /// The last cycle's step, m.
     pub steady_step: f64,
+    /// The last step over the period, m/s.
     pub steady_velocity: f64,
+    /// The whole run's displacement over its duration, m/s.
     pub mean_velocity: f64,
+    /// Whether the last two steps agree.
     pub settled: bool,
 }
 

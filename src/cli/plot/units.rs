@@ -64,10 +64,13 @@ pub(crate) fn of_path(path: &str, max_abs: f64) -> Shown {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub(crate) enum Figure {
     /// The last cycle's step over the period.
+    #[value(name = "steady_velocity", alias = "steady-velocity")]
     SteadyVelocity,
     /// The whole run's displacement over its duration.
+    #[value(name = "mean_velocity", alias = "mean-velocity")]
     MeanVelocity,
     /// The last cycle's step.
+    #[value(name = "steady_step", alias = "steady-step")]
     SteadyStep,
 }
 
