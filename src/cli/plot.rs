@@ -64,7 +64,7 @@ enum StudyKind<'a> {
 }
 
 pub(crate) fn plot(args: &PlotArgs) -> Result<(), Failure> {
-    check_out(&args.out).map_err(Failure::BadInput)?;
+    check_out(args).map_err(Failure::BadInput)?;
     let svg = match study_kind(args) {
         Some(kind) => {
             if args.scenario.is_some() || !args.set.is_empty() || args.cycles.is_some() {
@@ -91,8 +91,10 @@ fn study_kind(args: &PlotArgs) -> Option<StudyKind<'_>> {
     }
 }
 
-/// The output must be a file in an existing directory (checked before work).
-fn check_out(out: &Path) -> anyhow::Result<()> {
+/// The output must be a file in an existing directory, and not one of the
+/// inputs (checked before work).
+fn check_out(args: &PlotArgs) -> anyhow::Result<()> {
+    let out = args.out.as_path();
     let dir = match out.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
@@ -106,6 +108,19 @@ fn check_out(out: &Path) -> anyhow::Result<()> {
     }
     if out.is_dir() {
         return Err(anyhow!("--out {}: is a directory", out.display()));
+    }
+    let inputs = [&args.scenario, &args.sweep, &args.thrust, &args.response];
+    if let Ok(o) = std::fs::canonicalize(out)
+        && let Some(input) = inputs
+            .into_iter()
+            .flatten()
+            .find(|p| std::fs::canonicalize(p).is_ok_and(|i| i == o))
+    {
+        return Err(anyhow!(
+            "--out {}: is the input {}",
+            out.display(),
+            input.display()
+        ));
     }
     Ok(())
 }
