@@ -402,6 +402,33 @@ fn a_load_curve_marks_the_interpolated_stall_force() {
 }
 
 #[test]
+fn a_load_curve_swept_to_negative_loads_stalls_on_that_side() {
+    let dir = tempfile::tempdir().unwrap();
+    // A stage driven backward, pushed by loads towards +: the backward
+    // speed -v = (F + 4 N) * 1 mm/s/N falls to zero at F = -4 N.
+    let rows: Vec<Row> = [0.0, -2.0, -4.5, -6.0]
+        .iter()
+        .map(|&load: &f64| {
+            let v = -(load + 4.0) * 1e-3;
+            row(
+                &load.to_string(),
+                DriveDirection::Backward,
+                made_up(v, true),
+            )
+        })
+        .collect();
+    let csv = write_csv(dir.path(), "neg.csv", &["environment.load"], &rows);
+    let svg = plot(dir.path(), &["--thrust", csv.to_str().unwrap()]);
+    let words: Vec<String> = texts(&svg).into_iter().map(|t| t.3).collect();
+    assert!(
+        words
+            .iter()
+            .any(|w| w.starts_with("backward: stall ≈ -4 N")),
+        "{words:?}"
+    );
+}
+
+#[test]
 fn a_frequency_response_over_two_decades_has_a_log_axis() {
     let dir = tempfile::tempdir().unwrap();
     let grid: Vec<Vec<&str>> = [["100"], ["1000"], ["5000"], ["20000"]]

@@ -251,16 +251,20 @@ fn extent(values: impl Iterator<Item = f64>) -> (f64, f64) {
     })
 }
 
-/// Where each curve first goes from above zero to zero or below, by
-/// linear interpolation between the two points around the crossing.
+/// Where each curve's y changes sign nearest to x = 0 (no load), by linear
+/// interpolation between the two points around the crossing; a load curve
+/// swept towards negative loads (a backward stage) crosses on that side.
 fn stalls(curves: &[Curve]) -> Vec<Option<f64>> {
     curves
         .iter()
         .map(|c| {
-            c.points.windows(2).find_map(|w| {
-                let ((xa, ya, _), (xb, yb, _)) = (w[0], w[1]);
-                (ya > 0.0 && yb <= 0.0).then(|| xa + (xb - xa) * ya / (ya - yb))
-            })
+            c.points
+                .windows(2)
+                .filter_map(|w| {
+                    let ((xa, ya, _), (xb, yb, _)) = (w[0], w[1]);
+                    ((ya > 0.0) != (yb > 0.0)).then(|| xa + (xb - xa) * ya / (ya - yb))
+                })
+                .min_by(|a, b| a.abs().total_cmp(&b.abs()))
         })
         .collect()
 }
@@ -334,17 +338,9 @@ where
             )))?;
         }
     }
-    let rising = ctx
-        .curves
-        .first()
-        .is_some_and(|c| c.points.first().map(|p| p.1) <= c.points.last().map(|p| p.1));
     chart
         .configure_series_labels()
-        .position(if rising {
-            SeriesLabelPosition::UpperLeft
-        } else {
-            SeriesLabelPosition::UpperRight
-        })
+        .position(legend_corner(ctx.curves))
         .background_style(WHITE.mix(0.85))
         .border_style(RGBColor(160, 160, 160))
         .label_font((FONT, 17))
@@ -358,6 +354,52 @@ where
     }
     root.present()?;
     Ok(())
+}
+
+/// The corner of the chart the curves come least near: the legend's place.
+/// Each curve is sampled along its segments, in fractions of the ranges.
+fn legend_corner(curves: &[Curve]) -> SeriesLabelPosition {
+    let (x0, x1) = extent(curves.iter().flat_map(|c| c.points.iter().map(|p| p.0)));
+    let (y0, y1) = extent(
+        curves
+            .iter()
+            .flat_map(|c| c.points.iter().map(|p| p.1))
+            .chain([0.0]),
+    );
+    let unit = |v: f64, lo: f64, hi: f64| if hi > lo { (v - lo) / (hi - lo) } else { 0.5 };
+    let mut samples = Vec::new();
+    for c in curves {
+        for w in c.points.windows(2) {
+            for k in 0..=16 {
+                let f = f64::from(k) / 16.0;
+                let x = w[0].0 + (w[1].0 - w[0].0) * f;
+                let y = w[0].1 + (w[1].1 - w[0].1) * f;
+                samples.push((unit(x, x0, x1), unit(y, y0, y1)));
+            }
+        }
+        samples.extend(
+            c.points
+                .iter()
+                .map(|p| (unit(p.0, x0, x1), unit(p.1, y0, y1))),
+        );
+    }
+    // A legend covers about 40% of the width and 30% of the height.
+    let corners = [
+        (SeriesLabelPosition::UpperLeft, 0.0, 1.0),
+        (SeriesLabelPosition::UpperRight, 1.0, 1.0),
+        (SeriesLabelPosition::LowerLeft, 0.0, 0.0),
+        (SeriesLabelPosition::LowerRight, 1.0, 0.0),
+    ];
+    let crowding = |cx: f64, cy: f64| {
+        samples
+            .iter()
+            .filter(|(x, y)| (x - cx).abs() < 0.4 && (y - cy).abs() < 0.3)
+            .count()
+    };
+    corners
+        .into_iter()
+        .min_by_key(|&(_, cx, cy)| crowding(cx, cy))
+        .map_or(SeriesLabelPosition::UpperRight, |c| c.0)
 }
 
 /// One curve: its line (one polyline, in the curve's own colour), its
