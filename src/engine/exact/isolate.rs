@@ -471,21 +471,39 @@ pub struct End<'a, const K: usize> {
     pub z: &'a SVector<f64, K>,
 }
 
-/// Searches the sub-step from `a` to `t1 = a.t + len` (`len <= aug.h`;
-/// `t1` as the caller rounded it) for the guard's first crossing, given
-/// its polynomial `p` there ([`GuardLine::polynomial`]; at a mode start
-/// its rounding is zeroed in place). `exempt` marks `a` as a mode start.
-#[allow(clippy::too_many_arguments)]
+/// A sub-step to search: from `a` to `t1 = a.t + len` (`len <= aug.h`; `t1`
+/// as the caller rounded it), brackets `tol` wide; `exempt` marks `a` as a
+/// mode start.
+#[derive(Clone, Copy)]
+pub struct Span<'a, const K: usize> {
+    /// The start: time and balanced state.
+    pub a: End<'a, K>,
+    /// The end's time.
+    pub t1: f64,
+    /// The length.
+    pub len: f64,
+    /// Whether `a` is a mode start.
+    pub exempt: bool,
+    /// A bracket's width.
+    pub tol: f64,
+}
+
+/// Searches `span` for the guard's first crossing, given its polynomial `p`
+/// there ([`GuardLine::polynomial`]; at a mode start its rounding is zeroed
+/// in place).
 pub fn first_crossing<const K: usize>(
     line: &GuardLine<K>,
     p: &mut [f64; TAYLOR_TERMS],
-    a: End<'_, K>,
-    t1: f64,
-    len: f64,
-    exempt: bool,
-    tol: f64,
+    span: &Span<'_, K>,
     evaluations: &mut u64,
 ) -> Found {
+    let Span {
+        a,
+        t1,
+        len,
+        exempt,
+        tol,
+    } = *span;
     *evaluations += 1;
     if exempt {
         // A reversal starts on the far side of the bracket it was located
@@ -616,6 +634,26 @@ pub struct ExpLinear {
     tau: f64,
     /// `1/tau` (0 if `tau = 0`, where `c = 0`): a product per evaluation, not a quotient.
     inv_tau: f64,
+}
+
+/// A closed-form crossing to locate: on `segment` (times; the guard
+/// monotone there, its start not triggered, its end triggered), `s`
+/// measured from `origin`, from `start` (an [`ExpLinear::estimate`]), to a
+/// bracket `tol` wide; `exempt_at` is the mode start (NaN if none is in reach).
+#[derive(Debug, Clone, Copy)]
+pub struct Locate {
+    /// The guard.
+    pub guard: Guard,
+    /// Where its local time is measured from.
+    pub origin: f64,
+    /// The monotone stretch holding the crossing.
+    pub segment: (f64, f64),
+    /// The first estimate.
+    pub start: f64,
+    /// The mode start.
+    pub exempt_at: f64,
+    /// A bracket's width.
+    pub tol: f64,
 }
 
 impl ExpLinear {
@@ -811,23 +849,18 @@ impl ExpLinear {
         (origin + x).clamp(segment.0, segment.1)
     }
 
-    /// The crossing on `segment` (times; `g` monotone there, its start not
-    /// triggered, its end triggered) to a bracket `tol` wide, by Newton's
-    /// method kept inside the bracket, `s` measured from `origin`, from
-    /// `start` (an [`ExpLinear::estimate`]). Once its step is below the
-    /// tolerance the other side is one probe away.
-    /// `exempt_at` is the mode start (NaN if none is in reach).
-    #[allow(clippy::too_many_arguments)]
-    pub fn locate(
-        &self,
-        guard: Guard,
-        origin: f64,
-        segment: (f64, f64),
-        start: f64,
-        exempt_at: f64,
-        tol: f64,
-        evaluations: &mut u64,
-    ) -> Bracket {
+    /// The crossing that `search` describes, to a bracket, by Newton's
+    /// method kept inside the bracket. Once its step is below the tolerance
+    /// the other side is one probe away.
+    pub fn locate(&self, search: &Locate, evaluations: &mut u64) -> Bracket {
+        let Locate {
+            guard,
+            origin,
+            segment,
+            start,
+            exempt_at,
+            tol,
+        } = *search;
         let triggered = |time: f64, v: f64| guard.is_triggered(v, time == exempt_at);
         let g = |time: f64| self.value_slope(time - origin);
         let bracket = locate_newton(segment.0, segment.1, tol, start, g, triggered);

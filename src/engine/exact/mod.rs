@@ -10,6 +10,7 @@ pub mod isolate;
 pub mod linear;
 mod memo;
 pub(crate) mod quiet;
+mod walk;
 
 use std::rc::Rc;
 
@@ -17,7 +18,6 @@ use nalgebra::{SMatrix, SVector};
 
 use crate::drive::Drive;
 use crate::drive::Piece;
-use crate::engine::locate::Bracket;
 use crate::engine::zeno::ZenoGuard;
 use crate::engine::{Crossed, Engine, EngineConfig, Observer, PieceEnd, RunEnd, Stepper};
 use crate::error::SimError;
@@ -26,8 +26,11 @@ use crate::model::linear::guard_functional;
 use crate::model::{LinearModel, drive_terms};
 use crate::vocabulary::{Mode, PhysState};
 
-use isolate::{End, ExpLinear, Found, GuardLine, MAX_GUARDS, first_crossing, sub_step};
+#[cfg(test)]
+use isolate::sub_step;
+use isolate::{ExpLinear, GuardLine, MAX_GUARDS};
 use linear::{Augmented, TAYLOR_TERMS};
+use walk::{Ended, Stretch};
 
 /// The exact stepper: closed-form propagation, proven isolation.
 #[derive(Debug, Default)]
@@ -272,7 +275,6 @@ impl<const K: usize> ModePiece<K> {
 
     /// The physical state of balanced `zt` at local time `s`, its positions
     /// measured from `origin`.
-    #[allow(clippy::too_many_arguments)]
     fn physical<M, const N: usize>(
         &self,
         model: &M,
@@ -515,304 +517,16 @@ where
         mut state: PhysState,
         zeno: &mut ZenoGuard,
     ) -> Result<PieceEnd, SimError> {
-        let model = engine.model;
-        let dur = piece.duration();
         if piece.period == 0 {
             refuse_unfinishable(engine, piece)?;
         }
         let mut s = 0.0;
         let mut mode_start = s;
         loop {
-            let cached = engine.stepper.mode_piece(model, mode, piece)?;
-            let (aug, lines) = (&cached.aug, &cached.lines);
-            let t = piece.absolute_time(s);
-            let resolution = engine.event_tolerance(piece, s);
-            crate::engine::budget::exact_resolvable(&aug.b, N, t, resolution, mode, || state)?;
-            // A slip's velocity guard is raised by the engine's floor.
-            let velocity_floor = engine.velocity_floor;
-            let floor = |line: &GuardLine<K>| match line.guard {
-                Guard::VelocityZero(_) => velocity_floor,
-                Guard::StaticLimit(_) => 0.0,
-            };
-            // Positions from the slider's place at the mode start where the
-            // forces allow: a long run's x2 (mm) would otherwise be rounded
-            // at its own ulp on every sub-step, and a cycle's step, a
-            // difference of two of them, with it (7e-11 after 2,000 cycles).
-            let origin = if model.translation_invariant() {
-                state.x2
-            } else {
-                0.0
-            };
-            let from_origin = state.shifted(-origin);
-            // Either path ends the piece, or reaches the event at `se` with
-            // the state there; the crossing itself is shared.
-            let (guard, se, at_se) = 'event: {
-                // A closed-form mode met before is looked up ([`memo`]); a
-                // recording observer needs the way, so it is walked.
-                let try_memo = cached.closed && !engine.observer.is_recording();
-                let key = (try_memo && engine.stepper.memo.worth_trying()).then(|| {
-                    let floor = engine.velocity_floor;
-                    memo::Key::new(mode, piece, s, mode_start, &from_origin, floor)
-                });
-                if let Some(hit) = key.and_then(|k| engine.stepper.memo.get(&k)) {
-                    engine.stats.guard_evaluations += hit.evaluations;
-                    engine.stats.isolation_evaluations += hit.evaluations;
-                    engine
-                        .check_budget(piece.absolute_time(s), mode, || state)
-                        .map_err(|e| cached.over_budget(e, mode, piece))?;
-                    engine.stepper.evaluations += 1;
-                    engine.stats.steps_accepted += 1;
-                    let at_se = hit.state.shifted(origin);
-                    let Some(guard) = hit.guard else {
-                        return Ok(PieceEnd {
-                            mode,
-                            state: at_se,
-                            pending_from: None,
-                        });
-                    };
-                    break 'event (guard, hit.se, at_se);
-                }
-                let mut zt = cached.augment(model, mode, piece, s, &from_origin);
-                if cached.closed {
-                    let evaluations_before = engine.stats.guard_evaluations;
-                    // Every guard has a closed form on the rest of the piece:
-                    // locate the first crossing on it directly, then refine it on
-                    // coefficients re-taken from the state carried there in one
-                    // jump (the mode start's carry the rounding of terms that
-                    // have long cancelled, ~1e-13 of a late event's time).
-                    let tol = tolerance(engine, &cached, piece, dur);
-                    let mut found: Option<(Guard, Bracket, f64, SVector<f64, K>)> = None;
-                    for (i, line) in lines.iter().enumerate() {
-                        let Some(form) = cached
-                            .exp_linear(i, &zt, piece, s)
-                            .map(|f| f.raised(floor(line)))
-                        else {
-                            continue;
-                        };
-                        let mut evals = 0;
-                        let hit = form.crossing_stretch(line.guard, s, dur - s, &mut evals);
-                        if let Some(segment) = hit {
-                            let near = form.estimate(s, segment, tol, &mut evals);
-                            let zn = aug.advance_far(&zt, near - s);
-                            if let Some(local) = cached
-                                .exp_linear(i, &zn, piece, near)
-                                .map(|f| f.raised(floor(line)))
-                            {
-                                let b = local.locate(
-                                    line.guard,
-                                    near,
-                                    segment,
-                                    near,
-                                    mode_start,
-                                    tolerance(engine, &cached, piece, near),
-                                    &mut evals,
-                                );
-                                if found.is_none_or(|(_, earlier, _, _)| b.hi < earlier.hi) {
-                                    found = Some((line.guard, b, near, zn));
-                                }
-                            }
-                        }
-                        engine.stats.guard_evaluations += evals;
-                        engine.stats.isolation_evaluations += evals;
-                    }
-                    engine
-                        .check_budget(piece.absolute_time(s), mode, || state)
-                        .map_err(|e| cached.over_budget(e, mode, piece))?;
-                    let se = match found {
-                        Some((_, b, _, _)) if dur - b.hi > engine.event_tolerance(piece, dur) => {
-                            b.hi
-                        }
-                        _ => dur,
-                    };
-                    if engine.observer.is_recording() {
-                        // An observer sees the way in sub-steps, each taken from
-                        // the jump's start, so watching does not change the run.
-                        // A split piece's sub-step can be the whole piece: a
-                        // trajectory still gets some 64 points of it.
-                        let grid = match cached.pulse {
-                            Some(_) => aug.h.min(dur / TRAJECTORY_POINTS),
-                            None => aug.h,
-                        };
-                        let mut a = s;
-                        while a < se {
-                            let b = (a + grid).min(se);
-                            let za = aug.advance_far(&zt, a - s);
-                            record(engine, &cached, mode, piece, origin, a, &za, b);
-                            a = b;
-                        }
-                    }
-                    zt = match found {
-                        // The event is within a few tolerances of the refinement's
-                        // state (the piece's end within one more).
-                        Some((_, _, near, zn)) if (se - near).abs() <= aug.h => {
-                            aug.advance(&zn, se - near)
-                        }
-                        // Only `y` is read at the piece's end (the drive terms are
-                        // taken afresh at the next mode start).
-                        None if cached.still => zt,
-                        _ => aug.advance_far(&zt, se - s),
-                    };
-                    engine.stepper.evaluations += 1;
-                    engine.stats.steps_accepted += 1;
-                    let local = cached.local(model, mode, piece, se, &zt);
-                    let at_se = local.shifted(origin);
-                    if !at_se.is_finite() {
-                        return Err(SimError::NonFinite {
-                            t: piece.absolute_time(se),
-                            mode,
-                            state: at_se,
-                        });
-                    }
-                    if let Some(key) = key {
-                        let outcome = memo::Outcome {
-                            guard: found.map(|(guard, ..)| guard),
-                            se,
-                            state: local,
-                            evaluations: engine.stats.guard_evaluations - evaluations_before,
-                        };
-                        engine.stepper.memo.insert(key, outcome);
-                    }
-                    let Some((guard, ..)) = found else {
-                        return Ok(PieceEnd {
-                            mode,
-                            state: at_se,
-                            pending_from: None,
-                        });
-                    };
-                    break 'event (guard, se, at_se);
-                }
-                let mut sub_steps = 0u64;
-                let mut next_try = quiet::FIRST_TRY;
-                while s < dur {
-                    engine
-                        .check_budget(piece.absolute_time(s), mode, || {
-                            cached.physical(model, mode, piece, s, &zt, origin)
-                        })
-                        .map_err(|e| cached.over_budget(e, mode, piece))?;
-                    // Inside a split-off transient that still shows in a guard,
-                    // sub-steps are at most `tau` long, where its Taylor series
-                    // joins the guard's polynomial.
-                    let pulse = cached.pulse_matters(piece, s, &zt);
-                    sub_steps += 1;
-                    if cached.quiet && !pulse && sub_steps == next_try {
-                        next_try *= 2;
-                        let floors = std::array::from_fn(|i| lines.get(i).map_or(0.0, floor));
-                        let attempt = quiet::Try {
-                            cached: &cached,
-                            piece,
-                            floors,
-                        };
-                        let mut evals = 0;
-                        let until = attempt.quiet_until(s, &zt, &mut evals);
-                        engine.stats.guard_evaluations += evals;
-                        engine.stats.isolation_evaluations += evals;
-                        if let Some(until) = until {
-                            skip_quiet(engine, &cached, mode, piece, origin, s, &zt, until);
-                            zt = aug.advance_far(&zt, until - s);
-                            s = until;
-                            continue;
-                        }
-                    }
-                    let h = if pulse { aug.h.min(piece.tau) } else { aug.h };
-                    // A whole sub-step by exp(B h) only where it fits; the rest of
-                    // the piece by Taylor (s + (dur - s) can fall an ulp short of
-                    // dur, so the choice is made on the lengths, never on that sum).
-                    let whole = h < dur - s;
-                    let (s1, len) = if whole { (s + h, h) } else { (dur, dur - s) };
-                    // Two sub-steps at once where the guards allow it ([`sub_step`]),
-                    // away from a mode start and with `2h` inside the piece.
-                    let double = !pulse && s != mode_start && 2.0 * aug.h < dur - s;
-                    let mut evals = 0;
-                    let mut polys = [[0.0; TAYLOR_TERMS]; MAX_GUARDS];
-                    let cleared = if pulse {
-                        for (i, (line, p)) in lines.iter().zip(polys.iter_mut()).enumerate() {
-                            *p = line.polynomial(&zt, len);
-                            let e = cached.pulse_term(i, piece, s);
-                            add_pulse(p, e, len, piece.inv_tau);
-                        }
-                        false
-                    } else {
-                        sub_step(
-                            lines,
-                            cached.mirrored,
-                            &zt,
-                            len,
-                            double,
-                            &mut polys,
-                            &mut evals,
-                        )
-                    };
-                    engine.stats.guard_evaluations += evals;
-                    engine.stats.isolation_evaluations += evals;
-                    engine.stepper.evaluations += 1;
-                    engine.stats.steps_accepted += 1;
-                    let (s_next, z_next) = if cleared {
-                        let s2 = s + 2.0 * aug.h;
-                        if engine.observer.is_recording() {
-                            record(engine, &cached, mode, piece, origin, s, &zt, s1);
-                            let zm = aug.step * zt;
-                            record(engine, &cached, mode, piece, origin, s1, &zm, s2);
-                        }
-                        (s2, aug.double * zt)
-                    } else {
-                        let tol = tolerance(engine, &cached, piece, s1);
-                        let mut found: Option<(Guard, Bracket)> = None;
-                        for (line, p) in lines.iter().zip(polys.iter_mut()) {
-                            let mut evals = 0;
-                            p[0] += floor(line);
-                            let a = End { t: s, z: &zt };
-                            let exempt = s == mode_start;
-                            if exempt {
-                                refuse_hidden_slip(engine, piece, mode, line, p, &zt, s, len)?;
-                            }
-                            let hit = first_crossing(line, p, a, s1, len, exempt, tol, &mut evals);
-                            engine.stats.guard_evaluations += evals;
-                            engine.stats.isolation_evaluations += evals;
-                            if let Found::Crossing(b) = hit
-                                && found.is_none_or(|(_, earlier)| b.hi < earlier.hi)
-                            {
-                                found = Some((line.guard, b));
-                            }
-                        }
-                        if let Some((guard, bracket)) = found {
-                            let at_end = dur - bracket.hi <= engine.event_tolerance(piece, dur);
-                            let se = if at_end { dur } else { bracket.hi };
-                            record(engine, &cached, mode, piece, origin, s, &zt, se);
-                            let ze = aug.advance(&zt, se - s);
-                            let at_se = cached.physical(model, mode, piece, se, &ze, origin);
-                            break 'event (guard, se, at_se);
-                        }
-                        record(engine, &cached, mode, piece, origin, s, &zt, s1);
-                        let next = if whole && h == aug.h {
-                            aug.step * zt
-                        } else {
-                            aug.advance(&zt, len)
-                        };
-                        (s1, next)
-                    };
-                    zt = z_next;
-                    // A decayed component lingers in the subnormals, each
-                    // product 100 times slower: checked every 64 sub-steps.
-                    if engine.stepper.evaluations.is_multiple_of(64) {
-                        Augmented::flush_subnormal(&mut zt);
-                    }
-                    s = s_next;
-                    // The physical state is only needed at the piece's end.
-                    if !zt.iter().all(|x| x.is_finite()) {
-                        let state = cached.physical(model, mode, piece, s, &zt, origin);
-                        return Err(SimError::NonFinite {
-                            t: piece.absolute_time(s),
-                            mode,
-                            state,
-                        });
-                    }
-                }
-                state = cached.physical(model, mode, piece, dur, &zt, origin);
-                return Ok(PieceEnd {
-                    mode,
-                    state,
-                    pending_from: None,
-                });
+            let stretch = Stretch::start(engine, piece, (mode, mode_start), s, &state)?;
+            let (guard, se, at_se) = match walk::walk(engine, &stretch, s, &state)? {
+                Ended::Piece(end) => return Ok(end),
+                Ended::Event { guard, se, at_se } => (guard, se, at_se),
             };
             match engine.cross(zeno, piece, mode, guard, se, at_se)? {
                 Crossed::AtPieceEnd(end) => return Ok(end),
@@ -831,50 +545,6 @@ where
     }
 }
 
-/// Refuses a slip that starts from rest with the static limit above the
-/// kinetic one (so it accelerates by at least `(Fs - Fk)/m`, resolvably
-/// away from zero) where the velocity guard's polynomial over the first
-/// sub-step is rounding in every coefficient: its search would place a
-/// crossing at the first tolerance, again and again (a false Zeno), and a
-/// raised floor would only let the rounding decide the reversals. A stiff
-/// support times the drive's cancelling position terms does this.
-#[allow(clippy::too_many_arguments)]
-fn refuse_hidden_slip<M, O, const N: usize, const K: usize>(
-    engine: &Engine<'_, M, Exact<K>, O, N>,
-    piece: &Piece,
-    mode: Mode,
-    line: &GuardLine<K>,
-    p: &[f64; TAYLOR_TERMS],
-    zt: &SVector<f64, K>,
-    s: f64,
-    len: f64,
-) -> Result<(), SimError>
-where
-    M: LinearModel<N, K>,
-    O: Observer,
-{
-    let Guard::VelocityZero(dir) = line.guard else {
-        return Ok(());
-    };
-    let friction = engine.model.friction();
-    let (fs, fk) = (friction.static_limit(dir), friction.kinetic(dir));
-    if fs <= fk || !line.all_rounding(p, zt, len) {
-        return Ok(());
-    }
-    Err(SimError::ExactDomain {
-        reason: format!(
-            "the slip {mode} from rest at t = {:e} s accelerates (Fs = {fs:e} N > Fk = {fk:e} N), \
-             but the exact engine's coordinates carry the slider's velocity there as a \
-             difference of terms whose rounding hides all of its motion over a sub-step of \
-             {len:e} s (a stiff support against the drive's position terms)",
-            piece.absolute_time(s)
-        ),
-        remedy: "run it with solver.engine = \"adaptive\", or with softer supports \
-                 (supports.k1, supports.k3)"
-            .into(),
-    })
-}
-
 /// The augmented state (unbalanced) at local time `s`, coupled form.
 #[cfg(test)]
 fn augment<M: LinearModel<N, K>, const N: usize, const K: usize>(
@@ -887,73 +557,6 @@ fn augment<M: LinearModel<N, K>, const N: usize, const K: usize>(
     let y = model.coords(mode, piece, s, state);
     let w = drive_terms(piece, s);
     SVector::<f64, K>::from_fn(|i, _| if i < N { y[i] } else { w[i - N] })
-}
-
-/// Counts the jump over a quiet stretch from `s0` (balanced state `zt0`)
-/// to `s1` as a step, and hands an observer the way in sub-steps, each
-/// taken from the jump's start, so that watching does not change the run.
-#[allow(clippy::too_many_arguments)]
-fn skip_quiet<M, O, const N: usize, const K: usize>(
-    engine: &mut Engine<'_, M, Exact<K>, O, N>,
-    cached: &ModePiece<K>,
-    mode: Mode,
-    piece: &Piece,
-    origin: f64,
-    s0: f64,
-    zt0: &SVector<f64, K>,
-    s1: f64,
-) where
-    M: LinearModel<N, K>,
-    O: Observer,
-{
-    engine.stepper.evaluations += 1;
-    engine.stats.steps_accepted += 1;
-    if !engine.observer.is_recording() {
-        return;
-    }
-    let mut a = s0;
-    while a < s1 {
-        let b = (a + cached.aug.h).min(s1);
-        let za = cached.aug.advance_far(zt0, a - s0);
-        record(engine, cached, mode, piece, origin, a, &za, b);
-        a = b;
-    }
-}
-
-/// Hands the observer the sub-step from local time `s0` (balanced state
-/// `zt0`) to `s1`, in absolute times.
-#[allow(clippy::too_many_arguments)]
-fn record<M, O, const N: usize, const K: usize>(
-    engine: &mut Engine<'_, M, Exact<K>, O, N>,
-    cached: &ModePiece<K>,
-    mode: Mode,
-    piece: &Piece,
-    origin: f64,
-    s0: f64,
-    zt0: &SVector<f64, K>,
-    s1: f64,
-) where
-    M: LinearModel<N, K>,
-    O: Observer,
-{
-    if !engine.observer.is_recording() {
-        return;
-    }
-    let model = engine.model;
-    let at = |s: f64| {
-        cached.physical(
-            model,
-            mode,
-            piece,
-            s,
-            &cached.aug.advance(zt0, s - s0),
-            origin,
-        )
-    };
-    let dense = |t: f64| at(t - piece.t0);
-    let (t0, t1) = (piece.absolute_time(s0), piece.absolute_time(s1));
-    engine.observer.step(piece, mode, t0, t1, &dense);
-    engine.observer.record(t1, piece, mode, &at(s1));
 }
 
 #[cfg(test)]
