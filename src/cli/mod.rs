@@ -16,7 +16,9 @@ use clap::{Parser, Subcommand};
 use stickslip::Scenario;
 
 mod load;
+mod response;
 mod run;
+mod thrust;
 
 #[derive(Parser)]
 #[command(
@@ -71,6 +73,10 @@ enum Command {
     },
     /// Print the default scenario, a template to edit.
     Scenario,
+    /// The load-velocity curve (CSV) and the stall force with its bracket.
+    Thrust(thrust::ThrustArgs),
+    /// Steady velocity against frequency and amplitude (CSV); the threshold amplitude.
+    Response(response::ResponseArgs),
 }
 
 /// A failure and the exit code it maps to.
@@ -155,6 +161,8 @@ pub fn main() -> ExitCode {
                 serde_json::to_string_pretty(&Scenario::table1()).expect("a scenario serialises");
             print_stdout(&text)
         }
+        Command::Thrust(args) => thrust::thrust(&args),
+        Command::Response(args) => response::response(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

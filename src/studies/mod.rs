@@ -7,8 +7,17 @@
 //! study's row holds bit for bit the numbers that a single run of its point
 //! reports.
 
+mod bisect;
 mod point;
+mod response;
 mod table;
+mod thrust;
 
+pub use bisect::{Cycles, Settled, StudyError, bisect, check_tol, settle};
 pub use point::{Steady, steady, vary, with_direction};
+pub use response::{
+    AMPLITUDE_PATH, FREQUENCY_PATH, Response, ResponseOptions, ResponseRow, Threshold,
+    ThresholdOptions, response, rigid_threshold, threshold,
+};
 pub use table::{OUTCOME_COLUMNS, Row, write_header, write_row};
+pub use thrust::{LOAD_PATH, Motion, Stall, Thrust, ThrustOptions, ThrustRow, thrust};
