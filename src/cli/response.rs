@@ -52,7 +52,9 @@ pub(crate) fn response(args: &ResponseArgs) -> Result<(), Failure> {
         )));
     }
     if curve && args.out.is_none() {
-        return Err(bad(anyhow!("--frequency/--amplitude write a CSV: give --out FILE.csv")));
+        return Err(bad(anyhow!(
+            "--frequency/--amplitude write a CSV: give --out FILE.csv"
+        )));
     }
     check_tol(args.tol).map_err(|e| bad(e.into()))?;
     let opts = ResponseOptions {
@@ -89,7 +91,10 @@ fn threshold_line(t: &Threshold) -> String {
     };
     let (lo, hi) = t.bracket;
     let found = if lo == 0.0 {
-        format!("threshold amplitude 0 V: it slips at every amplitude tried, down to {} V", g(hi))
+        format!(
+            "threshold amplitude 0 V: it slips at every amplitude tried, down to {} V",
+            g(hi)
+        )
     } else {
         format!(
             "threshold amplitude {} V in [{}, {}] V (tol {:e} relative)",
@@ -105,7 +110,10 @@ fn threshold_line(t: &Threshold) -> String {
             g(u),
             (t.amplitude - u) / u
         ),
-        Some(u) => format!("closed form (rigid) {} V (the edge's impulse moves it at any amplitude)", g(u)),
+        Some(u) => format!(
+            "closed form (rigid) {} V (the edge's impulse moves it at any amplitude)",
+            g(u)
+        ),
         None => "no closed form (rigid sawtooth from rest without supports only)".to_string(),
     };
     format!("{d}: {found}; {closed}; {} runs", t.runs)
@@ -135,7 +143,11 @@ fn values(opt: &str, text: Option<&str>) -> anyhow::Result<Vec<f64>> {
     let (start, stop) = (number(parts[0])?, number(parts[1])?);
     let count: usize = match parts.get(2).map(|c| c.trim().parse::<usize>()) {
         Some(Ok(n)) if (1..=MOST_VALUES).contains(&n) => n,
-        _ => return Err(fail(&format!("the count must be an integer in 1..={MOST_VALUES}"))),
+        _ => {
+            return Err(fail(&format!(
+                "the count must be an integer in 1..={MOST_VALUES}"
+            )));
+        }
     };
     let log = match parts.get(3).map(|s| s.trim()) {
         None => false,
@@ -178,7 +190,18 @@ mod tests {
         let l = v("100:10000:3:log").unwrap();
         assert_eq!((l[0], l[2]), (100.0, 10000.0));
         assert!((l[1] - 1000.0).abs() < 1e-9);
-        for bad in ["", "a", "1,,2", "0:1", "0:1:0", "0:1:2:lin", "0:1:3:log", "1:2:1", "nan", "1:2:3:log:x"] {
+        for bad in [
+            "",
+            "a",
+            "1,,2",
+            "0:1",
+            "0:1:0",
+            "0:1:2:lin",
+            "0:1:3:log",
+            "1:2:1",
+            "nan",
+            "1:2:3:log:x",
+        ] {
             assert!(v(bad).is_err(), "{bad}");
         }
     }

@@ -200,7 +200,10 @@ pub(crate) struct CsvOut {
 
 /// Opens `path` (when given) for the CSV, refusing a missing directory, a
 /// directory, or the input scenario itself.
-pub(crate) fn open_csv(path: Option<&Path>, input: Option<&Path>) -> anyhow::Result<Option<CsvOut>> {
+pub(crate) fn open_csv(
+    path: Option<&Path>,
+    input: Option<&Path>,
+) -> anyhow::Result<Option<CsvOut>> {
     let Some(path) = path else {
         return Ok(None);
     };

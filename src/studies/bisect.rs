@@ -50,12 +50,10 @@ impl Cycles {
     /// Checks the bound: at least one cycle, at most the scenario's limit.
     pub fn check(self) -> Result<(), StudyError> {
         match self {
-            Cycles::SettleUpTo(n) if n == 0 || n > MOST_CYCLES => {
-                Err(StudyError::Option(format!(
-                    "settle bound {n}: between 1 and {} cycles",
-                    MOST_CYCLES
-                )))
-            }
+            Cycles::SettleUpTo(n) if n == 0 || n > MOST_CYCLES => Err(StudyError::Option(format!(
+                "settle bound {n}: between 1 and {} cycles",
+                MOST_CYCLES
+            ))),
             _ => Ok(()),
         }
     }

@@ -61,7 +61,11 @@ impl ResponseRow {
         Row {
             values,
             direction: self.direction,
-            outcome: self.outcome.as_ref().map(|s| s.steady).map_err(Clone::clone),
+            outcome: self
+                .outcome
+                .as_ref()
+                .map(|s| s.steady)
+                .map_err(Clone::clone),
         }
     }
 }
@@ -229,7 +233,10 @@ const MOST_DOUBLINGS: u32 = 64;
 /// assert!(t.bracket.0 <= closed && closed <= t.bracket.1);
 /// # Ok::<(), stickslip::studies::StudyError>(())
 /// ```
-pub fn threshold(scenario: &Scenario, opts: &ThresholdOptions) -> Result<Vec<Threshold>, StudyError> {
+pub fn threshold(
+    scenario: &Scenario,
+    opts: &ThresholdOptions,
+) -> Result<Vec<Threshold>, StudyError> {
     check_tol(opts.tol)?;
     directions_of(scenario, &opts.directions)
         .par_iter()

@@ -143,7 +143,11 @@ impl ThrustRow {
         Row {
             values,
             direction: self.direction,
-            outcome: self.outcome.as_ref().map(|s| s.steady).map_err(Clone::clone),
+            outcome: self
+                .outcome
+                .as_ref()
+                .map(|s| s.steady)
+                .map_err(Clone::clone),
         }
     }
 }
@@ -317,7 +321,11 @@ fn one_direction(ctx: &Ctx<'_>) -> Result<(Stall, Vec<ThrustRow>), StudyError> {
         }
         (lo, hi) = (hi, hi * 2.0);
     }
-    let mut search = |bracket| bisect(bracket, ctx.opts.tol, |f| Ok::<bool, StudyError>(!ctx.moves(&point(f)?)));
+    let mut search = |bracket| {
+        bisect(bracket, ctx.opts.tol, |f| {
+            Ok::<bool, StudyError>(!ctx.moves(&point(f)?))
+        })
+    };
     let mut bracket = search((lo, hi))?;
     let rows = curve(ctx, ctx.opts.to.unwrap_or(bracket.1));
     // A row below the bracket that does not move: the curve found an
