@@ -220,3 +220,25 @@ fn the_command_prints_the_threshold_beside_the_closed_form() {
     assert!(s.starts_with("forward: threshold amplitude 5.1455"), "{s}");
     assert!(s.contains("closed form (rigid) 5.1455"), "{s}");
 }
+
+#[test]
+fn rows_do_not_depend_on_the_thread_count() {
+    let s = table1(0.0, 5);
+    let o = ResponseOptions {
+        frequencies: vec![200.0, 700.0, 2000.0, 5000.0],
+        amplitudes: vec![30.0, 90.0, 150.0],
+        directions: vec![DriveDirection::Forward, DriveDirection::Backward],
+        cycles: Cycles::SettleUpTo(1000),
+    };
+    let on = |threads| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| response(&s, &o).unwrap())
+    };
+    let one = on(1);
+    assert_eq!(one.rows.len(), 24);
+    assert_eq!(one, on(2));
+    assert_eq!(one, on(3));
+}

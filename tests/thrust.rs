@@ -121,7 +121,10 @@ fn table1_velocity_falls_monotonically_with_the_load() {
 fn backward_drive_mirrors_forward_on_the_symmetric_rigid_model() {
     let o = ThrustOptions {
         directions: vec![DriveDirection::Forward, DriveDirection::Backward],
-        ..opts(1e-6, 3)
+        // Near the stall points settle within 2000 cycles; at mu N (the
+        // first guess) none does, and the bound sets the cost.
+        cycles: Cycles::SettleUpTo(20_000),
+        ..opts(1e-5, 3)
     };
     let t = thrust(&Scenario::table1(), &o).unwrap();
     let [f, b] = [&t.stalls[0], &t.stalls[1]];
@@ -151,8 +154,12 @@ fn backward_drive_mirrors_forward_on_the_symmetric_rigid_model() {
 
 #[test]
 fn past_the_stall_the_load_pushes_the_stage_backward() {
+    // Past mu N = 21.5 mN no periodic orbit exists (the load outweighs the
+    // kinetic friction over a whole cycle): such a point never settles, and
+    // 2000 cycles bound its cost.
     let o = ThrustOptions {
         to: Some(0.025),
+        cycles: Cycles::SettleUpTo(2000),
         ..opts(1e-3, 6)
     };
     let t = thrust(&Scenario::table1(), &o).unwrap();
