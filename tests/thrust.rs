@@ -18,40 +18,43 @@ const T: f64 = 1e-3;
 const G: f64 = 9.81;
 const MU: f64 = 0.3;
 
-/// The stall load of Table 1 (rigid, ideal forward edge, one mu, no
-/// supports) from the periodic orbit the stage follows near stall: forward
-/// slip from the edge's impulse to a reversal at `s1`, then backward slip
-/// to the next edge, no stick (the runs show 2 events a cycle there).
+/// The stall load of Table 1 (rigid, ideal edge, no supports) from the
+/// periodic orbit the stage follows near stall: slip in the drive direction
+/// from the edge's impulse to a reversal at `s1`, then slip against it to
+/// the next edge, no stick (the runs show 2 events a cycle there). `fd`,
+/// `fa`: the kinetic friction of slip with and against the drive.
 ///
-/// In the periodic regime `V'(s) = b + A e^{-s/tau}` over a cycle, with
-/// `b = -U/T`, `A = (alpha - V_k)/tau`, `alpha = U + U tau/T` and the edge
-/// voltage `V_k = alpha + b T / (1 - e^{-T/tau})`. The momentum
-/// `p = M v2 - m1 n d33 V'` is continuous at the edge and changes only by
-/// the load and friction: `p' = -F - sign(v2) Fk`. Write `v2 = c V' + w`,
-/// `c = m1 n d33 / M`, `w = p/M`. Periodicity `w(T) = w(0)` fixes
-/// `(F + Fk) s1 + (F - Fk)(T - s1) = 0`: `s1 = T (Fk - F) / (2 Fk)`;
-/// `v2(s1) = 0` fixes `w(0) = (F + Fk) s1/M - c V'(s1)`. `V` is periodic, so
-/// the step is `int_0^T w ds`, and the stall is its root in `F`.
-fn stall_closed_form() -> (f64, f64) {
+/// Forward drive: in the periodic regime `V'(s) = b + A e^{-s/tau}` over a
+/// cycle, with `b = -U/T`, `A = (alpha - V_k)/tau`, `alpha = U + U tau/T`
+/// and the edge voltage `V_k = alpha + b T / (1 - e^{-T/tau})`. The
+/// momentum `p = M v2 - m1 n d33 V'` is continuous at the edge and changes
+/// only by the load and friction: `p' = -F - fd` forward, `-F + fa`
+/// backward. Write `v2 = c V' + w`, `c = m1 n d33 / M`, `w = p/M`.
+/// Periodicity `w(T) = w(0)` fixes `(F + fd) s1 + (F - fa)(T - s1) = 0`:
+/// `s1 = T (fa - F) / (fd + fa)`; `v2(s1) = 0` fixes
+/// `w(0) = (F + fd) s1/M - c V'(s1)`. `V` is periodic, so the step is
+/// `int_0^T w ds`, and the stall is its root in `F`. The backward drive is
+/// the mirror image (`u -> U - u`, `x2 -> -x2`), with the roles of the two
+/// frictions as named.
+fn stall_closed_form(fd: f64, fa: f64) -> f64 {
     let m = M1 + M2;
-    let fk = MU * m * G;
     let e = (-T / TAU).exp();
     let alpha = U + U * TAU / T;
     let b = -U / T;
     let vk = alpha + b * T / (1.0 - e);
     let a = (alpha - vk) / TAU;
     let c = M1 * GAIN / m;
-    let s1_of = |f: f64| T * (fk - f) / (2.0 * fk);
+    let s1_of = |f: f64| T * (fa - f) / (fd + fa);
     let step = |f: f64| {
         let s1 = s1_of(f);
-        let w0 = (f + fk) * s1 / m - c * (b + a * (-s1 / TAU).exp());
+        let w0 = (f + fd) * s1 / m - c * (b + a * (-s1 / TAU).exp());
         w0 * T
-            - (f + fk) * s1 * s1 / (2.0 * m)
-            - (f + fk) * s1 * (T - s1) / m
-            - (f - fk) * (T - s1).powi(2) / (2.0 * m)
+            - (f + fd) * s1 * s1 / (2.0 * m)
+            - (f + fd) * s1 * (T - s1) / m
+            - (f - fa) * (T - s1).powi(2) / (2.0 * m)
     };
-    // The orbit's step changes sign between 0.9 Fk and Fk.
-    let (mut lo, mut hi) = (0.9 * fk, fk);
+    // The orbit's step changes sign between 0.8 fa and fa.
+    let (mut lo, mut hi) = (0.8 * fa, fa);
     assert!(step(lo) > 0.0 && step(hi) < 0.0);
     for _ in 0..200 {
         let mid = 0.5 * (lo + hi);
@@ -59,11 +62,12 @@ fn stall_closed_form() -> (f64, f64) {
     }
     let f = 0.5 * (lo + hi);
     // A reversal, not a stick, at s1: the non-friction force
-    // m1 n d33 V''(s1) - F lies beyond -Fs (here about -1.6 N against 0.02).
+    // m1 n d33 V''(s1) - F lies beyond the static limit (about -1.6 N
+    // against 0.02 N).
     let s1 = s1_of(f);
     let force = -M1 * GAIN * a / TAU * (-s1 / TAU).exp() - f;
-    assert!(force < -fk, "reversal at s1 = {s1:e}: force {force}");
-    (f, fk)
+    assert!(force < -fa, "reversal at s1 = {s1:e}: force {force}");
+    f
 }
 
 fn opts(tol: f64, points: usize) -> ThrustOptions {
@@ -74,26 +78,58 @@ fn opts(tol: f64, points: usize) -> ThrustOptions {
     }
 }
 
+/// Checks the stall of `s` driven in `direction` against `expected`.
+fn check_stall(s: &Scenario, direction: DriveDirection, expected: f64) {
+    let tol = 1e-6;
+    // Near the stall points settle within 2000 cycles; the first bracket's
+    // upper end (the static limit) never does, and the bound sets its cost.
+    let o = ThrustOptions {
+        directions: vec![direction],
+        cycles: Cycles::SettleUpTo(20_000),
+        ..opts(tol, 2)
+    };
+    let t = thrust(s, &o).unwrap();
+    let st = &t.stalls[0];
+    let (lo, hi) = st.bracket;
+    let what = format!("{direction:?}: {expected} against [{lo}, {hi}]");
+    assert!(hi - lo <= tol * hi, "{what}");
+    // Measured: the closed form lies inside [lo, hi] (1.2e-7 relative from
+    // the midpoint, symmetric; 2.3e-9 below hi, backward asymmetric).
+    assert!(lo < expected && expected <= hi, "{what}");
+    assert!((st.force - expected).abs() <= tol * hi / 2.0, "{what}");
+    assert!(st.settled(), "{st:?}");
+    // The regime the closed form assumes: impulse and reversal, no stick.
+    let epc = st.at_hi.steady.events_per_cycle;
+    assert!(epc > 1.9 && epc <= 2.0, "{what}: {epc} events a cycle");
+    let sign = if direction == DriveDirection::Forward {
+        1.0
+    } else {
+        -1.0
+    };
+    assert!(sign * st.at_lo.steady.steady_velocity > 0.0);
+    assert!(sign * st.at_hi.steady.steady_velocity <= 0.0);
+    assert_eq!(st.load(), sign * st.force);
+}
+
 #[test]
 fn table1_stall_force_matches_the_closed_form_to_the_tolerance() {
-    let (expected, fk) = stall_closed_form();
+    let fk = MU * (M1 + M2) * G;
+    let expected = stall_closed_form(fk, fk);
     assert!((expected / fk - 0.9034).abs() < 1e-3, "{expected}");
-    let tol = 1e-6;
-    let t = thrust(&Scenario::table1(), &opts(tol, 2)).unwrap();
-    let s = &t.stalls[0];
-    let (lo, hi) = s.bracket;
-    assert!(hi - lo <= tol * hi, "[{lo}, {hi}]");
-    // Measured: the closed form lies inside [lo, hi], 1.2e-7 relative from the midpoint.
-    assert!(
-        lo < expected && expected <= hi,
-        "{expected} outside [{lo}, {hi}]"
-    );
-    assert!((s.force - expected).abs() <= tol * hi / 2.0);
-    assert!(s.settled(), "{s:?}");
-    // The regime the closed form assumes: impulse and reversal, no stick.
-    let epc = s.at_hi.steady.events_per_cycle;
-    assert!(epc > 1.9 && epc <= 2.0, "{epc} events a cycle");
-    assert!(s.at_lo.steady.steady_velocity > 0.0 && s.at_hi.steady.steady_velocity <= 0.0);
+    check_stall(&Scenario::table1(), DriveDirection::Forward, expected);
+}
+
+#[test]
+fn direction_dependent_friction_stalls_as_the_closed_form_says_both_ways() {
+    // mu = 0.35 backward, 0.3 forward: a forward-driven stage is pushed
+    // back against 0.35, a backward-driven one against 0.3.
+    let mut s = Scenario::table1();
+    s.friction.mu_static_backward = Some(0.35);
+    s.friction.mu_kinetic_backward = Some(0.35);
+    let n = (M1 + M2) * G;
+    let (ff, fb) = (MU * n, 0.35 * n);
+    check_stall(&s, DriveDirection::Forward, stall_closed_form(ff, fb));
+    check_stall(&s, DriveDirection::Backward, stall_closed_form(fb, ff));
 }
 
 #[test]

@@ -8,8 +8,8 @@
 //!
 //! "Moves" means the point's steady velocity (the last cycle's step over
 //! the period) is positive in the drive direction. Near the stall the
-//! start-up transient grows long (Table 1: about 500 cycles at 90% of the
-//! stall), so by default every point runs until its last two steps agree
+//! start-up transient grows long (Table 1: 200 cycles at 98% of the
+//! stall, 900 at it), so by default every point runs until its last two steps agree
 //! ([`Cycles::SettleUpTo`]); a point still unsettled at the bound is
 //! decided by its last cycle and marked.
 
@@ -281,14 +281,17 @@ impl<'a> Ctx<'a> {
         sign(self.direction) * p.steady.steady_velocity > 0.0
     }
 
-    /// The first guess of the stall: the kinetic friction `mu_k N` against
-    /// the drive direction's motion (Table 1 stalls at 90% of it).
+    /// The first guess of the stall: the static limit of slip against the
+    /// drive. Without supports no periodic motion survives a larger load
+    /// (over a cycle the load's impulse would outweigh the friction's), so
+    /// it brackets the stall at once (Table 1 stalls at 90% of it); with
+    /// supports the doubling goes on from there.
     fn first_guess(&self) -> f64 {
-        let dir = match self.direction {
-            DriveDirection::Forward => Direction::Forward,
-            DriveDirection::Backward => Direction::Backward,
+        let against = match self.direction {
+            DriveDirection::Forward => Direction::Backward,
+            DriveDirection::Backward => Direction::Forward,
         };
-        let f = Friction::of(&self.scenario).kinetic(dir);
+        let f = Friction::of(&self.scenario).static_limit(against);
         if f.is_finite() && f > 0.0 { f } else { 1.0 }
     }
 }
