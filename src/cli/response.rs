@@ -9,7 +9,7 @@ use anyhow::anyhow;
 use stickslip::studies::{ResponseOptions, Row, Threshold, ThresholdOptions, check_tol};
 
 use super::thrust::{SettleArgs, directions, g, open_csv, study_failure};
-use super::{Failure, print_stdout};
+use super::{Failure, print_stderr, print_stdout};
 
 /// The options of `stickslip response`.
 #[derive(clap::Args)]
@@ -70,6 +70,9 @@ pub(crate) fn response(args: &ResponseArgs) -> Result<(), Failure> {
         let r = stickslip::studies::response(&scenario, &opts).map_err(study_failure)?;
         let rows: Vec<Row> = r.rows.iter().map(|x| x.to_row(r.cycles_column)).collect();
         out.write(&r.paths, &rows)?;
+        for warning in row_warnings(&rows, r.cycles_column) {
+            print_stderr(&format!("warning: {warning}"))?;
+        }
     }
     if args.threshold {
         let t_opts = ThresholdOptions {
@@ -82,6 +85,33 @@ pub(crate) fn response(args: &ResponseArgs) -> Result<(), Failure> {
         }
     }
     Ok(())
+}
+
+/// What the CSV's reader should know: unsettled and failed points.
+pub(crate) fn row_warnings(rows: &[Row], settling: bool) -> Vec<String> {
+    let n = rows.len();
+    let failed = rows.iter().filter(|r| r.outcome.is_err()).count();
+    let unsettled = rows
+        .iter()
+        .filter(|r| r.outcome.as_ref().is_ok_and(|s| !s.settled))
+        .count();
+    let mut w = Vec::new();
+    if unsettled > 0 {
+        let hint = if settling {
+            "at the --max-cycles bound; raise it"
+        } else {
+            "--settle runs them longer"
+        };
+        w.push(format!(
+            "{unsettled} of {n} points did not settle (settled = false in the CSV): {hint}"
+        ));
+    }
+    if failed > 0 {
+        w.push(format!(
+            "{failed} of {n} points failed (see the error column)"
+        ));
+    }
+    w
 }
 
 fn threshold_line(t: &Threshold) -> String {

@@ -85,6 +85,9 @@ pub(crate) fn thrust(args: &ThrustArgs) -> Result<(), Failure> {
     if let Some(out) = out {
         let rows: Vec<Row> = t.rows.iter().map(|r| r.to_row(t.cycles_column)).collect();
         out.write(&t.paths(), &rows)?;
+        for warning in super::response::row_warnings(&rows, t.cycles_column) {
+            print_stderr(&format!("warning: {warning}"))?;
+        }
     }
     for stall in &t.stalls {
         print_stdout(&stall_line(stall))?;
