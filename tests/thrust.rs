@@ -316,3 +316,23 @@ fn the_command_writes_the_curve_and_prints_the_stall() {
     assert_eq!(r.status.code(), Some(0));
     assert!(String::from_utf8_lossy(&r.stderr).contains("did not settle"));
 }
+
+#[test]
+fn a_stage_that_does_not_move_unloaded_stalls_at_zero() {
+    let mut s = Scenario::table1();
+    s.drive.amplitude = 0.0;
+    s.drive.cycles = 3;
+    let t = thrust(&s, &opts(1e-6, 2)).unwrap();
+    let st = &t.stalls[0];
+    assert_eq!((st.force, st.bracket), (0.0, (0.0, 0.0)));
+    assert!(t.rows.iter().all(|r| r.motion() == Some(Motion::Still)));
+    let r = stickslip(&[
+        "thrust",
+        "--set",
+        "drive.amplitude=0",
+        "--set",
+        "drive.cycles=3",
+    ]);
+    assert_eq!(r.status.code(), Some(0));
+    assert!(String::from_utf8_lossy(&r.stderr).contains("does not move forward even unloaded"));
+}
