@@ -46,10 +46,12 @@ pub(crate) struct ThrustArgs {
 /// How long each point runs.
 #[derive(clap::Args)]
 pub(crate) struct SettleArgs {
-    /// Each point runs the scenario's drive.cycles only, settled or not.
+    /// Each point runs the scenario's drive.cycles only, settled or not
+    /// (response's default).
     #[arg(long, conflicts_with = "settle")]
     no_settle: bool,
-    /// Double a point's cycles until its last two steps agree.
+    /// Double a point's cycles until its last two steps agree, up to
+    /// --max-cycles (thrust's default).
     #[arg(long)]
     settle: bool,
     /// Most cycles a settling point may run; one still unsettled there is
