@@ -17,7 +17,9 @@ use stickslip::Scenario;
 
 mod load;
 mod plot;
+mod response;
 mod run;
+mod thrust;
 
 #[derive(Parser)]
 #[command(
@@ -72,6 +74,10 @@ enum Command {
     },
     /// Print the default scenario, a template to edit.
     Scenario,
+    /// The load-velocity curve (CSV) and the stall force with its bracket.
+    Thrust(thrust::ThrustArgs),
+    /// Steady velocity against frequency and amplitude (CSV); the threshold amplitude.
+    Response(response::ResponseArgs),
     /// Draw a figure as SVG: a run's trajectory (Fig. 4) or a study's curves.
     Plot(plot::PlotArgs),
 }
@@ -159,6 +165,8 @@ pub fn main() -> ExitCode {
                 serde_json::to_string_pretty(&Scenario::table1()).expect("a scenario serialises");
             print_stdout(&text)
         }
+        Command::Thrust(args) => thrust::thrust(&args),
+        Command::Response(args) => response::response(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
