@@ -16,7 +16,9 @@ use clap::{Parser, Subcommand};
 use stickslip::Scenario;
 
 mod load;
+mod merge;
 mod run;
+mod sweep;
 
 #[derive(Parser)]
 #[command(
@@ -71,6 +73,10 @@ enum Command {
     },
     /// Print the default scenario, a template to edit.
     Scenario,
+    /// Run a scenario over a grid of values: one CSV row per point and direction.
+    Sweep(sweep::SweepArgs),
+    /// Join a sharded sweep's CSVs in grid order, checking none is missing or doubled.
+    Merge(merge::MergeArgs),
 }
 
 /// A failure and the exit code it maps to.
@@ -155,6 +161,8 @@ pub fn main() -> ExitCode {
                 serde_json::to_string_pretty(&Scenario::table1()).expect("a scenario serialises");
             print_stdout(&text)
         }
+        Command::Sweep(args) => sweep::sweep(&args),
+        Command::Merge(args) => merge::merge_files(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -7,8 +7,16 @@
 //! study's row holds bit for bit the numbers that a single run of its point
 //! reports.
 
+mod grid;
+mod merge;
 mod point;
+mod read;
+mod sweep;
 mod table;
 
+pub use grid::{Combine, Grid, GridError, GridRow, MAX_ROWS, Param, Shard, parse_values};
+pub use merge::{GridIndex, MergeError, check_header, describe, merge, place};
 pub use point::{Steady, steady, vary, with_direction};
+pub use read::{ReadError, Table, read_table};
+pub use sweep::{SweepError, SweepOptions, SweepSink, run_row, sweep, sweep_streamed};
 pub use table::{OUTCOME_COLUMNS, Row, write_header, write_row};
