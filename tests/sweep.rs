@@ -1,0 +1,411 @@
+//! `stickslip sweep` and `stickslip merge`, through the binary: a sweep's
+//! rows are single runs' numbers bit for bit, in grid order whatever the
+//! thread count, shards merge into the unsharded file byte for byte, a
+//! resumed sweep completes a cut file into the full one, and bad input
+//! exits 2 before anything runs.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use serde_json::Value;
+
+struct Output {
+    code: Option<i32>,
+    stderr: String,
+}
+
+fn stickslip(args: &[&str]) -> Output {
+    let out = Command::new(env!("CARGO_BIN_EXE_stickslip"))
+        .args(args)
+        .output()
+        .expect("the stickslip binary starts");
+    Output {
+        code: out.status.code(),
+        stderr: String::from_utf8(out.stderr).expect("stderr is UTF-8"),
+    }
+}
+
+fn ok(args: &[&str]) -> Output {
+    let out = stickslip(args);
+    assert_eq!(out.code, Some(0), "stickslip {args:?}: {}", out.stderr);
+    out
+}
+
+fn path_str(p: &Path) -> &str {
+    p.to_str().expect("a UTF-8 temporary path")
+}
+
+/// A small grid: 3 masses x 2 models x 2 directions, 4 cycles a point.
+const GRID: [&str; 8] = [
+    "--param",
+    "masses.m1=2e-3:8e-3:3",
+    "--param",
+    "model=rigid,compliant",
+    "--directions",
+    "forward,backward",
+    "--set",
+    "drive.cycles=4",
+];
+
+fn sweep_to(dir: &Path, name: &str, extra: &[&str]) -> PathBuf {
+    let out = dir.join(name);
+    let mut args = vec!["sweep"];
+    args.extend(GRID);
+    args.extend(extra);
+    args.extend(["--quiet", "--out", path_str(&out)]);
+    ok(&args);
+    out
+}
+
+fn read(p: &Path) -> String {
+    std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+fn records(text: &str) -> Vec<csv::StringRecord> {
+    let mut r = csv::Reader::from_reader(text.as_bytes());
+    r.records().map(|r| r.expect("a CSV record")).collect()
+}
+
+fn json_f64(v: &Value, key: &str) -> f64 {
+    v[key]
+        .as_f64()
+        .unwrap_or_else(|| panic!("{key} not a number: {v}"))
+}
+
+fn csv_f64(text: &str) -> f64 {
+    text.parse().expect("a CSV number")
+}
+
+#[test]
+fn a_sweep_row_is_a_single_run_bit_for_bit() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("s.csv");
+    ok(&[
+        "sweep",
+        "--param",
+        "model=rigid,compliant",
+        "--param",
+        "solver.engine=adaptive,exact",
+        "--param",
+        "masses.m1=2e-3,9e-3",
+        "--directions",
+        "forward,backward",
+        "--set",
+        "drive.cycles=5",
+        "--quiet",
+        "--out",
+        path_str(&out),
+    ]);
+    let rows = records(&read(&out));
+    assert_eq!(rows.len(), 16);
+    for row in &rows {
+        let (model, engine, m1, direction) = (&row[0], &row[1], &row[2], &row[3]);
+        let report = Command::new(env!("CARGO_BIN_EXE_stickslip"))
+            .args(["run", "--quiet", "--set", "drive.cycles=5"])
+            .args(["--set", &format!("model={model}")])
+            .args(["--set", &format!("solver.engine={engine}")])
+            .args(["--set", &format!("masses.m1={m1}")])
+            .args(["--set", &format!("drive.direction={direction}")])
+            .output()
+            .unwrap();
+        assert!(report.status.success());
+        let r: Value = serde_json::from_slice(&report.stdout).unwrap();
+        let at = format!("{model} {engine} m1={m1} {direction}");
+        for (col, key) in [
+            (4, "steady_step"),
+            (5, "steady_velocity"),
+            (6, "mean_velocity"),
+        ] {
+            assert_eq!(
+                csv_f64(&row[col]).to_bits(),
+                json_f64(&r, key).to_bits(),
+                "{key} at {at}: {} against {}",
+                &row[col],
+                r[key]
+            );
+        }
+        assert_eq!(&row[7], r["settled"].to_string(), "settled at {at}");
+        assert_eq!(&row[8], r["transient_cycles"].to_string(), "at {at}");
+        // events per cycle: the report's event count over its 5 cycles.
+        let events = r["stats"]["events"].as_u64().unwrap() as f64;
+        assert_eq!(
+            csv_f64(&row[9]).to_bits(),
+            (events / 5.0).to_bits(),
+            "at {at}"
+        );
+        assert_eq!(&row[10], "", "error at {at}");
+        // A nonzero step: the comparison is of numbers, not of zeros.
+        assert!(csv_f64(&row[4]).abs() > 1e-7, "at {at}");
+    }
+}
+
+#[test]
+fn one_and_two_threads_write_the_same_bytes_in_grid_order() {
+    let dir = tempfile::tempdir().unwrap();
+    let one = read(&sweep_to(dir.path(), "one.csv", &["--jobs", "1"]));
+    let two = read(&sweep_to(dir.path(), "two.csv", &["--jobs", "2"]));
+    assert_eq!(one, two);
+    let header = one.lines().next().unwrap();
+    assert_eq!(
+        header,
+        "masses.m1,model,direction,steady_step,steady_velocity,mean_velocity,\
+         settled,transient_cycles,events_per_cycle,error"
+    );
+    // The first --param outermost, the directions innermost.
+    let order: Vec<String> = records(&one)
+        .iter()
+        .map(|r| format!("{} {} {}", &r[0], &r[1], &r[2]))
+        .collect();
+    let mut expected = Vec::new();
+    for m1 in ["0.002", "0.005", "0.008"] {
+        for model in ["rigid", "compliant"] {
+            for d in ["forward", "backward"] {
+                expected.push(format!("{m1} {model} {d}"));
+            }
+        }
+    }
+    assert_eq!(order, expected);
+}
+
+#[test]
+fn shards_merge_into_the_unsharded_file_byte_for_byte() {
+    let dir = tempfile::tempdir().unwrap();
+    let whole = read(&sweep_to(dir.path(), "whole.csv", &[]));
+    let shards: Vec<PathBuf> = (1..=3)
+        .map(|k| {
+            sweep_to(
+                dir.path(),
+                &format!("s{k}.csv"),
+                &["--shard", &format!("{k}/3")],
+            )
+        })
+        .collect();
+    // Interleaved: shard 2 of 3 holds rows 1, 4, 7, 10 (from 0).
+    let rows = records(&read(&shards[1]));
+    let all = records(&whole);
+    assert_eq!(rows.len(), 4);
+    assert_eq!(rows[1], all[4]);
+    let merged = dir.path().join("merged.csv");
+    let mut args = vec!["merge"];
+    // Given in another order than the shards': the grid sets the order.
+    args.extend([&shards[2], &shards[0], &shards[1]].map(|p| path_str(p)));
+    args.extend(&GRID[..6]);
+    args.extend(["--quiet", "--out", path_str(&merged)]);
+    ok(&args);
+    assert_eq!(read(&merged), whole);
+}
+
+fn merge(dir: &Path, files: &[&Path], grid: &[&str]) -> Output {
+    let merged = dir.join("merged.csv");
+    let mut args = vec!["merge"];
+    args.extend(files.iter().map(|p| path_str(p)));
+    args.extend(grid);
+    args.extend(["--out", path_str(&merged)]);
+    stickslip(&args)
+}
+
+#[test]
+fn merge_refuses_missing_doubled_and_foreign_rows_and_other_headers() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let s1 = sweep_to(d, "s1.csv", &["--shard", "1/2"]);
+    let s2 = sweep_to(d, "s2.csv", &["--shard", "2/2"]);
+    let grid = &GRID[..6];
+    let missing = merge(d, &[&s1], grid);
+    assert_eq!(missing.code, Some(2), "{}", missing.stderr);
+    assert!(
+        missing
+            .stderr
+            .contains("6 of the sweep's 12 rows are missing, the first 0.002,rigid,backward"),
+        "{}",
+        missing.stderr
+    );
+    let copy = d.join("copy.csv");
+    std::fs::copy(&s1, &copy).unwrap();
+    let doubled = merge(d, &[&s1, &s2, &copy], grid);
+    assert_eq!(doubled.code, Some(2));
+    assert!(doubled.stderr.contains("comes twice"), "{}", doubled.stderr);
+    assert!(doubled.stderr.contains("copy.csv"), "{}", doubled.stderr);
+    let other = dir.path().join("other.csv");
+    ok(&[
+        "sweep",
+        "--param",
+        "masses.m2=4e-3",
+        "--set",
+        "drive.cycles=3",
+        "--quiet",
+        "--out",
+        path_str(&other),
+    ]);
+    let header = merge(d, &[&s1, &s2, &other], grid);
+    assert_eq!(header.code, Some(2));
+    assert!(
+        header
+            .stderr
+            .contains("its columns are masses.m2, the sweep's are masses.m1,model"),
+        "{}",
+        header.stderr
+    );
+    // Other values than the sweep's: a row the grid does not have.
+    let foreign = merge(
+        d,
+        &[&s1, &s2],
+        &[
+            "--param",
+            "masses.m1=2e-3:8e-3:4",
+            "--param",
+            "model=rigid,compliant",
+            "--directions",
+            "forward,backward",
+        ],
+    );
+    assert_eq!(foreign.code, Some(2));
+    assert!(
+        foreign.stderr.contains("no point of this sweep"),
+        "{}",
+        foreign.stderr
+    );
+    assert!(!d.join("merged.csv").exists());
+    // A shard cut off mid-row (a killed job) is refused, not merged short.
+    let text = read(&s2);
+    std::fs::write(&s2, &text[..text.len() - 3]).unwrap();
+    let cut = merge(d, &[&s1, &s2], grid);
+    assert_eq!(cut.code, Some(2));
+    assert!(cut.stderr.contains("cut off"), "{}", cut.stderr);
+}
+
+#[test]
+fn resume_completes_a_cut_file_into_the_full_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let whole = read(&sweep_to(dir.path(), "whole.csv", &[]));
+    let lines: Vec<&str> = whole.split_inclusive('\n').collect();
+    let part = dir.path().join("part.csv");
+    // Cases: the last rows gone; a row cut mid-line; only a header; a
+    // middle row gone (not a prefix: rewritten in grid order).
+    let cut_mid_row = format!("{}{}", lines[..6].concat(), &lines[6][..10]);
+    let no_middle = [&lines[..4], &lines[5..]].concat().concat();
+    for text in [
+        lines[..5].concat(),
+        cut_mid_row,
+        lines[0].to_string(),
+        no_middle,
+    ] {
+        std::fs::write(&part, &text).unwrap();
+        sweep_to(dir.path(), "part.csv", &["--resume"]);
+        assert_eq!(read(&part), whole, "resumed from:\n{text}");
+    }
+    // Complete: resuming runs nothing and changes nothing.
+    sweep_to(dir.path(), "part.csv", &["--resume"]);
+    assert_eq!(read(&part), whole);
+}
+
+#[test]
+fn resume_refuses_another_sweeps_file_and_leaves_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("other.csv");
+    ok(&[
+        "sweep",
+        "--param",
+        "masses.m2=4e-3",
+        "--set",
+        "drive.cycles=3",
+        "--quiet",
+        "--out",
+        path_str(&out),
+    ]);
+    let before = read(&out);
+    let mut args = vec!["sweep"];
+    args.extend(GRID);
+    args.extend(["--resume", "--out", path_str(&out)]);
+    let o = stickslip(&args);
+    assert_eq!(o.code, Some(2));
+    assert!(
+        o.stderr.contains("--resume") && o.stderr.contains("masses.m2"),
+        "{}",
+        o.stderr
+    );
+    assert_eq!(read(&out), before);
+}
+
+#[test]
+fn a_bad_point_is_an_error_row_and_the_sweep_goes_on() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("s.csv");
+    let o = ok(&[
+        "sweep",
+        "--param",
+        "masses.m1=2e-3,-1,4e-3",
+        "--set",
+        "drive.cycles=3",
+        "--out",
+        path_str(&out),
+    ]);
+    assert!(
+        o.stderr.contains("3 rows") && o.stderr.contains("1 failed"),
+        "{}",
+        o.stderr
+    );
+    let rows = records(&read(&out));
+    assert_eq!(rows.len(), 3);
+    assert_eq!(&rows[1][0], "-1");
+    assert!(
+        rows[1][8].contains("masses.m1 must be > 0"),
+        "{:?}",
+        rows[1]
+    );
+    assert!((2..8).all(|i| rows[1][i].is_empty()), "{:?}", rows[1]);
+    assert!(rows[2][8].is_empty() && csv_f64(&rows[2][3]) > 0.0);
+}
+
+#[test]
+fn bad_syntax_exits_2_before_anything_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("s.csv");
+    let cases: [(&[&str], &str); 9] = [
+        (
+            &["--param", "masses.m1"],
+            "--param masses.m1: expected PATH=VALUES",
+        ),
+        (&["--param", "masses.m1=1:2:0"], "count 0"),
+        (&["--param", "masses.m1=0:1:3:log"], "start > 0"),
+        (&["--param", "masses.mx=1e-3"], "--param masses.mx=1e-3: "),
+        (
+            &["--param", "masses.m1=-1,1e-3"],
+            "--param masses.m1=-1: masses.m1 must be > 0",
+        ),
+        (
+            &[
+                "--param",
+                "masses.m1=1e-3,2e-3",
+                "--param",
+                "model=rigid",
+                "--zip",
+            ],
+            "a has",
+        ),
+        (
+            &["--param", "masses.m1=1e-3", "--shard", "4/3"],
+            "--shard 4/3",
+        ),
+        (
+            &[
+                "--param",
+                "masses.m1=1e-3",
+                "--directions",
+                "forward,forward",
+            ],
+            "at most once",
+        ),
+        (&["--param", "drive.direction=backward"], "--directions"),
+    ];
+    for (args, message) in cases {
+        let mut all = vec!["sweep"];
+        all.extend(args);
+        all.extend(["--out", path_str(&out)]);
+        let o = stickslip(&all);
+        assert_eq!(o.code, Some(2), "{args:?}: {}", o.stderr);
+        let message = message.replace("a has", "masses.m1 has 2, model has 1");
+        assert!(o.stderr.contains(&message), "{args:?}: {}", o.stderr);
+        assert!(!out.exists(), "{args:?} created the output");
+    }
+}
