@@ -409,3 +409,72 @@ fn bad_syntax_exits_2_before_anything_runs() {
         assert!(!out.exists(), "{args:?} created the output");
     }
 }
+
+/// Waits for `child` at most `limit`; kills it past that (a hung sweep
+/// fails the test instead of hanging it).
+fn wait_for(child: &mut std::process::Child, limit: std::time::Duration) -> Option<i32> {
+    use std::os::unix::process::ExitStatusExt;
+    let start = std::time::Instant::now();
+    loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            return status.code().or(status.signal().map(|s| 128 + s));
+        }
+        if start.elapsed() > limit {
+            child.kill().unwrap();
+            panic!("the sweep did not end within {limit:?}");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+}
+
+#[cfg(unix)]
+#[test]
+fn an_interrupted_sweep_keeps_whole_rows_and_resumes_to_the_full_file() {
+    let dir = tempfile::tempdir().unwrap();
+    // 40 rows of a few ms each: long enough to interrupt midway.
+    let grid = [
+        "sweep",
+        "--param",
+        "masses.m1=2e-3:16e-3:40",
+        "--set",
+        "model=compliant",
+        "--set",
+        "drive.cycles=40",
+        "--quiet",
+    ];
+    let whole = dir.path().join("whole.csv");
+    let mut args = grid.to_vec();
+    args.extend(["--jobs", "2", "--out", path_str(&whole)]);
+    ok(&args);
+    let part = dir.path().join("part.csv");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_stickslip"))
+        .args(grid)
+        .args(["--jobs", "2", "--out", path_str(&part)])
+        .spawn()
+        .unwrap();
+    // Until a few rows are in (the header is 1 line), then SIGINT.
+    let start = std::time::Instant::now();
+    while std::fs::read_to_string(&part).map_or(0, |t| t.lines().count()) < 4 {
+        assert!(start.elapsed().as_secs() < 20, "no rows written");
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+    let pid = i32::try_from(child.id()).unwrap();
+    // SAFETY: kill sends a signal to the child started above.
+    assert_eq!(unsafe { libc::kill(pid, libc::SIGINT) }, 0);
+    let code = wait_for(&mut child, std::time::Duration::from_secs(20));
+    let kept = read(&part);
+    let full = read(&whole);
+    if code == Some(0) {
+        // The sweep won the race: it finished before the signal came.
+        assert_eq!(kept, full);
+        return;
+    }
+    assert_eq!(code, Some(130), "an interrupt ends the sweep by SIGINT");
+    // A prefix of the full file, in whole rows.
+    assert!(full.starts_with(&kept) && kept.ends_with('\n'), "{kept}");
+    assert!(kept.len() < full.len());
+    let mut args = grid.to_vec();
+    args.extend(["--resume", "--out", path_str(&part)]);
+    ok(&args);
+    assert_eq!(read(&part), full);
+}
