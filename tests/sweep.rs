@@ -4,10 +4,15 @@
 //! resumed sweep completes a cut file into the full one, and bad input
 //! exits 2 before anything runs.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+use proptest::prelude::*;
 use serde_json::Value;
+use stickslip::scenario::DriveDirection;
+use stickslip::studies::{Combine, Grid, Shard, parse_values};
 
 struct Output {
     code: Option<i32>,
@@ -477,4 +482,97 @@ fn an_interrupted_sweep_keeps_whole_rows_and_resumes_to_the_full_file() {
     args.extend(["--resume", "--out", path_str(&part)]);
     ok(&args);
     assert_eq!(read(&part), full);
+}
+
+fn parsed(values: &[String]) -> Vec<f64> {
+    values
+        .iter()
+        .map(|v| v.parse().expect("a number"))
+        .collect()
+}
+
+proptest! {
+    #![proptest_config(common::fixed_seed())]
+
+    /// start:stop:count: `count` values, the ends the given numbers
+    /// exactly, value i = start + i (stop - start) / (count - 1) (the
+    /// documented formula), each written so that it reads back as itself.
+    #[test]
+    fn linear_ranges_hold_the_formula_and_exact_ends(
+        start in -1e3f64..1e3, stop in -1e3f64..1e3, count in 2usize..50,
+    ) {
+        prop_assume!(start != stop);
+        let text = format!("{start:e}:{stop:e}:{count}");
+        let v = parsed(&parse_values(&text).unwrap());
+        prop_assert_eq!(v.len(), count);
+        prop_assert_eq!(v[0].to_bits(), start.to_bits());
+        prop_assert_eq!(v[count - 1].to_bits(), stop.to_bits());
+        for (i, x) in v.iter().enumerate().take(count - 1).skip(1) {
+            let expected = start + (i as f64) * (stop - start) / ((count - 1) as f64);
+            prop_assert_eq!(x.to_bits(), expected.to_bits(), "value {}", i);
+        }
+    }
+
+    /// start:stop:count:log: exact ends, geometric spacing to a few ulps
+    /// (each value is 10^(a + (b - a) i / (count - 1)), rounded twice).
+    #[test]
+    fn log_ranges_are_geometric_with_exact_ends(
+        a in -12f64..6.0, b in -12f64..6.0, count in 2usize..40,
+    ) {
+        let (start, stop) = (10f64.powf(a), 10f64.powf(b));
+        prop_assume!(start != stop);
+        let text = format!("{start:e}:{stop:e}:{count}:log");
+        let v = parsed(&parse_values(&text).unwrap());
+        prop_assert_eq!(v.len(), count);
+        prop_assert_eq!(v[0].to_bits(), start.to_bits());
+        prop_assert_eq!(v[count - 1].to_bits(), stop.to_bits());
+        let ratio = (stop / start).powf(1.0 / (count - 1) as f64);
+        for w in v.windows(2) {
+            // 1e-13: the exponent's rounding (ulp(12) = 1.8e-15, times
+            // ln 10) in two values and the ratio's own: 1.07e-14 reached
+            // over 20,000 such cases; the margin is 10x.
+            prop_assert!((w[1] / w[0] / ratio - 1.0).abs() < 1e-13, "{:?}", w);
+        }
+    }
+
+    /// A grid's rows are nested loops, the first --param outermost and the
+    /// directions innermost; every shard split covers each row once.
+    #[test]
+    fn grids_are_nested_loops_and_shards_partition_them(
+        lens in proptest::collection::vec(1usize..5, 0..4),
+        both in any::<bool>(),
+        shards in 1usize..7,
+    ) {
+        let params: Vec<String> = lens
+            .iter()
+            .enumerate()
+            .map(|(p, &n)| format!("p{p}={}", (0..n).map(|v| v.to_string()).collect::<Vec<_>>().join(",")))
+            .collect();
+        let dirs = if both {
+            vec![DriveDirection::Forward, DriveDirection::Backward]
+        } else {
+            vec![DriveDirection::Backward]
+        };
+        let grid = Grid::parse(&params, Combine::Grid, dirs.clone()).unwrap();
+        let mut expected: Vec<Vec<String>> = vec![vec![]];
+        for &n in &lens {
+            expected = expected
+                .into_iter()
+                .flat_map(|prefix| (0..n).map(move |v| [prefix.clone(), vec![v.to_string()]].concat()))
+                .collect();
+        }
+        prop_assert_eq!(grid.len(), expected.len() * dirs.len());
+        for i in 0..grid.len() {
+            let row = grid.row(i);
+            prop_assert_eq!(&row.values(), &expected[i / dirs.len()]);
+            prop_assert_eq!(row.direction, dirs[i % dirs.len()]);
+        }
+        let mut seen = vec![0; grid.len()];
+        for k in 1..=shards {
+            for i in Shard::parse(&format!("{k}/{shards}")).unwrap().rows(grid.len()) {
+                seen[i] += 1;
+            }
+        }
+        prop_assert!(seen.iter().all(|&c| c == 1));
+    }
 }

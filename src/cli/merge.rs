@@ -56,10 +56,13 @@ pub(crate) fn merge_files(args: &MergeArgs) -> Result<(), Failure> {
             0 => String::new(),
             n => format!("; {n} failed, see their error column"),
         };
+        let files = match tables.len() {
+            1 => "1 file".to_string(),
+            n => format!("{n} files"),
+        };
         print_stderr(&format!(
-            "merge: {} rows from {} files to {}{failed}",
+            "merge: {} rows from {files} to {}{failed}",
             rows.len(),
-            tables.len(),
             args.out.display()
         ))?;
     }

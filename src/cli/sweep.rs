@@ -49,15 +49,16 @@ impl From<DirectionArg> for DriveDirection {
 pub(crate) struct GridArgs {
     /// A swept field and its values: `PATH=VALUES`, VALUES a comma list
     /// (`rigid,compliant`), `start:stop:count` or `start:stop:count:log`.
-    /// Several span a grid, the first outermost.
-    #[arg(long = "param", value_name = "PATH=VALUES", required = true)]
+    /// Several span a grid, the first outermost; none, one point.
+    #[arg(long = "param", value_name = "PATH=VALUES")]
     pub params: Vec<String>,
     /// Pair the --param lists value by value (equal lengths) instead of
     /// spanning every combination.
     #[arg(long)]
     pub zip: bool,
     /// Run each point in these directions, in this order (innermost);
-    /// default: the scenario's own `drive.direction`.
+    /// default: the scenario's `drive.direction` (sweep), the directions
+    /// in the files, forward first (merge).
     #[arg(long, value_enum, value_delimiter = ',', value_name = "DIRS")]
     pub directions: Vec<DirectionArg>,
 }
@@ -352,7 +353,7 @@ impl SweepSink for Writer<'_> {
     fn row(&mut self, index: usize, row: Row) -> Result<(), Failure> {
         let mut w = csv::Writer::from_writer(Vec::new());
         let bytes = write_row(&mut w, &row)
-            .map_err(|e| anyhow::Error::new(e))
+            .map_err(anyhow::Error::new)
             .and_then(|()| w.into_inner().map_err(|e| e.into_error().into()))
             .map_err(Failure::Failed)?;
         self.file
