@@ -328,9 +328,16 @@ fn progress(args: &SweepArgs, plan: &Plan) -> ProgressBar {
         return ProgressBar::hidden();
     }
     let style = ProgressStyle::with_template(
-        "{elapsed_precise} [{bar:30}] {pos}/{len} rows  {per_sec}  {eta} left",
+        "{elapsed_precise} [{bar:30}] {pos}/{len} rows  {rate}  {eta} left",
     )
     .expect("a valid template")
+    // indicatif's own {per_sec} prints four decimals.
+    .with_key(
+        "rate",
+        |state: &indicatif::ProgressState, w: &mut dyn std::fmt::Write| {
+            let _ = write!(w, "{:.1} rows/s", state.per_sec());
+        },
+    )
     .progress_chars("=> ");
     ProgressBar::new(plan.todo.len() as u64).with_style(style)
 }
