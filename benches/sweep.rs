@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 
 use stickslip::Scenario;
 use stickslip::scenario::{DriveDirection, ModelKind};
-use stickslip::studies::{Combine, Grid, SweepOptions, sweep};
+use stickslip::studies::{Combine, Grid, SweepOptions, run_row, sweep};
 
 fn load_average() -> String {
     std::fs::read_to_string("/proc/loadavg")
@@ -43,6 +43,31 @@ fn timed(base: &Scenario, grid: &Grid, jobs: usize) -> (Duration, Duration) {
     elapsed
 }
 
+/// The best ratio two idle cores allow for these rows: each row timed
+/// alone, then the sweep's schedule replayed (each thread takes the next
+/// row in grid order when it is free), so the only loss is the tail where
+/// one thread is done and the other still runs its last row.
+fn schedule_bound(base: &Scenario, grid: &Grid) -> (f64, f64, f64) {
+    let times: Vec<f64> = (0..grid.len())
+        .map(|i| {
+            let start = Instant::now();
+            let row = run_row(base, grid.row(i));
+            assert!(row.outcome.is_ok());
+            start.elapsed().as_secs_f64()
+        })
+        .collect();
+    let mut free = [0.0f64; 2];
+    for t in &times {
+        let first = if free[0] <= free[1] { 0 } else { 1 };
+        free[first] += t;
+    }
+    let total: f64 = times.iter().sum();
+    let (min, max) = times
+        .iter()
+        .fold((f64::MAX, 0.0f64), |(a, b), &t| (a.min(t), b.max(t)));
+    (total / free[0].max(free[1]), min, max)
+}
+
 fn main() {
     // `cargo test --benches` passes no `--bench`: one short round checks it runs.
     let full = std::env::args().any(|a| a == "--bench");
@@ -68,14 +93,21 @@ fn main() {
             t.1.as_secs_f64()
         );
         one = one.min(t);
-        let t = timed(&base, &grid, 2);
+        let u = timed(&base, &grid, 2);
         println!(
-            "  --jobs 2: {:.3} s wall, {:.3} s CPU",
-            t.0.as_secs_f64(),
-            t.1.as_secs_f64()
+            "  --jobs 2: {:.3} s wall, {:.3} s CPU; this round's ratio {:.2}",
+            u.0.as_secs_f64(),
+            u.1.as_secs_f64(),
+            t.0.as_secs_f64() / u.0.as_secs_f64()
         );
-        two = two.min(t);
+        two = two.min(u);
     }
+    let (bound, min, max) = schedule_bound(&base, &grid);
+    println!(
+        "rows take {:.1} to {:.1} ms alone; two idle cores could give at most {bound:.3}",
+        min * 1e3,
+        max * 1e3
+    );
     // The CPU ratio is the work the second thread adds (1 = none): with a
     // busy machine the wall ratio falls short of it, the CPU ratio does not.
     println!(
