@@ -168,8 +168,12 @@ fn summary(args: &SweepArgs, kept: usize, written: usize, failed: usize, start: 
         0 => String::new(),
         n => format!("; {n} failed, see their error column"),
     };
+    let shard = match &args.shard {
+        Some(s) => format!(" of shard {s}"),
+        None => String::new(),
+    };
     format!(
-        "sweep: {written} rows{kept} in {:.1} s to {}{failed}",
+        "sweep: {written} rows{shard}{kept} in {:.1} s to {}{failed}",
         start.elapsed().as_secs_f64(),
         args.out.display()
     )
