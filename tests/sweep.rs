@@ -417,6 +417,7 @@ fn bad_syntax_exits_2_before_anything_runs() {
 
 /// Waits for `child` at most `limit`; kills it past that (a hung sweep
 /// fails the test instead of hanging it).
+#[cfg(unix)]
 fn wait_for(child: &mut std::process::Child, limit: std::time::Duration) -> Option<i32> {
     use std::os::unix::process::ExitStatusExt;
     let start = std::time::Instant::now();
