@@ -577,3 +577,43 @@ proptest! {
         prop_assert!(seen.iter().all(|&c| c == 1));
     }
 }
+
+#[test]
+fn without_directions_a_point_runs_in_the_scenarios_own() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("s.csv");
+    ok(&[
+        "sweep",
+        "--param",
+        "masses.m1=2e-3,4e-3",
+        "--set",
+        "drive.cycles=3",
+        "--set",
+        "drive.direction=backward",
+        "--quiet",
+        "--out",
+        path_str(&out),
+    ]);
+    let rows = records(&read(&out));
+    assert!(rows.iter().all(|r| &r[1] == "backward"), "{rows:?}");
+    // Backward: the slider walks towards -.
+    assert!(rows.iter().all(|r| csv_f64(&r[3]) < 0.0), "{rows:?}");
+}
+
+#[test]
+fn a_shard_resumes_its_own_rows_and_refuses_another_shards() {
+    let dir = tempfile::tempdir().unwrap();
+    let full = read(&sweep_to(dir.path(), "s2.csv", &["--shard", "2/3"]));
+    let part = dir.path().join("s2.csv");
+    let lines: Vec<&str> = full.split_inclusive('\n').collect();
+    std::fs::write(&part, lines[..3].concat()).unwrap();
+    sweep_to(dir.path(), "s2.csv", &["--shard", "2/3", "--resume"]);
+    assert_eq!(read(&part), full);
+    let mut args = vec!["sweep"];
+    args.extend(GRID);
+    args.extend(["--shard", "1/3", "--resume", "--out", path_str(&part)]);
+    let o = stickslip(&args);
+    assert_eq!(o.code, Some(2));
+    assert!(o.stderr.contains("not in --shard 1/3"), "{}", o.stderr);
+    assert_eq!(read(&part), full);
+}
