@@ -122,6 +122,9 @@ pub fn sweep_streamed<S: SweepSink>(
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(jobs)
         .thread_name(|i| format!("stickslip-sweep-{i}"))
+        // A main thread's stack (rayon's default is 2 MiB): a point runs as
+        // `stickslip run` runs it, with the same room.
+        .stack_size(8 << 20)
         .build()
         .map_err(|e| SweepError::Threads {
             jobs,
