@@ -16,9 +16,11 @@ use clap::{Parser, Subcommand};
 use stickslip::Scenario;
 
 mod load;
+mod merge;
 mod plot;
 mod response;
 mod run;
+mod sweep;
 mod thrust;
 
 #[derive(Parser)]
@@ -80,6 +82,10 @@ enum Command {
     Response(response::ResponseArgs),
     /// Draw a figure as SVG: a run's trajectory (Fig. 4) or a study's curves.
     Plot(plot::PlotArgs),
+    /// Run a scenario over a grid of values: one CSV row per point and direction.
+    Sweep(sweep::SweepArgs),
+    /// Join a sharded sweep's CSVs in grid order, checking none is missing or doubled.
+    Merge(merge::MergeArgs),
 }
 
 /// A failure and the exit code it maps to.
@@ -167,6 +173,8 @@ pub fn main() -> ExitCode {
         }
         Command::Thrust(args) => thrust::thrust(&args),
         Command::Response(args) => response::response(&args),
+        Command::Sweep(args) => sweep::sweep(&args),
+        Command::Merge(args) => merge::merge_files(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

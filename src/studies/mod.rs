@@ -8,16 +8,24 @@
 //! reports.
 
 mod bisect;
+mod grid;
+mod merge;
 mod point;
+mod read;
 mod response;
+mod sweep;
 mod table;
 mod thrust;
 
 pub use bisect::{Cycles, Settled, StudyError, bisect, check_tol, settle};
+pub use grid::{Combine, Grid, GridError, GridRow, MAX_ROWS, Param, Shard, parse_values};
+pub use merge::{GridIndex, MergeError, check_header, describe, merge, place};
 pub use point::{Steady, steady, vary, with_direction};
+pub use read::{ReadError, Table, read_table};
 pub use response::{
     AMPLITUDE_PATH, FREQUENCY_PATH, Response, ResponseOptions, ResponseRow, Threshold,
     ThresholdOptions, response, rigid_threshold, threshold,
 };
+pub use sweep::{SweepError, SweepOptions, SweepSink, run_row, sweep, sweep_streamed};
 pub use table::{OUTCOME_COLUMNS, Row, write_header, write_row};
 pub use thrust::{LOAD_PATH, Motion, Stall, Thrust, ThrustOptions, ThrustRow, thrust};
