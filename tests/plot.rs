@@ -671,3 +671,28 @@ fn bad_input_exits_2_naming_file_line_and_column() {
     refused(d, &["--cycles", "0:100000"], &["shorter window"]);
     refused(d, &["--set", "masses.m1=-1"], &["masses.m1"]);
 }
+
+#[test]
+fn the_thrust_commands_own_csv_draws_one_curve_per_direction() {
+    // `stickslip thrust` writes the cycles each point ran (`drive.cycles`,
+    // more near the stall) beside the load: a record, not a varied path,
+    // so it must not split the curve (it once gave one curve per count).
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("thrust.csv");
+    let r = stickslip(&["thrust", "--points", "6", "--out", csv.to_str().unwrap()]);
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
+    let text = std::fs::read_to_string(&csv).unwrap();
+    assert!(text.starts_with("environment.load,drive.cycles,"), "{text}");
+    let cycles: std::collections::BTreeSet<&str> = text
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(1).unwrap())
+        .collect();
+    assert!(cycles.len() > 1, "the points ran equal cycles: {cycles:?}");
+    let svg = plot(dir.path(), &["--thrust", csv.to_str().unwrap()]);
+    assert_eq!(polylines(&svg, FORWARD).len(), 1);
+    assert!(polylines(&svg, FORWARD2).is_empty(), "a second curve");
+    let words: Vec<String> = texts(&svg).into_iter().map(|t| t.3).collect();
+    assert!(words.iter().any(|w| w == "forward"), "{words:?}");
+    assert!(!words.iter().any(|w| w.contains("cycles")), "{words:?}");
+}

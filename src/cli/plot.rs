@@ -164,6 +164,10 @@ fn study_figure(args: &PlotArgs, kind: &StudyKind<'_>) -> Result<String, Failure
         y: args.y,
         logx: args.logx,
         stall: matches!(kind, StudyKind::Thrust(_)),
+        record: match kind {
+            StudyKind::Sweep(_) => None,
+            StudyKind::Thrust(_) | StudyKind::Response(_) => Some("drive.cycles"),
+        },
         title,
     };
     curves::draw(&spec).map_err(Failure::BadInput)

@@ -24,6 +24,10 @@ pub(crate) struct Spec<'a> {
     pub logx: bool,
     /// Mark where each curve crosses zero (the stall force of a load curve).
     pub stall: bool,
+    /// A column that records how long each point ran (`drive.cycles`,
+    /// which `thrust` and `response --settle` write), not a varied path:
+    /// it does not split the points into curves.
+    pub record: Option<&'a str>,
     pub title: String,
 }
 
@@ -126,7 +130,10 @@ struct Ctx<'a> {
 /// values and direction, in the order they first appear, forward first.
 fn curves(spec: &Spec<'_>, xcol: usize, xs: &[f64], xshown: &Shown) -> anyhow::Result<Vec<Curve>> {
     let study = spec.study;
-    let others: Vec<usize> = (0..study.paths.len()).filter(|&c| c != xcol).collect();
+    let recorded = |c: usize| spec.record.is_some_and(|r| study.paths[c] == r);
+    let others: Vec<usize> = (0..study.paths.len())
+        .filter(|&c| c != xcol && !recorded(c))
+        .collect();
     let mut keys: Vec<Vec<String>> = Vec::new();
     for p in &study.points {
         let key = key_of(p, &others);
