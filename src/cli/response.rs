@@ -149,63 +149,25 @@ fn threshold_line(t: &Threshold) -> String {
     format!("{d}: {found}; {closed}; {} runs", t.runs)
 }
 
-/// Most values one axis may hold.
-const MOST_VALUES: usize = 1_000_000;
-
-/// VALUES: `a,b,c`, `start:stop:count` (linear, both ends included) or
-/// `start:stop:count:log` (geometric, both ends positive). Every value is
-/// finite. (To be unified with the sweep's parser, studies/grid.rs.)
+/// VALUES, as `sweep --param` reads them ([`stickslip::studies::parse_values`]:
+/// `a,b,c`, `start:stop:count`, `start:stop:count:log`), each a finite number.
 fn values(opt: &str, text: Option<&str>) -> anyhow::Result<Vec<f64>> {
     let Some(text) = text else {
         return Ok(Vec::new());
     };
-    let fail = |why: &str| anyhow!("{opt} {text}: {why}");
-    let number = |s: &str| -> anyhow::Result<f64> {
-        match s.trim().parse::<f64>() {
+    let clipped = stickslip::scenario::text::clip(text);
+    let items =
+        stickslip::studies::parse_values(text).map_err(|why| anyhow!("{opt} {clipped}: {why}"))?;
+    items
+        .iter()
+        .map(|item| match item.trim().parse::<f64>() {
             Ok(v) if v.is_finite() => Ok(v),
-            _ => Err(fail(&format!("`{}` is not a finite number", s.trim()))),
-        }
-    };
-    let parts: Vec<&str> = text.split(':').collect();
-    if parts.len() == 1 {
-        return text.split(',').map(number).collect();
-    }
-    let (start, stop) = (number(parts[0])?, number(parts[1])?);
-    let count: usize = match parts.get(2).map(|c| c.trim().parse::<usize>()) {
-        Some(Ok(n)) if (1..=MOST_VALUES).contains(&n) => n,
-        _ => {
-            return Err(fail(&format!(
-                "the count must be an integer in 1..={MOST_VALUES}"
-            )));
-        }
-    };
-    let log = match parts.get(3).map(|s| s.trim()) {
-        None => false,
-        Some("log") if parts.len() == 4 => true,
-        _ => return Err(fail("the form is start:stop:count or start:stop:count:log")),
-    };
-    if log && !(start > 0.0 && stop > 0.0) {
-        return Err(fail("a log range needs start > 0 and stop > 0"));
-    }
-    if count == 1 {
-        return if start == stop {
-            Ok(vec![start])
-        } else {
-            Err(fail("one value needs start = stop"))
-        };
-    }
-    let last = (count - 1) as f64;
-    Ok((0..count)
-        .map(|i| {
-            let x = i as f64 / last;
-            match (i, log) {
-                (0, _) => start,
-                (i, _) if i + 1 == count => stop,
-                (_, false) => start + (stop - start) * x,
-                (_, true) => (start.ln() + (stop.ln() - start.ln()) * x).exp(),
-            }
+            _ => Err(anyhow!(
+                "{opt} {clipped}: `{}` is not a finite number",
+                stickslip::scenario::text::clip(item.trim())
+            )),
         })
-        .collect())
+        .collect()
 }
 
 #[cfg(test)]
@@ -228,7 +190,6 @@ mod tests {
             "0:1:0",
             "0:1:2:lin",
             "0:1:3:log",
-            "1:2:1",
             "nan",
             "1:2:3:log:x",
         ] {

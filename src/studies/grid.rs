@@ -9,6 +9,7 @@ use std::collections::HashSet;
 
 use thiserror::Error;
 
+use super::table::number;
 use super::vary;
 use crate::scenario::text::{NAME_CHARS, QUOTE_CHARS, clip_to};
 use crate::scenario::{DriveDirection, Scenario};
@@ -250,11 +251,6 @@ fn range_value(start: f64, stop: f64, count: usize, i: usize, log: bool) -> f64 
     } else {
         start + (i as f64) * (stop - start) / ((count - 1) as f64)
     }
-}
-
-/// Shortest round-trip digits, as the CSV and the JSON report write them.
-fn number(v: f64) -> String {
-    zmij::Buffer::new().format_finite(v).to_string()
 }
 
 /// How several parameters combine.

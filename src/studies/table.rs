@@ -71,7 +71,7 @@ pub fn write_row<W: Write>(w: &mut csv::Writer<W>, row: &Row) -> csv::Result<()>
 
 /// Shortest round-trip digits (as the JSON report writes them); `NaN`,
 /// `inf`, `-inf` where not finite.
-fn number(v: f64) -> String {
+pub(crate) fn number(v: f64) -> String {
     if v.is_finite() {
         zmij::Buffer::new().format_finite(v).to_string()
     } else {
