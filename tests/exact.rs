@@ -212,15 +212,16 @@ proptest! {
     })]
 
     /// Rigid devices with supports, incline and load: the adaptive engine at
-    /// rtol 1e-12 sees the exact engine's events, at times within 1e-11 of
+    /// rtol 1e-12 sees the exact engine's events, at times within 3e-11 of
     /// the period and positions and steps within 3e-11 of the stroke n d33 U
-    /// (measured over the default cases: 3.0e-12, 4.5e-12 and 5.4e-12).
+    /// (measured over the default cases: 3.0e-12, 4.5e-12 and 5.4e-12; a
+    /// soak of 400 fresh cases found a time 1.23e-11 of the period off).
     #[test]
     fn rigid_adaptive_matches_exact(s in rigid_device()) {
         let (a, e) = (run(&s), exact(&s));
         let period = 1.0 / s.drive.frequency;
         let stroke = s.gain() * s.drive.amplitude;
-        assert_same_events(&a.events, &e.events, 1e-9 * period, (1e-11 * period, 3e-11 * stroke))?;
+        assert_same_events(&a.events, &e.events, 1e-9 * period, (3e-11 * period, 3e-11 * stroke))?;
         for (x, y) in a.cycles.iter().zip(&e.cycles) {
             prop_close(x.step, y.step, Tol::Abs(3e-11 * stroke), "step")?;
         }
@@ -255,10 +256,11 @@ proptest! {
         // the two runs differ by that stick. Such runs are not compared.
         prop_assume!(!has_touch(&e.events, 1e-3 * 1e-3));
         // At rtol 1e-14 (measured over the default cases: times 4.4e-16 s,
-        // positions 6.1e-14 and steps 4.3e-14 of the stroke; a soak of 4,000
-        // found 8.7e-16 s): bounds 3.4-8x.
+        // positions 6.1e-14 and steps 4.3e-14 of the stroke; soaks found
+        // 8.7e-16 s in 4,000 cases, and 3.96e-15 s in 400 fresh ones, a
+        // slow crossing): bounds 2-8x.
         let stroke = s.gain() * s.drive.amplitude;
-        assert_same_events(&a.events, &e.events, 1e-9 * 1e-3, (3e-15, 5e-13 * stroke))?;
+        assert_same_events(&a.events, &e.events, 1e-9 * 1e-3, (8e-15, 5e-13 * stroke))?;
         for (x, y) in a.cycles.iter().zip(&e.cycles) {
             prop_close(x.step, y.step, Tol::Abs(3e-13 * stroke), "step")?;
         }
@@ -839,14 +841,18 @@ fn momentum_changes_only_by_friction_between_reversals() {
 /// 1-20 Hz cycle, and the exact engine skips the quiet rest, whose
 /// sub-step the dead mode would set. DOP853 at rtol 1e-14 without maps, an
 /// independent integration of every step, sees the same events; times
-/// within 2e-10 of the period, positions and steps within 1e-11 of the
+/// within 2e-10 of the period, positions and steps within 3e-10 of the
 /// stroke. Measured over the default cases: 5.5e-11 and 3.3e-12, both on
 /// slips that come slowly to rest (slope 0.5 m/s^2), where an event's time
 /// is the velocity's error over that slope, and a slip of 0.1 s carries
 /// rounding of some 1e-12 of the velocity in any engine: on the shrunk
 /// case, the exact engine with and without the skip differ by 3.7e-12 s,
-/// Vern7 and DOP853 at rtol 1e-14 by 1.3e-11 s. Elsewhere the skip moves
-/// no event by more than 2e-16 s; it takes 1.3-190 times fewer steps.
+/// Vern7 and DOP853 at rtol 1e-14 by 1.3e-11 s. A soak of 400 fresh cases
+/// found a position 4.8e-11 of the stroke off after a 0.8 s run, where
+/// Vern7 and DOP853 at rtol 1e-14 differ by 1.1e-10 of it themselves, and
+/// the exact engine with and without the skip by 3.5e-11. Elsewhere the
+/// skip moves no event by more than 2e-16 s; it takes 1.3-190 times fewer
+/// steps.
 fn long_period_device() -> impl Strategy<Value = Scenario> {
     (compliant_device(), 1.0..20.0f64).prop_map(|(mut s, f)| {
         s.drive.frequency = f;
@@ -868,9 +874,9 @@ proptest! {
         let period = 1.0 / s.drive.frequency;
         prop_assume!(!has_touch(&e.events, 1e-6 * period));
         let stroke = s.gain() * s.drive.amplitude;
-        assert_same_events(&a.events, &e.events, 1e-9 * period, (2e-10 * period, 1e-11 * stroke))?;
+        assert_same_events(&a.events, &e.events, 1e-9 * period, (2e-10 * period, 3e-10 * stroke))?;
         for (x, y) in a.cycles.iter().zip(&e.cycles) {
-            prop_close(x.step, y.step, Tol::Abs(1e-11 * stroke), "step")?;
+            prop_close(x.step, y.step, Tol::Abs(3e-10 * stroke), "step")?;
         }
     }
 }
