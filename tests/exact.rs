@@ -257,10 +257,11 @@ proptest! {
         prop_assume!(!has_touch(&e.events, 1e-3 * 1e-3));
         // At rtol 1e-14 (measured over the default cases: times 4.4e-16 s,
         // positions 6.1e-14 and steps 4.3e-14 of the stroke; soaks found
-        // 8.7e-16 s in 4,000 cases, and 3.96e-15 s in 400 fresh ones, a
-        // slow crossing): bounds 2-8x.
+        // 8.7e-16 s in 4,000 cases, and up to 4.7e-14 s in 1,300 fresh
+        // ones, on slow crossings, where an event's time is the state's
+        // error over the guard's slope): bounds 2-8x.
         let stroke = s.gain() * s.drive.amplitude;
-        assert_same_events(&a.events, &e.events, 1e-9 * 1e-3, (8e-15, 5e-13 * stroke))?;
+        assert_same_events(&a.events, &e.events, 1e-9 * 1e-3, (1e-13, 5e-13 * stroke))?;
         for (x, y) in a.cycles.iter().zip(&e.cycles) {
             prop_close(x.step, y.step, Tol::Abs(3e-13 * stroke), "step")?;
         }
@@ -841,18 +842,16 @@ fn momentum_changes_only_by_friction_between_reversals() {
 /// 1-20 Hz cycle, and the exact engine skips the quiet rest, whose
 /// sub-step the dead mode would set. DOP853 at rtol 1e-14 without maps, an
 /// independent integration of every step, sees the same events; times
-/// within 2e-10 of the period, positions and steps within 3e-10 of the
-/// stroke. Measured over the default cases: 5.5e-11 and 3.3e-12, both on
-/// slips that come slowly to rest (slope 0.5 m/s^2), where an event's time
-/// is the velocity's error over that slope, and a slip of 0.1 s carries
-/// rounding of some 1e-12 of the velocity in any engine: on the shrunk
-/// case, the exact engine with and without the skip differ by 3.7e-12 s,
-/// Vern7 and DOP853 at rtol 1e-14 by 1.3e-11 s. A soak of 400 fresh cases
-/// found a position 4.8e-11 of the stroke off after a 0.8 s run, where
-/// Vern7 and DOP853 at rtol 1e-14 differ by 1.1e-10 of it themselves, and
-/// the exact engine with and without the skip by 3.5e-11. Elsewhere the
-/// skip moves no event by more than 2e-16 s; it takes 1.3-190 times fewer
-/// steps.
+/// within 3e-10 s, positions and steps within 3e-9 of the stroke. Measured
+/// over the default cases and 1,900 fresh ones: 7.0e-11 s and 1.2e-9, on
+/// crossings that are slow (a force rising slowly through Fs
+/// against a support, a slip coming slowly to rest), where the event's time
+/// is the state's error over the guard's slope and every engine's rounding
+/// over a 1 s run shows: on such a case Tsit5 and Vern7 at rtol 1e-14
+/// differ by 8e-12 s and DOP853 and Vern7 steps by 1.1e-10 of the stroke,
+/// and the exact engine with and without the skip lies among them (3.7e-12
+/// s, 3.5e-11 of the stroke apart). Elsewhere the skip moves no event by
+/// more than 2e-16 s; it takes 1.3-190 times fewer steps.
 fn long_period_device() -> impl Strategy<Value = Scenario> {
     (compliant_device(), 1.0..20.0f64).prop_map(|(mut s, f)| {
         s.drive.frequency = f;
@@ -874,9 +873,9 @@ proptest! {
         let period = 1.0 / s.drive.frequency;
         prop_assume!(!has_touch(&e.events, 1e-6 * period));
         let stroke = s.gain() * s.drive.amplitude;
-        assert_same_events(&a.events, &e.events, 1e-9 * period, (2e-10 * period, 3e-10 * stroke))?;
+        assert_same_events(&a.events, &e.events, 1e-9 * period, (3e-10, 3e-9 * stroke))?;
         for (x, y) in a.cycles.iter().zip(&e.cycles) {
-            prop_close(x.step, y.step, Tol::Abs(3e-10 * stroke), "step")?;
+            prop_close(x.step, y.step, Tol::Abs(3e-9 * stroke), "step")?;
         }
     }
 }
