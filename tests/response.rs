@@ -179,6 +179,11 @@ fn bad_values_and_options_exit_2_before_anything_runs() {
         vec!["--threshold", "--tol", "0"],
         vec!["--threshold", "--tol", "2"],
         vec![],
+        // Values outside the scenario's ranges are bad input, as a sweep's
+        // first point is (they once ran into a CSV of error rows, exit 0).
+        vec!["--frequency", "1e13"],
+        vec!["--frequency", "0:20000:3"],
+        vec!["--amplitude", "nan"],
     ] {
         let mut all = vec!["response", "--out", o];
         all.extend(&args);
@@ -241,4 +246,37 @@ fn rows_do_not_depend_on_the_thread_count() {
     assert_eq!(one.rows.len(), 24);
     assert_eq!(one, on(2));
     assert_eq!(one, on(3));
+}
+
+#[test]
+fn negative_values_are_read_without_an_equals_sign() {
+    // `--amplitude -5,5` was read as a flag `-5` (exit 2, with clap's
+    // advice to write `-- -5`, which makes it a scenario path).
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("r.csv");
+    let r = stickslip(&[
+        "response",
+        "--amplitude",
+        "-5,5",
+        "--set",
+        "drive.cycles=3",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        r.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&r.stderr)
+    );
+    let text = std::fs::read_to_string(&out).unwrap();
+    let steps: Vec<f64> = text
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(2).unwrap().parse().unwrap())
+        .collect();
+    // The rigid model is odd in the amplitude: -U walks the mirror step.
+    assert_eq!(steps.len(), 2);
+    assert_eq!(steps[0], -steps[1]);
+    assert!(steps[1] > 0.0);
 }

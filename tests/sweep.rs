@@ -617,3 +617,31 @@ fn a_shard_resumes_its_own_rows_and_refuses_another_shards() {
     assert!(o.stderr.contains("not in --shard 1/3"), "{}", o.stderr);
     assert_eq!(read(&part), full);
 }
+
+#[test]
+fn a_full_disk_is_a_failure_and_merge_keeps_its_inputs() {
+    // A sweep to a full device said exit 2 (bad input) where `run` and
+    // `merge` say 1; merge --out naming a shard replaced the shard.
+    let r = stickslip(&[
+        "sweep",
+        "--param",
+        "masses.m1=1e-3,2e-3",
+        "--set",
+        "drive.cycles=3",
+        "--quiet",
+        "--out",
+        "/dev/full",
+    ]);
+    assert_eq!(r.code, Some(1), "{}", r.stderr);
+    assert!(r.stderr.contains("/dev/full"), "{}", r.stderr);
+    let dir = tempfile::tempdir().unwrap();
+    let shard = sweep_to(dir.path(), "s1.csv", &["--shard", "1/2"]);
+    let before = read(&shard);
+    let mut args = vec!["merge", path_str(&shard)];
+    args.extend(&GRID[..6]);
+    args.extend(["--out", path_str(&shard)]);
+    let r = stickslip(&args);
+    assert_eq!(r.code, Some(2), "{}", r.stderr);
+    assert!(r.stderr.contains("is the input"), "{}", r.stderr);
+    assert_eq!(read(&shard), before);
+}

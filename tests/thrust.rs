@@ -336,3 +336,22 @@ fn a_stage_that_does_not_move_unloaded_stalls_at_zero() {
     assert_eq!(r.status.code(), Some(0));
     assert!(String::from_utf8_lossy(&r.stderr).contains("does not move forward even unloaded"));
 }
+
+#[test]
+fn a_bound_on_cycles_or_points_is_refused_naming_its_flag() {
+    // `--max-cycles 0` said only "settle bound 0"; `--points 100000000`
+    // ran for over a minute with nothing to show.
+    let started = std::time::Instant::now();
+    for (args, flag) in [
+        (["--max-cycles", "0"], "--max-cycles 0"),
+        (["--points", "100000000"], "--points 100000000"),
+    ] {
+        let mut all = vec!["thrust"];
+        all.extend(args);
+        let r = stickslip(&all);
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert_eq!(r.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(flag), "{args:?}: {err}");
+    }
+    assert!(started.elapsed().as_secs() < 10, "{:?}", started.elapsed());
+}

@@ -33,7 +33,27 @@ pub(crate) struct MergeArgs {
     pub quiet: bool,
 }
 
+/// `--out` naming one of the shards would replace it by the merge.
+fn refuse_input_as_out(args: &MergeArgs) -> anyhow::Result<()> {
+    let Ok(out) = std::fs::canonicalize(&args.out) else {
+        return Ok(());
+    };
+    match args
+        .files
+        .iter()
+        .find(|f| std::fs::canonicalize(f).is_ok_and(|f| f == out))
+    {
+        Some(f) => Err(anyhow::anyhow!(
+            "--out {}: is the input {}",
+            args.out.display(),
+            f.display()
+        )),
+        None => Ok(()),
+    }
+}
+
 pub(crate) fn merge_files(args: &MergeArgs) -> Result<(), Failure> {
+    refuse_input_as_out(args).map_err(Failure::BadInput)?;
     let tables = read_all(args).map_err(Failure::BadInput)?;
     let found = directions_in(&tables);
     let grid = args.grid.grid(&found).map_err(Failure::BadInput)?;

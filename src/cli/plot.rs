@@ -28,7 +28,7 @@ pub(crate) struct PlotArgs {
     set: Vec<String>,
     /// The time plot's window: cycles A <= i < B; default 0:3 (the paper's
     /// Fig. 4). The run goes to cycle B (drive.cycles is set to B).
-    #[arg(long, value_name = "A:B")]
+    #[arg(long, allow_hyphen_values = true, value_name = "A:B")]
     cycles: Option<String>,
     /// Draw a sweep's CSV: the figure against --x, forward and backward.
     #[arg(long, value_name = "FILE.csv", group = "study")]

@@ -20,16 +20,16 @@ pub(crate) struct ResponseArgs {
     #[arg(long = "set", value_name = "PATH=VALUE")]
     set: Vec<String>,
     /// Frequencies, Hz: `a,b,c`, `start:stop:count` or `start:stop:count:log`.
-    #[arg(long, value_name = "VALUES")]
+    #[arg(long, allow_hyphen_values = true, value_name = "VALUES")]
     frequency: Option<String>,
     /// Amplitudes, V, in the same syntax; with --frequency, a grid.
-    #[arg(long, value_name = "VALUES")]
+    #[arg(long, allow_hyphen_values = true, value_name = "VALUES")]
     amplitude: Option<String>,
     /// Also find the threshold amplitude below which the slider never slips.
     #[arg(long)]
     threshold: bool,
     /// Relative tolerance of the threshold: hi - lo <= tol * hi.
-    #[arg(long, default_value_t = 1e-6)]
+    #[arg(long, allow_hyphen_values = true, default_value_t = 1e-6)]
     tol: f64,
     /// Drive directions, comma separated (default: the scenario's).
     #[arg(long, value_name = "forward,backward")]
@@ -65,6 +65,7 @@ pub(crate) fn response(args: &ResponseArgs) -> Result<(), Failure> {
     };
     opts.cycles.check().map_err(|e| bad(e.into()))?;
     let scenario = super::load::load_scenario(args.scenario.as_deref(), &args.set).map_err(bad)?;
+    check_values(&scenario, &opts).map_err(bad)?;
     let out = open_csv(args.out.as_deref(), args.scenario.as_deref()).map_err(bad)?;
     if let Some(out) = out {
         let r = stickslip::studies::response(&scenario, &opts).map_err(study_failure)?;
@@ -82,6 +83,24 @@ pub(crate) fn response(args: &ResponseArgs) -> Result<(), Failure> {
         let found = stickslip::studies::threshold(&scenario, &t_opts).map_err(study_failure)?;
         for t in &found {
             print_stdout(&threshold_line(t))?;
+        }
+    }
+    Ok(())
+}
+
+/// Every frequency and amplitude makes a valid scenario, checked before
+/// anything runs (as `sweep` checks its first point): a value out of its
+/// range is bad input, not a failed point.
+fn check_values(scenario: &stickslip::Scenario, opts: &ResponseOptions) -> anyhow::Result<()> {
+    let axes = [
+        ("--frequency", "drive.frequency", &opts.frequencies),
+        ("--amplitude", "drive.amplitude", &opts.amplitudes),
+    ];
+    for (flag, path, values) in axes {
+        for v in values {
+            let text = v.to_string();
+            stickslip::studies::vary(scenario, &[(path, &text)])
+                .map_err(|e| anyhow!("{flag} {}: {e}", stickslip::scenario::text::clip(&text)))?;
         }
     }
     Ok(())

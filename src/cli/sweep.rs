@@ -126,7 +126,7 @@ struct Plan {
 
 pub(crate) fn sweep(args: &SweepArgs) -> Result<(), Failure> {
     let start = Instant::now();
-    let plan = plan(args).map_err(Failure::BadInput)?;
+    let plan = plan(args)?;
     let bar = progress(args, &plan);
     let mut sink = Writer {
         file: plan.file,
@@ -172,27 +172,34 @@ fn summary(args: &SweepArgs, kept: usize, written: usize, failed: usize, start: 
         Some(s) => format!(" of shard {s}"),
         None => String::new(),
     };
+    let rows = if written == 1 { "row" } else { "rows" };
     format!(
-        "sweep: {written} rows{shard}{kept} in {:.1} s to {}{failed}",
+        "sweep: {written} {rows}{shard}{kept} in {:.1} s to {}{failed}",
         start.elapsed().as_secs_f64(),
         args.out.display()
     )
 }
 
 /// Reads and checks everything: the scenario, the grid, the first point,
-/// the shard, the output and (with `--resume`) the rows already there.
-fn plan(args: &SweepArgs) -> anyhow::Result<Plan> {
-    let scenario = load_scenario(args.scenario.as_deref(), &args.set)?;
-    let grid = args.grid.grid(&[scenario.drive.direction])?;
+/// the shard, the output and (with `--resume`) the rows already there;
+/// then opens the output. A bad input is exit 2, an output that cannot be
+/// written (a full disk) exit 1.
+fn plan(args: &SweepArgs) -> Result<Plan, Failure> {
+    let bad = Failure::BadInput;
+    let scenario = load_scenario(args.scenario.as_deref(), &args.set).map_err(bad)?;
+    let grid = args
+        .grid
+        .grid(&[scenario.drive.direction])
+        .map_err(|e| bad(e.into()))?;
     let shard = match &args.shard {
-        Some(s) => Shard::parse(s)?,
+        Some(s) => Shard::parse(s).map_err(|e| bad(e.into()))?,
         None => Shard::ALL,
     };
-    grid.check(&scenario)?;
-    check_out(&args.out, args.scenario.as_deref())?;
+    grid.check(&scenario).map_err(|e| bad(e.into()))?;
+    check_out(&args.out, args.scenario.as_deref()).map_err(bad)?;
     let mine: Vec<usize> = shard.rows(grid.len()).collect();
     let existing = if args.resume {
-        existing_rows(&args.out)?
+        existing_rows(&args.out).map_err(bad)?
     } else {
         None
     };
@@ -207,7 +214,7 @@ fn plan(args: &SweepArgs) -> anyhow::Result<Plan> {
             kept: 0,
         });
     };
-    let slots = resumed_slots(&grid, &shard, table, &args.out)?;
+    let slots = resumed_slots(&grid, &shard, table, &args.out).map_err(bad)?;
     let kept = slots.iter().filter(|s| s.is_some()).count();
     let todo: Vec<usize> = mine
         .iter()
@@ -215,7 +222,7 @@ fn plan(args: &SweepArgs) -> anyhow::Result<Plan> {
         .filter(|&i| slots[i].is_none())
         .collect();
     let prefix = mine.iter().take(kept).all(|&i| slots[i].is_some());
-    let file = append(&args.out, complete)?;
+    let file = append(&args.out, complete).map_err(Failure::Failed)?;
     Ok(Plan {
         scenario,
         grid,
@@ -299,13 +306,18 @@ fn resumed_slots(
 }
 
 /// `out` created (or emptied) with the header written.
-fn fresh(out: &Path, grid: &Grid) -> anyhow::Result<File> {
+fn fresh(out: &Path, grid: &Grid) -> Result<File, Failure> {
     let mut file = File::create(out)
-        .with_context(|| format!("--out {}: cannot write there", out.display()))?;
+        .with_context(|| format!("--out {}: cannot write there", out.display()))
+        .map_err(Failure::BadInput)?;
     let mut w = csv::Writer::from_writer(Vec::new());
-    write_header(&mut w, &grid.paths())?;
-    file.write_all(&w.into_inner().map_err(|e| e.into_error())?)
-        .with_context(|| format!("cannot write {}", out.display()))?;
+    let header = write_header(&mut w, &grid.paths())
+        .map_err(anyhow::Error::new)
+        .and_then(|()| w.into_inner().map_err(|e| e.into_error().into()));
+    header
+        .and_then(|bytes| Ok(file.write_all(&bytes)?))
+        .with_context(|| format!("cannot write {}", out.display()))
+        .map_err(Failure::Failed)?;
     Ok(file)
 }
 

@@ -24,14 +24,14 @@ pub(crate) struct ThrustArgs {
     set: Vec<String>,
     /// Relative tolerance of the stall force: the bracket [lo, hi] ends at
     /// hi - lo <= tol * hi.
-    #[arg(long, default_value_t = 1e-6)]
+    #[arg(long, allow_hyphen_values = true, default_value_t = 1e-6)]
     tol: f64,
     /// Rows of the curve per direction, evenly spaced from load 0 to --to.
     #[arg(long, default_value_t = 21)]
     points: usize,
     /// The curve's last opposing load, N (default: the stall bracket's
     /// upper end); past the stall the rows show the stage pushed back.
-    #[arg(long, value_name = "F")]
+    #[arg(long, allow_hyphen_values = true, value_name = "F")]
     to: Option<f64>,
     /// Drive directions, comma separated (default: the scenario's).
     #[arg(long, value_name = "forward,backward")]
@@ -119,10 +119,13 @@ fn dir_name(d: DriveDirection) -> &'static str {
 fn stall_line(s: &Stall) -> String {
     let (lo, hi) = s.bracket;
     let v = s.at_hi.steady.steady_velocity;
-    let motion = stickslip::studies::Motion::of(v).name();
+    let motion = match stickslip::studies::Motion::of(v) {
+        stickslip::studies::Motion::Still => "stands still",
+        m => &format!("moves {}", m.name()),
+    };
     format!(
         "{}: stall force {} N in [{}, {}] N (tol {:e} relative), environment.load = {}; \
-         at {} N the stage moves {motion} (v = {} m/s); {} runs",
+         at {} N the stage {motion} (v = {} m/s); {} runs",
         dir_name(s.direction),
         g(s.force),
         g(lo),

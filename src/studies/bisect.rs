@@ -51,7 +51,7 @@ impl Cycles {
     pub fn check(self) -> Result<(), StudyError> {
         match self {
             Cycles::SettleUpTo(n) if n == 0 || n > MOST_CYCLES => Err(StudyError::Option(format!(
-                "settle bound {n}: between 1 and {} cycles",
+                "--max-cycles {n}: the settle bound is between 1 and {} cycles",
                 MOST_CYCLES
             ))),
             _ => Ok(()),

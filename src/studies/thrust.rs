@@ -54,14 +54,18 @@ impl Default for ThrustOptions {
     }
 }
 
+/// Most rows of a load curve per direction (a sweep's own limit is 1e7
+/// rows in all; a curve of a million points is already far past a figure).
+pub const MAX_POINTS: usize = 1_000_000;
+
 impl ThrustOptions {
     /// Checks every option before anything runs.
     pub fn check(&self) -> Result<(), StudyError> {
         check_tol(self.tol)?;
         self.cycles.check()?;
-        if self.points < 2 {
+        if !(2..=MAX_POINTS).contains(&self.points) {
             return Err(StudyError::Option(format!(
-                "--points {}: at least 2 (load 0 and the last load)",
+                "--points {}: between 2 (load 0 and the last load) and {MAX_POINTS}",
                 self.points
             )));
         }
