@@ -190,7 +190,7 @@ fn plan(args: &SweepArgs) -> Result<Plan, Failure> {
     let grid = args
         .grid
         .grid(&[scenario.drive.direction])
-        .map_err(|e| bad(e.into()))?;
+        .map_err(bad)?;
     let shard = match &args.shard {
         Some(s) => Shard::parse(s).map_err(|e| bad(e.into()))?,
         None => Shard::ALL,
