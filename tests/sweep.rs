@@ -645,3 +645,29 @@ fn a_full_disk_is_a_failure_and_merge_keeps_its_inputs() {
     assert!(r.stderr.contains("is the input"), "{}", r.stderr);
     assert_eq!(read(&shard), before);
 }
+
+#[test]
+fn a_swept_field_may_be_what_makes_the_scenario_whole() {
+    // `--set drive.shape=pwl --param drive.points=...` was refused with
+    // "the embedded default scenario: drive.points is required", though
+    // `run --set` takes the same point.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("pwl.csv");
+    ok(&[
+        "sweep",
+        "--set",
+        "drive.shape=pwl",
+        "--param",
+        "drive.points=[[0,0],[0.2,1],[1,0]]",
+        "--set",
+        "drive.cycles=3",
+        "--quiet",
+        "--out",
+        path_str(&out),
+    ]);
+    let text = read(&out);
+    let rows = records(&text);
+    assert_eq!(rows.len(), 1, "{text}");
+    assert_eq!(&rows[0][0], "[[0,0],[0.2,1],[1,0]]");
+    assert_eq!(&rows[0][8], "", "{text}");
+}

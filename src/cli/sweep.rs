@@ -186,11 +186,8 @@ fn summary(args: &SweepArgs, kept: usize, written: usize, failed: usize, start: 
 /// written (a full disk) exit 1.
 fn plan(args: &SweepArgs) -> Result<Plan, Failure> {
     let bad = Failure::BadInput;
-    let scenario = load_scenario(args.scenario.as_deref(), &args.set).map_err(bad)?;
-    let grid = args
-        .grid
-        .grid(&[scenario.drive.direction])
-        .map_err(bad)?;
+    let scenario = base_scenario(args).map_err(bad)?;
+    let grid = args.grid.grid(&[scenario.drive.direction]).map_err(bad)?;
     let shard = match &args.shard {
         Some(s) => Shard::parse(s).map_err(|e| bad(e.into()))?,
         None => Shard::ALL,
@@ -231,6 +228,30 @@ fn plan(args: &SweepArgs) -> Result<Plan, Failure> {
         file,
         kept,
     })
+}
+
+/// The scenario with `--set`; where it is not valid alone, with the first
+/// point's values too: a swept field may be what makes it whole
+/// (`drive.points` of a `pwl` shape), and every point sets it again.
+fn base_scenario(args: &SweepArgs) -> anyhow::Result<Scenario> {
+    let alone = load_scenario(args.scenario.as_deref(), &args.set);
+    let Err(e) = alone else {
+        return alone;
+    };
+    let Ok(grid) = args.grid.grid(&[DriveDirection::Forward]) else {
+        return Err(e);
+    };
+    if grid.is_empty() {
+        return Err(e);
+    }
+    let mut sets = args.set.clone();
+    sets.extend(
+        grid.row(0)
+            .settings()
+            .iter()
+            .map(|(p, v)| format!("{p}={v}")),
+    );
+    load_scenario(args.scenario.as_deref(), &sets).map_err(|_| e)
 }
 
 /// The output's directory exists, and it is not the input scenario.
