@@ -101,6 +101,118 @@ struct SampledStep<'a, const N: usize> {
     samples: usize,
 }
 
+/// What every step of one piece shares: the piece, where its RC transient
+/// ends, and each mode's linear and guard forms, formed on the mode's
+/// first start (a piece sees some 50 mode starts, three modes).
+struct PieceRun<'p, const N: usize> {
+    piece: &'p Piece,
+    /// The piece's end, local time.
+    s_end: f64,
+    /// The end of the piece's RC transient, local time.
+    transient: f64,
+    /// Per mode, its [`HybridModel::linear_form`] once formed.
+    forms: [Option<Option<LinearForm<N>>>; 3],
+    /// Per mode, its guards' forms once formed (a slip's one guard twice).
+    guard_forms: [Option<[GuardForm<N>; 2]>; 3],
+}
+
+impl<'p, const N: usize> PieceRun<'p, N> {
+    /// A piece before its first step.
+    fn new(piece: &'p Piece) -> Self {
+        // A piece whose transient is exactly nil (no drive at all, or `V`
+        // already on the ramp's lag) has no `tau` time scale to step on.
+        let transient = if has_transient(piece) {
+            piece.transient_duration()
+        } else {
+            0.0
+        };
+        Self {
+            piece,
+            s_end: piece.duration(),
+            transient,
+            forms: [None; 3],
+            guard_forms: [None; 3],
+        }
+    }
+
+    /// The linear form of `mode` on the piece: it sets the step cap, and
+    /// the integrator gets it, for step maps, where `solver.step_maps` asks.
+    fn linear_form<M: HybridModel<N>>(&mut self, model: &M, mode: Mode) -> Option<LinearForm<N>> {
+        let piece = self.piece;
+        *self.forms[mode as usize].get_or_insert_with(|| model.linear_form(mode, piece))
+    }
+
+    /// The forms of `mode`'s guards on the piece.
+    fn guard_forms<M: HybridModel<N>>(&mut self, model: &M, mode: Mode) -> [GuardForm<N>; 2] {
+        let piece = self.piece;
+        *self.guard_forms[mode as usize].get_or_insert_with(|| {
+            let guards = Guard::of_mode(mode);
+            std::array::from_fn(|k| model.guard_form(mode, piece, guards[k.min(guards.len() - 1)]))
+        })
+    }
+}
+
+/// One mode's stretch of a piece: where its integration stands, and the
+/// mode's settings there.
+struct Leg<const N: usize> {
+    mode: Mode,
+    /// Local time of the mode's start (a crossing there is exempt).
+    mode_start: f64,
+    /// Local time reached, and the mode's coordinates there.
+    s: f64,
+    y: SVector<f64, N>,
+    /// The step to try next (NaN: the integrator estimates one).
+    h: f64,
+    tol: Tolerance<N>,
+    form: Option<LinearForm<N>>,
+    guards: [GuardForm<N>; 2],
+    /// The longest stable step ([`Engine::stable_step`]).
+    stable: f64,
+}
+
+impl<const N: usize> Leg<N> {
+    /// The mode's ODE on `piece`, its linear form offered where `step_maps`.
+    fn ode<'a, M>(&'a self, model: &'a M, piece: &'a Piece, step_maps: bool) -> ModeOde<'a, M, N> {
+        ModeOde {
+            model,
+            mode: self.mode,
+            piece,
+            linear: self.form.as_ref().filter(|_| step_maps),
+        }
+    }
+}
+
+/// Where the next step goes: its end `s1`, the stop it must not pass (the
+/// piece's end or the transient's), and whether it is in the transient.
+struct Span {
+    s1: f64,
+    stop: f64,
+    in_transient: bool,
+}
+
+/// An accepted step: its end `s1`, the state there, its guard samples.
+struct Accepted<const N: usize> {
+    s1: f64,
+    y1: SVector<f64, N>,
+    samples: usize,
+}
+
+/// A guard crossing found in a step: the guard, a bracket of it, and the
+/// guards along the step's dense output to locate it on.
+struct Crossing<'a, M, const N: usize> {
+    guard: Guard,
+    bracket: (f64, f64),
+    along: DenseGuards<'a, M, N>,
+}
+
+/// How one attempted step ends.
+enum Next {
+    /// The leg goes on (in the same mode or, after a crossing, the next).
+    Leg,
+    /// The piece ended at a crossing on its end.
+    Piece(PieceEnd),
+}
+
 impl<M, I, const N: usize> Stepper<M, N> for I
 where
     M: HybridModel<N>,
@@ -121,7 +233,7 @@ where
     }
 }
 
-impl<M, I, O, const N: usize> Engine<'_, M, I, O, N>
+impl<'e, M, I, O, const N: usize> Engine<'e, M, I, O, N>
 where
     M: HybridModel<N>,
     I: Integrator<N>,
@@ -190,174 +302,234 @@ where
     /// guards sampled on the dense output. It runs in piece-local time `s`
     /// (see [`ModeOde`] for why); `piece.absolute_time` gives the absolute
     /// time where events, the trajectory and errors need it.
-    // Long on purpose: one loop over the step's state (s, y, h, mode and its
-    // forms), which every phase below updates; split, it would travel in a struct.
     fn integrate_adaptive(
         &mut self,
         piece: &Piece,
-        mut mode: Mode,
-        mut state: PhysState,
+        mode: Mode,
+        state: PhysState,
         zeno: &mut ZenoGuard,
     ) -> Result<PieceEnd, SimError> {
-        let model = self.model;
-        let s_end = piece.duration();
-        // A piece whose transient is exactly nil (no drive at all, or `V`
-        // already on the ramp's lag) has no `tau` time scale to step on.
-        let transient = if has_transient(piece) {
-            piece.transient_duration()
-        } else {
-            0.0
-        };
-        let mut s = 0.0;
-        let mut y = model.coords(mode, piece, s, &state);
-        let mut mode_start = s;
-        let mut tol = self.tolerance(mode);
-        // Each mode's linear form on this piece, formed on its first start
-        // (a piece sees some 50 mode starts, three modes). It sets the step
-        // cap; the integrator gets it, for step maps, where
-        // `solver.step_maps` asks.
-        let mut forms: [Option<Option<LinearForm<N>>>; 3] = [None; 3];
-        let step_maps = self.config.step_maps;
-        let mut linear_form = |mode: Mode| {
-            *forms[mode as usize].get_or_insert_with(|| model.linear_form(mode, piece))
-        };
-        let mut form = linear_form(mode);
-        let mut stable = self.stable_step(mode, form.as_ref());
-        // And its guards' forms (a slip's one guard twice).
-        let mut guard_forms: [Option<[GuardForm<N>; 2]>; 3] = [None; 3];
-        let mut guard_form = |mode: Mode| {
-            *guard_forms[mode as usize].get_or_insert_with(|| {
-                let guards = Guard::of_mode(mode);
-                std::array::from_fn(|k| {
-                    model.guard_form(mode, piece, guards[k.min(guards.len() - 1)])
-                })
-            })
-        };
-        let mut guards = guard_form(mode);
-        self.stepper.reset();
-        let mut h = f64::NAN;
-
-        while s < s_end {
-            let in_transient = piece.tau > 0.0 && s < transient;
-            let stop = if in_transient {
-                transient.min(s_end)
-            } else {
-                s_end
-            };
-            let h_max = if in_transient {
-                TRANSIENT_STEP_TAUS * piece.tau
-            } else {
-                stop - s
+        let mut run = PieceRun::new(piece);
+        let mut leg = self.enter(&mut run, mode, 0.0, &state, f64::NAN);
+        while leg.s < run.s_end {
+            if let Next::Piece(end) = self.advance(&mut run, &mut leg, zeno)? {
+                return Ok(end);
             }
-            .min(stable);
-            if h.is_nan() {
-                let ode = ModeOde {
-                    model,
-                    mode,
-                    piece,
-                    linear: form.as_ref().filter(|_| step_maps),
-                };
-                h = self
-                    .stepper
-                    .initial_step(&ode, s, &y, h_max.min(stop - s), &tol);
-            }
-            h = h.min(h_max);
-            // Land on the stop exactly rather than leave a sliver behind it.
-            let s1 = if s + 1.01 * h >= stop { stop } else { s + h };
-            self.check_step_floor(piece, mode, &y, (s, s1, stop), in_transient, stable)?;
-            let t = piece.absolute_time(s);
-            self.check_budget(t, mode, || model.physical(mode, piece, s, &y))?;
-            let ode = ModeOde {
-                model,
-                mode,
-                piece,
-                linear: form.as_ref().filter(|_| step_maps),
-            };
-            let (y1, h_next) = match self.stepper.try_step_deferred(&ode, s, &y, s1, &tol) {
-                StepOutcome::Rejected { h_next } => {
-                    self.stats.steps_rejected += 1;
-                    h = h_next;
-                    continue;
-                }
-                StepOutcome::Accepted { y, h_next } => (y, h_next),
-            };
-            self.stats.steps_accepted += 1;
-            if !y1.iter().all(|v| v.is_finite()) {
-                return Err(SimError::NonFinite {
-                    t: piece.absolute_time(s1),
-                    mode,
-                    state: model.physical(mode, piece, s1, &y1),
-                });
-            }
-
-            let samples = guard_samples(piece, in_transient, s1 - s);
-            // Most steps are far from every guard: a cheap interpolant shows
-            // it, and the dense output's extra stages are then never needed.
-            let step = SampledStep {
-                piece,
-                mode_start,
-                t0: s,
-                t1: s1,
-                y1: &y1,
-                samples,
-            };
-            let clear = self.screen(&step, mode);
-            if !clear {
-                self.stepper.complete_dense(&ode);
-            } else if self.observer.is_recording() {
-                // Stages for the observer alone: kept out of the run's
-                // count, so that watching changes no figure of the report.
-                let before = self.stepper.rhs_evaluations();
-                self.stepper.complete_dense(&ode);
-                self.observer_evaluations += self.stepper.rhs_evaluations() - before;
-            }
-            let crossing = if clear {
-                None
-            } else {
-                let along = DenseGuards::new(
-                    model,
-                    mode,
-                    piece,
-                    &guards,
-                    &*self.stepper,
-                    self.velocity_floor,
-                );
-                self.scan(&step, &along).map(|crossing| (crossing, along))
-            };
-            let Some(((guard, lo, hi), along)) = crossing else {
-                self.record_step(piece, mode, s, s1, &y1);
-                s = s1;
-                y = y1;
-                h = h_next;
-                continue;
-            };
-
-            let se = self.locate_crossing(&step, &along, guard, (lo, hi));
-            let ye = if se == s1 { y1 } else { self.stepper.dense(se) };
-            self.record_step(piece, mode, s, se, &ye);
-            let at_te = model.physical(mode, piece, se, &ye);
-            (mode, state) = match self.cross(zeno, piece, mode, guard, se, at_te)? {
-                Crossed::AtPieceEnd(end) => return Ok(end),
-                Crossed::Continue { mode, state } => (mode, state),
-            };
-            s = se;
-            y = model.coords(mode, piece, s, &state);
-            mode_start = s;
-            tol = self.tolerance(mode);
-            form = linear_form(mode);
-            guards = guard_form(mode);
-            stable = self.stable_step(mode, form.as_ref());
-            self.stepper.reset();
-            // The step that found the event is a fair guess for the new mode;
-            // a rejection costs one step, a fresh estimate two evaluations.
-            h = h_next;
         }
-        let state = model.physical(mode, piece, s_end, &y);
+        let state = self.model.physical(leg.mode, piece, run.s_end, &leg.y);
         Ok(PieceEnd {
-            mode,
+            mode: leg.mode,
             state,
             pending_from: None,
         })
+    }
+
+    /// The leg of `mode` from local time `s`, where the state is `state`;
+    /// the integrator restarts there, to try the step `h` first (NaN: its
+    /// own estimate).
+    fn enter(
+        &mut self,
+        run: &mut PieceRun<'_, N>,
+        mode: Mode,
+        s: f64,
+        state: &PhysState,
+        h: f64,
+    ) -> Leg<N> {
+        let model = self.model;
+        let form = run.linear_form(model, mode);
+        let leg = Leg {
+            mode,
+            mode_start: s,
+            s,
+            y: model.coords(mode, run.piece, s, state),
+            h,
+            tol: self.tolerance(mode),
+            form,
+            guards: run.guard_forms(model, mode),
+            stable: self.stable_step(mode, form.as_ref()),
+        };
+        self.stepper.reset();
+        leg
+    }
+
+    /// One attempted step of `leg`: rejected, it leaves the shorter step
+    /// to try; accepted, the leg moves to the step's end or, where a guard
+    /// crosses within it, into the next mode.
+    fn advance(
+        &mut self,
+        run: &mut PieceRun<'_, N>,
+        leg: &mut Leg<N>,
+        zeno: &mut ZenoGuard,
+    ) -> Result<Next, SimError> {
+        let piece = run.piece;
+        let Some(Accepted { s1, y1, samples }) = self.try_step(run, leg)? else {
+            return Ok(Next::Leg);
+        };
+        let step = SampledStep {
+            piece,
+            mode_start: leg.mode_start,
+            t0: leg.s,
+            t1: s1,
+            y1: &y1,
+            samples,
+        };
+        let found = self.find_crossing(&step, leg);
+        let Some(found) = found else {
+            self.record_step(piece, leg.mode, leg.s, s1, &y1);
+            leg.s = s1;
+            leg.y = y1;
+            return Ok(Next::Leg);
+        };
+        self.switch(run, leg, &step, found, zeno)
+    }
+
+    /// The span of `leg`'s next step: to the piece's end or, inside the RC
+    /// transient, to the transient's end in steps of at most
+    /// `TRANSIENT_STEP_TAUS` of `tau`; always within the stable step.
+    fn span(&mut self, run: &PieceRun<'_, N>, leg: &mut Leg<N>) -> Span {
+        let (piece, s) = (run.piece, leg.s);
+        let in_transient = piece.tau > 0.0 && s < run.transient;
+        let stop = if in_transient {
+            run.transient.min(run.s_end)
+        } else {
+            run.s_end
+        };
+        let h_max = if in_transient {
+            TRANSIENT_STEP_TAUS * piece.tau
+        } else {
+            stop - s
+        }
+        .min(leg.stable);
+        if leg.h.is_nan() {
+            let ode = leg.ode(self.model, piece, self.config.step_maps);
+            let h = (h_max.min(stop - s), &leg.tol);
+            leg.h = self.stepper.initial_step(&ode, s, &leg.y, h.0, h.1);
+        }
+        leg.h = leg.h.min(h_max);
+        // Land on the stop exactly rather than leave a sliver behind it.
+        let s1 = if s + 1.01 * leg.h >= stop {
+            stop
+        } else {
+            s + leg.h
+        };
+        Span {
+            s1,
+            stop,
+            in_transient,
+        }
+    }
+
+    /// Tries `leg`'s next step, refused below the step floor or past the
+    /// step budget: its end when accepted (the step to try next left in
+    /// the leg either way), None when rejected.
+    fn try_step(
+        &mut self,
+        run: &PieceRun<'_, N>,
+        leg: &mut Leg<N>,
+    ) -> Result<Option<Accepted<N>>, SimError> {
+        let (model, piece, mode, s) = (self.model, run.piece, leg.mode, leg.s);
+        let Span {
+            s1,
+            stop,
+            in_transient,
+        } = self.span(run, leg);
+        let y = &leg.y;
+        self.check_step_floor(piece, mode, y, (s, s1, stop), in_transient, leg.stable)?;
+        let t = piece.absolute_time(s);
+        self.check_budget(t, mode, || model.physical(mode, piece, s, y))?;
+        let ode = leg.ode(model, piece, self.config.step_maps);
+        let (y1, h_next) = match self.stepper.try_step_deferred(&ode, s, y, s1, &leg.tol) {
+            StepOutcome::Rejected { h_next } => {
+                self.stats.steps_rejected += 1;
+                leg.h = h_next;
+                return Ok(None);
+            }
+            StepOutcome::Accepted { y, h_next } => (y, h_next),
+        };
+        self.stats.steps_accepted += 1;
+        if !y1.iter().all(|v| v.is_finite()) {
+            return Err(SimError::NonFinite {
+                t: piece.absolute_time(s1),
+                mode,
+                state: model.physical(mode, piece, s1, &y1),
+            });
+        }
+        // Also after a crossing: the step that found the event is a fair
+        // guess for the new mode; a rejection costs one step, a fresh
+        // estimate two evaluations.
+        leg.h = h_next;
+        let samples = guard_samples(piece, in_transient, s1 - s);
+        Ok(Some(Accepted { s1, y1, samples }))
+    }
+
+    /// The first guard crossing in the accepted `step` of `leg`, bracketed
+    /// on the step's dense output; None when there is none.
+    fn find_crossing<'s>(
+        &mut self,
+        step: &SampledStep<'s, N>,
+        leg: &Leg<N>,
+    ) -> Option<Crossing<'s, M, N>>
+    where
+        'e: 's,
+    {
+        let (model, piece, mode) = (self.model, step.piece, leg.mode);
+        let ode = leg.ode(model, piece, self.config.step_maps);
+        // Most steps are far from every guard: a cheap interpolant shows
+        // it, and the dense output's extra stages are then never needed.
+        let clear = self.screen(step, mode);
+        if !clear {
+            self.stepper.complete_dense(&ode);
+        } else if self.observer.is_recording() {
+            // Stages for the observer alone: kept out of the run's
+            // count, so that watching changes no figure of the report.
+            let before = self.stepper.rhs_evaluations();
+            self.stepper.complete_dense(&ode);
+            self.observer_evaluations += self.stepper.rhs_evaluations() - before;
+        }
+        if clear {
+            return None;
+        }
+        let floor = self.velocity_floor;
+        let along = DenseGuards::new(model, mode, piece, &leg.guards, &*self.stepper, floor);
+        let (guard, lo, hi) = self.scan(step, &along)?;
+        Some(Crossing {
+            guard,
+            bracket: (lo, hi),
+            along,
+        })
+    }
+
+    /// Locates `found` in `step` and switches modes there: the piece ends
+    /// when it falls on the piece's end, else `leg` becomes the new mode's.
+    fn switch(
+        &mut self,
+        run: &mut PieceRun<'_, N>,
+        leg: &mut Leg<N>,
+        step: &SampledStep<'_, N>,
+        found: Crossing<'_, M, N>,
+        zeno: &mut ZenoGuard,
+    ) -> Result<Next, SimError> {
+        let (model, piece, mode) = (self.model, step.piece, leg.mode);
+        let Crossing {
+            guard,
+            bracket,
+            along,
+        } = found;
+        let se = self.locate_crossing(step, &along, guard, bracket);
+        let ye = if se == step.t1 {
+            *step.y1
+        } else {
+            self.stepper.dense(se)
+        };
+        self.record_step(piece, mode, step.t0, se, &ye);
+        let at_te = model.physical(mode, piece, se, &ye);
+        match self.cross(zeno, piece, mode, guard, se, at_te)? {
+            Crossed::AtPieceEnd(end) => Ok(Next::Piece(end)),
+            Crossed::Continue { mode, state } => {
+                *leg = self.enter(run, mode, se, &state, leg.h);
+                Ok(Next::Leg)
+            }
+        }
     }
 
     /// Steps too short for the time within the cycle to tell their ends
