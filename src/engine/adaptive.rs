@@ -213,6 +213,30 @@ enum Next {
     Piece(PieceEnd),
 }
 
+/// Per guard, screened samples as (value, bound): the history's two, then
+/// up to `SCREEN_MAX_SAMPLES` of the step's.
+type ScreenSeq = [[(f64, f64); SCREEN_MAX_SAMPLES + 2]; 2];
+
+/// Whether one guard's screened samples `seq` (the history's two, then the
+/// step's) are certainly clear: every one of the step's beyond its bound
+/// from the trigger, bounds small against the guard's size (steps short
+/// against the dynamics), no sample possibly a dip's bottom, and no fall
+/// into the step's end near the trigger (`scan` checks those from the
+/// slope at the end). NaN fails every test, and `scan` takes over.
+fn screen_clear(seq: &[(f64, f64)]) -> bool {
+    let samples = seq.len() - 2;
+    let size = seq.iter().fold(0.0f64, |a, &(g, _)| a.max(g.abs()));
+    let clear = seq[2..]
+        .iter()
+        .all(|&(g, m)| g - m > 0.0 && m <= SCREEN_REGIME * size);
+    let dip = seq
+        .windows(3)
+        .any(|w| w[1].0 - w[1].1 < w[0].0 + w[0].1 && w[1].0 - w[1].1 < w[2].0 + w[2].1);
+    let (before, end) = (seq[samples].0, seq[samples + 1].0);
+    let falling_near = end < before && end <= SCREEN_END_RISES * (before - end);
+    clear && !dip && !falling_near
+}
+
 impl<M, I, const N: usize> Stepper<M, N> for I
 where
     M: HybridModel<N>,
@@ -607,7 +631,6 @@ where
     /// guard dip (a sample below both neighbours), the dip's bottom is
     /// searched on the dense output too, so that two crossings between
     /// samples (a brief excursion past the guard and back) are not missed.
-    // Whole: the sample loop and the end-slope check share one guard history.
     fn scan(
         &mut self,
         step: &SampledStep<'_, N>,
@@ -615,26 +638,15 @@ where
     ) -> Option<(Guard, f64, f64)> {
         let SampledStep {
             piece,
-            mode_start,
             t0,
             t1,
             y1,
             samples,
+            ..
         } = *step;
         let mode = along.mode();
         let guards = Guard::of_mode(mode);
-        // Per guard: the last two samples (time, value), oldest first; the
-        // previous step's when it ended here in this mode.
-        let mut history = self.samples;
-        let mut margins = self.sample_margins;
-        if history[0][1].0 != t0 || t0 == mode_start {
-            margins = [0.0; 2];
-            let values = along.values(t0);
-            for (k, &g0) in values.iter().enumerate().take(guards.len()) {
-                self.stats.guard_evaluations += 1;
-                history[k] = [(f64::NAN, f64::NAN), (t0, g0)];
-            }
-        }
+        let (mut history, mut margins) = self.scan_history(step, along);
         for i in 1..=samples {
             // The step's end from its solution, as the next step starts.
             let (t, values) = if i == samples {
@@ -645,34 +657,89 @@ where
             };
             for (k, &guard) in guards.iter().enumerate() {
                 self.stats.guard_evaluations += 1;
-                let g = values[k];
-                let [(ta, ga), (tb, gb)] = history[k];
-                if guard.is_triggered(g, t == mode_start) {
-                    return Some((guard, tb, t));
+                let sample = (t, values[k]);
+                let past = (history[k], margins[k]);
+                if let Some(found) = self.sample_hit(step, along, guard, past, sample) {
+                    return Some(found);
                 }
-                // The dense output covers this step only: search from t0 on.
-                let from = ta.max(t0);
-                // A screened step's sample `ga` is known to within `ma`:
-                // the dip is searched if it may be one for any value there.
-                let ma = margins[k];
-                let may_trigger = |ga: f64| dip_may_trigger((ta, ga), (tb, gb), (t, g));
-                if gb < ga + ma
-                    && gb < g
-                    && (may_trigger(ga)
-                        || (ma > 0.0 && (may_trigger(ga - ma) || may_trigger(ga + ma))))
-                    && let Some(bottom) = self.dip_bottom(piece, along, guard, from, t, mode_start)
-                {
-                    return Some((guard, from, bottom));
-                }
-                history[k] = [(tb, gb), (t, g)];
+                history[k] = [history[k][1], sample];
                 margins[k] = 0.0;
             }
         }
-        // A dip whose bottom lies in the step's last sample interval shows
-        // as a dip only at the next step's first sample, when this step's
-        // dense output is gone: where a guard falls into the step's end,
-        // its slope there tells whether it has already turned.
-        for (k, &guard) in guards.iter().enumerate() {
+        if let Some(found) = self.end_dip(step, along, &history) {
+            return Some(found);
+        }
+        self.samples = history;
+        self.sample_margins = margins;
+        None
+    }
+
+    /// Per guard, the last two samples (time, value), oldest first, that
+    /// `step` continues, and the error bound of the older: the previous
+    /// step's when it ended here in this mode, else the step's start alone.
+    fn scan_history(
+        &mut self,
+        step: &SampledStep<'_, N>,
+        along: &DenseGuards<'_, M, N>,
+    ) -> ([[(f64, f64); 2]; 2], [f64; 2]) {
+        let (t0, mode_start) = (step.t0, step.mode_start);
+        let mut history = self.samples;
+        let mut margins = self.sample_margins;
+        if history[0][1].0 != t0 || t0 == mode_start {
+            margins = [0.0; 2];
+            let values = along.values(t0);
+            let count = Guard::of_mode(along.mode()).len();
+            for (k, &g0) in values.iter().enumerate().take(count) {
+                self.stats.guard_evaluations += 1;
+                history[k] = [(f64::NAN, f64::NAN), (t0, g0)];
+            }
+        }
+        (history, margins)
+    }
+
+    /// Whether `guard`'s `sample` (time, value) triggers it, or ends a dip
+    /// after its `past` two samples (the older known to within the margin)
+    /// whose bottom on the dense output triggers it: the bracket then.
+    fn sample_hit(
+        &mut self,
+        step: &SampledStep<'_, N>,
+        along: &DenseGuards<'_, M, N>,
+        guard: Guard,
+        ([(ta, ga), (tb, gb)], ma): ([(f64, f64); 2], f64),
+        (t, g): (f64, f64),
+    ) -> Option<(Guard, f64, f64)> {
+        let mode_start = step.mode_start;
+        if guard.is_triggered(g, t == mode_start) {
+            return Some((guard, tb, t));
+        }
+        // The dense output covers this step only: search from t0 on.
+        let from = ta.max(step.t0);
+        // A screened step's sample `ga` is known to within `ma`: the dip is
+        // searched if it may be one for any value there.
+        let may_trigger = |ga: f64| dip_may_trigger((ta, ga), (tb, gb), (t, g));
+        if gb < ga + ma
+            && gb < g
+            && (may_trigger(ga) || (ma > 0.0 && (may_trigger(ga - ma) || may_trigger(ga + ma))))
+            && let Some(bottom) = self.dip_bottom(step.piece, along, guard, from, t, mode_start)
+        {
+            return Some((guard, from, bottom));
+        }
+        None
+    }
+
+    /// A dip whose bottom lies in the step's last sample interval shows as
+    /// a dip only at the next step's first sample, when this step's dense
+    /// output is gone: where a guard falls into the step's end (its last
+    /// two samples in `history`), its slope there tells whether it has
+    /// already turned, and the dip is searched if so.
+    fn end_dip(
+        &mut self,
+        step: &SampledStep<'_, N>,
+        along: &DenseGuards<'_, M, N>,
+        history: &[[(f64, f64); 2]; 2],
+    ) -> Option<(Guard, f64, f64)> {
+        let (piece, t0, mode_start) = (step.piece, step.t0, step.mode_start);
+        for (k, &guard) in Guard::of_mode(along.mode()).iter().enumerate() {
             let [(ta, ga), (tb, gb)] = history[k];
             // Rising, level or NaN into the end: no dip can end here.
             if gb.partial_cmp(&ga) != Some(std::cmp::Ordering::Less) {
@@ -694,8 +761,6 @@ where
                 return Some((guard, ta.max(t0), bottom));
             }
         }
-        self.samples = history;
-        self.sample_margins = margins;
         None
     }
 
@@ -707,99 +772,108 @@ where
     /// sample possibly a dip's bottom (below both neighbours to within
     /// their bounds). `scan` would then find nothing. False when it cannot
     /// tell (or has no cheap interpolant): then `scan` decides.
-    // Whole: one pass fills the samples with their bounds that all its tests read.
     fn screen(&mut self, step: &SampledStep<'_, N>, mode: Mode) -> bool {
+        let Some(seq) = self.screen_samples(step, mode) else {
+            return false;
+        };
         let SampledStep {
-            piece,
-            mode_start,
-            t0,
-            t1,
-            y1,
-            samples,
+            t0, t1, samples, ..
         } = *step;
-        let history = self.samples;
-        if !self.stepper.can_screen()
-            || history[0][1].0 != t0
-            || t0 == mode_start
-            || samples > SCREEN_MAX_SAMPLES
+        let count = Guard::of_mode(mode).len();
+        if !seq[..count]
+            .iter()
+            .all(|seq| screen_clear(&seq[..samples + 2]))
         {
             return false;
         }
-        let guards = Guard::of_mode(mode);
-        // Per guard: the history's two samples, then this step's; (value, bound).
-        let mut seq = [[(0.0, 0.0); SCREEN_MAX_SAMPLES + 2]; 2];
-        // One margin for all the step's cheap samples of a guard, the
-        // largest: the estimate at one sample can pass through zero while
-        // the error there does not.
-        let mut margins = [0.0f64; 2];
-        for (k, h) in history.iter().enumerate().take(guards.len()) {
-            seq[k][0] = (h[0].1, self.sample_margins[k]);
-            seq[k][1] = (h[1].1, 0.0);
-        }
-        for i in 1..=samples {
-            let t = t0 + (t1 - t0) * (i as f64 / samples as f64);
-            let cheap = if i == samples {
-                None
-            } else {
-                match self.stepper.dense_screen(t) {
-                    Some(c) => Some(c),
-                    None => return false,
-                }
-            };
-            let values = match cheap {
-                None => [self.guard_values(mode, piece, t, y1), [f64::NAN; 2]],
-                Some((y, e)) => [
-                    self.guard_values(mode, piece, t, &y),
-                    self.guard_values(mode, piece, t, &(y + e)),
-                ],
-            };
-            for k in 0..guards.len() {
-                let sample = match cheap {
-                    None => (values[0][k], 0.0),
-                    Some(_) => {
-                        self.stats.guard_evaluations += 1;
-                        let (g, g_better) = (values[0][k], values[1][k]);
-                        let m = SCREEN_MARGIN * (g - g_better).abs();
-                        // NaN is not clear.
-                        if m.is_nan() {
-                            return false;
-                        }
-                        margins[k] = margins[k].max(m);
-                        (g, m)
-                    }
-                };
-                self.stats.guard_evaluations += 1;
-                seq[k][i + 1] = sample;
-            }
-        }
-        for (seq, &margin) in seq.iter_mut().zip(&margins).take(guards.len()) {
-            let seq = &mut seq[..samples + 2];
-            seq[2..samples + 1]
-                .iter_mut()
-                .for_each(|(_, m)| *m = margin);
-            let size = seq.iter().fold(0.0f64, |a, &(g, _)| a.max(g.abs()));
-            // NaN fails every test here, and `scan` takes over.
-            let clear = seq[2..]
-                .iter()
-                .all(|&(g, m)| g - m > 0.0 && m <= SCREEN_REGIME * size);
-            let dip = seq
-                .windows(3)
-                .any(|w| w[1].0 - w[1].1 < w[0].0 + w[0].1 && w[1].0 - w[1].1 < w[2].0 + w[2].1);
-            // A guard falling into the step's end may have its dip's bottom
-            // inside the last interval, which `scan` checks from the slope
-            // at the end; near the trigger, that is left to it.
-            let (before, end) = (seq[samples].0, seq[samples + 1].0);
-            let falling_near = end < before && end <= SCREEN_END_RISES * (before - end);
-            if !clear || dip || falling_near {
-                return false;
-            }
-        }
-        for (k, seq) in seq.iter().enumerate().take(guards.len()) {
+        for (k, seq) in seq.iter().enumerate().take(count) {
             let t_before = t0 + (t1 - t0) * ((samples - 1) as f64 / samples as f64);
             self.samples[k] = [(t_before, seq[samples].0), (t1, seq[samples + 1].0)];
             self.sample_margins[k] = seq[samples].1;
         }
         true
+    }
+
+    /// Per guard, the history's two samples then the step's, each as
+    /// (value, bound), every cheap sample with the largest bound of the
+    /// step's; None where the screen cannot tell (a history that is not
+    /// this step's start, too many samples, no cheap interpolant, a NaN).
+    fn screen_samples(&mut self, step: &SampledStep<'_, N>, mode: Mode) -> Option<ScreenSeq> {
+        let history = self.samples;
+        if !self.stepper.can_screen()
+            || history[0][1].0 != step.t0
+            || step.t0 == step.mode_start
+            || step.samples > SCREEN_MAX_SAMPLES
+        {
+            return None;
+        }
+        let count = Guard::of_mode(mode).len();
+        let mut seq = [[(0.0, 0.0); SCREEN_MAX_SAMPLES + 2]; 2];
+        for (k, h) in history.iter().enumerate().take(count) {
+            seq[k][0] = (h[0].1, self.sample_margins[k]);
+            seq[k][1] = (h[1].1, 0.0);
+        }
+        // One margin for all the step's cheap samples of a guard, the
+        // largest: the estimate at one sample can pass through zero while
+        // the error there does not.
+        let mut margins = [0.0f64; 2];
+        for i in 1..=step.samples {
+            let sample = self.screen_sample(step, mode, i)?;
+            for k in 0..count {
+                margins[k] = margins[k].max(sample[k].1);
+                seq[k][i + 1] = sample[k];
+            }
+        }
+        for (seq, &margin) in seq.iter_mut().zip(&margins).take(count) {
+            seq[2..step.samples + 1]
+                .iter_mut()
+                .for_each(|(_, m)| *m = margin);
+        }
+        Some(seq)
+    }
+
+    /// The guards at sample `i` of `step` as (value, bound): from the
+    /// cheap interpolant, bounded by `SCREEN_MARGIN` times its error
+    /// estimate; the step's end from its solution, exact. None where the
+    /// interpolant gives nothing or a bound is NaN (not clear).
+    fn screen_sample(
+        &mut self,
+        step: &SampledStep<'_, N>,
+        mode: Mode,
+        i: usize,
+    ) -> Option<[(f64, f64); 2]> {
+        let SampledStep {
+            piece,
+            t0,
+            t1,
+            y1,
+            samples,
+            ..
+        } = *step;
+        let count = Guard::of_mode(mode).len();
+        let t = t0 + (t1 - t0) * (i as f64 / samples as f64);
+        let mut sample = [(0.0, 0.0); 2];
+        if i == samples {
+            let values = self.guard_values(mode, piece, t, y1);
+            for k in 0..count {
+                self.stats.guard_evaluations += 1;
+                sample[k] = (values[k], 0.0);
+            }
+            return Some(sample);
+        }
+        let (y, e) = self.stepper.dense_screen(t)?;
+        let g = self.guard_values(mode, piece, t, &y);
+        let g_better = self.guard_values(mode, piece, t, &(y + e));
+        for k in 0..count {
+            self.stats.guard_evaluations += 1;
+            let m = SCREEN_MARGIN * (g[k] - g_better[k]).abs();
+            if m.is_nan() {
+                return None;
+            }
+            self.stats.guard_evaluations += 1;
+            sample[k] = (g[k], m);
+        }
+        Some(sample)
     }
 
     /// Hands the observer the interior points and the end of a step over
