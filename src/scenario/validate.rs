@@ -90,11 +90,25 @@ fn within(field: &str, x: f64, lo: f64, hi: f64) -> Result<(), ScenarioError> {
 }
 
 impl Scenario {
-    /// Checks every value: finite, in range, and consistent.
+    /// Checks every value: finite, in range, and consistent. Sections are
+    /// checked in the scenario's order, so the first error is the first
+    /// field wrong in it.
     pub fn validate(&self) -> Result<(), ScenarioError> {
         positive("masses.m1", self.masses.m1)?;
         positive("masses.m2", self.masses.m2)?;
+        self.validate_piezo()?;
+        self.validate_friction()?;
+        self.validate_environment()?;
+        self.validate_supports()?;
+        self.validate_drive()?;
+        self.validate_initial()?;
+        self.validate_derived()?;
+        self.validate_solver()
+    }
 
+    /// The actuator: gains and stiffness positive, the RC filter's values
+    /// non-negative and their `tau` usable.
+    fn validate_piezo(&self) -> Result<(), ScenarioError> {
         let p = &self.piezo;
         positive("piezo.d33", p.d33)?;
         if p.layers == 0 {
@@ -104,8 +118,12 @@ impl Scenario {
         non_negative("piezo.resistance", p.resistance)?;
         self.validate_tau()?;
         positive("piezo.stiffness", p.stiffness)?;
-        non_negative("piezo.damping", p.damping)?;
+        non_negative("piezo.damping", p.damping)
+    }
 
+    /// Friction: coefficients non-negative, static at least kinetic in
+    /// each direction (backward ones default to the forward).
+    fn validate_friction(&self) -> Result<(), ScenarioError> {
         let f = &self.friction;
         non_negative("friction.mu_static", f.mu_static)?;
         non_negative("friction.mu_kinetic", f.mu_kinetic)?;
@@ -128,8 +146,12 @@ impl Scenario {
             ));
         }
         non_negative("friction.spring_stiffness", f.spring_stiffness)?;
-        non_negative("friction.spring_compression", f.spring_compression)?;
+        non_negative("friction.spring_compression", f.spring_compression)
+    }
 
+    /// Gravity non-negative, the incline within a right angle either way,
+    /// the load finite.
+    fn validate_environment(&self) -> Result<(), ScenarioError> {
         let e = &self.environment;
         non_negative("environment.g", e.g)?;
         within(
@@ -139,33 +161,43 @@ impl Scenario {
             std::f64::consts::FRAC_PI_2,
         )?;
         finite("environment.load", e.load)?;
+        Ok(())
+    }
 
+    /// The supports' springs and dampers non-negative.
+    fn validate_supports(&self) -> Result<(), ScenarioError> {
         let s = &self.supports;
         non_negative("supports.k1", s.k1)?;
         non_negative("supports.c1", s.c1)?;
         non_negative("supports.k3", s.k3)?;
-        non_negative("supports.c3", s.c3)?;
+        non_negative("supports.c3", s.c3)
+    }
 
-        self.validate_drive()?;
+    /// The initial state, where given, within the positions and speeds an
+    /// f64 run resolves.
+    fn validate_initial(&self) -> Result<(), ScenarioError> {
+        let Some(init) = &self.initial else {
+            return Ok(());
+        };
+        within(
+            "initial.x1",
+            init.x1,
+            -MAX_INITIAL_POSITION,
+            MAX_INITIAL_POSITION,
+        )?;
+        within("initial.v1", init.v1, -MAX_INITIAL_SPEED, MAX_INITIAL_SPEED)?;
+        within(
+            "initial.x2",
+            init.x2,
+            -MAX_INITIAL_POSITION,
+            MAX_INITIAL_POSITION,
+        )?;
+        within("initial.v2", init.v2, -MAX_INITIAL_SPEED, MAX_INITIAL_SPEED)?;
+        Ok(())
+    }
 
-        if let Some(init) = &self.initial {
-            within(
-                "initial.x1",
-                init.x1,
-                -MAX_INITIAL_POSITION,
-                MAX_INITIAL_POSITION,
-            )?;
-            within("initial.v1", init.v1, -MAX_INITIAL_SPEED, MAX_INITIAL_SPEED)?;
-            within(
-                "initial.x2",
-                init.x2,
-                -MAX_INITIAL_POSITION,
-                MAX_INITIAL_POSITION,
-            )?;
-            within("initial.v2", init.v2, -MAX_INITIAL_SPEED, MAX_INITIAL_SPEED)?;
-        }
-
-        // Derived quantities must be finite too (e.g. masses of 1e308 overflow M).
+    /// Derived quantities must be finite too (e.g. masses of 1e308 overflow M).
+    fn validate_derived(&self) -> Result<(), ScenarioError> {
         let m = self.masses.m1 + self.masses.m2;
         finite("masses.m1 + masses.m2", m)?;
         finite(
@@ -181,7 +213,11 @@ impl Scenario {
             "environment.load + M g sin(incline)",
             self.environment.load + m * self.environment.g,
         )?;
+        Ok(())
+    }
 
+    /// Tolerances the error control can meet, and a step budget.
+    fn validate_solver(&self) -> Result<(), ScenarioError> {
         let sv = &self.solver;
         within("solver.rtol", sv.rtol, MIN_RTOL, 0.1)?;
         // atol = 0 would ask for relative accuracy of quantities that start at 0.
@@ -239,6 +275,8 @@ impl Scenario {
         Ok(())
     }
 
+    /// The drive: amplitude finite, frequency and cycle count in range,
+    /// pieces long enough to carry a slope, points with a pwl shape only.
     fn validate_drive(&self) -> Result<(), ScenarioError> {
         let d = &self.drive;
         finite("drive.amplitude", d.amplitude)?;
