@@ -58,73 +58,22 @@ impl<O: Observer> Observer for Framed<'_, O> {
 }
 
 /// An error's state in absolute positions.
-pub(super) fn unframed_error(error: SimError, origin: f64) -> SimError {
+pub(super) fn unframed_error(mut error: SimError, origin: f64) -> SimError {
+    if let Some(state) = state_of(&mut error) {
+        *state = unframed(state, origin);
+    }
+    error
+}
+
+/// The state an error reports, if it reports one.
+fn state_of(error: &mut SimError) -> Option<&mut PhysState> {
     match error {
-        SimError::Zeno {
-            t,
-            count,
-            window,
-            mode,
-            state,
-        } => SimError::Zeno {
-            t,
-            count,
-            window,
-            mode,
-            state: unframed(&state, origin),
-        },
-        SimError::Ringing {
-            t,
-            count,
-            spacing,
-            mode,
-            state,
-        } => SimError::Ringing {
-            t,
-            count,
-            spacing,
-            mode,
-            state: unframed(&state, origin),
-        },
-        SimError::StepSizeUnderflow { t, h, mode, state } => SimError::StepSizeUnderflow {
-            t,
-            h,
-            mode,
-            state: unframed(&state, origin),
-        },
-        SimError::TooManySteps {
-            steps,
-            t,
-            mode,
-            state,
-        } => SimError::TooManySteps {
-            steps,
-            t,
-            mode,
-            state: unframed(&state, origin),
-        },
-        SimError::NonFinite { t, mode, state } => SimError::NonFinite {
-            t,
-            mode,
-            state: unframed(&state, origin),
-        },
-        SimError::Unresolvable {
-            engine,
-            t,
-            mode,
-            scale,
-            step,
-            resolution,
-            state,
-        } => SimError::Unresolvable {
-            engine,
-            t,
-            mode,
-            scale,
-            step,
-            resolution,
-            state: unframed(&state, origin),
-        },
-        other => other,
+        SimError::Zeno { state, .. }
+        | SimError::Ringing { state, .. }
+        | SimError::StepSizeUnderflow { state, .. }
+        | SimError::TooManySteps { state, .. }
+        | SimError::NonFinite { state, .. }
+        | SimError::Unresolvable { state, .. } => Some(state),
+        _ => None,
     }
 }
