@@ -86,6 +86,34 @@ pub(super) fn mode_of_state<M: HybridModel<N>, const N: usize>(
     Mode::of_velocity(x.v2).unwrap_or_else(|| mode_at_rest(model, piece, s, x))
 }
 
+/// The mode a crossing of `guard` in `mode` at local time `se` leads to,
+/// and the state it goes on from (`state`, or held where the slider stops).
+fn mode_after<M: HybridModel<N>, const N: usize>(
+    model: &M,
+    piece: &Piece,
+    (mode, guard): (Mode, Guard),
+    se: f64,
+    state: PhysState,
+) -> (Mode, PhysState) {
+    match guard {
+        Guard::StaticLimit(dir) => (Mode::slip(dir), state),
+        Guard::VelocityZero(_) => {
+            let held = model.hold(piece, se, &state);
+            let after = mode_at_rest(model, piece, se, &held);
+            // A reversal keeps the located state: `te` is up to an event
+            // tolerance past the root, where `v2` already has the new
+            // direction's sign, and zeroing it there would take `m2 v2`
+            // out of the momentum at every reversal (seen: 2.5e-17 N s
+            // at one, against the 320-bit reference). A stick holds.
+            if after.direction().is_none() || after == mode {
+                (after, held)
+            } else {
+                (after, state)
+            }
+        }
+    }
+}
+
 /// What a located crossing leads to.
 pub(crate) enum Crossed {
     /// The crossing fell on the piece's end: resolve it with the breakpoint.
@@ -139,28 +167,12 @@ where
         mode: Mode,
         guard: Guard,
         se: f64,
-        mut state: PhysState,
+        state: PhysState,
     ) -> Result<Crossed, SimError> {
-        let model = self.model;
         let at = self.time_at(piece, se);
         let (at_v1, at_v2) = (state.v1, state.v2);
         let before = mode;
-        let mode = match guard {
-            Guard::StaticLimit(dir) => Mode::slip(dir),
-            Guard::VelocityZero(_) => {
-                let held = model.hold(piece, se, &state);
-                let after = mode_at_rest(model, piece, se, &held);
-                // A reversal keeps the located state: `te` is up to an event
-                // tolerance past the root, where `v2` already has the new
-                // direction's sign, and zeroing it there would take `m2 v2`
-                // out of the momentum at every reversal (seen: 2.5e-17 N s
-                // at one, against the 320-bit reference). A stick holds.
-                if after.direction().is_none() || after == before {
-                    state = held;
-                }
-                after
-            }
-        };
+        let (mode, state) = mode_after(self.model, piece, (mode, guard), se, state);
         // A velocity touch with the force still pushing on (beyond the
         // static limit, so the slider cannot be decelerating) within the
         // rounding of `v2`: a slip from rest too slow to resolve (near the
