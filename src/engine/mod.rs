@@ -168,6 +168,17 @@ pub struct Engine<'a, M, S, O, const N: usize> {
     frame_start: f64,
 }
 
+/// Where the run stands between pieces.
+struct Course {
+    mode: Mode,
+    state: PhysState,
+    /// The mode before a transition that fell on the last piece's end,
+    /// resolved with the breakpoint.
+    pending_from: Option<Mode>,
+    /// The slider's absolute place at the current cycle's start.
+    cycle_x2: f64,
+}
+
 /// How a mode is carried across one drive piece, crossings included.
 pub trait Stepper<M: HybridModel<N>, const N: usize>: Sized {
     /// Integrates from the start of `piece` to its end, switching modes at
@@ -285,54 +296,28 @@ where
         self.frame_start = residual;
     }
 
+    /// The run over every piece of the drive, positions in the frame.
     fn run_framed(&mut self) -> Result<RunEnd, SimError> {
         let started = Instant::now();
         let drive = self.drive;
-        let period = drive.period();
-        let mut zeno = ZenoGuard::new(period);
-        let mut state = self.model.initial_state();
-        // Before the drive starts a slider at rest is held; the stick test
-        // at t = 0 decides whether it stays.
-        let mut mode = Mode::of_velocity(state.v2).unwrap_or(Mode::Stick);
-        let mut pending_from = None;
+        let mut zeno = ZenoGuard::new(drive.period());
+        let state = self.model.initial_state();
+        let mut course = Course {
+            // Before the drive starts a slider at rest is held; the stick
+            // test at t = 0 decides whether it stays.
+            mode: Mode::of_velocity(state.v2).unwrap_or(Mode::Stick),
+            state,
+            pending_from: None,
+            cycle_x2: 0.0,
+        };
         let mut prev = drive.rest_piece();
         let mut piece = drive.first_piece();
-        // The slider's absolute place at the current cycle's start.
-        let mut cycle_x2 = 0.0;
-
         loop {
-            let t = piece.t0;
-            let run_start = piece.period == 0 && piece.segment == 0;
-            if piece.segment == 0 {
-                let (step, x2) = self.close_cycle(&state, cycle_x2);
-                self.observer.cycle_boundary(&CycleBoundary { t, x2, step });
-                cycle_x2 = x2;
-                self.reframe(&mut state);
-            }
-            self.check_drive_rounding(&piece)?;
-            // The breakpoint: drive jump, then the mode the state implies.
-            let before = pending_from.take().unwrap_or(mode);
-            let jumped = self.model.apply_jump(&state, &drive.jump(&prev, &piece));
-            let impulse = jumped.is_some();
-            if let Some(after) = jumped {
-                self.observer.record(t, &prev, mode, &state);
-                state = after;
-                mode = mode_of_state(self.model, &piece, 0.0, &state);
-            } else if mode == Mode::Stick {
-                mode = mode_at_rest(self.model, &piece, 0.0, &state);
-            }
-            let at = self.time_at(&piece, 0.0);
-            self.log(&mut zeno, at, before, mode, impulse, &state)?;
-            // The previous step's end already shows the state unless it jumped or switched.
-            if run_start || impulse || mode != before {
-                self.observer.record(t, &piece, mode, &state);
-            }
-
-            let end = S::integrate_piece(self, &piece, mode, state, &mut zeno)?;
-            mode = end.mode;
-            state = end.state;
-            pending_from = end.pending_from;
-
+            self.enter_piece(&mut course, &mut zeno, &prev, &piece)?;
+            let end = S::integrate_piece(self, &piece, course.mode, course.state, &mut zeno)?;
+            course.mode = end.mode;
+            course.state = end.state;
+            course.pending_from = end.pending_from;
             match drive.next_piece(&piece) {
                 Some(next) => {
                     prev = piece;
@@ -341,16 +326,71 @@ where
                 None => break,
             }
         }
-        let t_end = piece.t1;
+        self.finish(course, &mut zeno, &piece, started)
+    }
+
+    /// At `piece`'s start (a cycle's start closes the cycle before): the
+    /// drive's jump from `prev`, then the mode the state implies, logged as
+    /// one event with a transition left pending on `prev`'s end.
+    fn enter_piece(
+        &mut self,
+        course: &mut Course,
+        zeno: &mut ZenoGuard,
+        prev: &Piece,
+        piece: &Piece,
+    ) -> Result<(), SimError> {
+        let t = piece.t0;
+        let run_start = piece.period == 0 && piece.segment == 0;
+        if piece.segment == 0 {
+            let (step, x2) = self.close_cycle(&course.state, course.cycle_x2);
+            self.observer.cycle_boundary(&CycleBoundary { t, x2, step });
+            course.cycle_x2 = x2;
+            self.reframe(&mut course.state);
+        }
+        self.check_drive_rounding(piece)?;
+        let before = course.pending_from.take().unwrap_or(course.mode);
+        let jump = self.drive.jump(prev, piece);
+        let jumped = self.model.apply_jump(&course.state, &jump);
+        let impulse = jumped.is_some();
+        if let Some(after) = jumped {
+            self.observer.record(t, prev, course.mode, &course.state);
+            course.state = after;
+            course.mode = mode_of_state(self.model, piece, 0.0, &course.state);
+        } else if course.mode == Mode::Stick {
+            course.mode = mode_at_rest(self.model, piece, 0.0, &course.state);
+        }
+        let at = self.time_at(piece, 0.0);
+        self.log(zeno, at, before, course.mode, impulse, &course.state)?;
+        // The previous step's end already shows the state unless it jumped or switched.
+        if run_start || impulse || course.mode != before {
+            self.observer.record(t, piece, course.mode, &course.state);
+        }
+        Ok(())
+    }
+
+    /// After the last piece (`piece`): a transition pending on its end
+    /// logged, the last cycle closed, and the run's end with its counters.
+    fn finish(
+        &mut self,
+        course: Course,
+        zeno: &mut ZenoGuard,
+        piece: &Piece,
+        started: Instant,
+    ) -> Result<RunEnd, SimError> {
+        let Course {
+            mode,
+            state,
+            pending_from,
+            cycle_x2,
+        } = course;
         if let Some(before) = pending_from {
-            let at = self.time_at(&piece, piece.duration());
-            self.log(&mut zeno, at, before, mode, false, &state)?;
+            let at = self.time_at(piece, piece.duration());
+            self.log(zeno, at, before, mode, false, &state)?;
         }
         let final_state = self.absolute(&state);
         let (step, x2) = self.close_cycle(&state, cycle_x2);
-        self.observer
-            .cycle_boundary(&CycleBoundary { t: t_end, x2, step });
-
+        let t = piece.t1;
+        self.observer.cycle_boundary(&CycleBoundary { t, x2, step });
         self.stats.rhs_evaluations = self.stepper.evaluations() - self.observer_evaluations;
         self.stats.wall_time_s = started.elapsed().as_secs_f64();
         Ok(RunEnd {
