@@ -426,8 +426,8 @@ where
         .min(leg.stable);
         if leg.h.is_nan() {
             let ode = leg.ode(self.model, piece, self.config.step_maps);
-            let h = (h_max.min(stop - s), &leg.tol);
-            leg.h = self.stepper.initial_step(&ode, s, &leg.y, h.0, h.1);
+            let h0 = h_max.min(stop - s);
+            leg.h = self.stepper.initial_step(&ode, s, &leg.y, h0, &leg.tol);
         }
         leg.h = leg.h.min(h_max);
         // Land on the stop exactly rather than leave a sliver behind it.
