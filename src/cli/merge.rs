@@ -35,21 +35,9 @@ pub(crate) struct MergeArgs {
 
 /// `--out` naming one of the shards would replace it by the merge.
 fn refuse_input_as_out(args: &MergeArgs) -> anyhow::Result<()> {
-    let Ok(out) = std::fs::canonicalize(&args.out) else {
-        return Ok(());
-    };
-    match args
-        .files
-        .iter()
-        .find(|f| std::fs::canonicalize(f).is_ok_and(|f| f == out))
-    {
-        Some(f) => Err(anyhow::anyhow!(
-            "--out {}: is the input {}",
-            args.out.display(),
-            f.display()
-        )),
-        None => Ok(()),
-    }
+    let inputs: Vec<(&str, &std::path::Path)> =
+        args.files.iter().map(|f| ("input", f.as_path())).collect();
+    super::paths::check_output("--out", &args.out, &inputs).map(drop)
 }
 
 pub(crate) fn merge_files(args: &MergeArgs) -> Result<(), Failure> {

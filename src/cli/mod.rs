@@ -17,6 +17,7 @@ use stickslip::Scenario;
 
 mod load;
 mod merge;
+mod paths;
 mod plot;
 mod response;
 mod run;

@@ -94,35 +94,12 @@ fn study_kind(args: &PlotArgs) -> Option<StudyKind<'_>> {
 /// The output must be a file in an existing directory, and not one of the
 /// inputs (checked before work).
 fn check_out(args: &PlotArgs) -> anyhow::Result<()> {
-    let out = args.out.as_path();
-    let dir = match out.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
-    if !dir.is_dir() {
-        return Err(anyhow!(
-            "--out {}: directory {} does not exist",
-            out.display(),
-            dir.display()
-        ));
-    }
-    if out.is_dir() {
-        return Err(anyhow!("--out {}: is a directory", out.display()));
-    }
-    let inputs = [&args.scenario, &args.sweep, &args.thrust, &args.response];
-    if let Ok(o) = std::fs::canonicalize(out)
-        && let Some(input) = inputs
-            .into_iter()
-            .flatten()
-            .find(|p| std::fs::canonicalize(p).is_ok_and(|i| i == o))
-    {
-        return Err(anyhow!(
-            "--out {}: is the input {}",
-            out.display(),
-            input.display()
-        ));
-    }
-    Ok(())
+    let inputs: Vec<(&str, &Path)> = [&args.scenario, &args.sweep, &args.thrust, &args.response]
+        .into_iter()
+        .flatten()
+        .map(|p| ("input", p.as_path()))
+        .collect();
+    super::paths::check_output("--out", &args.out, &inputs).map(drop)
 }
 
 fn time_figure(args: &PlotArgs) -> Result<String, Failure> {

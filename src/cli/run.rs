@@ -15,6 +15,7 @@ use stickslip::report::{
 use stickslip::{NoTrajectory, Observer, Tee};
 
 use super::load::load_scenario;
+use super::paths::{check_output, parent, same_file};
 use super::{Failure, print_stderr};
 
 /// Which events the report (or events file) keeps.
@@ -189,68 +190,18 @@ fn window(args: &RunArgs<'_>, cycles: u64) -> anyhow::Result<Window> {
     Ok(w)
 }
 
-/// What a path will be once written: its canonical form, or its canonical
-/// directory and name when it does not exist yet.
-fn identity(path: &Path) -> Option<PathBuf> {
-    if let Ok(p) = std::fs::canonicalize(path) {
-        return Some(p);
-    }
-    let dir = parent(path);
-    Some(std::fs::canonicalize(dir).ok()?.join(path.file_name()?))
-}
-
-/// Whether two paths name the same file: the same canonical path, or
-/// (both existing) the same inode, as hard links are.
-fn same_file(a: &Path, id_a: &Path, b: &Path) -> bool {
-    if identity(b).as_deref() == Some(id_a) {
-        return true;
-    }
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::MetadataExt;
-        if let (Ok(x), Ok(y)) = (std::fs::metadata(a), std::fs::metadata(b)) {
-            return x.is_file() && x.dev() == y.dev() && x.ino() == y.ino();
-        }
-    }
-    false
-}
-
-fn parent(path: &Path) -> &Path {
-    match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    }
-}
-
 /// The checks on output paths that need no file opened: each has a
 /// directory, none is the input scenario, no two are the same file.
 fn check_outputs(args: &RunArgs<'_>) -> anyhow::Result<()> {
     let outputs = args.outputs();
     let mut seen: Vec<(&str, &Path)> = Vec::new();
+    let inputs: Vec<(&str, &Path)> = args
+        .scenario
+        .map(|p| ("input scenario", p))
+        .into_iter()
+        .collect();
     for &(opt, path) in &outputs {
-        let dir = parent(path);
-        if !dir.is_dir() {
-            return Err(anyhow!(
-                "{opt} {}: directory {} does not exist",
-                path.display(),
-                dir.display()
-            ));
-        }
-        if path.is_dir() {
-            return Err(anyhow!("{opt} {}: is a directory", path.display()));
-        }
-        let Some(id) = identity(path) else {
-            return Err(anyhow!("{opt} {}: not a file name", path.display()));
-        };
-        if let Some(input) = args.scenario
-            && same_file(path, &id, input)
-        {
-            return Err(anyhow!(
-                "{opt} {}: is the input scenario {}",
-                path.display(),
-                input.display()
-            ));
-        }
+        let id = check_output(opt, path, &inputs)?;
         if let Some((other, other_path)) = seen.iter().find(|(_, p)| same_file(path, &id, p)) {
             return Err(anyhow!(
                 "{opt} {} and {other} {}: the same file",

@@ -24,6 +24,7 @@ use stickslip::studies::{
 };
 
 use super::load::load_scenario;
+use super::paths::check_output;
 use super::{Failure, print_stderr};
 
 /// A drive direction on the command line.
@@ -256,31 +257,11 @@ fn base_scenario(args: &SweepArgs) -> anyhow::Result<Scenario> {
 
 /// The output's directory exists, and it is not the input scenario.
 fn check_out(out: &Path, scenario: Option<&Path>) -> anyhow::Result<()> {
-    let dir = match out.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
-    if !dir.is_dir() {
-        return Err(anyhow!(
-            "--out {}: directory {} does not exist",
-            out.display(),
-            dir.display()
-        ));
-    }
-    if out.is_dir() {
-        return Err(anyhow!("--out {}: is a directory", out.display()));
-    }
-    if let Some(s) = scenario
-        && let (Ok(a), Ok(b)) = (std::fs::canonicalize(out), std::fs::canonicalize(s))
-        && a == b
-    {
-        return Err(anyhow!(
-            "--out {}: is the input scenario {}",
-            out.display(),
-            s.display()
-        ));
-    }
-    Ok(())
+    let inputs: Vec<(&str, &Path)> = scenario
+        .map(|p| ("input scenario", p))
+        .into_iter()
+        .collect();
+    check_output("--out", out, &inputs).map(drop)
 }
 
 /// The table in `out` and the length of its complete rows, or `None` when

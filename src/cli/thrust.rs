@@ -215,30 +215,8 @@ pub(crate) fn open_csv(
     let Some(path) = path else {
         return Ok(None);
     };
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
-    if !dir.is_dir() {
-        return Err(anyhow!(
-            "--out {}: directory {} does not exist",
-            path.display(),
-            dir.display()
-        ));
-    }
-    if path.is_dir() {
-        return Err(anyhow!("--out {}: is a directory", path.display()));
-    }
-    if let Some(input) = input
-        && std::fs::canonicalize(input).ok().is_some()
-        && std::fs::canonicalize(input).ok() == std::fs::canonicalize(path).ok()
-    {
-        return Err(anyhow!(
-            "--out {}: is the input scenario {}",
-            path.display(),
-            input.display()
-        ));
-    }
+    let inputs: Vec<(&str, &Path)> = input.map(|p| ("input scenario", p)).into_iter().collect();
+    super::paths::check_output("--out", path, &inputs)?;
     let file = AtomicFile::create(path)
         .with_context(|| format!("--out {}: cannot write there", path.display()))?;
     Ok(Some(CsvOut {
