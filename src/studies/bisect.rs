@@ -1,9 +1,9 @@
 //! What the searching studies share: settling a point by running it longer,
 //! bisection of a sign change to a relative tolerance, and their errors.
 
-use super::{Steady, steady};
+use super::{Row, Steady, steady};
 use crate::error::SimError;
-use crate::scenario::{Scenario, ScenarioError};
+use crate::scenario::{DriveDirection, Scenario, ScenarioError};
 
 /// Why a searching study (thrust, threshold) has no answer.
 #[derive(Debug, thiserror::Error)]
@@ -66,6 +66,27 @@ pub struct Settled {
     pub steady: Steady,
     /// `drive.cycles` of that run: `run --set drive.cycles=N` repeats it.
     pub cycles: u64,
+}
+
+impl Settled {
+    /// The CSV row of a point with the varied `values`: with `cycles_column`
+    /// the cycles run come after them (empty where the point failed).
+    pub(crate) fn row(
+        mut values: Vec<String>,
+        direction: DriveDirection,
+        outcome: &Result<Settled, String>,
+        cycles_column: bool,
+    ) -> Row {
+        if cycles_column {
+            let cycles = outcome.as_ref().map(|s| s.cycles.to_string());
+            values.push(cycles.unwrap_or_default());
+        }
+        Row {
+            values,
+            direction,
+            outcome: outcome.as_ref().map(|s| s.steady).map_err(Clone::clone),
+        }
+    }
 }
 
 /// Runs `scenario` as `cycles` says (see [`Cycles`]). Each attempt is a

@@ -45,28 +45,12 @@ pub struct ResponseRow {
 impl ResponseRow {
     /// The CSV row: the varied values, and with `cycles_column` the cycles run.
     pub fn to_row(&self, cycles_column: bool) -> Row {
-        let mut values: Vec<String> = [self.frequency, self.amplitude]
+        let values: Vec<String> = [self.frequency, self.amplitude]
             .into_iter()
             .flatten()
             .map(number)
             .collect();
-        if cycles_column {
-            values.push(
-                self.outcome
-                    .as_ref()
-                    .map(|s| s.cycles.to_string())
-                    .unwrap_or_default(),
-            );
-        }
-        Row {
-            values,
-            direction: self.direction,
-            outcome: self
-                .outcome
-                .as_ref()
-                .map(|s| s.steady)
-                .map_err(Clone::clone),
-        }
+        Settled::row(values, self.direction, &self.outcome, cycles_column)
     }
 }
 

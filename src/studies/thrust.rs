@@ -135,24 +135,12 @@ impl ThrustRow {
 
     /// The row of the CSV: the load, and with `cycles_column` the cycles run.
     pub fn to_row(&self, cycles_column: bool) -> Row {
-        let mut values = vec![number(self.load)];
-        if cycles_column {
-            values.push(
-                self.outcome
-                    .as_ref()
-                    .map(|s| s.cycles.to_string())
-                    .unwrap_or_default(),
-            );
-        }
-        Row {
-            values,
-            direction: self.direction,
-            outcome: self
-                .outcome
-                .as_ref()
-                .map(|s| s.steady)
-                .map_err(Clone::clone),
-        }
+        Settled::row(
+            vec![number(self.load)],
+            self.direction,
+            &self.outcome,
+            cycles_column,
+        )
     }
 }
 
