@@ -696,3 +696,20 @@ fn the_thrust_commands_own_csv_draws_one_curve_per_direction() {
     assert!(words.iter().any(|w| w == "forward"), "{words:?}");
     assert!(!words.iter().any(|w| w.contains("cycles")), "{words:?}");
 }
+
+#[test]
+fn a_text_column_as_the_x_axis_is_refused_saying_why() {
+    // `--x model` said only that "rigid" is not a finite number.
+    let dir = tempfile::tempdir().unwrap();
+    let (csv, _) = study(
+        dir.path(),
+        "models.csv",
+        &["model"],
+        &[vec!["rigid"], vec!["compliant"]],
+    );
+    refused(
+        dir.path(),
+        &["--sweep", csv.to_str().unwrap(), "--x", "model"],
+        &["--x model: the x axis needs numbers", "\"rigid\""],
+    );
+}

@@ -68,7 +68,14 @@ pub(crate) fn draw(spec: &Spec<'_>) -> anyhow::Result<String> {
         .points
         .iter()
         .map(|p| study.number(p, xcol))
-        .collect::<anyhow::Result<_>>()?;
+        .collect::<anyhow::Result<_>>()
+        .map_err(|e| {
+            e.context(format!(
+                "--x {}: the x axis needs numbers (a column of text, such as model, \
+                 gives one curve per value when another column is --x)",
+                spec.x
+            ))
+        })?;
     if xs.is_empty() {
         return Err(anyhow!(
             "{}: no row has figures ({} error rows): nothing to plot",
