@@ -36,6 +36,7 @@ pub mod error;
 pub mod report;
 pub mod scenario;
 pub mod studies;
+pub mod verify;
 pub mod vocabulary;
 
 // The machinery under `run`: its items are for the crate itself, and for

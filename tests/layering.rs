@@ -22,6 +22,7 @@ const LAYERS: &[&str] = &[
     "report",
     "runner",
     "studies",
+    "verify",
 ];
 
 /// Above every layer: they may use any of them.

@@ -15,6 +15,7 @@ use clap::{Parser, Subcommand};
 
 use stickslip::Scenario;
 
+mod compare;
 mod load;
 mod merge;
 mod paths;
@@ -87,6 +88,8 @@ enum Command {
     Sweep(sweep::SweepArgs),
     /// Join a sharded sweep's CSVs in grid order, checking none is missing or doubled.
     Merge(merge::MergeArgs),
+    /// Compare two reports: events missed, extra and moved; cycle-step differences.
+    Compare(compare::CompareArgs),
 }
 
 /// A failure and the exit code it maps to.
@@ -176,6 +179,7 @@ pub fn main() -> ExitCode {
         Command::Response(args) => response::response(&args),
         Command::Sweep(args) => sweep::sweep(&args),
         Command::Merge(args) => merge::merge_files(&args),
+        Command::Compare(args) => compare::compare_files(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

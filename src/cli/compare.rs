@@ -1,0 +1,149 @@
+//! `stickslip compare`: is a candidate report the reference's result to
+//! stated tolerances? Exit 0 within them, 1 beyond them, 2 on bad input.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, anyhow};
+
+use stickslip::Report;
+use stickslip::verify::{CompareTol, Comparison, EventAt, check_complete, compare};
+
+use super::{Failure, print_stdout};
+
+/// `stickslip compare`.
+#[derive(Debug, clap::Args)]
+pub(crate) struct CompareArgs {
+    /// The report taken as right (JSON, as `run --out` writes it).
+    #[arg(value_name = "REFERENCE.json")]
+    pub reference: PathBuf,
+    /// The report checked against it.
+    #[arg(value_name = "CANDIDATE.json")]
+    pub candidate: PathBuf,
+    /// Two events of one kind match when their times differ by at most this, s.
+    #[arg(long, value_name = "SECONDS", default_value_t = CompareTol::default().event_tol)]
+    pub event_tol: f64,
+    /// Largest relative difference of a cycle's step and of the steady step.
+    #[arg(long, value_name = "R", default_value_t = CompareTol::default().step_rtol)]
+    pub step_rtol: f64,
+    /// Print the comparison as JSON instead of the summary.
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub(crate) fn compare_files(args: &CompareArgs) -> Result<(), Failure> {
+    let tol = tolerances(args).map_err(Failure::BadInput)?;
+    let reference = read_report(&args.reference, "reference").map_err(Failure::BadInput)?;
+    let candidate = read_report(&args.candidate, "candidate").map_err(Failure::BadInput)?;
+    let comparison = compare(&reference, &candidate, &tol);
+    let text = if args.json {
+        serde_json::to_string_pretty(&comparison).expect("a comparison serialises")
+    } else {
+        summary(&comparison, &tol)
+    };
+    print_stdout(&text)?;
+    if comparison.within(&tol) {
+        Ok(())
+    } else {
+        Err(Failure::Failed(anyhow!(
+            "{} differs from {} beyond the tolerances",
+            args.candidate.display(),
+            args.reference.display()
+        )))
+    }
+}
+
+/// Tolerances must be finite and not negative: a NaN would pass nothing
+/// and say nothing about why.
+fn tolerances(args: &CompareArgs) -> anyhow::Result<CompareTol> {
+    for (flag, v) in [
+        ("--event-tol", args.event_tol),
+        ("--step-rtol", args.step_rtol),
+    ] {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(anyhow!("{flag} must be a finite number >= 0, not {v}"));
+        }
+    }
+    Ok(CompareTol {
+        event_tol: args.event_tol,
+        step_rtol: args.step_rtol,
+    })
+}
+
+/// The report in `path`, complete; the error names the file and what is wrong.
+fn read_report(path: &Path, which: &'static str) -> anyhow::Result<Report> {
+    let name = path.display();
+    let text = std::fs::read_to_string(path).with_context(|| format!("{name}: cannot read it"))?;
+    let value: serde_json::Value =
+        serde_json::from_str(&text).with_context(|| format!("{name}: not JSON"))?;
+    let report: Report = serde_path_to_error::deserialize(value).map_err(|e| {
+        let at = e.path().to_string();
+        anyhow!("{name}: not a report: {at}: {}", e.into_inner())
+    })?;
+    check_complete(&report, which).with_context(|| format!("{name}"))?;
+    Ok(report)
+}
+
+/// One line per measure: its value, its tolerance, and whether it holds.
+fn summary(c: &Comparison, tol: &CompareTol) -> String {
+    let mark = |ok: bool| if ok { "ok" } else { "BEYOND" };
+    let mut lines = vec![
+        format!("matched events   {}", c.matched.len()),
+        format!(
+            "missed events    {}  (tolerance 0)  {}",
+            c.missed.len(),
+            mark(c.missed.is_empty())
+        ),
+        format!(
+            "extra events     {}  (tolerance 0)  {}",
+            c.extra.len(),
+            mark(c.extra.is_empty())
+        ),
+        format!(
+            "max event dt     {:e} s  (tolerance {:e} s)  {}",
+            c.max_event_dt,
+            tol.event_tol,
+            mark(c.max_event_dt <= tol.event_tol)
+        ),
+        format!(
+            "cycles           {} vs {}  (must be equal)  {}",
+            c.reference_cycles,
+            c.candidate_cycles,
+            mark(c.reference_cycles == c.candidate_cycles)
+        ),
+        format!(
+            "max cycle step   {:e} m, {:e} relative{}  (tolerance {:e})  {}",
+            c.cycle_step.abs,
+            c.cycle_step.rel,
+            c.cycle_step
+                .cycle
+                .map_or(String::new(), |i| format!(" at cycle {i}")),
+            tol.step_rtol,
+            mark(c.cycle_step.rel <= tol.step_rtol)
+        ),
+        format!(
+            "steady step      {:e} m, {:e} relative  (tolerance {:e})  {}",
+            c.steady_step.abs,
+            c.steady_step.rel,
+            tol.step_rtol,
+            mark(c.steady_step.rel <= tol.step_rtol)
+        ),
+    ];
+    let list = |tag: &str, events: &[EventAt]| {
+        events
+            .iter()
+            .take(10)
+            .map(|e| format!("  {tag} t = {:e} s  {}", e.t, kind_name(e.kind)))
+            .collect::<Vec<_>>()
+    };
+    lines.extend(list("missed", &c.missed));
+    lines.extend(list("extra ", &c.extra));
+    lines.join("\n")
+}
+
+/// The kind as the report spells it (`stick_to_slip`).
+fn kind_name(kind: stickslip::vocabulary::EventKind) -> String {
+    serde_json::to_value(kind)
+        .ok()
+        .and_then(|v| v.as_str().map(str::to_string))
+        .unwrap_or_default()
+}
