@@ -182,7 +182,7 @@ pub fn compare(reference: &Report, candidate: &Report, tol: &CompareTol) -> Comp
         .iter()
         .zip(&candidate.cycles)
         .map(|(r, c)| StepDiff::of(r.step, c.step, Some(r.index)))
-        .fold(StepDiff::default(), |a, b| worse(a, b));
+        .fold(StepDiff::default(), worse);
     Comparison {
         matched,
         missed,
