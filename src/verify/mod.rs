@@ -249,3 +249,46 @@ fn sorted(events: &[Event]) -> Vec<EventAt> {
     at.sort_by(|a, b| a.t.total_cmp(&b.t));
     at
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::vocabulary::Mode;
+
+    fn event(t: f64, kind: EventKind) -> Event {
+        Event {
+            t,
+            cycle: 0,
+            t_cycle: t,
+            kind,
+            mode: Mode::Stick,
+            x1: 0.0,
+            v1: 0.0,
+            x2: 0.0,
+            v2: 0.0,
+        }
+    }
+
+    #[test]
+    fn a_different_kind_at_the_same_time_is_missed_and_extra() {
+        let tol = CompareTol::default();
+        let r = [event(1e-3, EventKind::SlipToStick)];
+        let c = [event(1e-3, EventKind::Reversal)];
+        let (matched, missed, extra) = match_events(&r, &c, &tol);
+        assert!(matched.is_empty());
+        assert_eq!(missed[0].kind, EventKind::SlipToStick);
+        assert_eq!(extra[0].kind, EventKind::Reversal);
+    }
+
+    #[test]
+    fn an_extra_event_between_matched_ones_leaves_them_matched() {
+        let tol = CompareTol::default();
+        let k = EventKind::Impulse;
+        let r = [event(0.0, k), event(2e-3, k)];
+        let c = [event(0.0, k), event(1e-3, k), event(2e-3 + 5e-10, k)];
+        let (matched, missed, extra) = match_events(&r, &c, &tol);
+        assert_eq!(matched.len(), 2);
+        assert!(missed.is_empty());
+        assert_eq!(extra, vec![EventAt { t: 1e-3, kind: k }]);
+    }
+}
