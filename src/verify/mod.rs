@@ -20,12 +20,12 @@ pub struct CompareTol {
 }
 
 impl Default for CompareTol {
-    /// `event_tol` 1e-9 s: the engines agree to about 1e-13 s at Table 1,
-    /// but an absolute time keeps only its ulp (1.8e-12 s at t = 1e4 s), and
-    /// 1e-9 s is still 1e-6 of a 1 ms period, far below any stick or slip
-    /// phase, so it never pairs distinct events. `step_rtol` 1e-9: the
-    /// adaptive engine's steps follow `rtol = 1e-10` to about 1e3 rtol in
-    /// the worst case the README states (`1e3 rtol` of a tighter run).
+    /// `event_tol` 1e-9 s: the engines agree to 4.3e-13 s on 50 cycles of
+    /// compliant Table 1 (adaptive at its default `rtol` against exact), an
+    /// absolute time keeps only its ulp (1.8e-12 s at t = 1e4 s), and 1e-9 s
+    /// is still 1e-6 of the 1 ms period, far below any stick or slip phase,
+    /// so it never pairs distinct events. `step_rtol` 1e-9: the same runs'
+    /// steps differ by 1.1e-10 relative, a tenth of it.
     fn default() -> Self {
         CompareTol {
             event_tol: 1e-9,
