@@ -4,6 +4,7 @@
 
 use std::fmt;
 
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 /// Direction of (attempted) slider motion.
@@ -36,7 +37,7 @@ impl Direction {
 
 /// The slider's mode (MODEL.md §6). Each is its own ODE; the friction
 /// direction is frozen by the mode, never read off the velocity.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum Mode {
     /// `v2 = 0`, friction holds the slider.
@@ -93,7 +94,7 @@ impl fmt::Display for Mode {
 }
 
 /// Positions (m) and velocities (m/s) of inertial mass and slider.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, JsonSchema)]
 pub struct PhysState {
     /// Inertial mass position.
     pub x1: f64,
@@ -132,7 +133,7 @@ impl fmt::Display for PhysState {
 }
 
 /// What happened at an event (MODEL.md §10). Drive breakpoints are not events.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum EventKind {
     /// A jump of `xp'` (or `xp`) changed the slider's velocity.
@@ -176,7 +177,7 @@ pub struct EventTime {
 }
 
 /// One entry of the event log: time, kind, mode after, state after.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct Event {
     /// Absolute time, s (MODEL.md §10). Late in a long run it is rounded
     /// to the ulp of `t`; `cycle` and `t_cycle` hold it at full resolution.

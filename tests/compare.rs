@@ -199,6 +199,15 @@ fn a_hand_written_report_is_read() {
     let dir = tempfile::tempdir().unwrap();
     let reference = dir.path().join("hand.json");
     std::fs::write(&reference, HAND_WRITTEN).unwrap();
+    // It is a report by the shipped schema, as well as by `compare`.
+    let schema_path = concat!(env!("CARGO_MANIFEST_DIR"), "/schema/report.schema.json");
+    let schema = read_json(Path::new(schema_path));
+    let validator = jsonschema::validator_for(&schema).unwrap();
+    let hand: Value = serde_json::from_str(HAND_WRITTEN).unwrap();
+    assert!(
+        validator.is_valid(&hand),
+        "the hand-written report is valid"
+    );
     let (status, c) = compare_json(&reference, &reference, &[]);
     assert_eq!(status, 0, "{c}");
     assert_eq!(c["matched"].as_array().unwrap().len(), 2);

@@ -22,6 +22,7 @@ pub(crate) mod zeno;
 use std::time::Instant;
 
 use nalgebra::SMatrix;
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 use crate::drive::{Drive, Piece};
@@ -74,7 +75,7 @@ impl EngineConfig {
 }
 
 /// Counters of a run; part of every result.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, JsonSchema)]
 pub struct Stats {
     /// Accepted integrator steps.
     pub steps_accepted: u64,

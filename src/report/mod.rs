@@ -15,6 +15,7 @@ pub use output::{AtomicFile, write_atomic};
 pub use sink::{ReportBuilder, ReportWriter, Written};
 pub use trajectory::{CSV_HEADER, Trajectory, TrajectoryRow, TrajectoryWriter, Window};
 
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 use crate::engine::Stats;
@@ -26,7 +27,7 @@ use crate::vocabulary::{Mode, PhysState};
 pub const SETTLE_RTOL: f64 = 1e-6;
 
 /// One drive period's step.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct Cycle {
     /// Cycle index `i`.
     pub index: u64,
@@ -39,7 +40,7 @@ pub struct Cycle {
 }
 
 /// The JSON report of a run.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct Report {
     /// Model simulated.
     pub model: ModelKind,

@@ -6,6 +6,7 @@ use std::fs::File;
 use std::io::{self, BufReader, BufWriter, Read, Seek, Write};
 use std::path::Path;
 
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 use super::{Cycle, steps_agree};
@@ -15,7 +16,7 @@ use crate::vocabulary::{Event, EventKind};
 
 /// What integrated a run: an adaptive engine's method, or the exact
 /// engine's closed forms.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
 #[non_exhaustive]
 pub enum MethodUsed {
@@ -58,7 +59,7 @@ pub struct Header {
 }
 
 /// Which cycles a report lists.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum CyclesKept {
     /// Every cycle.
@@ -69,7 +70,7 @@ pub enum CyclesKept {
 }
 
 /// Which events a report (or events file) lists.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum EventsKept {
     /// Every event.
@@ -103,7 +104,7 @@ pub struct Keep {
 
 /// What a thinned report left out; absent from a report that keeps
 /// everything. The fields kept mean the same as in a full report.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 pub struct Thinned {
     /// Which cycles `cycles` lists.
     pub cycles: CyclesKept,

@@ -17,13 +17,14 @@ pub use json::{MAX_NESTING, parse as parse_json};
 pub use load::{EMBEDDED_ORIGIN, MAX_FILE_BYTES, load, load_text, read_file};
 pub use overrides::{MAX_PATH_KEYS, apply_override, apply_set};
 
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 /// The Table 1 scenario of the paper, embedded as the default run.
 pub const TABLE1_JSON: &str = include_str!("../../fixtures/table1.json");
 
 /// Which model of the device is simulated.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum ModelKind {
     /// Rigid PZT, state (x2, v2) (Eq. 10-11).
@@ -280,7 +281,7 @@ pub struct Initial {
 }
 
 /// Which engine runs the hybrid system.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum EngineKind {
     /// Embedded adaptive Runge-Kutta with dense output and event location.
