@@ -23,6 +23,7 @@ const LAYERS: &[&str] = &[
     "runner",
     "studies",
     "verify",
+    "bench",
 ];
 
 /// Above every layer: they may use any of them.
