@@ -67,6 +67,7 @@ pub fn header(scenario: &Scenario) -> Result<Header, SimError> {
         model: scenario.model,
         engine: scenario.solver.engine,
         method,
+        event_location: scenario.solver.events,
         period: Drive::new(&scenario.drive, &scenario.piezo).period(),
     })
 }

@@ -118,6 +118,7 @@ fn simulate_toy(toy: &Toy, drive: &Drive) -> Result<RunOutput, SimError> {
         atol: 1e-16,
         max_steps: 1_000_000,
         step_maps: true,
+        events: stickslip::scenario::EventLocation::Sampled,
     };
     simulate(toy, drive, &mut Dopri5::new(), &config, &mut NoTrajectory)
 }

@@ -79,6 +79,7 @@ fn simulate_with<M: HybridModel<N>, I: Integrator<N>, const N: usize>(
         atol: s.solver.atol,
         max_steps: s.solver.max_steps,
         step_maps: false,
+        events: s.solver.events,
     };
     simulate(
         model,

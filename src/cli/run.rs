@@ -14,9 +14,16 @@ use stickslip::report::{
 };
 use stickslip::{NoTrajectory, Observer, Tee};
 
+use stickslip::scenario::EventLocation;
+
 use super::load::load_scenario;
 use super::paths::{check_output, parent, same_file};
 use super::{Failure, print_stderr};
+
+/// Said on stderr before a run with `solver.events = "endpoints"`.
+const ENDPOINTS_NOTE: &str = "note: solver.events = \"endpoints\": guards are checked only at \
+     step ends, so a crossing and its return inside one step can be missed; this is for \
+     benchmarking, use \"sampled\" (the default) for reference runs";
 
 /// Which events the report (or events file) keeps.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -86,6 +93,10 @@ pub(crate) fn run(args: &RunArgs<'_>) -> Result<(), Failure> {
     let window = window(args, scenario.drive.cycles).map_err(Failure::BadInput)?;
     check_outputs(args).map_err(Failure::BadInput)?;
     let header = stickslip::header(&scenario).map_err(|e| Failure::BadInput(e.into()))?;
+    if header.event_location == EventLocation::Endpoints {
+        // Even with --quiet: it says what the report's events may lack.
+        print_stderr(ENDPOINTS_NOTE)?;
+    }
     // Every output is opened before the work: a path that cannot be
     // written fails now, not after the run.
     let opened = Opened::open(args, window).map_err(Failure::BadInput)?;

@@ -9,6 +9,7 @@ use crate::engine::locate::locate;
 use crate::error::SimError;
 use crate::integrators::{Integrator, Ladder, OdeSystem, StepOutcome, Tolerance};
 use crate::model::{Guard, GuardForm, HybridModel, LinearForm};
+use crate::scenario::EventLocation;
 use crate::vocabulary::{Mode, PhysState};
 
 use super::dense_guards::DenseGuards;
@@ -487,8 +488,63 @@ where
     }
 
     /// The first guard crossing in the accepted `step` of `leg`, bracketed
-    /// on the step's dense output; None when there is none.
+    /// on the step's dense output, as `solver.events` looks for it; None
+    /// when there is none.
     fn find_crossing<'s>(
+        &mut self,
+        step: &SampledStep<'s, N>,
+        leg: &Leg<N>,
+    ) -> Option<Crossing<'s, M, N>>
+    where
+        'e: 's,
+    {
+        match self.config.events {
+            EventLocation::Sampled => self.sampled_crossing(step, leg),
+            EventLocation::Endpoints => self.end_crossing(step, leg),
+        }
+    }
+
+    /// `solver.events = "endpoints"`: a guard triggered at the step's end
+    /// (it was not at the start, or the previous step would have stopped
+    /// there), bracketed by the whole step. No samples inside the step: a
+    /// guard that crosses and comes back within it is missed, as in CVODE.
+    fn end_crossing<'s>(
+        &mut self,
+        step: &SampledStep<'s, N>,
+        leg: &Leg<N>,
+    ) -> Option<Crossing<'s, M, N>>
+    where
+        'e: 's,
+    {
+        let (model, piece, mode) = (self.model, step.piece, leg.mode);
+        let guards = Guard::of_mode(mode);
+        let values = self.guard_values(mode, piece, step.t1, step.y1);
+        self.stats.guard_evaluations += guards.len() as u64;
+        // The step's end is never a mode's start: no exemption.
+        let hit = (0..guards.len()).find(|&k| guards[k].is_triggered(values[k], false));
+        let ode = leg.ode(model, piece, self.config.step_maps);
+        let Some(k) = hit else {
+            if self.observer.is_recording() {
+                // As for a screened step: stages for the observer alone.
+                let before = self.stepper.rhs_evaluations();
+                self.stepper.complete_dense(&ode);
+                self.observer_evaluations += self.stepper.rhs_evaluations() - before;
+            }
+            return None;
+        };
+        self.stepper.complete_dense(&ode);
+        let floor = self.velocity_floor;
+        let along = DenseGuards::new(model, mode, piece, &leg.guards, &*self.stepper, floor);
+        Some(Crossing {
+            guard: guards[k],
+            bracket: (step.t0, step.t1),
+            along,
+        })
+    }
+
+    /// `solver.events = "sampled"`: the step's guards screened on the cheap
+    /// interpolant or else scanned on the dense output, dips searched.
+    fn sampled_crossing<'s>(
         &mut self,
         step: &SampledStep<'s, N>,
         leg: &Leg<N>,

@@ -28,6 +28,7 @@ use crate::drive::{Drive, Piece};
 use crate::error::SimError;
 use crate::integrators::Integrator;
 use crate::model::HybridModel;
+pub use crate::scenario::EventLocation;
 use crate::vocabulary::{Mode, PhysState};
 
 pub use adaptive::{GUARD_SAMPLES_PER_STEP, TRANSIENT_STEP_TAUS};
@@ -59,6 +60,9 @@ pub struct EngineConfig {
     /// Whether the integrator is offered each mode's linear form
     /// (`solver.step_maps`).
     pub step_maps: bool,
+    /// How the adaptive engine looks for guard crossings in a step
+    /// (`solver.events`); the exact engine proves them and ignores this.
+    pub events: EventLocation,
 }
 
 impl EngineConfig {
@@ -69,6 +73,7 @@ impl EngineConfig {
             atol: solver.atol,
             max_steps: solver.max_steps,
             step_maps: solver.step_maps,
+            events: solver.events,
         }
     }
 }

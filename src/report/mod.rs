@@ -18,7 +18,7 @@ pub use trajectory::{CSV_HEADER, Trajectory, TrajectoryRow, TrajectoryWriter, Wi
 use serde::{Deserialize, Serialize};
 
 use crate::engine::Stats;
-use crate::scenario::{EngineKind, ModelKind};
+use crate::scenario::{EngineKind, EventLocation, ModelKind};
 use crate::vocabulary::Event;
 use crate::vocabulary::{Mode, PhysState};
 
@@ -47,6 +47,10 @@ pub struct Report {
     pub engine: EngineKind,
     /// Integration method.
     pub method: MethodUsed,
+    /// How guard crossings were looked for (`solver.events`); absent for
+    /// the default, `sampled`, so that such a report reads as before.
+    #[serde(default, skip_serializing_if = "EventLocation::is_sampled")]
+    pub event_location: EventLocation,
     /// Drive period `T`, s.
     pub period: f64,
     /// Per-cycle steps.

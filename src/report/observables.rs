@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 
 use super::{Cycle, steps_agree};
 use crate::engine::CycleBoundary;
-use crate::scenario::{EngineKind, ModelKind};
+use crate::scenario::{EngineKind, EventLocation, ModelKind};
 use crate::vocabulary::{Event, EventKind};
 
 /// What integrated a run: an adaptive engine's method, or the exact
@@ -53,6 +53,8 @@ pub struct Header {
     pub engine: EngineKind,
     /// Integration method.
     pub method: MethodUsed,
+    /// How guard crossings were looked for (`solver.events`).
+    pub event_location: EventLocation,
     /// Drive period `T`, s.
     pub period: f64,
 }

@@ -148,6 +148,7 @@ impl ReportBuilder {
             model: self.header.model,
             engine: self.header.engine,
             method: self.header.method,
+            event_location: self.header.event_location,
             period: self.header.period,
             cycles,
             mean_velocity: summary.mean_velocity,
@@ -233,6 +234,10 @@ impl<W: Write> ReportWriter<W> {
         write_field(&mut out, true, "model", &header.model)?;
         write_field(&mut out, false, "engine", &header.engine)?;
         write_field(&mut out, false, "method", header.method.as_str())?;
+        if !header.event_location.is_sampled() {
+            let location = header.event_location.as_str();
+            write_field(&mut out, false, "event_location", location)?;
+        }
         write_field(&mut out, false, "period", &header.period)?;
         let cycles = ArrayWriter::open(&mut out, "cycles")?;
         let events = match events_file {

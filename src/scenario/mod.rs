@@ -323,6 +323,38 @@ impl Method {
     }
 }
 
+/// How the adaptive engine looks for guard crossings in a step
+/// (`solver.events`; docs/numerics.md, "Event location").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum EventLocation {
+    /// Guards sampled inside every step (more finely in an RC transient),
+    /// with a search of every dip between samples: a guard that crosses
+    /// and comes back inside one step is found. For reference runs.
+    #[default]
+    Sampled,
+    /// Guards checked at step ends only, as CVODE and SciPy's `solve_ivp`
+    /// do: a guard that crosses and comes back inside one step is missed.
+    /// For benchmarking what sampling buys; refused by the exact engine.
+    Endpoints,
+}
+
+impl EventLocation {
+    /// The name in scenarios and reports.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            EventLocation::Sampled => "sampled",
+            EventLocation::Endpoints => "endpoints",
+        }
+    }
+
+    /// Whether this is the default, [`EventLocation::Sampled`] (a report
+    /// leaves the default out, so that its JSON is as before the option).
+    pub fn is_sampled(&self) -> bool {
+        *self == EventLocation::Sampled
+    }
+}
+
 /// Engine and tolerances.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -342,6 +374,10 @@ pub struct SolverParams {
     /// every stage, as for a non-linear model: the method's own cost, for
     /// benchmarking integrators against each other.
     pub step_maps: bool,
+    /// How the adaptive engine finds guard crossings in a step; the
+    /// default, `sampled`, is left out when a scenario is written.
+    #[serde(skip_serializing_if = "EventLocation::is_sampled")]
+    pub events: EventLocation,
 }
 
 impl Default for SolverParams {
@@ -353,6 +389,7 @@ impl Default for SolverParams {
             atol: 1e-16,
             max_steps: 100_000_000,
             step_maps: true,
+            events: EventLocation::Sampled,
         }
     }
 }
@@ -437,6 +474,8 @@ fn template() -> &'static serde_json::Value {
         s.friction.mu_static_backward = Some(0.0);
         s.friction.mu_kinetic_backward = Some(0.0);
         s.drive.points = Some(vec![[0.0, 0.0], [1.0, 1.0]]);
+        // Not the default, which a scenario leaves out when written.
+        s.solver.events = EventLocation::Endpoints;
         serde_json::to_value(s).expect("a scenario serialises")
     })
 }

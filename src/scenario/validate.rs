@@ -1,7 +1,7 @@
 //! Range checks on every scenario value; each error names the field and value.
 
 use super::ScenarioError;
-use super::{Scenario, Shape};
+use super::{EngineKind, EventLocation, Scenario, Shape};
 
 /// The tightest relative tolerance accepted: below about 100 ulp an
 /// embedded error estimate is rounding noise and the step size collapses.
@@ -230,6 +230,17 @@ impl Scenario {
         }
         if sv.max_steps == 0 {
             return Err(invalid("solver.max_steps", "must be >= 1", sv.max_steps));
+        }
+        // The exact engine proves where each crossing is; checking guards at
+        // step ends only is an adaptive engine's approximation.
+        if sv.engine == EngineKind::Exact && sv.events != EventLocation::Sampled {
+            return Err(invalid(
+                "solver.events",
+                "applies to the adaptive engine only: the exact engine locates every \
+                 crossing by proof; set solver.events = \"sampled\" (or leave it out), \
+                 or solver.engine = \"adaptive\" to check guards at step ends",
+                format!("\"{}\" with solver.engine = \"exact\"", sv.events.as_str()),
+            ));
         }
         Ok(())
     }
