@@ -25,6 +25,7 @@ pub const GUARD_SAMPLES_PER_STEP: usize = 4;
 
 /// Inside a piece's RC transient (the first `40 tau`), guards move on the
 /// time scale `tau`: steps are at most `2 tau` long and sampled every `tau/4`.
+/// The cap is step control: it holds for both `solver.events` strategies.
 pub const TRANSIENT_STEP_TAUS: f64 = 2.0;
 const TRANSIENT_SAMPLE_TAUS: f64 = 0.25;
 /// The screen leaves to `scan` a guard that falls into the step's end and
