@@ -136,38 +136,53 @@ fn endpoints_is_recorded_in_the_report_and_run_says_what_it_may_miss() {
     assert_eq!(timeless(r), timeless(read));
 }
 
-/// Compliant Table 1 at rtol 1e-8: in cycle 1 the exact engine finds a
-/// slip of 2.9 us (stick_to_slip at 1.46978 ms, slip_to_stick at 1.47264
-/// ms), the stack's ringing pushing the slider's force just past `Fs`.
-/// Held in stick, the force goes past `Fs` and back within one adaptive
-/// step (4.3 us long, 1.4681 to 1.4725 ms): the stick guard is within
-/// `Fs` at both ends of the step, and checking ends alone misses the slip,
-/// and its end with it. Sampling (4 samples a step, and the dip search)
-/// finds it.
+/// Where checking step ends misses slips that sampling finds, with the
+/// exact engine as the judge. Each case is a short slip that the stack's
+/// ringing starts by pushing the slider's force just past `Fs`:
+/// - compliant Table 1 at rtol 1e-8: in cycle 1 the exact engine finds a
+///   2.9 us slip (stick_to_slip at 1.46978 ms, slip_to_stick at 1.47264
+///   ms). Held in stick, the force goes past `Fs` and back within one
+///   4.3 us adaptive step (1.4681 to 1.4725 ms);
+/// - compliant Table 1 at 40 V, at the default rtol (DOP853's long mapped
+///   steps): a 2.2 us slip at 386.5 us into every cycle after the first.
+///
+/// The stick guard is within `Fs` at both ends of that step, so checking
+/// ends alone misses the slip, and its end with it. Sampling (4 samples a
+/// step, and the dip search) finds it.
 #[test]
-fn endpoints_misses_a_short_slip_inside_one_step_that_sampling_finds() {
-    let base = compliant(2);
+fn endpoints_misses_short_slips_inside_one_step_that_sampling_finds() {
+    let mut near_threshold = compliant(3);
+    near_threshold.drive.amplitude = 40.0;
+    let rtol = near_threshold.solver.rtol;
+    for (base, rtol) in [(compliant(2), 1e-8), (near_threshold, rtol)] {
+        misses_what_sampling_finds(base, rtol);
+    }
+}
+
+fn misses_what_sampling_finds(base: Scenario, rtol: f64) {
     let tol = CompareTol::default();
     let judge = exact(&base);
-    let sampled = stickslip::run(&with(base.clone(), EventLocation::Sampled, 1e-8)).unwrap();
+    let sampled = stickslip::run(&with(base.clone(), EventLocation::Sampled, rtol)).unwrap();
     let mut steps = Steps::default();
-    let endpoints_scenario = with(base, EventLocation::Endpoints, 1e-8);
+    let endpoints_scenario = with(base, EventLocation::Endpoints, rtol);
     let endpoints = stickslip::run_observed(&endpoints_scenario, &mut steps).unwrap();
 
     let by_sampling = compare(&judge, &sampled, &tol);
     assert!(
         by_sampling.missed.is_empty() && by_sampling.extra.is_empty(),
-        "sampled: missed {:?}, extra {:?}",
+        "sampled at rtol {rtol}: missed {:?}, extra {:?}",
         kinds(&by_sampling),
         by_sampling.extra
     );
     let by_ends = compare(&judge, &endpoints, &tol);
-    assert!(!by_ends.missed.is_empty(), "endpoints missed nothing");
+    assert!(
+        !by_ends.missed.is_empty(),
+        "rtol {rtol}: endpoints missed nothing"
+    );
     assert!(by_ends.extra.is_empty(), "{:?}", by_ends.extra);
     // Every miss is a whole slip, stick_to_slip then slip_to_stick, whose
-    // start lies inside one stick step of the endpoints run: the step
-    // ends in stick, its guard back within `Fs` at both ends, so the slip
-    // never begins and its end is missed with it.
+    // start lies inside one stick step of the endpoints run that the next
+    // stick step continues: no crossing was seen at its ends.
     let missed = kinds(&by_ends);
     assert_eq!(missed.len() % 2, 0, "{missed:?}");
     for pair in missed.chunks(2) {
@@ -182,7 +197,6 @@ fn endpoints_misses_a_short_slip_inside_one_step_that_sampling_finds() {
             Mode::Stick,
             "the slip at {ta} starts in a step of {mode:?}"
         );
-        // The next step goes on in stick from that step's end: no event there.
         let (next, t0, _) = steps.0[i + 1];
         assert!(next == Mode::Stick && t0 == t1, "{:?}", &steps.0[i..i + 2]);
     }
