@@ -90,9 +90,10 @@ fn guard_samples(piece: &Piece, in_transient: bool, h: f64) -> usize {
     }
 }
 
-/// One accepted step whose guards are sampled ([`Engine::screen`],
-/// [`Engine::scan`]): local times `(t0, t1]` on `piece` in `samples` equal
-/// parts, the step's end state `y1`, in a mode begun at `mode_start`.
+/// One accepted step whose guards are checked: local times `(t0, t1]` on
+/// `piece` in `samples` equal parts ([`Engine::screen`], [`Engine::scan`];
+/// unused where only the end is checked), the step's end state `y1`, in a
+/// mode begun at `mode_start`.
 #[derive(Clone, Copy)]
 struct SampledStep<'a, const N: usize> {
     piece: &'a Piece,
