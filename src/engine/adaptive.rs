@@ -9,6 +9,7 @@ use crate::engine::locate::locate;
 use crate::error::SimError;
 use crate::integrators::{Integrator, Ladder, OdeSystem, StepOutcome, Tolerance};
 use crate::model::{Guard, GuardForm, HybridModel, LinearForm};
+use crate::scenario::EventLocation;
 use crate::vocabulary::{Mode, PhysState};
 
 use super::dense_guards::DenseGuards;
@@ -24,6 +25,7 @@ pub const GUARD_SAMPLES_PER_STEP: usize = 4;
 
 /// Inside a piece's RC transient (the first `40 tau`), guards move on the
 /// time scale `tau`: steps are at most `2 tau` long and sampled every `tau/4`.
+/// The cap is step control: it holds for both `solver.events` strategies.
 pub const TRANSIENT_STEP_TAUS: f64 = 2.0;
 const TRANSIENT_SAMPLE_TAUS: f64 = 0.25;
 /// The screen leaves to `scan` a guard that falls into the step's end and
@@ -88,9 +90,10 @@ fn guard_samples(piece: &Piece, in_transient: bool, h: f64) -> usize {
     }
 }
 
-/// One accepted step whose guards are sampled ([`Engine::screen`],
-/// [`Engine::scan`]): local times `(t0, t1]` on `piece` in `samples` equal
-/// parts, the step's end state `y1`, in a mode begun at `mode_start`.
+/// One accepted step whose guards are checked: local times `(t0, t1]` on
+/// `piece` in `samples` equal parts ([`Engine::screen`], [`Engine::scan`];
+/// unused where only the end is checked), the step's end state `y1`, in a
+/// mode begun at `mode_start`.
 #[derive(Clone, Copy)]
 struct SampledStep<'a, const N: usize> {
     piece: &'a Piece,
@@ -487,8 +490,63 @@ where
     }
 
     /// The first guard crossing in the accepted `step` of `leg`, bracketed
-    /// on the step's dense output; None when there is none.
+    /// on the step's dense output, as `solver.events` looks for it; None
+    /// when there is none.
     fn find_crossing<'s>(
+        &mut self,
+        step: &SampledStep<'s, N>,
+        leg: &Leg<N>,
+    ) -> Option<Crossing<'s, M, N>>
+    where
+        'e: 's,
+    {
+        match self.config.events {
+            EventLocation::Sampled => self.sampled_crossing(step, leg),
+            EventLocation::Endpoints => self.end_crossing(step, leg),
+        }
+    }
+
+    /// `solver.events = "endpoints"`: a guard triggered at the step's end
+    /// (it was not at the start, or the previous step would have stopped
+    /// there), bracketed by the whole step. No samples inside the step: a
+    /// guard that crosses and comes back within it is missed, as in CVODE.
+    fn end_crossing<'s>(
+        &mut self,
+        step: &SampledStep<'s, N>,
+        leg: &Leg<N>,
+    ) -> Option<Crossing<'s, M, N>>
+    where
+        'e: 's,
+    {
+        let (model, piece, mode) = (self.model, step.piece, leg.mode);
+        let guards = Guard::of_mode(mode);
+        let values = self.guard_values(mode, piece, step.t1, step.y1);
+        self.stats.guard_evaluations += guards.len() as u64;
+        // The step's end is never a mode's start: no exemption.
+        let hit = (0..guards.len()).find(|&k| guards[k].is_triggered(values[k], false));
+        let ode = leg.ode(model, piece, self.config.step_maps);
+        let Some(k) = hit else {
+            if self.observer.is_recording() {
+                // As for a screened step: stages for the observer alone.
+                let before = self.stepper.rhs_evaluations();
+                self.stepper.complete_dense(&ode);
+                self.observer_evaluations += self.stepper.rhs_evaluations() - before;
+            }
+            return None;
+        };
+        self.stepper.complete_dense(&ode);
+        let floor = self.velocity_floor;
+        let along = DenseGuards::new(model, mode, piece, &leg.guards, &*self.stepper, floor);
+        Some(Crossing {
+            guard: guards[k],
+            bracket: (step.t0, step.t1),
+            along,
+        })
+    }
+
+    /// `solver.events = "sampled"`: the step's guards screened on the cheap
+    /// interpolant or else scanned on the dense output, dips searched.
+    fn sampled_crossing<'s>(
         &mut self,
         step: &SampledStep<'s, N>,
         leg: &Leg<N>,
