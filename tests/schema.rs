@@ -88,8 +88,9 @@ fn streamed_and_thinned_reports_validate() {
     let validator = validator();
     let dir = tempfile::tempdir().unwrap();
     let events = dir.path().join("events.jsonl");
-    let cases: [(&str, Vec<&str>); 3] = [
+    let cases: [(&str, Vec<&str>); 4] = [
         ("full.json", vec![]),
+        ("endpoints.json", vec!["--set", "solver.events=endpoints"]),
         (
             "summary.json",
             vec!["--cycles", "summary", "--events", "transitions"],

@@ -326,7 +326,7 @@ impl Method {
 
 /// How the adaptive engine looks for guard crossings in a step
 /// (`solver.events`; docs/numerics.md, "Event location").
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum EventLocation {
     /// Guards sampled inside every step (more finely in an RC transient),
