@@ -1,10 +1,11 @@
-//! The report's JSON Schema (`schema/report.schema.json`): the shipped file
-//! is the one the report's types generate, every report `run` writes
-//! (in memory, streamed, thinned) validates against it, and it refuses a
-//! report that lacks a field or names an unknown event kind.
+//! The JSON Schemas of the report and the scenario (`schema/`): each
+//! shipped file is the one the types generate; every report `run` writes
+//! (in memory, streamed, thinned) and every shipped scenario validates; and
+//! they refuse a report that lacks a field or names an unknown event kind,
+//! and a scenario with an unknown field.
 //!
-//! After a deliberate change of the report's types, regenerate the file
-//! with `STICKSLIP_BLESS=1 cargo test --test schema`.
+//! After a deliberate change of those types, regenerate the files with
+//! `STICKSLIP_BLESS=1 cargo test --test schema`.
 
 use std::path::Path;
 use std::process::Command;
@@ -12,15 +13,15 @@ use std::process::Command;
 use serde_json::Value;
 use stickslip::{Report, Scenario, scenario::EngineKind, scenario::ModelKind};
 
-const SHIPPED: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/schema/report.schema.json");
+const REPORT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/schema/report.schema.json");
+const SCENARIO: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/schema/scenario.schema.json");
 
-fn generated() -> String {
-    let schema = schemars::schema_for!(Report);
+fn pretty(schema: schemars::Schema) -> String {
     serde_json::to_string_pretty(&schema).unwrap() + "\n"
 }
 
-fn validator() -> jsonschema::Validator {
-    let schema: Value = serde_json::from_str(&std::fs::read_to_string(SHIPPED).unwrap()).unwrap();
+fn validator(path: &str) -> jsonschema::Validator {
+    let schema: Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
     jsonschema::validator_for(&schema).expect("the shipped schema is a valid JSON Schema")
 }
 
@@ -33,22 +34,48 @@ fn assert_valid(validator: &jsonschema::Validator, report: &Value, what: &str) {
 }
 
 #[test]
-fn the_shipped_schema_is_the_one_the_types_generate() {
-    let generated = generated();
-    if std::env::var_os("STICKSLIP_BLESS").is_some() {
-        std::fs::write(SHIPPED, &generated).unwrap();
+fn the_shipped_schemas_are_the_ones_the_types_generate() {
+    let bless = std::env::var_os("STICKSLIP_BLESS").is_some();
+    for (path, generated) in [
+        (REPORT, pretty(schemars::schema_for!(Report))),
+        (SCENARIO, pretty(schemars::schema_for!(Scenario))),
+    ] {
+        if bless {
+            std::fs::write(path, &generated).unwrap();
+        }
+        let shipped = std::fs::read_to_string(path).unwrap_or_default();
+        assert!(
+            shipped == generated,
+            "{path} is stale: regenerate it with `STICKSLIP_BLESS=1 cargo test --test schema`"
+        );
     }
-    let shipped = std::fs::read_to_string(SHIPPED).unwrap_or_default();
-    assert!(
-        shipped == generated,
-        "schema/report.schema.json is stale: regenerate it with \
-         `STICKSLIP_BLESS=1 cargo test --test schema`"
-    );
+}
+
+#[test]
+fn shipped_scenarios_validate_and_an_unknown_field_does_not() {
+    let validator = validator(SCENARIO);
+    let fixtures = concat!(env!("CARGO_MANIFEST_DIR"), "/fixtures");
+    for entry in std::fs::read_dir(fixtures).unwrap() {
+        let path = entry.unwrap().path();
+        let scenario: Value =
+            serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        assert_valid(&validator, &scenario, &path.display().to_string());
+    }
+    // A scenario as `stickslip scenario` writes it, every field present.
+    let full = serde_json::to_value(Scenario::table1()).unwrap();
+    assert_valid(&validator, &full, "Scenario::table1()");
+
+    let mut unknown = full.clone();
+    unknown["masses"]["m3"] = 1.0.into();
+    assert!(!validator.is_valid(&unknown), "masses.m3 is not a field");
+    let mut wrong = full;
+    wrong["solver"]["events"] = "sometimes".into();
+    assert!(!validator.is_valid(&wrong), "solver.events = sometimes");
 }
 
 #[test]
 fn in_memory_reports_validate() {
-    let validator = validator();
+    let validator = validator(REPORT);
     for (model, engine) in [
         (ModelKind::Rigid, EngineKind::Adaptive),
         (ModelKind::Compliant, EngineKind::Adaptive),
@@ -85,7 +112,7 @@ fn cli_report(dir: &Path, name: &str, extra: &[&str]) -> Value {
 /// schema checks the two agree, thinned reports included.
 #[test]
 fn streamed_and_thinned_reports_validate() {
-    let validator = validator();
+    let validator = validator(REPORT);
     let dir = tempfile::tempdir().unwrap();
     let events = dir.path().join("events.jsonl");
     let cases: [(&str, Vec<&str>); 4] = [
@@ -105,7 +132,7 @@ fn streamed_and_thinned_reports_validate() {
 
 #[test]
 fn the_schema_refuses_a_missing_field_and_an_unknown_kind() {
-    let validator = validator();
+    let validator = validator(REPORT);
     let dir = tempfile::tempdir().unwrap();
     let report = cli_report(dir.path(), "r.json", &[]);
 

@@ -34,7 +34,7 @@ pub enum ModelKind {
 }
 
 /// A whole scenario. Field names follow MODEL.md §9.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Scenario {
     /// The model; the only field without a default.
@@ -66,7 +66,7 @@ pub struct Scenario {
 }
 
 /// Masses in kg.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct Masses {
     /// Inertial mass `m1`.
@@ -85,7 +85,7 @@ impl Default for Masses {
 }
 
 /// How the stack's damper acts (compliant model only).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum DampingForm {
     /// Eq. 8: the damper resists all relative motion, `-cp*(v2 - v1)`.
@@ -96,7 +96,7 @@ pub enum DampingForm {
 }
 
 /// The PZT stack.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct Piezo {
     /// Piezoelectric coefficient in m/V.
@@ -142,7 +142,7 @@ impl Default for Piezo {
 }
 
 /// Friction coefficients and the preload spring.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct FrictionParams {
     /// Static coefficient (forward, and backward unless overridden).
@@ -173,7 +173,7 @@ impl Default for FrictionParams {
 }
 
 /// Gravity, incline and external load.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct Environment {
     /// Gravitational acceleration in m/s^2.
@@ -195,7 +195,7 @@ impl Default for Environment {
 }
 
 /// Springs and dampers to ground (`k1`, `c1` on m1; `k3`, `c3` on m2).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema, Default)]
 #[serde(deny_unknown_fields, default)]
 pub struct Supports {
     /// Spring from m1 to ground, N/m.
@@ -209,7 +209,7 @@ pub struct Supports {
 }
 
 /// Waveform shapes of the generator.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
 #[non_exhaustive]
 pub enum Shape {
@@ -222,7 +222,7 @@ pub enum Shape {
 }
 
 /// Direction of a sawtooth.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum DriveDirection {
     /// Fast rise, slow fall: the slider walks towards `+`.
@@ -232,7 +232,7 @@ pub enum DriveDirection {
 }
 
 /// The waveform generator.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct DriveParams {
     /// Waveform shape.
@@ -267,7 +267,7 @@ impl Default for DriveParams {
 }
 
 /// The state at t = 0 (just before the drive starts).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema, Default)]
 #[serde(deny_unknown_fields, default)]
 pub struct Initial {
     /// Inertial mass position, m (compliant only; rigid derives it).
@@ -292,7 +292,7 @@ pub enum EngineKind {
 }
 
 /// Adaptive integration methods.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema, Default)]
 #[serde(rename_all = "snake_case")]
 #[non_exhaustive]
 pub enum Method {
@@ -357,7 +357,7 @@ impl EventLocation {
 }
 
 /// Engine and tolerances.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct SolverParams {
     /// Engine.
