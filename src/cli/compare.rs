@@ -70,7 +70,7 @@ fn tolerances(args: &CompareArgs) -> anyhow::Result<CompareTol> {
 }
 
 /// The report in `path`, complete; the error names the file and what is wrong.
-fn read_report(path: &Path, which: &'static str) -> anyhow::Result<Report> {
+pub(crate) fn read_report(path: &Path, which: &'static str) -> anyhow::Result<Report> {
     let name = path.display();
     let text = std::fs::read_to_string(path).with_context(|| format!("{name}: cannot read it"))?;
     let value: serde_json::Value =

@@ -15,6 +15,7 @@ use clap::{Parser, Subcommand};
 
 use stickslip::Scenario;
 
+mod check;
 mod compare;
 mod load;
 mod merge;
@@ -90,6 +91,8 @@ enum Command {
     Merge(merge::MergeArgs),
     /// Compare two reports: events missed, extra and moved; cycle-step differences.
     Compare(compare::CompareArgs),
+    /// Check the invariants the physics implies on a run (or on given outputs).
+    Check(check::CheckArgs),
 }
 
 /// A failure and the exit code it maps to.
@@ -180,6 +183,7 @@ pub fn main() -> ExitCode {
         Command::Sweep(args) => sweep::sweep(&args),
         Command::Merge(args) => merge::merge_files(&args),
         Command::Compare(args) => compare::compare_files(&args),
+        Command::Check(args) => check::check_command(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -7,6 +7,8 @@
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+pub mod check;
+
 use crate::report::{CyclesKept, EventsKept, Report};
 use crate::vocabulary::{Event, EventKind};
 

@@ -1,0 +1,427 @@
+//! The invariants checked on a report's events and a trajectory's rows:
+//! event order, the rigid constraint, stick, slip, momentum and energy.
+//! Every bound is a rounding bound, derived in `docs/check.md`; the line
+//! next to each says where its factor comes from.
+
+use super::rows::{Checked, Physics, Walk, candidates, location_width};
+use super::{Invariant, Line, Status, U, Worst};
+use crate::drive::{Drive, Piece};
+use crate::model::{Compliant, HybridModel, Rigid};
+use crate::report::{Report, Trajectory, TrajectoryRow};
+use crate::scenario::{ModelKind, Scenario};
+use crate::vocabulary::{Event, Mode};
+
+/// The adaptive engine's velocity floor, in ulps of `|v1| + |v2|`
+/// (`ROUNDING_ULPS` in `engine/transitions.rs`): a slip from rest too slow
+/// to resolve goes on while `v2` is within it of zero, of either sign.
+const VELOCITY_FLOOR_ULPS: f64 = 64.0;
+
+/// Event times strictly increase (everything at one instant is one event:
+/// `EventKind::of_transition`); the trajectory's times never decrease (two
+/// rows share a time at a jump or event). A tie of absolute times is
+/// broken by `(cycle, t_cycle)`, which keep full resolution in long runs.
+pub(super) fn event_order(report: &Report, trajectory: &Trajectory) -> Line {
+    let before = |a: &Event, b: &Event| {
+        a.t < b.t || (a.t == b.t && (a.cycle, a.t_cycle) < (b.cycle, b.t_cycle))
+    };
+    let mut bad = report
+        .events
+        .windows(2)
+        .filter(|w| !before(&w[0], &w[1]))
+        .map(|w| w[1].t);
+    let first_event = bad.next();
+    let events_bad = first_event.map_or(0, |_| 1 + bad.count());
+    let mut rows_bad = trajectory
+        .rows
+        .windows(2)
+        .filter(|w| !(w[0].t <= w[1].t))
+        .map(|w| w[1].t);
+    let first_row = rows_bad.next();
+    let rows_bad_n = first_row.map_or(0, |_| 1 + rows_bad.count());
+    let failed = events_bad + rows_bad_n;
+    let items = (report.events.len().saturating_sub(1) + trajectory.rows.len().saturating_sub(1)) as u64;
+    Line {
+        invariant: Invariant::EventOrder,
+        status: if failed == 0 { Status::Ok } else { Status::Fail },
+        residual: failed as f64,
+        bound: 0.0,
+        unit: "pairs out of order",
+        items,
+        at: first_event.or(first_row),
+        note: if failed == 0 {
+            String::new()
+        } else {
+            format!("{events_bad} event pairs not strictly increasing, {rows_bad_n} row pairs decreasing")
+        },
+    }
+}
+
+/// The lines of the trajectory's invariants.
+pub(super) fn lines(scenario: &Scenario, trajectory: &Trajectory) -> Vec<Line> {
+    let drive = Drive::new(&scenario.drive, &scenario.piezo);
+    let ctx = Ctx::of(scenario, &drive);
+    let acc = match scenario.model {
+        ModelKind::Rigid => scan(&Rigid::of(scenario), &ctx, &trajectory.rows),
+        ModelKind::Compliant => scan(&Compliant::of(scenario), &ctx, &trajectory.rows),
+    };
+    acc.lines(&ctx)
+}
+
+/// What the checks need of the scenario besides the model.
+struct Ctx<'a> {
+    drive: &'a Drive,
+    rigid: bool,
+    m1: f64,
+    m2: f64,
+    /// `g sin(incline)`, m/s^2.
+    g_along: f64,
+    load: f64,
+    /// No springs or dampers to ground: the momentum's rate is then
+    /// constant in each slip, and its integral exact.
+    free: bool,
+}
+
+impl<'a> Ctx<'a> {
+    fn of(s: &Scenario, drive: &'a Drive) -> Self {
+        let sup = &s.supports;
+        Self {
+            drive,
+            rigid: s.model == ModelKind::Rigid,
+            m1: s.masses.m1,
+            m2: s.masses.m2,
+            g_along: s.environment.g * s.environment.incline.sin(),
+            load: s.environment.load,
+            free: [sup.k1, sup.c1, sup.k3, sup.c3] == [0.0; 4],
+        }
+    }
+
+    fn total(&self) -> f64 {
+        self.m1 + self.m2
+    }
+
+    fn momentum(&self, r: &TrajectoryRow) -> f64 {
+        self.m1 * r.state.v1 + self.m2 * r.state.v2
+    }
+
+    /// The scale of a row's momentum's rounding: `v1`, `v2` are formed
+    /// from a momentum coordinate and `v2 - v1` (`M v2 = p + m1 xp'`,
+    /// `M v2 = q + m1 w`), so they round relative to both.
+    fn momentum_scale(&self, r: &TrajectoryRow) -> f64 {
+        let s = &r.state;
+        self.m1 * s.v1.abs() + self.m2 * s.v2.abs() + self.m1 * (s.v2 - s.v1).abs()
+    }
+}
+
+/// The worst items so far, per invariant.
+#[derive(Default)]
+struct Acc {
+    rigid_x: Worst,
+    rigid_v: Worst,
+    stick_v: Worst,
+    stick_x: Worst,
+    stick_f: Worst,
+    slip: Worst,
+    momentum: Worst,
+    energy: Worst,
+}
+
+/// One row and what the library says of it.
+struct Seen {
+    row: TrajectoryRow,
+    phys: [Physics; 2],
+    n: usize,
+    piece: Piece,
+}
+
+impl Seen {
+    /// The smallest ratio `residual / bound` over the pieces the row may
+    /// lie on: at a breakpoint either side is the engine's.
+    fn best(&self, f: impl Fn(&Physics) -> (f64, f64)) -> (f64, f64) {
+        let ratio = |(r, b): (f64, f64)| if r == 0.0 { 0.0 } else { r / b };
+        let a = f(&self.phys[0]);
+        if self.n == 1 {
+            return a;
+        }
+        let b = f(&self.phys[1]);
+        if ratio(b) < ratio(a) { b } else { a }
+    }
+}
+
+fn scan<M: Checked<N, K>, const N: usize, const K: usize>(
+    model: &M,
+    ctx: &Ctx<'_>,
+    rows: &[TrajectoryRow],
+) -> Acc {
+    let mut acc = Acc::default();
+    let mut walk = Walk::new(ctx.drive);
+    let mut prev: Option<Seen> = None;
+    // The stick segment's first row: x2 there, and its cycle.
+    let mut held: Option<(f64, u64)> = None;
+    for row in rows {
+        let (phys, n, piece) = candidates(model, walk.at(row.t), row);
+        let seen = Seen {
+            row: *row,
+            phys,
+            n,
+            piece,
+        };
+        if ctx.rigid {
+            rigid(&mut acc, &seen);
+        }
+        match row.mode {
+            Mode::Stick => {
+                let start = *held.get_or_insert((row.state.x2, seen.piece.period));
+                stick(&mut acc, ctx, model, &seen, start);
+            }
+            Mode::SlipForward | Mode::SlipBackward => {
+                held = None;
+                slip(&mut acc, ctx, &seen);
+            }
+        }
+        if let Some(a) = &prev {
+            if ctx.free {
+                momentum(&mut acc, ctx, a, &seen);
+                if ctx.rigid {
+                    energy(&mut acc, ctx, model, a, &seen);
+                }
+            }
+        }
+        prev = Some(seen);
+    }
+    acc
+}
+
+/// `x2 - x1 = xp` (the row's own `xp`) and `v2 - v1 = xp'` (the drive's).
+fn rigid(acc: &mut Acc, seen: &Seen) {
+    let r = &seen.row;
+    let s = &r.state;
+    let (res, bound) = seen.best(|p| {
+        let d = s.x2 - s.x1;
+        // x1 and x2 each carry 2 roundings (the frame's shift, x1 = x2 - xp),
+        // our two subtractions 1 each, the closed form of xp <= 4 per
+        // evaluation (ours and the engine's), and the engine evaluated xp at
+        // its local time, which differs from t - t0 by <= 2 u |t|.
+        let bound = 2.0 * U * (s.x1.abs() + s.x2.abs())
+            + U * (d.abs() + r.xp.abs())
+            + 8.0 * U * p.xp_terms
+            + 2.0 * U * r.t.abs() * p.xp_dot.abs();
+        ((d - r.xp).abs(), bound)
+    });
+    acc.rigid_x.add(res, bound, r.t);
+    let (res, bound) = seen.best(|p| {
+        let w = s.v2 - s.v1;
+        // As for positions, with xp' and xp''.
+        let bound = 2.0 * U * (s.v1.abs() + s.v2.abs())
+            + U * (w.abs() + p.xp_dot.abs())
+            + 8.0 * U * p.xp_dot_terms
+            + 2.0 * U * r.t.abs() * p.xp_ddot.abs();
+        ((w - p.xp_dot).abs(), bound)
+    });
+    acc.rigid_v.add(res, bound, r.t);
+}
+
+/// In stick: `v2 = 0` exactly (both models hold the slider by setting it),
+/// `x2` constant to the frame's re-basing at each cycle boundary, and the
+/// held slider's non-friction force within the static limits.
+fn stick<M: HybridModel<N>, const N: usize>(
+    acc: &mut Acc,
+    ctx: &Ctx<'_>,
+    model: &M,
+    seen: &Seen,
+    (x2_start, cycle_start): (f64, u64),
+) {
+    let r = &seen.row;
+    acc.stick_v.add(r.state.v2.abs(), 0.0, r.t);
+    // The shift-invariant frame re-bases positions at each cycle start: x2
+    // is then rounded twice more (the new origin, the sum).
+    let rebased = seen.piece.period.saturating_sub(cycle_start) as f64;
+    let bound = 2.0 * U * r.state.x2.abs() * (1.0 + 2.0 * rebased);
+    acc.stick_x.add((r.state.x2 - x2_start).abs(), bound, r.t);
+    let friction = model.friction();
+    let (fs_f, fs_b) = (
+        friction.static_limit(crate::vocabulary::Direction::Forward),
+        friction.static_limit(crate::vocabulary::Direction::Backward),
+    );
+    let (res, bound) = seen.best(|p| {
+        let excess = (p.guard - fs_f).max(-p.guard - fs_b).max(0.0);
+        // The stick's last row is the far side of the located bracket: the
+        // force may be past the limit by its rate times the bracket's
+        // width; the time's own rounding moves the drive terms; rounding.
+        let w = location_width(ctx.drive, &seen.piece, r.t);
+        let bound = p.guard_rate.abs() * w
+            + p.guard_drive_rate.abs() * 2.0 * U * r.t.abs()
+            + p.guard_rounding;
+        (excess, bound)
+    });
+    acc.stick_f.add(res, bound, r.t);
+}
+
+/// In slip, `v2` has the mode's sign, but for the last row (the far side
+/// of the located crossing, by the slider's acceleration times the
+/// bracket's width) and the velocity floor of a slip from rest.
+fn slip(acc: &mut Acc, ctx: &Ctx<'_>, seen: &Seen) {
+    let r = &seen.row;
+    let sign = r.mode.direction().map_or(0.0, |d| d.sign());
+    let (res, bound) = seen.best(|p| {
+        let wrong = (-sign * r.state.v2).max(0.0);
+        let w = location_width(ctx.drive, &seen.piece, r.t);
+        let floor = VELOCITY_FLOOR_ULPS * f64::EPSILON * (r.state.v1.abs() + r.state.v2.abs());
+        let bound = p.guard_rate.abs() * w
+            + p.guard_drive_rate.abs() * 2.0 * U * r.t.abs()
+            + floor
+            + p.guard_rounding;
+        (wrong, bound)
+    });
+    acc.slip.add(res, bound, r.t);
+}
+
+/// Which pairs of consecutive rows a balance applies to: a step of one
+/// slip mode (`Some(true)`), an instant (a jump, a reversal, a slip from
+/// rest: `Some(false)`), or neither (a stick, where friction is the
+/// unknown reaction; the hold that ends a slip).
+fn pair_kind(a: &TrajectoryRow, b: &TrajectoryRow) -> Option<bool> {
+    let dt = b.t - a.t;
+    if dt > 0.0 && a.mode == b.mode && a.mode != Mode::Stick {
+        Some(true)
+    } else if dt == 0.0 && b.mode != Mode::Stick {
+        Some(false)
+    } else {
+        None
+    }
+}
+
+/// Without supports, the momentum's rate in a slip is the constant `G =
+/// -load - M g sin - s Fk` (the model's own right-hand side), so between
+/// two rows of one slip `p_b - p_a = G (t_b - t_a)` exactly; at an instant
+/// (a drive impulse, a reversal) momentum is kept.
+fn momentum(acc: &mut Acc, ctx: &Ctx<'_>, a: &Seen, b: &Seen) {
+    let Some(step) = pair_kind(&a.row, &b.row) else {
+        return;
+    };
+    let dt = b.row.t - a.row.t;
+    let g = if step {
+        a.phys[0].momentum_rate.unwrap_or(0.0)
+    } else {
+        0.0
+    };
+    let res = ((ctx.momentum(&b.row) - ctx.momentum(&a.row)) - g * dt).abs();
+    // Each row's momentum: <= 4 roundings of its scale (the coordinates'
+    // inverse 2, our products and sum 2), and the engine's step or dense
+    // output <= 4 more; G dt: the times each carry u |t|.
+    let bound = 8.0 * U * (ctx.momentum_scale(&a.row) + ctx.momentum_scale(&b.row))
+        + 2.0 * U * g.abs() * (dt.abs() + a.row.t.abs() + b.row.t.abs());
+    acc.momentum.add(res, bound, b.row.t);
+}
+
+/// Rigid, without supports: the kinetic energy changes by the work of
+/// friction, load, weight and the stack, whose force follows from `m1`'s
+/// motion, `P = -m1 (a1 + g sin)`, a drive term in each mode, so that its
+/// work `int P xp' dt` is a closed form (`docs/check.md`).
+fn energy<M: HybridModel<N>, const N: usize>(
+    acc: &mut Acc,
+    ctx: &Ctx<'_>,
+    model: &M,
+    a: &Seen,
+    b: &Seen,
+) {
+    let (ra, rb) = (&a.row, &b.row);
+    let (sa, sb) = (&ra.state, &rb.state);
+    let dt = rb.t - ra.t;
+    let m = ctx.total();
+    let mu = ctx.m1 * ctx.m2 / m;
+    let ke = |r: &TrajectoryRow| {
+        0.5 * (ctx.m1 * r.state.v1 * r.state.v1 + ctx.m2 * r.state.v2 * r.state.v2)
+    };
+    // xp' = v2 - v1 by the rigid constraint (checked on its own line).
+    let w2 = |r: &TrajectoryRow| (r.state.v2 - r.state.v1).powi(2);
+    let (dx1, dx2, dxp) = (sb.x1 - sa.x1, sb.x2 - sa.x2, rb.xp - ra.xp);
+    let d_w2 = w2(rb) - w2(ra);
+    let mut g = 0.0;
+    let works: [f64; 4] = if dt == 0.0 {
+        // An instant: a drive impulse (xp' jumps, xp does not) or a
+        // reversal. An ideal jump of xp (tau = 0) moves the slider at
+        // infinite speed, whose friction work the model leaves open.
+        if b.row.mode == Mode::Stick || dx1 != 0.0 || dx2 != 0.0 {
+            return;
+        }
+        [0.5 * mu * d_w2, 0.0, 0.0, 0.0]
+    } else if ra.mode != rb.mode {
+        return;
+    } else if let Some(dir) = ra.mode.direction() {
+        // Slip: a2 = (G + m1 xp'') / M, a1 = a2 - xp'', so
+        // P = -m1 G / M + mu xp'' - m1 g sin.
+        g = a.phys[0].momentum_rate.unwrap_or(0.0);
+        let fk = model.friction().kinetic(dir);
+        [
+            (-ctx.m1 * g / m - ctx.m1 * ctx.g_along) * dxp + 0.5 * mu * d_w2,
+            -dir.sign() * fk * dx2,
+            -ctx.load * dx2,
+            -ctx.g_along * (ctx.m1 * dx1 + ctx.m2 * dx2),
+        ]
+    } else {
+        // Stick: a1 = -xp'', P = m1 xp'' - m1 g sin; friction does no work.
+        [
+            0.5 * ctx.m1 * d_w2 - ctx.m1 * ctx.g_along * dxp,
+            0.0,
+            0.0,
+            -ctx.g_along * ctx.m1 * dx1,
+        ]
+    };
+    let res = ((ke(rb) - ke(ra)) - works.iter().sum::<f64>()).abs();
+    // Kinetic energies: each velocity rounds relative to |v1| + |v2| +
+    // |v2 - v1| (the coordinates' inverse), so an energy by 2 u m v of it,
+    // <= 4 roundings each with our products; the works' terms <= 4 each;
+    // the positions carry u |x| times the forces; the times u |t| times
+    // the power G v.
+    let sv = |r: &TrajectoryRow| r.state.v1.abs() + r.state.v2.abs() + (r.state.v2 - r.state.v1).abs();
+    let ke_scale = m * (sv(ra).powi(2) + sv(rb).powi(2));
+    let forces = g.abs()
+        + model.friction().kinetic(crate::vocabulary::Direction::Forward)
+        + model.friction().kinetic(crate::vocabulary::Direction::Backward)
+        + ctx.load.abs()
+        + m * ctx.g_along.abs();
+    let positions = sa.x1.abs() + sb.x1.abs() + sa.x2.abs() + sb.x2.abs() + ra.xp.abs() + rb.xp.abs();
+    let work_scale: f64 = works.iter().map(|w| w.abs()).sum::<f64>() + mu * (w2(ra) + w2(rb));
+    let bound = 8.0 * U * (ke_scale + work_scale)
+        + 2.0 * U * forces * positions
+        + 2.0 * U * g.abs() * (sv(ra) + sv(rb)) * (ra.t.abs() + rb.t.abs());
+    acc.energy.add(res, bound, rb.t);
+}
+
+impl Acc {
+    fn lines(self, ctx: &Ctx<'_>) -> Vec<Line> {
+        let mut out = Vec::new();
+        if ctx.rigid {
+            out.push(self.rigid_x.line(Invariant::RigidPosition, "m", "points"));
+            out.push(self.rigid_v.line(Invariant::RigidVelocity, "m/s", "points"));
+        } else {
+            for (inv, unit) in [(Invariant::RigidPosition, "m"), (Invariant::RigidVelocity, "m/s")] {
+                out.push(Line::skipped(inv, unit, "compliant model: the stack is a spring, not a constraint"));
+            }
+        }
+        out.push(self.stick_v.line(Invariant::StickVelocity, "m/s", "stick points"));
+        out.push(self.stick_x.line(Invariant::StickPosition, "m", "stick points"));
+        out.push(self.stick_f.line(Invariant::StickForce, "N", "stick points"));
+        out.push(self.slip.line(Invariant::SlipSign, "m/s", "slip points"));
+        let supports = "supports: the momentum's rate depends on the state, and its integral \
+                        between rows is a quadrature the rows do not bound";
+        if ctx.free {
+            out.push(self.momentum.line(Invariant::Momentum, "N s", "pairs"));
+        } else {
+            out.push(Line::skipped(Invariant::Momentum, "N s", supports));
+        }
+        if !ctx.rigid {
+            out.push(Line::skipped(
+                Invariant::Energy,
+                "J",
+                "compliant model: the stack's work and damping are integrals of the state \
+                 between rows, which the rows do not bound",
+            ));
+        } else if !ctx.free {
+            out.push(Line::skipped(Invariant::Energy, "J", supports));
+        } else {
+            out.push(self.energy.line(Invariant::Energy, "J", "pairs"));
+        }
+        out
+    }
+}
