@@ -33,8 +33,7 @@ pub(crate) struct CheckArgs {
 }
 
 pub(crate) fn check_command(args: &CheckArgs) -> Result<(), Failure> {
-    let scenario =
-        load_scenario(args.scenario.as_deref(), &args.set).map_err(Failure::BadInput)?;
+    let scenario = load_scenario(args.scenario.as_deref(), &args.set).map_err(Failure::BadInput)?;
     let outcome = match (&args.report, &args.trajectory) {
         (Some(report), Some(trajectory)) => {
             let report = read_report(report, "checked").map_err(Failure::BadInput)?;
@@ -58,7 +57,10 @@ pub(crate) fn check_command(args: &CheckArgs) -> Result<(), Failure> {
             .filter(|l| l.status == Status::Fail)
             .map(|l| l.invariant.as_str())
             .collect();
-        Err(Failure::Failed(anyhow!("invariants violated: {}", failed.join(", "))))
+        Err(Failure::Failed(anyhow!(
+            "invariants violated: {}",
+            failed.join(", ")
+        )))
     }
 }
 

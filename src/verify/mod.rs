@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 pub mod check;
+pub use check::{CheckReport, Invariant, Status, check_outputs};
 
 use crate::report::{CyclesKept, EventsKept, Report};
 use crate::vocabulary::{Event, EventKind};

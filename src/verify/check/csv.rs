@@ -68,7 +68,11 @@ fn parse_row(line: &str) -> Result<TrajectoryRow, String> {
         "stick" => Mode::Stick,
         "slip_forward" => Mode::SlipForward,
         "slip_backward" => Mode::SlipBackward,
-        other => return Err(format!("mode `{other}` is none of stick, slip_forward, slip_backward")),
+        other => {
+            return Err(format!(
+                "mode `{other}` is none of stick, slip_forward, slip_backward"
+            ));
+        }
     };
     Ok(TrajectoryRow {
         t: x[0],

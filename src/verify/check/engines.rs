@@ -155,9 +155,18 @@ fn event_bounds_of<M: Checked<N, K>, const N: usize, const K: usize>(
 }
 
 /// Every event matched, each within its bound.
-fn event_agreement(scenario: &Scenario, exact: &Report, adaptive: &Report, budget: &[Budget]) -> Line {
+fn event_agreement(
+    scenario: &Scenario,
+    exact: &Report,
+    adaptive: &Report,
+    budget: &[Budget],
+) -> Line {
     let bounds = event_bounds(scenario, exact, budget);
-    let widest = bounds.iter().copied().filter(|b| b.is_finite()).fold(0.0, f64::max);
+    let widest = bounds
+        .iter()
+        .copied()
+        .filter(|b| b.is_finite())
+        .fold(0.0, f64::max);
     let tol = CompareTol {
         event_tol: widest,
         step_rtol: f64::INFINITY,
@@ -175,7 +184,12 @@ fn event_agreement(scenario: &Scenario, exact: &Report, adaptive: &Report, budge
     let mut line = worst.line(Invariant::EnginesEvents, "s", "events");
     if !c.missed.is_empty() || !c.extra.is_empty() {
         line.status = super::Status::Fail;
-        let first = c.missed.iter().chain(&c.extra).map(|e| e.t).fold(f64::INFINITY, f64::min);
+        let first = c
+            .missed
+            .iter()
+            .chain(&c.extra)
+            .map(|e| e.t)
+            .fold(f64::INFINITY, f64::min);
         line.note = format!(
             "{} events of the exact run missed, {} extra in the adaptive one (first at t = {first:e} s)",
             c.missed.len(),
@@ -205,6 +219,35 @@ fn step_agreement(exact: &Report, adaptive: &Report, budget: &[Budget]) -> Line 
     line
 }
 
+/// A run's last step and how far it may be from the periodic one: its
+/// `rtol` budget, and the transient left. The last change of the step
+/// within the budget is the budget's noise; beyond it, the transient is
+/// taken as geometric, `d_n = rho d_{n-1}` with the ratio of the last two
+/// changes, so that `d_n rho / (1 - rho)` remains; a ratio of 1 or more is
+/// no steady state yet.
+fn steady_part(s: &Scenario, r: &Report, t: &Trajectory) -> Result<(f64, f64), String> {
+    let n = r.cycles.len();
+    if n < 3 {
+        return Err("fewer than 3 cycles: no transient to bound".into());
+    }
+    let step = |k: usize| r.cycles[k].step;
+    let budget = budgets(s, r, t)[n - 1];
+    let (d1, d0) = (step(n - 1) - step(n - 2), step(n - 2) - step(n - 3));
+    let rounding = 4.0 * U * (r.cycles[n - 1].x2_start.abs() + r.final_state.x2.abs());
+    let transient = if d1.abs() <= budget.e_x + rounding {
+        d1.abs()
+    } else {
+        let rho = (d1 / d0).abs();
+        if !r.settled || !(rho < 1.0) {
+            return Err(format!(
+                "not settled in {n} cycles (the last step changed by {d1:e} m): run more cycles"
+            ));
+        }
+        d1.abs() * rho / (1.0 - rho)
+    };
+    Ok((step(n - 1), budget.e_x + transient + rounding))
+}
+
 /// Why a scenario's backward run is not its forward run's mirror, if it is not.
 fn asymmetry(s: &Scenario) -> Option<&'static str> {
     let f = &s.friction;
@@ -227,18 +270,14 @@ fn asymmetry(s: &Scenario) -> Option<&'static str> {
     if s.initial.is_some() {
         return Some("an initial state is not mirrored");
     }
-    if s.drive.cycles < 2 {
-        return Some("fewer than 2 cycles: no steady step to compare");
-    }
     None
 }
 
 /// The backward run's steady step is minus the forward one's: in the
 /// periodic state `u_b(t) = U - u_f(t + r T)`, so with symmetric friction
 /// and no force of one sign the motion is mirrored. Bound: both runs'
-/// last-cycle budgets, plus each run's distance from its periodic state,
-/// taken as its last step change (a transient decaying by at least half a
-/// cycle: `docs/check.md`).
+/// last-cycle budgets, plus each run's distance from its periodic state
+/// ([`steady_part`]).
 pub(super) fn mirror(scenario: &Scenario, report: &Report, traj: &Trajectory) -> Line {
     if let Some(why) = asymmetry(scenario) {
         return Line::skipped(Invariant::Mirror, "m", why);
@@ -252,18 +291,27 @@ pub(super) fn mirror(scenario: &Scenario, report: &Report, traj: &Trajectory) ->
     );
     let (o_report, o_traj) = match crate::run_with_trajectory(&other) {
         Ok(run) => run,
-        Err(e) => return Line::skipped(Invariant::Mirror, "m", format!("the mirrored run fails: {e}")),
+        Err(e) => {
+            return Line::skipped(
+                Invariant::Mirror,
+                "m",
+                format!("the mirrored run fails: {e}"),
+            );
+        }
     };
-    let part = |s: &Scenario, r: &Report, t: &Trajectory| {
-        let last = r.cycles.len() - 1;
-        let b = budgets(s, r, t)[last];
-        let change = (r.cycles[last].step - r.cycles[last - 1].step).abs();
-        let rounding = 4.0 * U * (r.cycles[last].x2_start.abs() + r.final_state.x2.abs());
-        (r.cycles[last].step, b.e_x + change + rounding)
+    let (a, ba) = match steady_part(scenario, report, traj) {
+        Ok(p) => p,
+        Err(why) => return Line::skipped(Invariant::Mirror, "m", why),
     };
-    let (a, ba) = part(scenario, report, traj);
-    let (b, bb) = part(&other, &o_report, &o_traj);
+    let (b, bb) = match steady_part(&other, &o_report, &o_traj) {
+        Ok(p) => p,
+        Err(why) => return Line::skipped(Invariant::Mirror, "m (mirrored run)", why),
+    };
     let mut worst = Worst::default();
-    worst.add((a + b).abs(), ba + bb, report.period * report.cycles.len() as f64);
+    worst.add(
+        (a + b).abs(),
+        ba + bb,
+        report.period * report.cycles.len() as f64,
+    );
     worst.line(Invariant::Mirror, "m", "steady steps")
 }

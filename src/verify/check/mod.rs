@@ -108,7 +108,11 @@ pub struct Line {
 }
 
 impl Line {
-    pub(crate) fn skipped(invariant: Invariant, unit: &'static str, why: impl Into<String>) -> Line {
+    pub(crate) fn skipped(
+        invariant: Invariant,
+        unit: &'static str,
+        why: impl Into<String>,
+    ) -> Line {
         Line {
             invariant,
             status: Status::Skipped,

@@ -86,6 +86,10 @@ pub(crate) struct Physics {
     /// (both round the functional's terms; the row's state carries the
     /// rounding of its own values), N or m/s.
     pub guard_rounding: f64,
+    /// `sum_j |c_j| (|A| |z|)_j`, N/s or m/s^2: times a step's length, the
+    /// scale of the terms of the step's update of the guard, which rounds
+    /// by `gamma_K` of them.
+    pub rate_terms: f64,
     /// `sum_j |c_j| e_j` over the mode's coordinates, `e_j` the model's
     /// error scale (`atol` in each coordinate's unit): the guard's change
     /// per unit of the integrator's error measure.
@@ -117,7 +121,10 @@ pub(crate) fn physics<M: Checked<N, K>, const N: usize, const K: usize>(
         Mode::Stick => model.force_functional(mode, piece),
         Mode::SlipForward | Mode::SlipBackward => model.velocity_functional(mode, piece),
     };
-    let dz = model.augmented_matrix(mode, piece) * z;
+    let a = model.augmented_matrix(mode, piece);
+    let dz = a * z;
+    let abs_dz = a.abs() * z.abs();
+    let rate_terms: f64 = (0..K).map(|j| c[j].abs() * abs_dz[j]).sum();
     let guard = c.dot(&z);
     let guard_rate = c.dot(&dz);
     let guard_drive_rate: f64 = (N..K).map(|j| c[j] * dz[j]).sum();
@@ -126,7 +133,8 @@ pub(crate) fn physics<M: Checked<N, K>, const N: usize, const K: usize>(
     // terms' magnitudes, ours and the engine's: 2 K u. The row's values are
     // the engine's rounded twice (the frame's shift, the coordinates'
     // inverse): 2 u of each, carried through the coordinates' gradient.
-    let rounding = 2.0 * K as f64 * U * terms + state_rounding(model, mode, piece, s, &row.state, &c);
+    let rounding =
+        2.0 * K as f64 * U * terms + state_rounding(model, mode, piece, s, &row.state, &c);
     let momentum_rate = mode
         .direction()
         .map(|_| model.rhs(mode, piece, s, &y)[M::MOMENTUM]);
@@ -134,6 +142,7 @@ pub(crate) fn physics<M: Checked<N, K>, const N: usize, const K: usize>(
     let scale = model.error_scale(mode);
     let guard_gradient = (0..N).map(|j| c[j].abs() * scale[j]).sum();
     Physics {
+        rate_terms,
         guard_gradient,
         xp_dot: k.xp_dot,
         xp_ddot: k.xp_ddot,
@@ -159,9 +168,8 @@ fn state_rounding<M: Checked<N, K>, const N: usize, const K: usize>(
     c: &SVector<f64, K>,
 ) -> f64 {
     let origin = model.coords(mode, piece, s, &PhysState::default());
-    let unit = |x1, v1, x2, v2| {
-        model.coords(mode, piece, s, &PhysState { x1, v1, x2, v2 }) - origin
-    };
+    let unit =
+        |x1, v1, x2, v2| model.coords(mode, piece, s, &PhysState { x1, v1, x2, v2 }) - origin;
     let columns = [
         (unit(1.0, 0.0, 0.0, 0.0), x.x1),
         (unit(0.0, 1.0, 0.0, 0.0), x.v1),
@@ -185,9 +193,13 @@ fn drive_scales(piece: &Piece, s: f64) -> (f64, f64) {
     if piece.tau == 0.0 {
         return (g * (piece.a.abs() + (piece.b * s).abs()), g * piece.b.abs());
     }
-    let jump = (piece.a - piece.v0).abs();
+    // `a - v0` cancels when the stack is nearly charged: it rounds by u of
+    // `|a| + |v0|`, not of itself (at a corner, 78 u of `xp'` on Table 1's
+    // slow edges).
+    let jump = piece.a.abs() + piece.v0.abs();
+    let e = (-s * piece.inv_tau).exp();
     let xp = g * (piece.v0.abs() + jump + (piece.b * (s + piece.tau)).abs());
-    let xp_dot = g * (jump * piece.inv_tau + piece.b.abs());
+    let xp_dot = g * (jump * e * piece.inv_tau + piece.b.abs());
     (xp, xp_dot)
 }
 

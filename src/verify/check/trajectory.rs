@@ -39,10 +39,15 @@ pub(super) fn event_order(report: &Report, trajectory: &Trajectory) -> Line {
     let first_row = rows_bad.next();
     let rows_bad_n = first_row.map_or(0, |_| 1 + rows_bad.count());
     let failed = events_bad + rows_bad_n;
-    let items = (report.events.len().saturating_sub(1) + trajectory.rows.len().saturating_sub(1)) as u64;
+    let items =
+        (report.events.len().saturating_sub(1) + trajectory.rows.len().saturating_sub(1)) as u64;
     Line {
         invariant: Invariant::EventOrder,
-        status: if failed == 0 { Status::Ok } else { Status::Fail },
+        status: if failed == 0 {
+            Status::Ok
+        } else {
+            Status::Fail
+        },
         residual: failed as f64,
         bound: 0.0,
         unit: "pairs out of order",
@@ -51,7 +56,9 @@ pub(super) fn event_order(report: &Report, trajectory: &Trajectory) -> Line {
         note: if failed == 0 {
             String::new()
         } else {
-            format!("{events_bad} event pairs not strictly increasing, {rows_bad_n} row pairs decreasing")
+            format!(
+                "{events_bad} event pairs not strictly increasing, {rows_bad_n} row pairs decreasing"
+            )
         },
     }
 }
@@ -128,12 +135,20 @@ struct Acc {
 /// One row and what the library says of it.
 struct Seen {
     row: TrajectoryRow,
+    /// Bound on the length of the step that produced the row: rows lie at
+    /// the quarters of a step, so 4 times the time since the last earlier row.
+    step: f64,
     phys: [Physics; 2],
     n: usize,
     piece: Piece,
 }
 
 impl Seen {
+    /// The larger rounding scale of `xp'` over the row's pieces.
+    fn xp_dot_terms(&self) -> f64 {
+        self.phys[0].xp_dot_terms.max(self.phys[1].xp_dot_terms)
+    }
+
     /// The smallest ratio `residual / bound` over the pieces the row may
     /// lie on: at a breakpoint either side is the engine's.
     fn best(&self, f: impl Fn(&Physics) -> (f64, f64)) -> (f64, f64) {
@@ -157,9 +172,21 @@ fn scan<M: Checked<N, K>, const N: usize, const K: usize>(
     let mut prev: Option<Seen> = None;
     // The stick segment's first row: x2 there, and its cycle.
     let mut held: Option<(f64, u64)> = None;
+    let mut last_earlier = 0.0;
     for row in rows {
         let (phys, n, piece) = candidates(model, walk.at(row.t), row);
+        if let Some(a) = &prev {
+            if a.row.t < row.t {
+                last_earlier = a.row.t;
+            }
+            // An ideal jump of xp (tau = 0) moves a held slider by m1/M of
+            // it (MODEL.md §4): a new stick position, not a moving stick.
+            if a.row.t == row.t && n == 2 && ctx.drive.tau() == 0.0 {
+                held = None;
+            }
+        }
         let seen = Seen {
+            step: 4.0 * (row.t - last_earlier),
             row: *row,
             phys,
             n,
@@ -171,11 +198,11 @@ fn scan<M: Checked<N, K>, const N: usize, const K: usize>(
         match row.mode {
             Mode::Stick => {
                 let start = *held.get_or_insert((row.state.x2, seen.piece.period));
-                stick(&mut acc, ctx, model, &seen, start);
+                stick::<M, N, K>(&mut acc, ctx, model, &seen, start);
             }
             Mode::SlipForward | Mode::SlipBackward => {
                 held = None;
-                slip(&mut acc, ctx, &seen);
+                slip::<K>(&mut acc, ctx, &seen);
             }
         }
         if let Some(a) = &prev {
@@ -223,7 +250,7 @@ fn rigid(acc: &mut Acc, seen: &Seen) {
 /// In stick: `v2 = 0` exactly (both models hold the slider by setting it),
 /// `x2` constant to the frame's re-basing at each cycle boundary, and the
 /// held slider's non-friction force within the static limits.
-fn stick<M: HybridModel<N>, const N: usize>(
+fn stick<M: HybridModel<N>, const N: usize, const K: usize>(
     acc: &mut Acc,
     ctx: &Ctx<'_>,
     model: &M,
@@ -250,7 +277,8 @@ fn stick<M: HybridModel<N>, const N: usize>(
         let w = location_width(ctx.drive, &seen.piece, r.t);
         let bound = p.guard_rate.abs() * w
             + p.guard_drive_rate.abs() * 2.0 * U * r.t.abs()
-            + p.guard_rounding;
+            + p.guard_rounding
+            + update_rounding::<K>(p, seen.step);
         (excess, bound)
     });
     acc.stick_f.add(res, bound, r.t);
@@ -259,7 +287,7 @@ fn stick<M: HybridModel<N>, const N: usize>(
 /// In slip, `v2` has the mode's sign, but for the last row (the far side
 /// of the located crossing, by the slider's acceleration times the
 /// bracket's width) and the velocity floor of a slip from rest.
-fn slip(acc: &mut Acc, ctx: &Ctx<'_>, seen: &Seen) {
+fn slip<const K: usize>(acc: &mut Acc, ctx: &Ctx<'_>, seen: &Seen) {
     let r = &seen.row;
     let sign = r.mode.direction().map_or(0.0, |d| d.sign());
     let (res, bound) = seen.best(|p| {
@@ -269,10 +297,19 @@ fn slip(acc: &mut Acc, ctx: &Ctx<'_>, seen: &Seen) {
         let bound = p.guard_rate.abs() * w
             + p.guard_drive_rate.abs() * 2.0 * U * r.t.abs()
             + floor
-            + p.guard_rounding;
+            + p.guard_rounding
+            + update_rounding::<K>(p, seen.step);
         (wrong, bound)
     });
     acc.slip.add(res, bound, r.t);
+}
+
+/// The rounding of the step that produced a row, in the guard: the
+/// update over `h` of a K-term linear system rounds by `gamma_K` of its
+/// terms `h |A| |z|` (an RK step's `h sum b_i k_i`, the exact engine's
+/// propagator `I + A h + ...`), as the engine's guard and as the row.
+fn update_rounding<const K: usize>(p: &Physics, h: f64) -> f64 {
+    2.0 * K as f64 * U * h * p.rate_terms
 }
 
 /// Which pairs of consecutive rows a balance applies to: a step of one
@@ -308,7 +345,16 @@ fn momentum(acc: &mut Acc, ctx: &Ctx<'_>, a: &Seen, b: &Seen) {
     // Each row's momentum: <= 4 roundings of its scale (the coordinates'
     // inverse 2, our products and sum 2), and the engine's step or dense
     // output <= 4 more; G dt: the times each carry u |t|.
+    // Rigid: the row's v1 is v2 - xp', and a mode that starts at a
+    // breakpoint takes xp' from the new piece while the row kept the old
+    // one's: each rounds by <= 4 u of the closed form's terms.
+    let drive = if ctx.rigid {
+        8.0 * U * ctx.m1 * (a.xp_dot_terms() + b.xp_dot_terms())
+    } else {
+        0.0
+    };
     let bound = 8.0 * U * (ctx.momentum_scale(&a.row) + ctx.momentum_scale(&b.row))
+        + drive
         + 2.0 * U * g.abs() * (dt.abs() + a.row.t.abs() + b.row.t.abs());
     acc.momentum.add(res, bound, b.row.t);
 }
@@ -373,16 +419,27 @@ fn energy<M: HybridModel<N>, const N: usize>(
     // <= 4 roundings each with our products; the works' terms <= 4 each;
     // the positions carry u |x| times the forces; the times u |t| times
     // the power G v.
-    let sv = |r: &TrajectoryRow| r.state.v1.abs() + r.state.v2.abs() + (r.state.v2 - r.state.v1).abs();
+    let sv =
+        |r: &TrajectoryRow| r.state.v1.abs() + r.state.v2.abs() + (r.state.v2 - r.state.v1).abs();
     let ke_scale = m * (sv(ra).powi(2) + sv(rb).powi(2));
     let forces = g.abs()
-        + model.friction().kinetic(crate::vocabulary::Direction::Forward)
-        + model.friction().kinetic(crate::vocabulary::Direction::Backward)
+        + model
+            .friction()
+            .kinetic(crate::vocabulary::Direction::Forward)
+        + model
+            .friction()
+            .kinetic(crate::vocabulary::Direction::Backward)
         + ctx.load.abs()
         + m * ctx.g_along.abs();
-    let positions = sa.x1.abs() + sb.x1.abs() + sa.x2.abs() + sb.x2.abs() + ra.xp.abs() + rb.xp.abs();
+    let positions =
+        sa.x1.abs() + sb.x1.abs() + sa.x2.abs() + sb.x2.abs() + ra.xp.abs() + rb.xp.abs();
     let work_scale: f64 = works.iter().map(|w| w.abs()).sum::<f64>() + mu * (w2(ra) + w2(rb));
+    // The rows' v1 = v2 - xp' with xp' of either piece at a breakpoint (as
+    // for the momentum): m1 |v1| times its rounding.
+    let drive =
+        8.0 * U * ctx.m1 * (sa.v1.abs() * a.xp_dot_terms() + sb.v1.abs() * b.xp_dot_terms());
     let bound = 8.0 * U * (ke_scale + work_scale)
+        + drive
         + 2.0 * U * forces * positions
         + 2.0 * U * g.abs() * (sv(ra) + sv(rb)) * (ra.t.abs() + rb.t.abs());
     acc.energy.add(res, bound, rb.t);
@@ -395,13 +452,29 @@ impl Acc {
             out.push(self.rigid_x.line(Invariant::RigidPosition, "m", "points"));
             out.push(self.rigid_v.line(Invariant::RigidVelocity, "m/s", "points"));
         } else {
-            for (inv, unit) in [(Invariant::RigidPosition, "m"), (Invariant::RigidVelocity, "m/s")] {
-                out.push(Line::skipped(inv, unit, "compliant model: the stack is a spring, not a constraint"));
+            for (inv, unit) in [
+                (Invariant::RigidPosition, "m"),
+                (Invariant::RigidVelocity, "m/s"),
+            ] {
+                out.push(Line::skipped(
+                    inv,
+                    unit,
+                    "compliant model: the stack is a spring, not a constraint",
+                ));
             }
         }
-        out.push(self.stick_v.line(Invariant::StickVelocity, "m/s", "stick points"));
-        out.push(self.stick_x.line(Invariant::StickPosition, "m", "stick points"));
-        out.push(self.stick_f.line(Invariant::StickForce, "N", "stick points"));
+        out.push(
+            self.stick_v
+                .line(Invariant::StickVelocity, "m/s", "stick points"),
+        );
+        out.push(
+            self.stick_x
+                .line(Invariant::StickPosition, "m", "stick points"),
+        );
+        out.push(
+            self.stick_f
+                .line(Invariant::StickForce, "N", "stick points"),
+        );
         out.push(self.slip.line(Invariant::SlipSign, "m/s", "slip points"));
         let supports = "supports: the momentum's rate depends on the state, and its integral \
                         between rows is a quadrature the rows do not bound";

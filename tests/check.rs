@@ -1,0 +1,357 @@
+//! `stickslip check`: every invariant holds on the fixtures and on random
+//! devices; each fails, by name, on a run's outputs corrupted in the way it
+//! guards against; the command's exit codes and its one line per invariant.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use proptest::prelude::*;
+use stickslip::Scenario;
+use stickslip::verify::check::{CheckReport, Invariant, Status, check, check_outputs};
+use stickslip::vocabulary::Mode;
+
+fn scenario(path: Option<&Path>, set: &[&str]) -> Scenario {
+    let set: Vec<String> = set.iter().map(|s| s.to_string()).collect();
+    stickslip::scenario::load(path, &set).expect("a valid scenario")
+}
+
+fn failures(c: &CheckReport) -> Vec<String> {
+    c.lines
+        .iter()
+        .filter(|l| l.status == Status::Fail)
+        .map(|l| format!("{:?}", l))
+        .collect()
+}
+
+fn status(c: &CheckReport, inv: Invariant) -> Status {
+    c.line(inv).expect("the invariant has a line").status
+}
+
+#[test]
+fn every_fixture_passes_on_both_models_and_engines() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures");
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "json"))
+        .collect();
+    files.sort();
+    assert!(!files.is_empty());
+    for file in &files {
+        for set in [
+            &["drive.cycles=5"][..],
+            &["drive.cycles=5", "model=compliant"],
+            &["drive.cycles=5", "solver.engine=exact"],
+        ] {
+            let c = check(&scenario(Some(file), set)).expect("the fixture runs");
+            assert!(c.holds(), "{} {set:?}: {:#?}", file.display(), failures(&c));
+            // Nothing a fixture has is out of reach of the checks but what the
+            // compliant model cannot have (a rigid constraint, a closed-form energy).
+            for l in &c.lines {
+                if l.status == Status::Skipped {
+                    assert!(
+                        l.note.starts_with("compliant model"),
+                        "{} {set:?}: {l:?}",
+                        file.display()
+                    );
+                }
+            }
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(common::cases(12))]
+
+    /// Random devices without supports (so that every invariant applies),
+    /// either model, a few cycles.
+    #[test]
+    fn random_devices_pass(
+        compliant in any::<bool>(),
+        m1 in 1e-3f64..2e-2,
+        m2 in 1e-3f64..2e-2,
+        amplitude in 30.0f64..150.0,
+        mu in 0.1f64..0.5,
+        frequency in 200.0f64..2000.0,
+        rise in prop_oneof![Just(0.0), 0.01f64..0.2],
+        backward in any::<bool>(),
+    ) {
+        let model = if compliant { "compliant" } else { "rigid" };
+        let direction = if backward { "backward" } else { "forward" };
+        let set = [
+            format!("model={model}"),
+            format!("masses.m1={m1}"),
+            format!("masses.m2={m2}"),
+            format!("drive.amplitude={amplitude}"),
+            format!("friction.mu_static={mu}"),
+            format!("friction.mu_kinetic={mu}"),
+            format!("drive.frequency={frequency}"),
+            format!("drive.rise_fraction={rise}"),
+            format!("drive.direction={direction}"),
+            "drive.cycles=3".to_string(),
+        ];
+        let s = stickslip::scenario::load(None, &set).expect("a valid scenario");
+        // A device outside the engines' domain is refused, not checked.
+        let Ok(c) = check(&s) else { return Ok(()) };
+        prop_assert!(c.holds(), "{set:?}: {:#?}", failures(&c));
+    }
+
+    /// Devices with supports, an incline and a load: the balances and the
+    /// mirror are skipped, saying why; the rest holds.
+    #[test]
+    fn random_devices_with_supports_pass(
+        compliant in any::<bool>(),
+        k1 in 1.0f64..1e3,
+        c3 in 1e-3f64..0.5,
+        incline in 0.01f64..0.3,
+        load in -0.005f64..-1e-4,
+    ) {
+        let model = if compliant { "compliant" } else { "rigid" };
+        let set = [
+            format!("model={model}"),
+            format!("supports.k1={k1}"),
+            format!("supports.c3={c3}"),
+            format!("environment.incline={incline}"),
+            format!("environment.load={load}"),
+            "drive.cycles=3".to_string(),
+        ];
+        let s = stickslip::scenario::load(None, &set).expect("a valid scenario");
+        let Ok(c) = check(&s) else { return Ok(()) };
+        prop_assert!(c.holds(), "{set:?}: {:#?}", failures(&c));
+        prop_assert_eq!(status(&c, Invariant::Momentum), Status::Skipped);
+        prop_assert_eq!(status(&c, Invariant::Mirror), Status::Skipped);
+    }
+}
+
+/// A 5-cycle Table 1 run and its trajectory.
+fn table1_run() -> (Scenario, stickslip::Report, stickslip::Trajectory) {
+    let s = scenario(None, &["drive.cycles=5"]);
+    let (r, t) = stickslip::run_with_trajectory(&s).unwrap();
+    (s, r, t)
+}
+
+/// The index of a row of `mode` whose neighbours are of the same mode at
+/// other times: inside a segment, away from its events.
+fn interior_row(t: &stickslip::Trajectory, mode: Mode) -> usize {
+    (1..t.rows.len() - 1)
+        .find(|&i| {
+            let (a, r, b) = (&t.rows[i - 1], &t.rows[i], &t.rows[i + 1]);
+            r.mode == mode && a.mode == mode && b.mode == mode && a.t < r.t && r.t < b.t
+        })
+        .expect("such a row")
+}
+
+#[test]
+fn a_stick_whose_slider_moves_fails_stick_position() {
+    let (s, r, mut t) = table1_run();
+    assert!(check_outputs(&s, &r, &t).holds());
+    let i = interior_row(&t, Mode::Stick);
+    // 1e-15 m: a femtometre, 10^5 times the rounding of x2 (~2e-22 m here).
+    t.rows[i].state.x2 += 1e-15;
+    t.rows[i].state.x1 += 1e-15;
+    let c = check_outputs(&s, &r, &t);
+    assert_eq!(status(&c, Invariant::StickPosition), Status::Fail, "{c:#?}");
+}
+
+#[test]
+fn a_reversed_slip_fails_slip_sign() {
+    let (s, r, mut t) = table1_run();
+    let i = interior_row(&t, Mode::SlipForward);
+    let row = &mut t.rows[i];
+    assert!(row.state.v2 > 0.0);
+    // v2 of the wrong sign, and v1 with it so that the rigid constraint
+    // v2 - v1 = xp' still holds: only the sign is wrong.
+    row.state.v2 = -row.state.v2;
+    row.state.v1 -= 2.0 * -row.state.v2;
+    let c = check_outputs(&s, &r, &t);
+    assert_eq!(status(&c, Invariant::SlipSign), Status::Fail, "{c:#?}");
+    assert_eq!(status(&c, Invariant::RigidVelocity), Status::Ok, "{c:#?}");
+}
+
+#[test]
+fn events_out_of_order_fail_event_order() {
+    let (s, mut r, t) = table1_run();
+    r.events.swap(3, 4);
+    let c = check_outputs(&s, &r, &t);
+    let line = c.line(Invariant::EventOrder).unwrap();
+    assert_eq!(line.status, Status::Fail, "{line:?}");
+    // Swapping two neighbours breaks the order once.
+    assert_eq!(line.residual, 1.0);
+}
+
+#[test]
+fn a_point_off_the_rigid_constraint_fails_rigid_position() {
+    let (s, r, mut t) = table1_run();
+    let i = interior_row(&t, Mode::SlipForward);
+    // 1e-18 m, against a rounding bound of ~2e-20 m at these positions.
+    t.rows[i].state.x1 += 1e-18;
+    let c = check_outputs(&s, &r, &t);
+    assert_eq!(status(&c, Invariant::RigidPosition), Status::Fail, "{c:#?}");
+}
+
+#[test]
+fn a_momentum_jump_inside_a_slip_fails_momentum() {
+    let (s, r, mut t) = table1_run();
+    let i = interior_row(&t, Mode::SlipForward);
+    // Both velocities up by 1e-12 m/s: v2 - v1 unchanged, momentum up by M 1e-12.
+    t.rows[i].state.v1 += 1e-12;
+    t.rows[i].state.v2 += 1e-12;
+    let c = check_outputs(&s, &r, &t);
+    assert_eq!(status(&c, Invariant::Momentum), Status::Fail, "{c:#?}");
+    assert_eq!(status(&c, Invariant::RigidVelocity), Status::Ok, "{c:#?}");
+}
+
+// ---- the command ----
+
+fn stickslip(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_stickslip"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn code(out: &Output) -> i32 {
+    out.status.code().expect("an exit code")
+}
+
+fn text(bytes: &[u8]) -> String {
+    String::from_utf8_lossy(bytes).into_owned()
+}
+
+const NAMES: [&str; 13] = [
+    "event_order",
+    "rigid_position",
+    "rigid_velocity",
+    "stick_velocity",
+    "stick_position",
+    "stick_force",
+    "slip_sign",
+    "momentum",
+    "energy",
+    "engines_events",
+    "engines_steps",
+    "mirror",
+    "",
+];
+
+#[test]
+fn cli_prints_one_line_per_invariant_and_exits_0() {
+    let out = stickslip(&["check", "--set", "drive.cycles=3"]);
+    assert_eq!(code(&out), 0, "{}", text(&out.stderr));
+    let stdout = text(&out.stdout);
+    let lines: Vec<&str> = stdout.lines().collect();
+    assert_eq!(lines.len(), NAMES.len() - 1, "{stdout}");
+    for (line, name) in lines.iter().zip(NAMES) {
+        assert!(line.starts_with(name), "{line}");
+        assert!(line.ends_with("  ok"), "{line}");
+        assert!(line.contains("(bound "), "{line}");
+    }
+}
+
+#[test]
+fn cli_checks_given_outputs_and_exits_1_on_a_violation() {
+    let dir = tempfile::tempdir().unwrap();
+    let report = dir.path().join("r.json");
+    let traj = dir.path().join("t.csv");
+    let out = stickslip(&[
+        "run",
+        "--set",
+        "drive.cycles=3",
+        "--quiet",
+        "--out",
+        report.to_str().unwrap(),
+        "--trajectory",
+        traj.to_str().unwrap(),
+    ]);
+    assert_eq!(code(&out), 0, "{}", text(&out.stderr));
+    let args = |t: &Path| {
+        vec![
+            "check".to_string(),
+            "--set".to_string(),
+            "drive.cycles=3".to_string(),
+            "--report".to_string(),
+            report.to_str().unwrap().to_string(),
+            "--trajectory".to_string(),
+            t.to_str().unwrap().to_string(),
+        ]
+    };
+    let run = |a: Vec<String>| stickslip(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    let out = run(args(&traj));
+    assert_eq!(code(&out), 0, "{}{}", text(&out.stdout), text(&out.stderr));
+    // Without a run there are no engine or mirror lines.
+    assert_eq!(
+        text(&out.stdout).lines().count(),
+        9,
+        "{}",
+        text(&out.stdout)
+    );
+    // The file with one slip row's v2 negated.
+    let csv = std::fs::read_to_string(&traj).unwrap();
+    let mut rows: Vec<String> = csv.lines().map(str::to_string).collect();
+    let i = (2..rows.len() - 1)
+        .find(|&i| {
+            [i - 1, i, i + 1]
+                .iter()
+                .all(|&k| rows[k].ends_with(",slip_forward"))
+        })
+        .unwrap();
+    let mut fields: Vec<String> = rows[i].split(',').map(str::to_string).collect();
+    fields[7] = format!("-{}", fields[7]);
+    rows[i] = fields.join(",");
+    let bad = dir.path().join("bad.csv");
+    std::fs::write(&bad, rows.join("\n") + "\n").unwrap();
+    let out = run(args(&bad));
+    assert_eq!(code(&out), 1, "{}", text(&out.stderr));
+    let stdout = text(&out.stdout);
+    let line = stdout.lines().find(|l| l.starts_with("slip_sign")).unwrap();
+    assert!(line.contains("FAIL"), "{stdout}");
+    assert!(
+        text(&out.stderr).contains("slip_sign"),
+        "{}",
+        text(&out.stderr)
+    );
+}
+
+#[test]
+fn cli_bad_input_exits_2_naming_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let missing = dir.path().join("missing.json");
+    let out = stickslip(&["check", missing.to_str().unwrap()]);
+    assert_eq!(code(&out), 2);
+    assert!(
+        text(&out.stderr).contains("missing.json"),
+        "{}",
+        text(&out.stderr)
+    );
+    // A report that is a report, a trajectory that is not a trajectory.
+    let report = dir.path().join("r.json");
+    let out = stickslip(&[
+        "run",
+        "--set",
+        "drive.cycles=1",
+        "--quiet",
+        "--out",
+        report.to_str().unwrap(),
+    ]);
+    assert_eq!(code(&out), 0);
+    let not_csv = dir.path().join("notes.csv");
+    std::fs::write(&not_csv, "hello\n").unwrap();
+    let out = stickslip(&[
+        "check",
+        "--report",
+        report.to_str().unwrap(),
+        "--trajectory",
+        not_csv.to_str().unwrap(),
+    ]);
+    assert_eq!(code(&out), 2);
+    let err = text(&out.stderr);
+    assert!(err.contains("notes.csv") && err.contains("header"), "{err}");
+    // --report alone is a usage error.
+    let out = stickslip(&["check", "--report", report.to_str().unwrap()]);
+    assert_eq!(code(&out), 2);
+    // A bad --set.
+    let out = stickslip(&["check", "--set", "drive.cycles=-1"]);
+    assert_eq!(code(&out), 2);
+}
