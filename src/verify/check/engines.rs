@@ -238,7 +238,7 @@ fn steady_part(s: &Scenario, r: &Report, t: &Trajectory) -> Result<(f64, f64), S
         d1.abs()
     } else {
         let rho = (d1 / d0).abs();
-        if !r.settled || !(rho < 1.0) {
+        if !r.settled || rho.is_nan() || rho >= 1.0 {
             return Err(format!(
                 "not settled in {n} cycles (the last step changed by {d1:e} m): run more cycles"
             ));

@@ -149,7 +149,7 @@ impl Worst {
         } else {
             residual / bound
         };
-        if !(residual <= bound) {
+        if residual.is_nan() || bound.is_nan() || residual > bound {
             self.failed += 1;
         }
         if ratio > self.ratio || self.items == 1 {

@@ -34,7 +34,7 @@ pub(super) fn event_order(report: &Report, trajectory: &Trajectory) -> Line {
     let mut rows_bad = trajectory
         .rows
         .windows(2)
-        .filter(|w| !(w[0].t <= w[1].t))
+        .filter(|w| w[0].t > w[1].t || w[0].t.is_nan() || w[1].t.is_nan())
         .map(|w| w[1].t);
     let first_row = rows_bad.next();
     let rows_bad_n = first_row.map_or(0, |_| 1 + rows_bad.count());
@@ -205,12 +205,10 @@ fn scan<M: Checked<N, K>, const N: usize, const K: usize>(
                 slip::<K>(&mut acc, ctx, &seen);
             }
         }
-        if let Some(a) = &prev {
-            if ctx.free {
-                momentum(&mut acc, ctx, a, &seen);
-                if ctx.rigid {
-                    energy(&mut acc, ctx, model, a, &seen);
-                }
+        if let (Some(a), true) = (&prev, ctx.free) {
+            momentum(&mut acc, ctx, a, &seen);
+            if ctx.rigid {
+                energy(&mut acc, ctx, model, a, &seen);
             }
         }
         prev = Some(seen);
