@@ -355,3 +355,35 @@ fn cli_bad_input_exits_2_naming_the_file() {
     let out = stickslip(&["check", "--set", "drive.cycles=-1"]);
     assert_eq!(code(&out), 2);
 }
+
+#[test]
+fn cli_checks_a_thinned_trajectory_across_its_gaps() {
+    // Cycles 3, 7, 11, ... only: the pairs and stick segments across a gap
+    // (with events inside) are not compared.
+    let dir = tempfile::tempdir().unwrap();
+    let report = dir.path().join("r.json");
+    let traj = dir.path().join("t.csv");
+    for model in ["rigid", "compliant"] {
+        let model = format!("model={model}");
+        let common = ["--set", "drive.cycles=12", "--set", model.as_str()];
+        let mut run = vec!["run", "--quiet", "--from", "3", "--every", "4"];
+        run.extend(common);
+        run.extend([
+            "--out",
+            report.to_str().unwrap(),
+            "--trajectory",
+            traj.to_str().unwrap(),
+        ]);
+        assert_eq!(code(&stickslip(&run)), 0);
+        let mut args = vec!["check"];
+        args.extend(common);
+        args.extend([
+            "--report",
+            report.to_str().unwrap(),
+            "--trajectory",
+            traj.to_str().unwrap(),
+        ]);
+        let out = stickslip(&args);
+        assert_eq!(code(&out), 0, "{model}: {}", text(&out.stdout));
+    }
+}

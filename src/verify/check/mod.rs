@@ -223,7 +223,7 @@ impl CheckReport {
 /// ```
 pub fn check_outputs(scenario: &Scenario, report: &Report, trajectory: &Trajectory) -> CheckReport {
     let mut lines = vec![trajectory::event_order(report, trajectory)];
-    lines.extend(trajectory::lines(scenario, trajectory));
+    lines.extend(trajectory::lines(scenario, report, trajectory));
     CheckReport { lines }
 }
 

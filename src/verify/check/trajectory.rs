@@ -64,9 +64,10 @@ pub(super) fn event_order(report: &Report, trajectory: &Trajectory) -> Line {
 }
 
 /// The lines of the trajectory's invariants.
-pub(super) fn lines(scenario: &Scenario, trajectory: &Trajectory) -> Vec<Line> {
+pub(super) fn lines(scenario: &Scenario, report: &Report, trajectory: &Trajectory) -> Vec<Line> {
     let drive = Drive::new(&scenario.drive, &scenario.piezo);
-    let ctx = Ctx::of(scenario, &drive);
+    let mut ctx = Ctx::of(scenario, &drive);
+    ctx.events = report.events.iter().map(|e| e.t).collect();
     let acc = match scenario.model {
         ModelKind::Rigid => scan(&Rigid::of(scenario), &ctx, &trajectory.rows),
         ModelKind::Compliant => scan(&Compliant::of(scenario), &ctx, &trajectory.rows),
@@ -86,6 +87,10 @@ struct Ctx<'a> {
     /// No springs or dampers to ground: the momentum's rate is then
     /// constant in each slip, and its integral exact.
     free: bool,
+    /// The report's event times, in order: a trajectory thinned to some
+    /// cycles (`run --from --every`) has gaps with events inside, across
+    /// which no pair of rows is compared.
+    events: Vec<f64>,
 }
 
 impl<'a> Ctx<'a> {
@@ -99,6 +104,7 @@ impl<'a> Ctx<'a> {
             g_along: s.environment.g * s.environment.incline.sin(),
             load: s.environment.load,
             free: [sup.k1, sup.c1, sup.k3, sup.c3] == [0.0; 4],
+            events: Vec::new(),
         }
     }
 
@@ -173,8 +179,19 @@ fn scan<M: Checked<N, K>, const N: usize, const K: usize>(
     // The stick segment's first row: x2 there, and its cycle.
     let mut held: Option<(f64, u64)> = None;
     let mut last_earlier = 0.0;
+    let mut next_event = 0;
     for row in rows {
         let (phys, n, piece) = candidates(model, walk.at(row.t), row);
+        // An event strictly between the previous row and this one: a gap.
+        while next_event < ctx.events.len()
+            && ctx.events[next_event] <= prev.as_ref().map_or(f64::NEG_INFINITY, |a| a.row.t)
+        {
+            next_event += 1;
+        }
+        if next_event < ctx.events.len() && ctx.events[next_event] < row.t {
+            held = None;
+            prev = None;
+        }
         if let Some(a) = &prev {
             if a.row.t < row.t {
                 last_earlier = a.row.t;
