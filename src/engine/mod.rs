@@ -45,6 +45,10 @@ use zeno::ZenoGuard;
 /// the smallest static limit: the stick test is then right to 1e-6 of it.
 const DRIVE_ROUNDING_FRACTION: f64 = 1.0 / (1u64 << 20) as f64;
 
+/// A crossing is located to this many ulps of the time within the cycle
+/// (of `1e-6 T` near its start); the invariant checks allow for that width.
+pub(crate) const LOCATE_ULPS: f64 = 4.0;
+
 /// Steps shorter than this many ulps of the time within the cycle (of
 /// `1e-6 T` near its start) cannot tell their ends apart: an underflow.
 pub const STEP_FLOOR_ULPS: f64 = 16.0;

@@ -133,7 +133,8 @@ where
     /// start), so that events are as precise in cycle 10^4 as in cycle 0,
     /// where this is 4 ulp of the absolute time.
     pub(crate) fn event_tolerance(&self, piece: &Piece, s: f64) -> f64 {
-        4.0 * f64::EPSILON
+        super::LOCATE_ULPS
+            * f64::EPSILON
             * self
                 .cycle_time(piece, s)
                 .abs()
@@ -172,7 +173,8 @@ where
             }
             search.narrow(g);
             evaluations += 1;
-            if search.hi - search.lo <= 4.0 * f64::EPSILON * self.cycle_time(piece, search.hi).abs()
+            if search.hi - search.lo
+                <= super::LOCATE_ULPS * f64::EPSILON * self.cycle_time(piece, search.hi).abs()
             {
                 break;
             }

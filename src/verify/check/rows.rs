@@ -222,5 +222,5 @@ pub(crate) fn candidates<M: Checked<N, K>, const N: usize, const K: usize>(
 /// of the located bracket) may lie that far past the guard's root.
 pub(crate) fn location_width(drive: &Drive, piece: &Piece, t: f64) -> f64 {
     let t_cycle = t - drive.cycle_start(piece.period);
-    4.0 * f64::EPSILON * t_cycle.abs().max(1e-6 * drive.period())
+    crate::engine::LOCATE_ULPS * f64::EPSILON * t_cycle.abs().max(1e-6 * drive.period())
 }
