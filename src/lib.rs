@@ -83,8 +83,15 @@ pub mod internals {
     pub mod engine {
         pub use crate::engine::{
             EngineConfig, GUARD_SAMPLES_PER_STEP, NoTrajectory, Observer, RunEnd, RunOutput,
-            STEP_FLOOR_ULPS, Tee, simulate,
+            STEP_FLOOR_ULPS, Stats, Tee, simulate,
         };
+        /// The transition rules (MODEL.md §6): what mode follows which
+        /// crossing, for the `peers/` crate's hybrid loop.
+        pub mod transitions {
+            pub use crate::engine::transitions::{
+                ROUNDING_ULPS, guard_value, mode_after, mode_at_rest, mode_of_state,
+            };
+        }
         /// Bracketed root location.
         pub mod locate {
             pub use crate::engine::locate::locate;

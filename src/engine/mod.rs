@@ -16,7 +16,7 @@ pub mod locate;
 mod observer;
 mod search;
 pub(crate) mod stability;
-mod transitions;
+pub(crate) mod transitions;
 pub(crate) mod zeno;
 
 use std::time::Instant;

@@ -15,11 +15,11 @@ use super::{Engine, Observer, PieceEnd, Stepper};
 /// A slider velocity within this many ulps of the bodies' speeds is zero
 /// to rounding: the mode coordinates carry `v2` as a difference of terms of
 /// that size (the rigid momentum `M v2 - m1 xp'`, the compliant `q + m1 w`).
-const ROUNDING_ULPS: f64 = 64.0;
+pub const ROUNDING_ULPS: f64 = 64.0;
 
 /// The value of `guard` in `mode` at `(s, y)`, `s` local time on `piece`.
 #[inline]
-pub(super) fn guard_value<M: HybridModel<N>, const N: usize>(
+pub fn guard_value<M: HybridModel<N>, const N: usize>(
     model: &M,
     guard: Guard,
     mode: Mode,
@@ -60,7 +60,7 @@ pub(super) fn guard_values<M: HybridModel<N>, const N: usize>(
 }
 
 /// Where a mode goes with the slider at rest at local time `s`: Eq. 13 decides.
-pub(super) fn mode_at_rest<M: HybridModel<N>, const N: usize>(
+pub fn mode_at_rest<M: HybridModel<N>, const N: usize>(
     model: &M,
     piece: &Piece,
     s: f64,
@@ -77,7 +77,7 @@ pub(super) fn mode_at_rest<M: HybridModel<N>, const N: usize>(
 }
 
 /// The mode a velocity implies; at rest, the stick test decides.
-pub(super) fn mode_of_state<M: HybridModel<N>, const N: usize>(
+pub fn mode_of_state<M: HybridModel<N>, const N: usize>(
     model: &M,
     piece: &Piece,
     s: f64,
@@ -88,7 +88,7 @@ pub(super) fn mode_of_state<M: HybridModel<N>, const N: usize>(
 
 /// The mode a crossing of `guard` in `mode` at local time `se` leads to,
 /// and the state it goes on from (`state`, or held where the slider stops).
-fn mode_after<M: HybridModel<N>, const N: usize>(
+pub fn mode_after<M: HybridModel<N>, const N: usize>(
     model: &M,
     piece: &Piece,
     (mode, guard): (Mode, Guard),
