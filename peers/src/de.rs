@@ -1,0 +1,87 @@
+//! differential-equations' DOP853 with its `Event` trait: one solve per
+//! leg, the mode's guards as one event function (their minimum, which
+//! falls through zero where the first of them does), detected on
+//! falling crossings only and terminal.
+
+use differential_equations::methods::{DormandPrince, ExplicitRungeKutta, Ordinary};
+use differential_equations::ode::{ODE, OrdinaryNumericalMethod, solve_ode};
+use differential_equations::solout::{CrossingDirection, Event, EventConfig, EventSolout};
+use differential_equations::status::Status;
+use nalgebra::SVector;
+use stickslip::internals::model::HybridModel;
+
+use crate::hybrid::{Leg, LegEnd, PeerSolver};
+
+/// differential-equations 0.7's DOP853 (Hairer's 8(5,3), with its 7th
+/// order dense output), with its own event location (Brent-Dekker on the
+/// dense output, to 1e-12 relative / 1e-14 absolute in time).
+#[derive(Debug, Default, Clone, Copy)]
+pub struct DeDop853;
+
+type Dop853<const N: usize> = ExplicitRungeKutta<Ordinary, DormandPrince, f64, [f64; N], 8, 12, 16>;
+
+/// The leg's ODE and its guards as the crate's traits see them.
+struct Mode<'l, 'a, M, const N: usize>(&'l Leg<'a, M, N>);
+
+impl<M: HybridModel<N>, const N: usize> ODE<f64, [f64; N]> for Mode<'_, '_, M, N> {
+    fn diff(&self, s: f64, y: &[f64; N], dydt: &mut [f64; N]) {
+        *dydt = self.0.rhs(s, &SVector::from(*y)).into();
+    }
+}
+
+impl<M: HybridModel<N>, const N: usize> Event<f64, [f64; N]> for Mode<'_, '_, M, N> {
+    fn config(&self) -> EventConfig {
+        EventConfig::default()
+            .direction(CrossingDirection::Negative)
+            .terminal()
+    }
+
+    fn event(&self, s: f64, y: &[f64; N]) -> f64 {
+        let y = SVector::from(*y);
+        (0..self.0.guards().len())
+            .map(|k| self.0.guard(k, s, &y))
+            .fold(f64::INFINITY, f64::min)
+    }
+}
+
+impl PeerSolver for DeDop853 {
+    fn integrate<M: HybridModel<N>, const N: usize>(
+        &mut self,
+        leg: &Leg<'_, M, N>,
+    ) -> Result<LegEnd<N>, String> {
+        let system = Mode(leg);
+        let mut method = Dop853::<N>::dop853()
+            .rtol(leg.rtol)
+            .atol(leg.atol.iter().copied().collect::<Vec<_>>())
+            .max_steps(usize::try_from(leg.max_steps).unwrap_or(usize::MAX));
+        if let Some(h) = leg.h0 {
+            method = method.h0(h.min(leg.s_end - leg.s0));
+        }
+        let mut events = EventSolout::new(&system, leg.s0, leg.s_end);
+        let y0: [f64; N] = leg.y0.into();
+        let solution = solve_ode(&mut method, &system, leg.s0, leg.s_end, &y0, &mut events)
+            .map_err(|e| format!("differential-equations: {e:?}"))?;
+        leg.counters().add_steps(
+            solution.steps.accepted as u64,
+            solution.steps.rejected as u64,
+        );
+        match solution.status {
+            Status::Interrupted => {
+                let (Some(&s), Some(y)) = (solution.t.last(), solution.y.last()) else {
+                    return Err("differential-equations: an event without its point".into());
+                };
+                let y = SVector::from(*y);
+                // The guard that ends the mode: the lowest at the event.
+                let guard = (0..leg.guards().len())
+                    .map(|k| (k, leg.guard(k, s, &y)))
+                    .fold((0, f64::INFINITY), |a, b| if b.1 < a.1 { b } else { a })
+                    .0;
+                let h = method.h();
+                Ok(LegEnd::Root { s, guard, y, h })
+            }
+            _ => Ok(LegEnd::End {
+                y: SVector::from(*method.y()),
+            }),
+        }
+    }
+}
