@@ -85,3 +85,58 @@ impl PeerSolver for DeDop853 {
         }
     }
 }
+
+/// `y'' = -y` from `(1, 0)` over `[0, 10]` with DOP853 at `rtol` (= atol):
+/// the largest error against `cos t` at its steps' ends, and inside its
+/// steps (its dense output at a quarter, half and three quarters of each).
+/// They show the crate's dense output, on which it locates events.
+pub fn oscillator_dense_errors(rtol: f64) -> (f64, f64) {
+    use differential_equations::control::ControlFlag;
+    use differential_equations::interpolate::Interpolation;
+    use differential_equations::solout::Solout;
+    use differential_equations::solution::Solution;
+
+    struct Oscillator;
+    impl ODE<f64, [f64; 2]> for Oscillator {
+        fn diff(&self, _t: f64, y: &[f64; 2], dydt: &mut [f64; 2]) {
+            *dydt = [y[1], -y[0]];
+        }
+    }
+    /// Watches every step: its end and three points inside.
+    #[derive(Default)]
+    struct Errors {
+        ends: f64,
+        inside: f64,
+    }
+    impl Solout<f64, [f64; 2]> for Errors {
+        fn solout<I>(
+            &mut self,
+            t: f64,
+            t_prev: f64,
+            y: &[f64; 2],
+            _y_prev: &[f64; 2],
+            interpolator: &mut I,
+            _solution: &mut Solution<f64, [f64; 2]>,
+        ) -> ControlFlag<f64, [f64; 2]>
+        where
+            I: Interpolation<f64, [f64; 2]> + ?Sized,
+        {
+            if t > t_prev {
+                for f in [0.25, 0.5, 0.75] {
+                    let tm = t_prev + f * (t - t_prev);
+                    if let Ok(ym) = interpolator.interpolate(tm) {
+                        self.inside = self.inside.max((ym[0] - tm.cos()).abs());
+                    }
+                }
+                self.ends = self.ends.max((y[0] - t.cos()).abs());
+            }
+            ControlFlag::Continue
+        }
+    }
+    let mut method = Dop853::<2>::dop853().rtol(rtol).atol(rtol);
+    let mut errors = Errors::default();
+    match solve_ode(&mut method, &Oscillator, 0.0, 10.0, &[1.0, 0.0], &mut errors) {
+        Ok(_) => (errors.ends, errors.inside),
+        Err(_) => (f64::NAN, f64::NAN),
+    }
+}
