@@ -140,3 +140,34 @@ pub fn oscillator_dense_errors(rtol: f64) -> (f64, f64) {
         Err(_) => (f64::NAN, f64::NAN),
     }
 }
+
+/// `y' = -3 t^2` from `y(0) = 1` over `[0, 4]` with DOP853 at `rtol` (= atol),
+/// with the crate's `Event` on `g = y` (falling, terminal): the event's
+/// time, which is 1 exactly (`y = 1 - t^3`, a polynomial DOP853 and its
+/// dense output reproduce). It shows the crate's event location.
+pub fn cubic_event_time(rtol: f64) -> f64 {
+    struct Cubic;
+    impl ODE<f64, [f64; 1]> for Cubic {
+        fn diff(&self, t: f64, _y: &[f64; 1], dydt: &mut [f64; 1]) {
+            dydt[0] = -3.0 * t * t;
+        }
+    }
+    impl Event<f64, [f64; 1]> for Cubic {
+        fn config(&self) -> EventConfig {
+            EventConfig::default()
+                .direction(CrossingDirection::Negative)
+                .terminal()
+        }
+        fn event(&self, _t: f64, y: &[f64; 1]) -> f64 {
+            y[0]
+        }
+    }
+    let mut method = ExplicitRungeKutta::<Ordinary, DormandPrince, f64, [f64; 1], 8, 12, 16>::dop853()
+        .rtol(rtol)
+        .atol(rtol);
+    let mut events = EventSolout::new(&Cubic, 0.0, 4.0);
+    match solve_ode(&mut method, &Cubic, 0.0, 4.0, &[1.0], &mut events) {
+        Ok(solution) => solution.t.last().copied().unwrap_or(f64::NAN),
+        Err(_) => f64::NAN,
+    }
+}

@@ -68,20 +68,30 @@ fn diffsol_tsit45_finds_the_exact_engines_events_on_table1_rigid() {
     assert_matches_exact(Peer::DiffsolTsit45);
 }
 
-/// Fails on differential-equations 0.7.0, whose DOP853 dense output is
-/// low order (see `dop853_dense_output_is_far_less_accurate_than_its_steps`):
-/// its events, located on it, are off by up to a whole slip.
+/// Fails on differential-equations 0.7.0, whose event location returns
+/// points that are no roots (see `dop853_event_location_loses_its_bracket`):
+/// its events are off by up to a whole slip, its steady step by 1e-2.
 #[test]
-#[ignore = "differential-equations 0.7.0: DOP853 dense output defect"]
+#[ignore = "differential-equations 0.7.0: its Brent search loses the bracket"]
 fn de_dop853_finds_the_exact_engines_events_on_table1_rigid() {
     assert_matches_exact(Peer::DeDop853);
 }
 
-/// The defect the ignored test above waits on, on `y'' = -y` at rtol
-/// 1e-12: the interpolant inside a step is 1e3 times further from `cos t`
-/// than the steps' ends (Hairer's `contd8` would be as close). When this
-/// fails, differential-equations has fixed its DOP853 dense output: then
-/// drop the `#[ignore]` above and rerun the benchmark.
+/// The defect the ignored test above waits on: on `y = 1 - t^3` (a
+/// polynomial DOP853 integrates exactly) the crate's `Event` of `g = y`
+/// is reported at 0.87, not 1 (its Brent search overwrites the bracket's
+/// far end with the previous iterate). When this fails, the crate's event
+/// location is fixed: drop the `#[ignore]` above, rerun the benchmark.
+#[test]
+fn dop853_event_location_loses_its_bracket() {
+    let t = stickslip_peers::de::cubic_event_time(1e-12);
+    assert!((t - 1.0).abs() > 0.1, "the event of 1 - t^3 at {t}: the defect is fixed");
+}
+
+/// A second defect, of the dense output the events are located on: on
+/// `y'' = -y` at rtol 1e-12 the interpolant inside a step is 1e3 times
+/// further from `cos t` than the steps' ends (Hairer's `contd8` is as
+/// close inside as at the ends). When this fails, it is fixed.
 #[test]
 fn dop853_dense_output_is_far_less_accurate_than_its_steps() {
     let (ends, inside) = stickslip_peers::de::oscillator_dense_errors(1e-12);
