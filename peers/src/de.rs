@@ -135,7 +135,14 @@ pub fn oscillator_dense_errors(rtol: f64) -> (f64, f64) {
     }
     let mut method = Dop853::<2>::dop853().rtol(rtol).atol(rtol);
     let mut errors = Errors::default();
-    match solve_ode(&mut method, &Oscillator, 0.0, 10.0, &[1.0, 0.0], &mut errors) {
+    match solve_ode(
+        &mut method,
+        &Oscillator,
+        0.0,
+        10.0,
+        &[1.0, 0.0],
+        &mut errors,
+    ) {
         Ok(_) => (errors.ends, errors.inside),
         Err(_) => (f64::NAN, f64::NAN),
     }
@@ -162,9 +169,10 @@ pub fn cubic_event_time(rtol: f64) -> f64 {
             y[0]
         }
     }
-    let mut method = ExplicitRungeKutta::<Ordinary, DormandPrince, f64, [f64; 1], 8, 12, 16>::dop853()
-        .rtol(rtol)
-        .atol(rtol);
+    let mut method =
+        ExplicitRungeKutta::<Ordinary, DormandPrince, f64, [f64; 1], 8, 12, 16>::dop853()
+            .rtol(rtol)
+            .atol(rtol);
     let mut events = EventSolout::new(&Cubic, 0.0, 4.0);
     match solve_ode(&mut method, &Cubic, 0.0, 4.0, &[1.0], &mut events) {
         Ok(solution) => solution.t.last().copied().unwrap_or(f64::NAN),

@@ -116,7 +116,11 @@ impl<M: HybridModel<N>, const N: usize> Leg<'_, M, N> {
         // both crates' root finders would take as no side of zero, and
         // then miss the guard's first crossing (seen: a whole slip inside
         // diffsol's first step).
-        if s == self.s0 { g.max(f64::MIN_POSITIVE) } else { g }
+        if s == self.s0 {
+            g.max(f64::MIN_POSITIVE)
+        } else {
+            g
+        }
     }
 
     /// The counters, for the peer's steps.
@@ -266,8 +270,7 @@ impl<'a, M: HybridModel<N>, const N: usize> Loop<'a, M, N> {
         mut self,
         solver: &mut S,
         header: stickslip::report::Header,
-    ) -> Result<Report, String>
-    {
+    ) -> Result<Report, String> {
         let started = Instant::now();
         let mut builder = ReportBuilder::in_memory(header, Keep::default());
         let state = self.model.initial_state();
@@ -315,8 +318,7 @@ impl<'a, M: HybridModel<N>, const N: usize> Loop<'a, M, N> {
 
     /// At a cycle's boundary: the step of the cycle that ends, and `x2`
     /// absolute.
-    fn close_cycle(&self, state: &PhysState, last: f64) -> (f64, f64)
-    {
+    fn close_cycle(&self, state: &PhysState, last: f64) -> (f64, f64) {
         let x2 = self.absolute(state).x2;
         let step = if self.model.shift_invariant() {
             state.x2 - self.frame_start
@@ -328,8 +330,7 @@ impl<'a, M: HybridModel<N>, const N: usize> Loop<'a, M, N> {
 
     /// At a cycle's start, a shift invariant model's positions moved to
     /// the slider's place.
-    fn reframe(&mut self, state: &mut PhysState)
-    {
+    fn reframe(&mut self, state: &mut PhysState) {
         if !self.model.shift_invariant() {
             return;
         }
@@ -381,8 +382,7 @@ impl<'a, M: HybridModel<N>, const N: usize> Loop<'a, M, N> {
         solver: &mut S,
         piece: &Piece,
         course: &mut Course,
-    ) -> Result<(), String>
-    {
+    ) -> Result<(), String> {
         let s_end = piece.duration();
         let (mut s, mut h0) = (0.0, None);
         for _ in 0..=MAX_SWITCHES_PER_PIECE {
@@ -405,14 +405,23 @@ impl<'a, M: HybridModel<N>, const N: usize> Loop<'a, M, N> {
                 self.velocity_floor = floor;
             }
             if !state.is_finite() {
-                return Err(format!("non-finite state at t = {}", piece.absolute_time(se)));
+                return Err(format!(
+                    "non-finite state at t = {}",
+                    piece.absolute_time(se)
+                ));
             }
             (course.mode, course.state) = (mode, state);
             if at_end {
                 course.pending_from = Some(before);
                 return Ok(());
             }
-            self.log(observer, self.time_at(piece, se), (before, mode), false, &state);
+            self.log(
+                observer,
+                self.time_at(piece, se),
+                (before, mode),
+                false,
+                &state,
+            );
             (s, h0) = (se, Some(h));
         }
         Err(format!(
@@ -459,8 +468,7 @@ impl<'a, M: HybridModel<N>, const N: usize> Loop<'a, M, N> {
         course: Course,
         piece: &Piece,
         started: Instant,
-    ) -> RunEnd
-    {
+    ) -> RunEnd {
         if let Some(before) = course.pending_from {
             let at = self.time_at(piece, piece.duration());
             self.log(observer, at, (before, course.mode), false, &course.state);

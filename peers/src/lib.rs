@@ -47,10 +47,20 @@ impl Peer {
     }
 
     /// Runs `scenario` (its `model`, `drive`, `solver.rtol`/`atol`) with this peer.
+    ///
+    /// A panic inside the crate is its failure, in words, as any other.
     pub fn run(self, scenario: &stickslip::Scenario) -> Result<PeerRun, String> {
-        match self {
+        let run = std::panic::AssertUnwindSafe(|| match self {
             Peer::DiffsolTsit45 => run_peer(scenario, &mut diffsol_peer::DiffsolTsit45),
             Peer::DeDop853 => run_peer(scenario, &mut de::DeDop853),
-        }
+        });
+        std::panic::catch_unwind(run).unwrap_or_else(|payload| {
+            let message = payload
+                .downcast_ref::<String>()
+                .map(String::as_str)
+                .or_else(|| payload.downcast_ref::<&str>().copied())
+                .unwrap_or("no message");
+            Err(format!("{} panicked: {message}", self.implementation()))
+        })
     }
 }

@@ -8,7 +8,8 @@ mod bench;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use bench::{Row, Runner};
+use bench::Runner;
+use stickslip::bench::Row;
 
 /// The command line.
 struct Args {
@@ -18,35 +19,14 @@ struct Args {
     out: PathBuf,
 }
 
-const USAGE: &str = "usage: stickslip-peers [--rtols HI:LO] [--repeats N] [--ours] --out FILE.csv\n\
-    --rtols HI:LO  every decade from HI down to LO (default 1e-4:1e-13), or one rtol\n\
+const USAGE: &str = "usage: stickslip-peers [--rtols A:B] [--repeats N] [--ours] --out FILE.csv\n\
+    --rtols A:B    every decade from A to B (default 1e-4:1e-13), or one rtol\n\
     --repeats N    runs per point, wall time their median (default 3)\n\
-    --ours         also stickslip's own dop853 and tsit5 (for a side-by-side table)\n\
+    --ours         also stickslip's own dop853 and tsit5, step maps on and off\n\
     --out FILE     the rows as CSV (bench.csv's columns)";
 
 fn parse_rtols(text: &str) -> Result<Vec<f64>, String> {
-    let number = |s: &str| {
-        s.parse::<f64>()
-            .ok()
-            .filter(|x| x.is_finite() && *x > 0.0 && *x < 1.0)
-            .ok_or_else(|| format!("--rtols: `{s}` is not a tolerance in (0, 1)"))
-    };
-    let Some((hi, lo)) = text.split_once(':') else {
-        return Ok(vec![number(text)?]);
-    };
-    let (hi, lo) = (number(hi)?, number(lo)?);
-    if lo > hi {
-        return Err(format!("--rtols {text}: the first must be the larger"));
-    }
-    let decades = (hi / lo).log10().round() as i32;
-    // Each decade as its decimal literal (`1e-9`, not `hi / 1e3` = 9.99...e-10).
-    let (mantissa, exponent) = format!("{hi:e}")
-        .split_once('e')
-        .map(|(m, e)| (m.to_string(), e.parse::<i32>().unwrap_or(0)))
-        .unwrap_or_default();
-    Ok((0..=decades)
-        .map(|k| format!("{mantissa}e{}", exponent - k).parse().unwrap_or(f64::NAN))
-        .collect())
+    stickslip::bench::parse_rtols(text).map_err(|e| format!("--rtols: {e}"))
 }
 
 fn parse(mut it: impl Iterator<Item = String>) -> Result<Args, String> {
@@ -83,11 +63,8 @@ fn parse(mut it: impl Iterator<Item = String>) -> Result<Args, String> {
 }
 
 fn write_rows(path: &std::path::Path, rows: &[Row]) -> Result<(), String> {
-    let mut csv = csv::Writer::from_writer(Vec::new());
-    for row in rows {
-        csv.serialize(row).map_err(|e| e.to_string())?;
-    }
-    let bytes = csv.into_inner().map_err(|e| e.to_string())?;
+    let mut bytes = Vec::new();
+    stickslip::bench::write_rows(&mut bytes, rows).map_err(|e| e.to_string())?;
     stickslip::report::write_atomic(path, &bytes)
         .map_err(|e| format!("cannot write {}: {e}", path.display()))
 }
@@ -100,6 +77,9 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
+    // A peer crate's panic is caught and becomes its row's `error`: not
+    // printed as well.
+    std::panic::set_hook(Box::new(|_| {}));
     let runner = Runner {
         rtols: args.rtols,
         repeats: args.repeats,

@@ -54,7 +54,11 @@ fn assert_matches_exact(peer: Peer) {
     // rtol's promise the steady step is the exact one to rounding (the
     // engines' 64-ulp rounding bound of a velocity, `ROUNDING_ULPS`).
     let rel = c.steady_step.rel;
-    assert!(rel <= RTOL, "{}: steady step {rel:e} off, rtol {RTOL:e}", peer.method());
+    assert!(
+        rel <= RTOL,
+        "{}: steady step {rel:e} off, rtol {RTOL:e}",
+        peer.method()
+    );
     let rounding = stickslip::internals::engine::transitions::ROUNDING_ULPS * f64::EPSILON;
     assert!(
         rel <= rounding,
@@ -85,7 +89,10 @@ fn de_dop853_finds_the_exact_engines_events_on_table1_rigid() {
 #[test]
 fn dop853_event_location_loses_its_bracket() {
     let t = stickslip_peers::de::cubic_event_time(1e-12);
-    assert!((t - 1.0).abs() > 0.1, "the event of 1 - t^3 at {t}: the defect is fixed");
+    assert!(
+        (t - 1.0).abs() > 0.1,
+        "the event of 1 - t^3 at {t}: the defect is fixed"
+    );
 }
 
 /// A second defect, of the dense output the events are located on: on
