@@ -11,10 +11,10 @@ use crate::report::{Report, Trajectory, TrajectoryRow};
 use crate::scenario::{ModelKind, Scenario};
 use crate::vocabulary::{Event, Mode};
 
-/// The adaptive engine's velocity floor, in ulps of `|v1| + |v2|`
-/// (`ROUNDING_ULPS` in `engine/transitions.rs`): a slip from rest too slow
-/// to resolve goes on while `v2` is within it of zero, of either sign.
-const VELOCITY_FLOOR_ULPS: f64 = 64.0;
+/// The adaptive engine's velocity floor, in ulps of `|v1| + |v2|`: a slip
+/// from rest too slow to resolve goes on while `v2` is within it of zero,
+/// of either sign.
+use crate::engine::transitions::ROUNDING_ULPS as VELOCITY_FLOOR_ULPS;
 
 /// Event times strictly increase (everything at one instant is one event:
 /// `EventKind::of_transition`); the trajectory's times never decrease (two
