@@ -7,9 +7,14 @@
 //! The runs are data ([`Variant`], [`Spec`]): a variant is a label and the
 //! `--set` overrides that make it, so a new axis is one more entry.
 
+mod machine;
 mod plan;
 mod rows;
+mod slopes;
 mod suite;
+
+pub use machine::Machine;
+pub use slopes::{FIT_FLOOR_S, Slope, slopes};
 
 pub use plan::{
     Candidate, RtolError, Spec, Variant, parse_rtols, plan, run_spec, scenario_of, variants,

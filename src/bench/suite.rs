@@ -29,15 +29,15 @@ pub fn builtin_suite() -> Vec<Case> {
         scenario,
     };
     vec![
-        case("table1-rigid", cycles(Scenario::table1(), 100)),
+        case("table1-rigid", cycles(Scenario::table1(), 1000)),
         case(
             "table1-compliant",
-            cycles(compliant(Scenario::table1()), 20),
+            cycles(compliant(Scenario::table1()), 50),
         ),
-        case("smooth-edge", cycles(smooth_edge(), 100)),
-        case("near-threshold", cycles(near_threshold(), 50)),
+        case("smooth-edge", cycles(smooth_edge(), 1000)),
+        case("near-threshold", cycles(near_threshold(), 500)),
         case("den-hartog", den_hartog()),
-        case("loaded-compliant", cycles(loaded_compliant(), 20)),
+        case("loaded-compliant", cycles(loaded_compliant(), 50)),
     ]
 }
 
@@ -58,12 +58,17 @@ fn smooth_edge() -> Scenario {
     s
 }
 
-/// Table 1's symmetric ramp (rise 0.5) 2% above its stick threshold: one
-/// short slip per corner, then stick (tests/threshold.rs).
+/// Table 1's symmetric ramp (rise 0.5) 2% above its forward stick
+/// threshold: one short forward slip per cycle, then stick
+/// (tests/threshold.rs). Both corners kick the slider equally hard, so
+/// with symmetric friction their slips would cancel to a net step at
+/// rounding; a backward friction 4/3 the forward one keeps the backward
+/// corner stuck, and the step is the forward slip's.
 fn near_threshold() -> Scenario {
     let mut s = Scenario::table1();
     s.drive.rise_fraction = 0.5;
-    s.drive.cycles = 50;
+    s.friction.mu_static_backward = Some(0.4);
+    s.friction.mu_kinetic_backward = Some(0.4);
     let threshold = rigid_threshold(&s).expect("rigid Table 1 at rest has a threshold");
     s.drive.amplitude = threshold * (1.0 + ABOVE_THRESHOLD);
     s

@@ -15,6 +15,7 @@ use clap::{Parser, Subcommand};
 
 use stickslip::Scenario;
 
+mod bench;
 mod compare;
 mod load;
 mod merge;
@@ -90,6 +91,8 @@ enum Command {
     Merge(merge::MergeArgs),
     /// Compare two reports: events missed, extra and moved; cycle-step differences.
     Compare(compare::CompareArgs),
+    /// The work-precision suite: every method at each tolerance against the exact engine.
+    Bench(bench::BenchArgs),
 }
 
 /// A failure and the exit code it maps to.
@@ -180,6 +183,7 @@ pub fn main() -> ExitCode {
         Command::Sweep(args) => sweep::sweep(&args),
         Command::Merge(args) => merge::merge_files(&args),
         Command::Compare(args) => compare::compare_files(&args),
+        Command::Bench(args) => bench::bench(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -10,8 +10,8 @@ use super::load::load_scenario;
 use super::{Failure, print_stderr};
 
 mod csv_in;
-mod curves;
-mod fmt;
+pub(crate) mod curves;
+pub(crate) mod fmt;
 mod time;
 mod units;
 

@@ -42,7 +42,7 @@ struct Curve {
 
 /// The colours of the curves: a forward and a backward colour per
 /// combination of the other varied paths (matplotlib's tab10 in pairs).
-const PALETTE: [RGBColor; 10] = [
+pub(crate) const PALETTE: [RGBColor; 10] = [
     RGBColor(31, 119, 180),
     RGBColor(255, 127, 14),
     RGBColor(44, 160, 44),
@@ -58,7 +58,7 @@ const PALETTE: [RGBColor; 10] = [
 /// The ring around a point that has not settled.
 const UNSETTLED: RGBColor = RGBColor(0, 0, 0);
 
-const FONT: &str = "sans-serif";
+pub(crate) const FONT: &str = "sans-serif";
 
 /// Draws the figure as SVG text; returns it with the notes printed on it.
 pub(crate) fn draw(spec: &Spec<'_>) -> anyhow::Result<String> {

@@ -1,0 +1,257 @@
+//! The work-precision figures: per scenario, the event-time error (x, log)
+//! against the median wall time (y, log), one line per method and setting;
+//! runs that miss or add events crossed. The plot module's palette, font
+//! and tick labels.
+
+use anyhow::anyhow;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use stickslip::bench::{IMPLEMENTATION, Row, Slope};
+
+use crate::cli::plot::curves::{FONT, PALETTE};
+use crate::cli::plot::fmt::tick;
+
+/// Where an error of exactly 0 is drawn (the step maps and the exact
+/// engine reproduce event times to the bit): below any rounding of an
+/// event time of up to 1 s (2.2e-16 s).
+pub(super) const ZERO_FLOOR_S: f64 = 1e-16;
+
+const PANEL: (u32, u32) = (900, 620);
+
+/// One line of a panel.
+struct Series {
+    label: String,
+    color: RGBColor,
+    own: bool,
+    step_maps: bool,
+    /// `(error floored, wall, misses or adds events)`, loosest rtol first.
+    points: Vec<(f64, f64, bool)>,
+}
+
+/// Every figure: `<scenario>.svg` for each scenario, then `bench.svg` with
+/// all of them as panels.
+pub(super) fn figures(rows: &[Row], fitted: &[Slope]) -> anyhow::Result<Vec<(String, String)>> {
+    let mut scenarios: Vec<&str> = Vec::new();
+    let mut methods: Vec<&str> = Vec::new();
+    for r in rows {
+        if !scenarios.contains(&r.scenario.as_str()) {
+            scenarios.push(&r.scenario);
+        }
+        if !methods.contains(&r.method.as_str()) {
+            methods.push(&r.method);
+        }
+    }
+    let mut out = Vec::new();
+    for s in &scenarios {
+        let mut svg = String::new();
+        {
+            let root = SVGBackend::with_string(&mut svg, PANEL).into_drawing_area();
+            panel(&root, s, rows, fitted, &methods)?;
+            root.present()
+                .map_err(|e| anyhow!("cannot draw {s}: {e}"))?;
+        }
+        out.push((format!("{s}.svg"), svg));
+    }
+    let cols = if scenarios.len() > 1 { 2 } else { 1 };
+    let grid_rows = scenarios.len().div_ceil(cols).max(1);
+    let mut svg = String::new();
+    {
+        let size = (PANEL.0 * cols as u32, PANEL.1 * grid_rows as u32);
+        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+        let areas = root.split_evenly((grid_rows, cols));
+        for (s, area) in scenarios.iter().zip(&areas) {
+            panel(area, s, rows, fitted, &methods)?;
+        }
+        root.present()
+            .map_err(|e| anyhow!("cannot draw bench.svg: {e}"))?;
+    }
+    out.push(("bench.svg".to_string(), svg));
+    Ok(out)
+}
+
+/// The series of one scenario: its rows that ran, grouped by
+/// implementation, method, variant and step maps.
+fn series(scenario: &str, rows: &[Row], fitted: &[Slope], methods: &[&str]) -> Vec<Series> {
+    let mut out: Vec<(Series, (String, String, String, bool))> = Vec::new();
+    let drawn = rows.iter().filter(|r| {
+        r.scenario == scenario
+            && r.error.is_none()
+            && r.max_event_time_error_s.is_finite()
+            && r.wall_median_s.is_finite()
+            && r.wall_median_s > 0.0
+    });
+    for r in drawn {
+        let key = (
+            r.implementation.clone(),
+            r.method.clone(),
+            r.events.clone(),
+            r.step_maps,
+        );
+        let at = (
+            r.max_event_time_error_s.max(ZERO_FLOOR_S),
+            r.wall_median_s,
+            r.missed + r.extra > 0,
+        );
+        match out.iter_mut().find(|(_, k)| *k == key) {
+            Some((s, _)) => s.points.push(at),
+            None => {
+                let m = methods.iter().position(|m| *m == r.method).unwrap_or(0);
+                let series = Series {
+                    label: label(r, fitted),
+                    color: PALETTE[m % PALETTE.len()],
+                    own: r.implementation == IMPLEMENTATION,
+                    step_maps: r.step_maps,
+                    points: vec![at],
+                };
+                out.push((series, key));
+            }
+        }
+    }
+    out.into_iter().map(|(s, _)| s).collect()
+}
+
+/// `dop853 maps (order 7.1)`: the method, its setting, the variant where
+/// it is not `sampled`, the implementation where it is not this one.
+fn label(r: &Row, fitted: &[Slope]) -> String {
+    let mut l = r.method.clone();
+    if r.method != "exact" {
+        l.push_str(if r.step_maps { " maps" } else { " stages" });
+    }
+    if r.events != "sampled" {
+        l.push_str(&format!(" {}", r.events));
+    }
+    if r.implementation != IMPLEMENTATION {
+        l.push_str(&format!(" [{}]", r.implementation));
+    }
+    let slope = fitted.iter().find(|s| {
+        s.scenario == r.scenario
+            && s.implementation == r.implementation
+            && s.method == r.method
+            && s.events == r.events
+            && s.step_maps == r.step_maps
+    });
+    if let Some(s) = slope {
+        l.push_str(&format!(" (order {:.1})", s.order));
+    }
+    l
+}
+
+/// The log range of `values`, widened by a factor of 2 each way.
+fn log_range(values: impl Iterator<Item = f64>) -> std::ops::Range<f64> {
+    let (lo, hi) = values.fold((f64::INFINITY, 0.0f64), |(a, b), v| (a.min(v), b.max(v)));
+    if !lo.is_finite() || hi <= 0.0 {
+        return 1e-16..1.0;
+    }
+    lo / 2.0..hi * 2.0
+}
+
+fn panel(
+    area: &DrawingArea<SVGBackend<'_>, Shift>,
+    scenario: &str,
+    rows: &[Row],
+    fitted: &[Slope],
+    methods: &[&str],
+) -> anyhow::Result<()> {
+    let err = |e: DrawingAreaErrorKind<_>| anyhow!("cannot draw {scenario}: {e}");
+    area.fill(&WHITE).map_err(err)?;
+    let all = series(scenario, rows, fitted, methods);
+    let xr = log_range(all.iter().flat_map(|s| s.points.iter().map(|p| p.0)));
+    let yr = log_range(all.iter().flat_map(|s| s.points.iter().map(|p| p.1)));
+    let floored = all
+        .iter()
+        .any(|s| s.points.iter().any(|p| p.0 == ZERO_FLOOR_S));
+    let mut chart = ChartBuilder::on(area)
+        .caption(scenario, (FONT, 24))
+        .margin(14)
+        .x_label_area_size(48)
+        .y_label_area_size(80)
+        .build_cartesian_2d(xr.log_scale(), yr.log_scale())
+        .map_err(err)?;
+    let x_desc = if floored {
+        format!("largest event-time error, s (0 drawn at {ZERO_FLOOR_S:e} s)")
+    } else {
+        "largest event-time error, s".to_string()
+    };
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc("wall time (median), s")
+        .x_label_formatter(&|v| tick(*v))
+        .y_label_formatter(&|v| tick(*v))
+        .axis_desc_style((FONT, 17))
+        .label_style((FONT, 14))
+        .light_line_style(TRANSPARENT)
+        .bold_line_style(RGBColor(220, 220, 220))
+        .draw()
+        .map_err(err)?;
+    for s in &all {
+        draw_series(&mut chart, s).map_err(err)?;
+    }
+    if all.iter().any(|s| s.points.iter().any(|p| p.2)) {
+        chart
+            .draw_series(std::iter::empty::<Cross<(f64, f64), i32>>())
+            .map_err(err)?
+            .label("x: missed/extra events")
+            .legend(|(x, y)| Cross::new((x + 8, y), 6, BLACK.stroke_width(2)));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(RGBColor(160, 160, 160))
+        .label_font((FONT, 13))
+        .draw()
+        .map_err(err)?;
+    Ok(())
+}
+
+type Chart<'a, 'b> = ChartContext<
+    'a,
+    SVGBackend<'b>,
+    Cartesian2d<
+        plotters::coord::combinators::LogCoord<f64>,
+        plotters::coord::combinators::LogCoord<f64>,
+    >,
+>;
+
+/// A series: our step maps a thick line with filled dots, our evaluated
+/// stages a thin one with open dots, another implementation dashed with
+/// triangles; a cross on each run that misses or adds events.
+fn draw_series(
+    chart: &mut Chart<'_, '_>,
+    s: &Series,
+) -> Result<(), DrawingAreaErrorKind<std::io::Error>> {
+    let color = s.color;
+    let pts = s.points.iter().map(|p| (p.0, p.1));
+    let width = if s.step_maps { 3 } else { 1 };
+    let anno = if s.own {
+        chart.draw_series(LineSeries::new(pts.clone(), color.stroke_width(width)))?
+    } else {
+        chart.draw_series(DashedLineSeries::new(
+            pts.clone(),
+            8,
+            5,
+            color.stroke_width(2),
+        ))?
+    };
+    anno.label(s.label.clone()).legend(move |(x, y)| {
+        PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(width))
+    });
+    if s.own {
+        let style = if s.step_maps {
+            color.filled()
+        } else {
+            color.stroke_width(1)
+        };
+        chart.draw_series(pts.clone().map(|p| Circle::new(p, 4, style)))?;
+    } else {
+        chart.draw_series(
+            pts.clone()
+                .map(|p| TriangleMarker::new(p, 5, color.filled())),
+        )?;
+    }
+    let crossed = s.points.iter().filter(|p| p.2);
+    chart.draw_series(crossed.map(|p| Cross::new((p.0, p.1), 7, BLACK.stroke_width(2))))?;
+    Ok(())
+}
