@@ -165,3 +165,237 @@ fn rows_written_have_exactly_the_row_fields_as_columns() {
     assert_eq!(sorted_fields, sorted_header);
     assert_eq!(read_rows(&out[..]).unwrap(), [row]);
 }
+
+// ---- the command ----
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn stickslip(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_stickslip"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn stderr(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+/// A 3-cycle compliant Table 1 scenario file `small.json` in `dir`.
+fn small_scenario(dir: &Path) -> PathBuf {
+    let mut s = Scenario::table1();
+    s.model = stickslip::scenario::ModelKind::Compliant;
+    s.drive.cycles = 3;
+    let path = dir.join("small.json");
+    std::fs::write(&path, serde_json::to_string(&s).unwrap()).unwrap();
+    path
+}
+
+/// `stickslip bench small.json` with two rtols, one repeat, into `dir/out`.
+fn bench(dir: &Path, extra: &[&str]) -> (Output, PathBuf) {
+    let scenario = small_scenario(dir);
+    let out_dir = dir.join("out");
+    let mut args = vec![
+        "bench",
+        scenario.to_str().unwrap(),
+        "--rtols",
+        "1e-6:1e-7",
+        "--methods",
+        "dopri5,dop853,exact",
+        "--repeats",
+        "1",
+        "--out",
+        out_dir.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    (stickslip(&args), out_dir)
+}
+
+fn read_csv(path: &Path) -> Vec<Row> {
+    read_rows(std::fs::File::open(path).unwrap()).unwrap()
+}
+
+/// The texts of an SVG, which must parse.
+fn svg_texts(path: &Path) -> Vec<String> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let doc = roxmltree::Document::parse(&text).expect("the SVG parses");
+    doc.descendants()
+        .filter(|n| n.has_tag_name("text"))
+        .map(|n| n.text().unwrap_or_default().trim().to_string())
+        .collect()
+}
+
+#[test]
+fn bench_writes_a_row_per_method_rtol_and_step_maps_and_one_series_each() {
+    let dir = tempfile::tempdir().unwrap();
+    let (out, out_dir) = bench(dir.path(), &[]);
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    let text = std::fs::read_to_string(out_dir.join("bench.csv")).unwrap();
+    assert_eq!(text.lines().next().unwrap(), CSV_COLUMNS.join(","));
+    let rows = read_csv(&out_dir.join("bench.csv"));
+    assert_eq!(rows.len(), 2 * 2 * 2 + 1, "{rows:#?}");
+    for method in ["dopri5", "dop853"] {
+        for rtol in [1e-6, 1e-7] {
+            for maps in [true, false] {
+                let n = rows
+                    .iter()
+                    .filter(|r| r.method == method && r.rtol == rtol && r.step_maps == maps)
+                    .count();
+                assert_eq!(n, 1, "{method} {rtol:e} {maps}");
+            }
+        }
+    }
+    assert!(
+        rows.iter()
+            .all(|r| r.scenario == "small" && r.error.is_none())
+    );
+    // The exact engine is the reference: run as a candidate it is the
+    // reference bit for bit (the engine is deterministic).
+    let exact = rows.iter().find(|r| r.method == "exact").unwrap();
+    assert_eq!(
+        (
+            exact.steady_step_rel_error,
+            exact.max_event_time_error_s,
+            exact.missed,
+            exact.extra
+        ),
+        (0.0, 0.0, 0, 0)
+    );
+    // The adaptive runs are not exact: a tolerance of 1e-6 leaves an error.
+    assert!(
+        rows.iter()
+            .filter(|r| r.method != "exact")
+            .all(|r| r.max_event_time_error_s > 0.0)
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out_dir.join("bench.json")).unwrap())
+            .unwrap();
+    assert_eq!(json["references"][0]["method"], "exact");
+    assert!(json["machine"]["cores"].as_u64().unwrap() >= 1);
+    assert_eq!(json["rows"].as_array().unwrap().len(), rows.len());
+    for svg in ["small.svg", "bench.svg"] {
+        let texts = svg_texts(&out_dir.join(svg));
+        for series in [
+            "dopri5 maps",
+            "dopri5 stages",
+            "dop853 maps",
+            "dop853 stages",
+            "exact",
+        ] {
+            let n = texts.iter().filter(|t| t.starts_with(series)).count();
+            assert_eq!(n, 1, "{svg}: {series} in {texts:?}");
+        }
+    }
+}
+
+#[test]
+fn included_rows_appear_in_the_table_and_the_plot() {
+    let dir = tempfile::tempdir().unwrap();
+    let peer = Row {
+        scenario: "small".into(),
+        method: "de-dop853".into(),
+        implementation: "peer-crate 1.0".into(),
+        rtol: 1e-8,
+        step_maps: false,
+        events: "endpoints".into(),
+        steady_step_rel_error: 1e-9,
+        max_event_time_error_s: 1e-11,
+        missed: 0,
+        extra: 0,
+        steps: 1000,
+        rhs_evaluations: 12000,
+        guard_evaluations: 1000,
+        wall_median_s: 0.01,
+        wall_min_s: 0.009,
+        wall_max_s: 0.02,
+        repeats: 3,
+        error: None,
+    };
+    let file = dir.path().join("peer.csv");
+    let mut second = peer.clone();
+    second.rtol = 1e-10;
+    second.max_event_time_error_s = 1e-13;
+    second.wall_median_s = 0.03;
+    write_rows(
+        std::fs::File::create(&file).unwrap(),
+        &[peer.clone(), second],
+    )
+    .unwrap();
+    let (out, out_dir) = bench(dir.path(), &["--include", file.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    let rows = read_csv(&out_dir.join("bench.csv"));
+    assert_eq!(rows.len(), 9 + 2);
+    assert!(rows.contains(&peer));
+    let texts = svg_texts(&out_dir.join("small.svg"));
+    let n = texts
+        .iter()
+        .filter(|t| t.contains("de-dop853 stages endpoints [peer-crate 1.0]"))
+        .count();
+    assert_eq!(n, 1, "{texts:?}");
+}
+
+#[test]
+fn rtols_may_be_given_tight_first() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = small_scenario(dir.path());
+    let out_dir = dir.path().join("o");
+    let out = stickslip(&[
+        "bench",
+        scenario.to_str().unwrap(),
+        "--rtols",
+        "1e-7:1e-6",
+        "--methods",
+        "tsit5",
+        "--repeats",
+        "1",
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    let rtols: Vec<f64> = read_csv(&out_dir.join("bench.csv"))
+        .iter()
+        .map(|r| r.rtol)
+        .collect();
+    assert_eq!(rtols, [1e-6, 1e-6, 1e-7, 1e-7]);
+}
+
+#[test]
+fn bad_arguments_exit_2_naming_the_flag_and_value_before_any_work() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("a-file");
+    std::fs::write(&file, "x").unwrap();
+    let under_file = file.join("sub");
+    let cases: [(&[&str], &str); 6] = [
+        (&["--rtols", "abc"], "--rtols abc"),
+        (&["--rtols", "1e-4:3e-6"], "--rtols 1e-4:3e-6"),
+        (&["--methods", "dopri5,rk4"], "unknown method `rk4`"),
+        (&["--repeats", "0"], "--repeats 0"),
+        (&["--out", file.to_str().unwrap()], "is not a directory"),
+        (
+            &["--out", under_file.to_str().unwrap()],
+            "cannot create the directory",
+        ),
+    ];
+    for (args, said) in cases {
+        let scenario = small_scenario(dir.path());
+        let mut all = vec!["bench", scenario.to_str().unwrap()];
+        all.extend_from_slice(args);
+        let start = std::time::Instant::now();
+        let out = stickslip(&all);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {}", stderr(&out));
+        assert!(stderr(&out).contains(said), "{args:?}: {}", stderr(&out));
+        // Before any work: the default suite's runs take far longer.
+        assert!(start.elapsed().as_secs_f64() < 5.0, "{args:?}");
+        assert!(!dir.path().join("bench").exists(), "{args:?}");
+    }
+    let out = stickslip(&[
+        "bench",
+        "--include",
+        file.to_str().unwrap(),
+        "--out",
+        dir.path().join("o").to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+    assert!(stderr(&out).contains("--include"), "{}", stderr(&out));
+}

@@ -12,10 +12,21 @@ use stickslip::bench::{IMPLEMENTATION, Row, Slope};
 use crate::cli::plot::curves::{FONT, PALETTE};
 use crate::cli::plot::fmt::tick;
 
-/// Where an error of exactly 0 is drawn (the step maps and the exact
-/// engine reproduce event times to the bit): below any rounding of an
-/// event time of up to 1 s (2.2e-16 s).
+/// Where an error of exactly 0 is drawn (the exact engine, and runs that
+/// reproduce event times to the bit): below any rounding of an event time
+/// of up to 1 s (2.2e-16 s), or a decade below the panel's smallest
+/// non-zero error where that is smaller (the decade under it).
 pub(super) const ZERO_FLOOR_S: f64 = 1e-16;
+
+/// The floor of a panel's zero errors (see [`ZERO_FLOOR_S`]).
+fn zero_floor(errors: impl Iterator<Item = f64>) -> f64 {
+    let least = errors.filter(|e| *e > 0.0).fold(f64::INFINITY, f64::min);
+    if least / 10.0 >= ZERO_FLOOR_S {
+        ZERO_FLOOR_S
+    } else {
+        10f64.powf((least / 10.0).log10().floor())
+    }
+}
 
 const PANEL: (u32, u32) = (900, 620);
 
@@ -72,15 +83,24 @@ pub(super) fn figures(rows: &[Row], fitted: &[Slope]) -> anyhow::Result<Vec<(Str
 
 /// The series of one scenario: its rows that ran, grouped by
 /// implementation, method, variant and step maps.
-fn series(scenario: &str, rows: &[Row], fitted: &[Slope], methods: &[&str]) -> Vec<Series> {
+fn series(
+    scenario: &str,
+    rows: &[Row],
+    fitted: &[Slope],
+    methods: &[&str],
+) -> (Vec<Series>, Option<f64>) {
     let mut out: Vec<(Series, (String, String, String, bool))> = Vec::new();
-    let drawn = rows.iter().filter(|r| {
-        r.scenario == scenario
-            && r.error.is_none()
-            && r.max_event_time_error_s.is_finite()
-            && r.wall_median_s.is_finite()
-            && r.wall_median_s > 0.0
-    });
+    let drawn: Vec<&Row> = rows
+        .iter()
+        .filter(|r| {
+            r.scenario == scenario
+                && r.error.is_none()
+                && r.max_event_time_error_s.is_finite()
+                && r.wall_median_s.is_finite()
+                && r.wall_median_s > 0.0
+        })
+        .collect();
+    let floor = zero_floor(drawn.iter().map(|r| r.max_event_time_error_s));
     for r in drawn {
         let key = (
             r.implementation.clone(),
@@ -108,7 +128,13 @@ fn series(scenario: &str, rows: &[Row], fitted: &[Slope], methods: &[&str]) -> V
             }
         }
     }
-    out.into_iter().map(|(s, _)| s).collect()
+    let zeros = rows
+        .iter()
+        .any(|r| r.scenario == scenario && r.error.is_none() && r.max_event_time_error_s == 0.0);
+    (
+        out.into_iter().map(|(s, _)| s).collect(),
+        zeros.then_some(floor),
+    )
 }
 
 /// `dop853 maps (order 7.1)`: the method, its setting, the variant where
@@ -132,18 +158,25 @@ fn label(r: &Row, fitted: &[Slope]) -> String {
             && s.step_maps == r.step_maps
     });
     if let Some(s) = slope {
-        l.push_str(&format!(" (order {:.1})", s.order));
+        l.push_str(&format!(" (fit order {:.1})", s.order));
     }
     l
 }
 
-/// The log range of `values`, widened by a factor of 2 each way.
+/// The log range of `values`, widened by a factor of 2 each way, and to
+/// two decades at least.
 fn log_range(values: impl Iterator<Item = f64>) -> std::ops::Range<f64> {
     let (lo, hi) = values.fold((f64::INFINITY, 0.0f64), |(a, b), v| (a.min(v), b.max(v)));
     if !lo.is_finite() || hi <= 0.0 {
         return 1e-16..1.0;
     }
-    lo / 2.0..hi * 2.0
+    let (lo, hi) = (lo / 2.0, hi * 2.0);
+    // At least two decades, so that the axis has ticks to read.
+    if hi / lo < 100.0 {
+        let mid = (lo * hi).sqrt();
+        return mid / 10.0..mid * 10.0;
+    }
+    lo..hi
 }
 
 fn panel(
@@ -155,12 +188,9 @@ fn panel(
 ) -> anyhow::Result<()> {
     let err = |e: DrawingAreaErrorKind<_>| anyhow!("cannot draw {scenario}: {e}");
     area.fill(&WHITE).map_err(err)?;
-    let all = series(scenario, rows, fitted, methods);
+    let (all, floored) = series(scenario, rows, fitted, methods);
     let xr = log_range(all.iter().flat_map(|s| s.points.iter().map(|p| p.0)));
     let yr = log_range(all.iter().flat_map(|s| s.points.iter().map(|p| p.1)));
-    let floored = all
-        .iter()
-        .any(|s| s.points.iter().any(|p| p.0 == ZERO_FLOOR_S));
     let mut chart = ChartBuilder::on(area)
         .caption(scenario, (FONT, 24))
         .margin(14)
@@ -168,10 +198,9 @@ fn panel(
         .y_label_area_size(80)
         .build_cartesian_2d(xr.log_scale(), yr.log_scale())
         .map_err(err)?;
-    let x_desc = if floored {
-        format!("largest event-time error, s (0 drawn at {ZERO_FLOOR_S:e} s)")
-    } else {
-        "largest event-time error, s".to_string()
+    let x_desc = match floored {
+        Some(f) => format!("largest event-time error, s (errors of 0 drawn at {f:e} s)"),
+        None => "largest event-time error, s".to_string(),
     };
     chart
         .configure_mesh()
