@@ -292,26 +292,7 @@ fn bench_writes_a_row_per_method_rtol_and_step_maps_and_one_series_each() {
 #[test]
 fn included_rows_appear_in_the_table_and_the_plot() {
     let dir = tempfile::tempdir().unwrap();
-    let peer = Row {
-        scenario: "small".into(),
-        method: "de-dop853".into(),
-        implementation: "peer-crate 1.0".into(),
-        rtol: 1e-8,
-        step_maps: false,
-        events: "endpoints".into(),
-        steady_step_rel_error: 1e-9,
-        max_event_time_error_s: 1e-11,
-        missed: 0,
-        extra: 0,
-        steps: 1000,
-        rhs_evaluations: 12000,
-        guard_evaluations: 1000,
-        wall_median_s: 0.01,
-        wall_min_s: 0.009,
-        wall_max_s: 0.02,
-        repeats: 3,
-        error: None,
-    };
+    let peer = peer_row();
     let file = dir.path().join("peer.csv");
     let mut second = peer.clone();
     second.rtol = 1e-10;
@@ -398,4 +379,59 @@ fn bad_arguments_exit_2_naming_the_flag_and_value_before_any_work() {
     ]);
     assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
     assert!(stderr(&out).contains("--include"), "{}", stderr(&out));
+    // Rows of a scenario this run does not have: no panel to put them in.
+    let rows_file = dir.path().join("rows.csv");
+    let other = Row {
+        scenario: "elsewhere".into(),
+        ..peer_row()
+    };
+    write_rows(std::fs::File::create(&rows_file).unwrap(), &[other]).unwrap();
+    let scenario = small_scenario(dir.path());
+    let out = stickslip(&[
+        "bench",
+        scenario.to_str().unwrap(),
+        "--include",
+        rows_file.to_str().unwrap(),
+        "--out",
+        dir.path().join("o").to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+    let said = "scenario `elsewhere` is not one of this run's (small)";
+    assert!(stderr(&out).contains(said), "{}", stderr(&out));
+    // A scenario file named bench.json would plot over bench.svg.
+    let clash = dir.path().join("bench.json");
+    std::fs::copy(&scenario, &clash).unwrap();
+    let out = stickslip(&[
+        "bench",
+        clash.to_str().unwrap(),
+        "--out",
+        dir.path().join("o").to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+    assert!(stderr(&out).contains("named `bench`"), "{}", stderr(&out));
+    assert!(!dir.path().join("o").exists());
+}
+
+/// A row as a peer would write it.
+fn peer_row() -> Row {
+    Row {
+        scenario: "small".into(),
+        method: "de-dop853".into(),
+        implementation: "peer-crate 1.0".into(),
+        rtol: 1e-8,
+        step_maps: false,
+        events: "endpoints".into(),
+        steady_step_rel_error: 1e-9,
+        max_event_time_error_s: 1e-11,
+        missed: 0,
+        extra: 0,
+        steps: 1000,
+        rhs_evaluations: 12000,
+        guard_evaluations: 1000,
+        wall_median_s: 0.01,
+        wall_min_s: 0.009,
+        wall_max_s: 0.02,
+        repeats: 3,
+        error: None,
+    }
 }

@@ -140,7 +140,7 @@ impl Setup {
         }
         let mut included = Vec::new();
         for file in &args.include {
-            included.extend(read_included(file)?);
+            included.extend(read_included(file, &cases)?);
         }
         Ok(Setup {
             cases,
@@ -176,6 +176,12 @@ fn cases(files: &[PathBuf]) -> anyhow::Result<Vec<Case>> {
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())
             .ok_or_else(|| anyhow!("{}: not a file name", file.display()))?;
+        if name == "bench" {
+            return Err(anyhow!(
+                "{}: a scenario named `bench` would write its plot over bench.svg: rename the file",
+                file.display()
+            ));
+        }
         if cases.iter().any(|c| c.name == name) {
             return Err(anyhow!(
                 "{}: a second scenario named `{name}` (scenarios are named by their file stems)",
@@ -188,10 +194,26 @@ fn cases(files: &[PathBuf]) -> anyhow::Result<Vec<Case>> {
     Ok(cases)
 }
 
-fn read_included(file: &Path) -> anyhow::Result<Vec<Row>> {
+/// An included file's rows, each of a scenario this run has (its panel
+/// and file are those of the scenario).
+fn read_included(file: &Path, cases: &[Case]) -> anyhow::Result<Vec<Row>> {
     let f = std::fs::File::open(file)
         .with_context(|| format!("--include {}: cannot read it", file.display()))?;
-    stickslip::bench::read_rows(f).with_context(|| format!("--include {}", file.display()))
+    let rows =
+        stickslip::bench::read_rows(f).with_context(|| format!("--include {}", file.display()))?;
+    if let Some(r) = rows
+        .iter()
+        .find(|r| !cases.iter().any(|c| c.name == r.scenario))
+    {
+        let names: Vec<&str> = cases.iter().map(|c| c.name.as_str()).collect();
+        return Err(anyhow!(
+            "--include {}: scenario `{}` is not one of this run's ({})",
+            file.display(),
+            r.scenario,
+            names.join(", ")
+        ));
+    }
+    Ok(rows)
 }
 
 /// Creates the directory if missing, checks every output path and opens
