@@ -164,17 +164,17 @@ fn label(r: &Row, fitted: &[Slope]) -> String {
 }
 
 /// The log range of `values`, widened by a factor of 2 each way, and to
-/// two decades at least.
+/// three decades at least.
 fn log_range(values: impl Iterator<Item = f64>) -> std::ops::Range<f64> {
     let (lo, hi) = values.fold((f64::INFINITY, 0.0f64), |(a, b), v| (a.min(v), b.max(v)));
     if !lo.is_finite() || hi <= 0.0 {
         return 1e-16..1.0;
     }
     let (lo, hi) = (lo / 2.0, hi * 2.0);
-    // At least two decades, so that the axis has ticks to read.
-    if hi / lo < 100.0 {
+    // At least three decades, so that the axis has ticks to read.
+    if hi / lo < 1e3 {
         let mid = (lo * hi).sqrt();
-        return mid / 10.0..mid * 10.0;
+        return mid / 10f64.powf(1.5)..mid * 10f64.powf(1.5);
     }
     lo..hi
 }
@@ -210,6 +210,8 @@ fn panel(
         .y_label_formatter(&|v| tick(*v))
         .axis_desc_style((FONT, 17))
         .label_style((FONT, 14))
+        .x_labels(12)
+        .y_labels(12)
         .light_line_style(TRANSPARENT)
         .bold_line_style(RGBColor(220, 220, 220))
         .draw()
