@@ -53,14 +53,20 @@ pub struct Variant {
     pub sets: Vec<String>,
 }
 
-/// The event-location variants the suite runs: today's guard sampling
-/// with dip search. `solver.events = "endpoints"` (issue 14 item 4) is
-/// one more entry here once the scenario has that field.
+/// The event-location variants the suite runs: the default guard sampling
+/// with dip search, and guards checked at step ends only, as CVODE and
+/// SciPy do (`solver.events`, docs/numerics.md): what sampling buys.
 pub fn variants() -> Vec<Variant> {
-    vec![Variant {
-        label: "sampled".into(),
-        sets: vec![],
-    }]
+    vec![
+        Variant {
+            label: "sampled".into(),
+            sets: vec![],
+        },
+        Variant {
+            label: "endpoints".into(),
+            sets: vec!["solver.events=endpoints".into()],
+        },
+    ]
 }
 
 /// One run of a case.
@@ -105,12 +111,15 @@ impl Spec {
 }
 
 /// Every run of a case: each adaptive candidate at each `rtol`, with step
-/// maps on and off, in each variant; the exact engine once per variant.
+/// maps on and off, in each variant; the exact engine once, in the first
+/// variant (the others are the adaptive engine's strategies, which the
+/// exact engine refuses: it locates crossings by proof).
 pub fn plan(candidates: &[Candidate], rtols: &[f64], variants: &[Variant]) -> Vec<Spec> {
     let mut specs = Vec::new();
-    for variant in variants {
+    for (i, variant) in variants.iter().enumerate() {
         for &candidate in candidates {
             let grid: Vec<(f64, bool)> = match candidate {
+                Candidate::Exact if i > 0 => vec![],
                 Candidate::Exact => vec![(0.0, false)],
                 Candidate::Adaptive(_) => rtols
                     .iter()
@@ -270,12 +279,15 @@ mod tests {
     fn a_plan_is_every_method_rtol_and_step_maps_and_the_exact_engine_once() {
         let c = [Candidate::Adaptive(Method::Dopri5), Candidate::Exact];
         let specs = plan(&c, &[1e-6, 1e-8], &variants());
-        assert_eq!(specs.len(), 2 * 2 + 1);
+        // Per variant 2 rtols x 2 step maps; the exact engine in the first only.
+        assert_eq!(specs.len(), 2 * (2 * 2) + 1);
         assert_eq!(
             specs[0].sets()[1..3],
             ["solver.method=dopri5", "solver.rtol=1e-6"]
         );
         assert_eq!(specs[4].sets(), ["solver.engine=exact"]);
+        assert_eq!(specs[5].sets()[4..], ["solver.events=endpoints"]);
+        assert!(specs[5..].iter().all(|s| s.candidate != Candidate::Exact));
     }
 
     #[test]

@@ -15,6 +15,7 @@ use clap::{Parser, Subcommand};
 
 use stickslip::Scenario;
 
+mod bench;
 mod check;
 mod compare;
 mod load;
@@ -93,6 +94,8 @@ enum Command {
     Compare(compare::CompareArgs),
     /// Check the invariants the physics implies on a run (or on given outputs).
     Check(check::CheckArgs),
+    /// The work-precision suite: every method at each tolerance against the exact engine.
+    Bench(bench::BenchArgs),
 }
 
 /// A failure and the exit code it maps to.
@@ -184,6 +187,7 @@ pub fn main() -> ExitCode {
         Command::Merge(args) => merge::merge_files(&args),
         Command::Compare(args) => compare::compare_files(&args),
         Command::Check(args) => check::check_command(&args),
+        Command::Bench(args) => bench::bench(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
