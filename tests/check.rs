@@ -387,3 +387,35 @@ fn cli_checks_a_thinned_trajectory_across_its_gaps() {
         assert_eq!(code(&out), 0, "{model}: {}", text(&out.stdout));
     }
 }
+
+/// `check` holds the whole dense trajectory, so it caps it: compliant
+/// Table 1 records some 4,400 rows a cycle, so 2,000 cycles (8.8e6 rows,
+/// 700 MB) pass `MAX_ROWS` (2e6) near cycle 450; the run is refused there,
+/// naming the cycles that fit, instead of growing without bound.
+#[test]
+fn a_run_too_long_to_hold_is_refused_naming_the_cycles_that_fit() {
+    use stickslip::verify::check::{CheckError, MAX_ROWS};
+    let s = scenario(None, &["model=compliant", "drive.cycles=2000"]);
+    match check(&s) {
+        Err(CheckError::TooLong { cycle, .. }) => {
+            assert!((100..2000).contains(&cycle), "cap reached in cycle {cycle}");
+            let fits = scenario(None, &["model=compliant", &format!("drive.cycles={cycle}")]);
+            let (_, t) = stickslip::run_with_trajectory(&fits).unwrap();
+            assert!(t.rows.len() <= MAX_ROWS, "{} rows", t.rows.len());
+        }
+        other => panic!("expected TooLong, got {other:?}"),
+    }
+    let out = stickslip(&[
+        "check",
+        "--set",
+        "model=compliant",
+        "--set",
+        "drive.cycles=2000",
+    ]);
+    assert_eq!(code(&out), 1);
+    assert!(
+        text(&out.stderr).contains("--set drive.cycles="),
+        "{}",
+        text(&out.stderr)
+    );
+}

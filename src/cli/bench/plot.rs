@@ -36,6 +36,8 @@ struct Series {
     color: RGBColor,
     own: bool,
     step_maps: bool,
+    /// Guards checked at step ends only (`solver.events = "endpoints"`).
+    endpoints: bool,
     /// `(error floored, wall, misses or adds events)`, loosest rtol first.
     points: Vec<(f64, f64, bool)>,
 }
@@ -122,6 +124,7 @@ fn series(
                     color: PALETTE[m % PALETTE.len()],
                     own: r.implementation == IMPLEMENTATION,
                     step_maps: r.step_maps,
+                    endpoints: r.events == "endpoints",
                     points: vec![at],
                 };
                 out.push((series, key));
@@ -228,7 +231,8 @@ fn panel(
     }
     chart
         .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
+        // Lower left is the corner no method reaches: accurate and cheap at once.
+        .position(SeriesLabelPosition::LowerLeft)
         .background_style(WHITE.mix(0.85))
         .border_style(RGBColor(160, 160, 160))
         .label_font((FONT, 13))
@@ -246,8 +250,9 @@ type Chart<'a, 'b> = ChartContext<
     >,
 >;
 
-/// A series: our step maps a thick line with filled dots, our evaluated
-/// stages a thin one with open dots, another implementation dashed with
+/// A series: our step maps a thick line, our evaluated stages a thin one;
+/// our guard sampling solid with dots (filled for step maps), our endpoint
+/// checking dotted with squares; another implementation dashed with
 /// triangles; a cross on each run that misses or adds events.
 fn draw_series(
     chart: &mut Chart<'_, '_>,
@@ -256,31 +261,30 @@ fn draw_series(
     let color = s.color;
     let pts = s.points.iter().map(|p| (p.0, p.1));
     let width = if s.step_maps { 3 } else { 1 };
-    let anno = if s.own {
-        chart.draw_series(LineSeries::new(pts.clone(), color.stroke_width(width)))?
-    } else {
-        chart.draw_series(DashedLineSeries::new(
-            pts.clone(),
-            8,
-            5,
-            color.stroke_width(2),
-        ))?
+    let line = color.stroke_width(if s.own { width } else { 2 });
+    let anno = match (s.own, s.endpoints) {
+        (true, false) => chart.draw_series(LineSeries::new(pts.clone(), line))?,
+        (true, true) => chart.draw_series(DashedLineSeries::new(pts.clone(), 3, 4, line))?,
+        (false, _) => chart.draw_series(DashedLineSeries::new(pts.clone(), 8, 5, line))?,
     };
-    anno.label(s.label.clone()).legend(move |(x, y)| {
-        PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(width))
-    });
-    if s.own {
-        let style = if s.step_maps {
-            color.filled()
-        } else {
-            color.stroke_width(1)
-        };
-        chart.draw_series(pts.clone().map(|p| Circle::new(p, 4, style)))?;
+    anno.label(s.label.clone())
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], line));
+    let marker = if s.step_maps || !s.own {
+        color.filled()
     } else {
-        chart.draw_series(
-            pts.clone()
-                .map(|p| TriangleMarker::new(p, 5, color.filled())),
-        )?;
+        color.stroke_width(1)
+    };
+    match (s.own, s.endpoints) {
+        (true, false) => {
+            chart.draw_series(pts.clone().map(|p| Circle::new(p, 4, marker)))?;
+        }
+        (true, true) => {
+            let square = move |p| EmptyElement::at(p) + Rectangle::new([(-4, -4), (4, 4)], marker);
+            chart.draw_series(pts.clone().map(square))?;
+        }
+        (false, _) => {
+            chart.draw_series(pts.clone().map(|p| TriangleMarker::new(p, 5, marker)))?;
+        }
     }
     let crossed = s.points.iter().filter(|p| p.2);
     chart.draw_series(crossed.map(|p| Cross::new((p.0, p.1), 7, BLACK.stroke_width(2))))?;

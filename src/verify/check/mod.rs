@@ -8,16 +8,17 @@
 //! `run` or by another simulator); [`check`] runs the scenario itself and
 //! adds the checks that need more runs (the other engine, the mirrored drive).
 
+mod capped;
 mod csv;
 mod engines;
 mod rows;
 mod trajectory;
 
+pub use capped::{CheckError, MAX_ROWS};
 pub use csv::{TrajectoryCsvError, read_trajectory};
 
 use serde::Serialize;
 
-use crate::error::SimError;
 use crate::report::{Report, Trajectory};
 use crate::scenario::Scenario;
 
@@ -230,9 +231,16 @@ pub fn check_outputs(scenario: &Scenario, report: &Report, trajectory: &Trajecto
 /// Runs `scenario` with its dense trajectory and checks every invariant:
 /// those of [`check_outputs`], then the other engine's agreement and the
 /// mirrored drive's (each skipped, saying why, where it does not apply).
-/// The error is the scenario's own run failing.
-pub fn check(scenario: &Scenario) -> Result<CheckReport, SimError> {
-    let (report, trajectory) = crate::run_with_trajectory(scenario)?;
+/// The error is the scenario's own run failing, or its trajectory
+/// outgrowing [`MAX_ROWS`].
+pub fn check(scenario: &Scenario) -> Result<CheckReport, CheckError> {
+    let mut capped = capped::Capped::default();
+    let report = crate::run_observed(scenario, &mut capped)?;
+    if let Some(t) = capped.full_at {
+        let cycle = (t / scenario.period()).floor() as u64;
+        return Err(CheckError::TooLong { t, cycle });
+    }
+    let trajectory = capped.trajectory;
     let mut out = check_outputs(scenario, &report, &trajectory);
     out.lines
         .extend(engines::engines(scenario, &report, &trajectory));
