@@ -28,7 +28,10 @@ fn zero_floor(errors: impl Iterator<Item = f64>) -> f64 {
     }
 }
 
-const PANEL: (u32, u32) = (900, 620);
+/// A panel: the plot, and right of it a column for the legend (a suite's
+/// panel has some twenty series, which would hide the data inside).
+const PANEL: (u32, u32) = (1300, 620);
+const LEGEND_WIDTH: u32 = 430;
 
 /// One line of a panel.
 struct Series {
@@ -40,6 +43,28 @@ struct Series {
     endpoints: bool,
     /// `(error floored, wall, misses or adds events)`, loosest rtol first.
     points: Vec<(f64, f64, bool)>,
+}
+
+impl Series {
+    /// Its line: thick for our step maps, thin for our stages, medium for
+    /// another implementation.
+    fn line(&self) -> ShapeStyle {
+        let width = match (self.own, self.step_maps) {
+            (true, true) => 3,
+            (true, false) => 1,
+            (false, _) => 2,
+        };
+        self.color.stroke_width(width)
+    }
+
+    /// Its markers: open for our stages, filled otherwise.
+    fn marker(&self) -> ShapeStyle {
+        if self.own && !self.step_maps {
+            self.color.stroke_width(1)
+        } else {
+            self.color.filled()
+        }
+    }
 }
 
 /// Every figure: `<scenario>.svg` for each scenario, then `bench.svg` with
@@ -194,7 +219,8 @@ fn panel(
     let (all, floored) = series(scenario, rows, fitted, methods);
     let xr = log_range(all.iter().flat_map(|s| s.points.iter().map(|p| p.0)));
     let yr = log_range(all.iter().flat_map(|s| s.points.iter().map(|p| p.1)));
-    let mut chart = ChartBuilder::on(area)
+    let (plot_area, legend_area) = area.split_horizontally(area.dim_in_pixel().0 - LEGEND_WIDTH);
+    let mut chart = ChartBuilder::on(&plot_area)
         .caption(scenario, (FONT, 24))
         .margin(14)
         .x_label_area_size(48)
@@ -222,23 +248,66 @@ fn panel(
     for s in &all {
         draw_series(&mut chart, s).map_err(err)?;
     }
-    if all.iter().any(|s| s.points.iter().any(|p| p.2)) {
-        chart
-            .draw_series(std::iter::empty::<Cross<(f64, f64), i32>>())
-            .map_err(err)?
-            .label("x: missed/extra events")
-            .legend(|(x, y)| Cross::new((x + 8, y), 6, BLACK.stroke_width(2)));
-    }
-    chart
-        .configure_series_labels()
-        // Lower left is the corner no method reaches: accurate and cheap at once.
-        .position(SeriesLabelPosition::LowerLeft)
-        .background_style(WHITE.mix(0.85))
-        .border_style(RGBColor(160, 160, 160))
-        .label_font((FONT, 13))
-        .draw()
-        .map_err(err)?;
+    let crossed = all.iter().any(|s| s.points.iter().any(|p| p.2));
+    legend(&legend_area, &all, crossed).map_err(err)?;
     Ok(())
+}
+
+/// The legend, beside the plot: a swatch of each series' line and marker,
+/// its label, and the cross's meaning where a run is crossed.
+fn legend(
+    area: &DrawingArea<SVGBackend<'_>, Shift>,
+    all: &[Series],
+    crossed: bool,
+) -> Result<(), DrawingAreaErrorKind<std::io::Error>> {
+    const LINE: i32 = 19;
+    let mut y = 50;
+    for s in all {
+        swatch(area, s, (8, y))?;
+        area.draw(&Text::new(s.label.clone(), (44, y - 7), (FONT, 13)))?;
+        y += LINE;
+    }
+    if crossed {
+        area.draw(&Cross::new((22, y), 6, BLACK.stroke_width(2)))?;
+        area.draw(&Text::new(
+            "x: missed/extra events",
+            (44, y - 7),
+            (FONT, 13),
+        ))?;
+    }
+    Ok(())
+}
+
+/// A series' line (solid, dotted or dashed, as drawn) and marker, 28 px wide.
+fn swatch(
+    area: &DrawingArea<SVGBackend<'_>, Shift>,
+    s: &Series,
+    (x, y): (i32, i32),
+) -> Result<(), DrawingAreaErrorKind<std::io::Error>> {
+    let (dash, gap) = match (s.own, s.endpoints) {
+        (true, false) => (28, 0),
+        (true, true) => (3, 4),
+        (false, _) => (8, 5),
+    };
+    let line = s
+        .color
+        .stroke_width(if s.own && s.step_maps { 3 } else { 2 });
+    let mut at = x;
+    while at < x + 28 {
+        let end = (at + dash).min(x + 28);
+        area.draw(&PathElement::new(vec![(at, y), (end, y)], line))?;
+        at = end + gap;
+    }
+    let marker = s.marker();
+    let mid = (x + 14, y);
+    match (s.own, s.endpoints) {
+        (true, false) => area.draw(&Circle::new(mid, 4, marker)),
+        (true, true) => area.draw(&Rectangle::new(
+            [(mid.0 - 4, y - 4), (mid.0 + 4, y + 4)],
+            marker,
+        )),
+        (false, _) => area.draw(&TriangleMarker::new(mid, 5, marker)),
+    }
 }
 
 type Chart<'a, 'b> = ChartContext<
@@ -258,22 +327,14 @@ fn draw_series(
     chart: &mut Chart<'_, '_>,
     s: &Series,
 ) -> Result<(), DrawingAreaErrorKind<std::io::Error>> {
-    let color = s.color;
     let pts = s.points.iter().map(|p| (p.0, p.1));
-    let width = if s.step_maps { 3 } else { 1 };
-    let line = color.stroke_width(if s.own { width } else { 2 });
-    let anno = match (s.own, s.endpoints) {
+    let line = s.line();
+    match (s.own, s.endpoints) {
         (true, false) => chart.draw_series(LineSeries::new(pts.clone(), line))?,
         (true, true) => chart.draw_series(DashedLineSeries::new(pts.clone(), 3, 4, line))?,
         (false, _) => chart.draw_series(DashedLineSeries::new(pts.clone(), 8, 5, line))?,
     };
-    anno.label(s.label.clone())
-        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], line));
-    let marker = if s.step_maps || !s.own {
-        color.filled()
-    } else {
-        color.stroke_width(1)
-    };
+    let marker = s.marker();
     match (s.own, s.endpoints) {
         (true, false) => {
             chart.draw_series(pts.clone().map(|p| Circle::new(p, 4, marker)))?;
