@@ -220,8 +220,9 @@ fn text(bytes: &[u8]) -> String {
     String::from_utf8_lossy(bytes).into_owned()
 }
 
-const NAMES: [&str; 13] = [
+const NAMES: [&str; 14] = [
     "event_order",
+    "events_rows",
     "rigid_position",
     "rigid_velocity",
     "stick_velocity",
@@ -280,10 +281,10 @@ fn cli_checks_given_outputs_and_exits_1_on_a_violation() {
     let run = |a: Vec<String>| stickslip(&a.iter().map(String::as_str).collect::<Vec<_>>());
     let out = run(args(&traj));
     assert_eq!(code(&out), 0, "{}{}", text(&out.stdout), text(&out.stderr));
-    // Without a run there are no engine or mirror lines.
+    // Without a run there are no engine or mirror lines: 10 of the 13.
     assert_eq!(
         text(&out.stdout).lines().count(),
-        9,
+        10,
         "{}",
         text(&out.stdout)
     );
@@ -418,4 +419,82 @@ fn a_run_too_long_to_hold_is_refused_naming_the_cycles_that_fit() {
         "{}",
         text(&out.stderr)
     );
+}
+
+/// An empty trajectory, or a report with an event taken out or moved, once
+/// passed every line: nothing tied the report's events to the rows.
+#[test]
+fn an_empty_trajectory_and_a_report_missing_an_event_fail_events_rows() {
+    use stickslip::vocabulary::EventKind;
+    let (s, r, t) = table1_run();
+    assert_eq!(
+        status(&check_outputs(&s, &r, &t), Invariant::EventsRows),
+        Status::Ok
+    );
+
+    let empty = stickslip::Trajectory::default();
+    let c = check_outputs(&s, &r, &empty);
+    assert_eq!(status(&c, Invariant::EventsRows), Status::Fail, "{c:#?}");
+
+    let transition = r
+        .events
+        .iter()
+        .position(|e| e.kind != EventKind::Impulse)
+        .unwrap();
+    let mut missing = r.clone();
+    missing.events.remove(transition);
+    let c = check_outputs(&s, &missing, &t);
+    assert_eq!(status(&c, Invariant::EventsRows), Status::Fail, "{c:#?}");
+
+    // Moved by 1e-6 s: a thousandth of the period, far beyond 4 ulp of t.
+    let mut moved = r.clone();
+    moved.events[transition].t += 1e-6;
+    let c = check_outputs(&s, &moved, &t);
+    assert_eq!(status(&c, Invariant::EventsRows), Status::Fail, "{c:#?}");
+}
+
+/// Outputs of another run than the scenario's (here 20 cycles against the
+/// default 10) are bad input, not physics failures.
+#[test]
+fn cli_outputs_of_another_run_exit_2_saying_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let (r, t) = (dir.path().join("r.json"), dir.path().join("t.csv"));
+    let (r, t) = (r.to_str().unwrap(), t.to_str().unwrap());
+    let run = stickslip(&[
+        "run",
+        "--quiet",
+        "--set",
+        "drive.cycles=20",
+        "--out",
+        r,
+        "--trajectory",
+        t,
+    ]);
+    assert_eq!(code(&run), 0);
+    let out = stickslip(&["check", "--report", r, "--trajectory", t]);
+    assert_eq!(code(&out), 2, "{}", text(&out.stderr));
+    assert!(
+        text(&out.stderr).contains("another run"),
+        "{}",
+        text(&out.stderr)
+    );
+    let out = stickslip(&[
+        "check",
+        "--set",
+        "drive.cycles=20",
+        "--report",
+        r,
+        "--trajectory",
+        t,
+    ]);
+    assert_eq!(code(&out), 0, "{}", text(&out.stdout));
+}
+
+/// The exact engine's run of an endpoints scenario uses its own location:
+/// the engines' agreement is checked, not skipped.
+#[test]
+fn an_endpoints_scenario_still_checks_the_engines() {
+    let s = scenario(None, &["drive.cycles=5", "solver.events=endpoints"]);
+    let c = check(&s).unwrap();
+    assert_eq!(status(&c, Invariant::EnginesEvents), Status::Ok, "{c:#?}");
 }

@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, anyhow};
 
 use stickslip::verify::check::{CheckReport, Line, Status, check, check_outputs, read_trajectory};
+use stickslip::{Report, Scenario};
 
 use super::compare::read_report;
 use super::load::load_scenario;
@@ -38,6 +39,7 @@ pub(crate) fn check_command(args: &CheckArgs) -> Result<(), Failure> {
         (Some(report), Some(trajectory)) => {
             let report = read_report(report, "checked").map_err(Failure::BadInput)?;
             let trajectory = read_trajectory_file(trajectory).map_err(Failure::BadInput)?;
+            same_run(&scenario, &report).map_err(Failure::BadInput)?;
             check_outputs(&scenario, &report, &trajectory)
         }
         _ => check(&scenario).map_err(|e| Failure::Failed(anyhow!(e).context("the run failed")))?,
@@ -93,4 +95,22 @@ fn line(l: &Line) -> String {
             )
         }
     }
+}
+
+/// The report must be of the scenario checked against: the invariants read
+/// the trajectory with the scenario's model and drive, so a mismatch would
+/// show as physics failures instead of the mistake it is.
+fn same_run(scenario: &Scenario, report: &Report) -> anyhow::Result<()> {
+    let (cycles, period) = (scenario.drive.cycles, scenario.period());
+    if report.model != scenario.model || report.period != period || report.cycle_count() != cycles {
+        anyhow::bail!(
+            "the report is of another run than the scenario: report {:?}, period {:e} s, {} cycles; \
+             scenario {:?}, period {period:e} s, {cycles} cycles (give the run's scenario and --set)",
+            report.model,
+            report.period,
+            report.cycle_count(),
+            scenario.model,
+        );
+    }
+    Ok(())
 }

@@ -136,7 +136,11 @@ fn series(
             r.step_maps,
         );
         let at = (
-            r.max_event_time_error_s.max(ZERO_FLOOR_S),
+            if r.max_event_time_error_s > 0.0 {
+                r.max_event_time_error_s
+            } else {
+                floor
+            },
             r.wall_median_s,
             r.missed + r.extra > 0,
         );
@@ -350,4 +354,44 @@ fn draw_series(
     let crossed = s.points.iter().filter(|p| p.2);
     chart.draw_series(crossed.map(|p| Cross::new((p.0, p.1), 7, BLACK.stroke_width(2))))?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(rtol: f64, error: f64) -> Row {
+        Row {
+            scenario: "s".into(),
+            method: "dopri5".into(),
+            implementation: IMPLEMENTATION.into(),
+            rtol,
+            step_maps: true,
+            events: "sampled".into(),
+            steady_step_rel_error: 0.0,
+            max_event_time_error_s: error,
+            missed: 0,
+            extra: 0,
+            steps: 1,
+            rhs_evaluations: 1,
+            guard_evaluations: 1,
+            wall_median_s: 1e-3,
+            wall_min_s: 1e-3,
+            wall_max_s: 1e-3,
+            repeats: 1,
+            error: None,
+        }
+    }
+
+    /// Rigid Table 1's errors are some 1e-18 s: they were drawn at the
+    /// zero floor (1e-16 s), all at one x. Only an error of 0 is floored,
+    /// a decade under the least non-zero one.
+    #[test]
+    fn only_zero_errors_are_drawn_at_the_floor() {
+        let rows = [row(1e-6, 3e-18), row(1e-8, 0.0)];
+        let (all, floored) = series("s", &rows, &[], &["dopri5"]);
+        let xs: Vec<f64> = all[0].points.iter().map(|p| p.0).collect();
+        assert_eq!(xs, [3e-18, 1e-19]);
+        assert_eq!(floored, Some(1e-19));
+    }
 }

@@ -14,7 +14,7 @@ use super::{Invariant, Line, U, Worst};
 use crate::drive::Drive;
 use crate::model::{Compliant, Rigid};
 use crate::report::{Report, Trajectory, TrajectoryRow};
-use crate::scenario::{DriveDirection, EngineKind, ModelKind, Scenario, Shape};
+use crate::scenario::{DriveDirection, EngineKind, EventLocation, ModelKind, Scenario, Shape};
 use crate::verify::{CompareTol, compare};
 use crate::vocabulary::{EventKind, Mode};
 
@@ -63,6 +63,9 @@ fn other_engine(scenario: &Scenario) -> Result<(Scenario, Report, Trajectory), S
         EngineKind::Adaptive => EngineKind::Exact,
         EngineKind::Exact => EngineKind::Adaptive,
     };
+    // The exact engine locates crossings by proof: the strategy is the
+    // adaptive run's, and refused with the exact engine.
+    other.solver.events = EventLocation::Sampled;
     let name = match other.solver.engine {
         EngineKind::Exact => "exact",
         EngineKind::Adaptive => "adaptive",

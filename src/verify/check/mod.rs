@@ -9,6 +9,7 @@
 //! adds the checks that need more runs (the other engine, the mirrored drive).
 
 mod capped;
+mod coverage;
 mod csv;
 mod engines;
 mod rows;
@@ -31,6 +32,9 @@ pub(crate) const U: f64 = f64::EPSILON / 2.0;
 pub enum Invariant {
     /// Event times strictly increase; trajectory times never decrease.
     EventOrder,
+    /// The trajectory has rows, and each mode change between them is a
+    /// report event.
+    EventsRows,
     /// Rigid model: `x2 - x1 = xp` at every point.
     RigidPosition,
     /// Rigid model: `v2 - v1 = xp'` at every point.
@@ -60,6 +64,7 @@ impl Invariant {
     pub fn as_str(self) -> &'static str {
         match self {
             Invariant::EventOrder => "event_order",
+            Invariant::EventsRows => "events_rows",
             Invariant::RigidPosition => "rigid_position",
             Invariant::RigidVelocity => "rigid_velocity",
             Invariant::StickVelocity => "stick_velocity",
@@ -223,7 +228,10 @@ impl CheckReport {
 /// # Ok::<(), stickslip::SimError>(())
 /// ```
 pub fn check_outputs(scenario: &Scenario, report: &Report, trajectory: &Trajectory) -> CheckReport {
-    let mut lines = vec![trajectory::event_order(report, trajectory)];
+    let mut lines = vec![
+        trajectory::event_order(report, trajectory),
+        coverage::events_rows(report, trajectory),
+    ];
     lines.extend(trajectory::lines(scenario, report, trajectory));
     CheckReport { lines }
 }
