@@ -224,3 +224,56 @@ fn a_hand_written_report_is_read() {
     let (status, _) = compare_json(&reference, &candidate, &["--step-rtol", "1e-3"]);
     assert_eq!(status, 0);
 }
+
+/// Events pair in time order, so a tolerance as wide as the gap between two
+/// events of one kind pairs a neighbour in place of a missing event and
+/// shifts the pairs after it. Compliant Table 1's ringing stack puts events
+/// of one kind some 4 us apart (2 us is half of it, the widest unambiguous
+/// tolerance): `--event-tol 1e-4` is refused, naming that tolerance.
+#[test]
+fn an_ambiguous_event_tolerance_is_refused_naming_the_widest() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("c.json");
+    let out = stickslip(&[
+        "run",
+        "--quiet",
+        "--set",
+        "model=compliant",
+        "--set",
+        "drive.cycles=2",
+        "--out",
+        path.to_str().unwrap(),
+    ]);
+    assert_eq!(code(&out), 0, "{}", stderr(&out));
+    let report: stickslip::Report =
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    let widest = stickslip::verify::unambiguous_event_tol(&report);
+    assert!(widest > 1e-9 && widest < 1e-5, "{widest}");
+    let p = path.to_str().unwrap();
+    let out = stickslip(&["compare", p, p, "--event-tol", "1e-4"]);
+    assert_eq!(code(&out), 2, "{}", stderr(&out));
+    assert!(
+        stderr(&out).contains(&format!("{widest:e}")),
+        "{}",
+        stderr(&out)
+    );
+    let (status, _) = compare_json(&path, &path, &["--event-tol", &format!("{widest:e}")]);
+    assert_eq!(status, 0);
+}
+
+/// `--json` says what it judged by and what it found.
+#[test]
+fn the_json_comparison_carries_its_tolerances_and_verdict() {
+    let dir = tempfile::tempdir().unwrap();
+    let reference = run_report(dir.path());
+    let (status, c) = compare_json(&reference, &reference, &["--step-rtol", "1e-6"]);
+    assert_eq!(status, 0);
+    assert_eq!(c["within"], true);
+    assert_eq!(c["tolerances"]["event_tol"], 1e-9);
+    assert_eq!(c["tolerances"]["step_rtol"], 1e-6);
+    let mut edited = read_json(&reference);
+    edited["steady_step"] = (edited["steady_step"].as_f64().unwrap() * 2.0).into();
+    let candidate = write_json(dir.path(), "doubled.json", &edited);
+    let (status, c) = compare_json(&reference, &candidate, &[]);
+    assert_eq!((status, &c["within"]), (1, &Value::Bool(false)));
+}

@@ -160,17 +160,9 @@ pub fn reference_with_reason(case: &Case) -> Result<Reference, SimError> {
 }
 
 /// The window within which a candidate's event matches the reference's:
-/// half the smallest gap between two reference events of one kind, so no
-/// event can pair with a neighbour's match, and at most a quarter period.
-/// A candidate's late event then counts as late, however late, and only
-/// an event with no counterpart as missed or extra.
+/// [`crate::verify::unambiguous_event_tol`], so a candidate's late event
+/// counts as late, however late, and only an event with no counterpart as
+/// missed or extra.
 pub fn event_tol(reference: &Report) -> f64 {
-    let mut last = std::collections::HashMap::new();
-    let mut gap = reference.period / 2.0;
-    for e in &reference.events {
-        if let Some(t) = last.insert(e.kind, e.t) {
-            gap = gap.min(e.t - t);
-        }
-    }
-    gap / 2.0
+    crate::verify::unambiguous_event_tol(reference)
 }

@@ -6,7 +6,9 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, anyhow};
 
 use stickslip::Report;
-use stickslip::verify::{CompareTol, Comparison, EventAt, check_complete, compare};
+use stickslip::verify::{
+    CompareTol, Comparison, EventAt, check_complete, compare, unambiguous_event_tol,
+};
 
 use super::{Failure, print_stdout};
 
@@ -34,9 +36,15 @@ pub(crate) fn compare_files(args: &CompareArgs) -> Result<(), Failure> {
     let tol = tolerances(args).map_err(Failure::BadInput)?;
     let reference = read_report(&args.reference, "reference").map_err(Failure::BadInput)?;
     let candidate = read_report(&args.candidate, "candidate").map_err(Failure::BadInput)?;
+    unambiguous(&tol, &reference).map_err(Failure::BadInput)?;
     let comparison = compare(&reference, &candidate, &tol);
     let text = if args.json {
-        serde_json::to_string_pretty(&comparison).expect("a comparison serialises")
+        let verdict = Verdict {
+            within: comparison.within(&tol),
+            tolerances: tol,
+            comparison: &comparison,
+        };
+        serde_json::to_string_pretty(&verdict).expect("a comparison serialises")
     } else {
         summary(&comparison, &tol)
     };
@@ -50,6 +58,31 @@ pub(crate) fn compare_files(args: &CompareArgs) -> Result<(), Failure> {
             args.reference.display()
         )))
     }
+}
+
+/// `--json`: the comparison, with the tolerances it was judged by and the verdict.
+#[derive(serde::Serialize)]
+struct Verdict<'a> {
+    within: bool,
+    tolerances: CompareTol,
+    #[serde(flatten)]
+    comparison: &'a Comparison,
+}
+
+/// Events pair in time order: an `--event-tol` as wide as two events of one
+/// kind are apart could pair an event with its neighbour's counterpart and
+/// shift every pairing after a missing one.
+fn unambiguous(tol: &CompareTol, reference: &Report) -> anyhow::Result<()> {
+    let widest = unambiguous_event_tol(reference);
+    if tol.event_tol > widest {
+        anyhow::bail!(
+            "--event-tol {:e} s is wider than half the smallest gap between two reference \
+             events of one kind ({widest:e} s), where a missing event could shift the pairing \
+             of those after it: use at most {widest:e}",
+            tol.event_tol
+        );
+    }
+    Ok(())
 }
 
 /// Tolerances must be finite and not negative: a NaN would pass nothing

@@ -208,6 +208,22 @@ fn worse(a: StepDiff, b: StepDiff) -> StepDiff {
     }
 }
 
+/// The widest event tolerance that cannot pair an event with its
+/// neighbour's counterpart: half the smallest gap between two reference
+/// events of one kind, and at most a quarter period. The greedy in-order
+/// match is unambiguous within it; wider, one missing event can shift the
+/// pairing of those after it.
+pub fn unambiguous_event_tol(reference: &Report) -> f64 {
+    let mut last = std::collections::HashMap::new();
+    let mut gap = reference.period / 2.0;
+    for e in &reference.events {
+        if let Some(t) = last.insert(e.kind, e.t) {
+            gap = gap.min(e.t - t);
+        }
+    }
+    gap / 2.0
+}
+
 type Matching = (Vec<MatchedEvent>, Vec<EventAt>, Vec<EventAt>);
 
 /// The greedy two-pointer merge of [`compare`].
