@@ -323,8 +323,13 @@ fn summary(
     dir: &Path,
 ) -> String {
     let failed = rows.iter().filter(|r| r.error.is_some()).count();
+    let off = rows
+        .iter()
+        .filter(|r| r.error.is_none() && r.missed + r.extra > 0)
+        .count();
     let mut lines = vec![format!(
-        "{} rows in {:.1} s ({failed} failed): {}/bench.csv, bench.json, bench.svg",
+        "{} rows in {:.1} s ({failed} failed, {off} with missed or extra events): \
+         {}/bench.csv, bench.json, bench.svg",
         rows.len(),
         wall,
         dir.display()

@@ -22,10 +22,12 @@ pub(crate) struct CompareArgs {
     #[arg(value_name = "CANDIDATE.json")]
     pub candidate: PathBuf,
     /// Two events of one kind match when their times differ by at most this, s.
-    #[arg(long, value_name = "SECONDS", default_value_t = CompareTol::default().event_tol)]
+    #[arg(long, value_name = "SECONDS", default_value_t = CompareTol::default().event_tol,
+          allow_negative_numbers = true)]
     pub event_tol: f64,
     /// Largest relative difference of a cycle's step and of the steady step.
-    #[arg(long, value_name = "R", default_value_t = CompareTol::default().step_rtol)]
+    #[arg(long, value_name = "R", default_value_t = CompareTol::default().step_rtol,
+          allow_negative_numbers = true)]
     pub step_rtol: f64,
     /// Print the comparison as JSON instead of the summary.
     #[arg(long)]
@@ -92,13 +94,14 @@ fn tolerances(args: &CompareArgs) -> anyhow::Result<CompareTol> {
         ("--event-tol", args.event_tol),
         ("--step-rtol", args.step_rtol),
     ] {
+        // `-0` is 0, and printed as such.
         if !(v.is_finite() && v >= 0.0) {
             return Err(anyhow!("{flag} must be a finite number >= 0, not {v}"));
         }
     }
     Ok(CompareTol {
-        event_tol: args.event_tol,
-        step_rtol: args.step_rtol,
+        event_tol: args.event_tol.abs(),
+        step_rtol: args.step_rtol.abs(),
     })
 }
 

@@ -119,7 +119,7 @@ impl Comparison {
 pub enum CompareError {
     /// The report was thinned (`--events`, `--cycles`, `--events-file`).
     #[error(
-        "the {which} report is thinned: it lacks {what}; compare needs a report \
+        "the {which} report is thinned: it lacks {what}; this needs a report \
          run with `--events all --cycles all` and no `--events-file`"
     )]
     Thinned {
