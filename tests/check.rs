@@ -498,3 +498,60 @@ fn an_endpoints_scenario_still_checks_the_engines() {
     let c = check(&s).unwrap();
     assert_eq!(status(&c, Invariant::EnginesEvents), Status::Ok, "{c:#?}");
 }
+
+/// On a 0.298 rad incline the weight's pull, `M g sin = 0.2937 M g`, is
+/// more than static friction holds, `mu_s M g cos = 0.2867 M g` (Table 1's
+/// `mu_s` 0.3), so the state given at rest slips at t = 0: that first
+/// stick row was never held by friction, and its force is not checked
+/// against `Fs` (a fresh soak seed found `stick_force` failing there).
+#[test]
+fn a_device_that_slips_from_its_initial_state_passes() {
+    let s = scenario(
+        None,
+        &[
+            "supports.k1=1.0",
+            "supports.c3=0.001",
+            "environment.incline=0.298303318674003",
+            "environment.load=-0.0001",
+            "drive.cycles=3",
+        ],
+    );
+    let c = check(&s).unwrap();
+    assert!(c.holds(), "{:#?}", failures(&c));
+    assert_eq!(status(&c, Invariant::StickForce), Status::Ok);
+}
+
+/// At the end of a 4 ms ramp `xp''` times the 2 u |t| rounding of the
+/// row's local time moves `xp'` by more than the closed form's own
+/// rounding: the momentum across the next breakpoint, where the slip takes
+/// `xp'` from the new piece, was 2.6 times over a bound without that term
+/// (a fresh soak seed's case, shrunk).
+#[test]
+fn the_momentum_across_a_breakpoint_after_a_long_ramp_holds() {
+    let s = scenario(
+        None,
+        &[
+            "masses.m1=0.01903999918086444",
+            "masses.m2=0.001",
+            "drive.amplitude=120.34244162946044",
+            "friction.mu_static=0.1",
+            "friction.mu_kinetic=0.1",
+            "drive.frequency=200.0",
+            "drive.rise_fraction=0.1817254623639391",
+            "drive.cycles=3",
+        ],
+    );
+    let c = check(&s).unwrap();
+    assert_eq!(
+        status(&c, Invariant::Momentum),
+        Status::Ok,
+        "{:#?}",
+        failures(&c)
+    );
+    assert_eq!(
+        status(&c, Invariant::Energy),
+        Status::Ok,
+        "{:#?}",
+        failures(&c)
+    );
+}

@@ -150,9 +150,14 @@ struct Seen {
 }
 
 impl Seen {
-    /// The larger rounding scale of `xp'` over the row's pieces.
-    fn xp_dot_terms(&self) -> f64 {
-        self.phys[0].xp_dot_terms.max(self.phys[1].xp_dot_terms)
+    /// How far the row's `xp'` may be off: the rounding of its closed
+    /// form, and its rate `xp''` over the 2 u |t| by which the row's local
+    /// time `t - t_piece` is rounded (at the end of a long piece `xp''`
+    /// times that dwarfs the terms' rounding).
+    fn xp_dot_error(&self) -> f64 {
+        let of =
+            |p: &Physics| 8.0 * U * p.xp_dot_terms + 2.0 * U * p.xp_ddot.abs() * self.row.t.abs();
+        of(&self.phys[0]).max(of(&self.phys[1]))
     }
 
     /// The smallest ratio `residual / bound` over the pieces the row may
@@ -180,7 +185,7 @@ fn scan<M: Checked<N, K>, const N: usize, const K: usize>(
     let mut held: Option<(f64, u64)> = None;
     let mut last_earlier = 0.0;
     let mut next_event = 0;
-    for row in rows {
+    for (i, row) in rows.iter().enumerate() {
         let (phys, n, piece) = candidates(model, walk.at(row.t), row);
         // An event strictly between the previous row and this one: a gap.
         while next_event < ctx.events.len()
@@ -215,7 +220,13 @@ fn scan<M: Checked<N, K>, const N: usize, const K: usize>(
         match row.mode {
             Mode::Stick => {
                 let start = *held.get_or_insert((row.state.x2, seen.piece.period));
-                stick::<M, N, K>(&mut acc, ctx, model, &seen, start);
+                // The initial state is given at rest, not reached by motion:
+                // where Eq. 13 lets it slip at once, no friction held it.
+                let given = i == 0
+                    && rows
+                        .get(1)
+                        .is_some_and(|b| b.t == row.t && b.mode != row.mode);
+                stick::<M, N, K>(&mut acc, ctx, model, &seen, start, given);
             }
             Mode::SlipForward | Mode::SlipBackward => {
                 held = None;
@@ -271,6 +282,7 @@ fn stick<M: HybridModel<N>, const N: usize, const K: usize>(
     model: &M,
     seen: &Seen,
     (x2_start, cycle_start): (f64, u64),
+    given: bool,
 ) {
     let r = &seen.row;
     acc.stick_v.add(r.state.v2.abs(), 0.0, r.t);
@@ -279,6 +291,9 @@ fn stick<M: HybridModel<N>, const N: usize, const K: usize>(
     let rebased = seen.piece.period.saturating_sub(cycle_start) as f64;
     let bound = 2.0 * U * r.state.x2.abs() * (1.0 + 2.0 * rebased);
     acc.stick_x.add((r.state.x2 - x2_start).abs(), bound, r.t);
+    if given {
+        return;
+    }
     let friction = model.friction();
     let (fs_f, fs_b) = (
         friction.static_limit(crate::vocabulary::Direction::Forward),
@@ -362,9 +377,9 @@ fn momentum(acc: &mut Acc, ctx: &Ctx<'_>, a: &Seen, b: &Seen) {
     // output <= 4 more; G dt: the times each carry u |t|.
     // Rigid: the row's v1 is v2 - xp', and a mode that starts at a
     // breakpoint takes xp' from the new piece while the row kept the old
-    // one's: each rounds by <= 4 u of the closed form's terms.
+    // one's: each is off by `xp_dot_error`.
     let drive = if ctx.rigid {
-        8.0 * U * ctx.m1 * (a.xp_dot_terms() + b.xp_dot_terms())
+        ctx.m1 * (a.xp_dot_error() + b.xp_dot_error())
     } else {
         0.0
     };
@@ -451,8 +466,7 @@ fn energy<M: HybridModel<N>, const N: usize>(
     let work_scale: f64 = works.iter().map(|w| w.abs()).sum::<f64>() + mu * (w2(ra) + w2(rb));
     // The rows' v1 = v2 - xp' with xp' of either piece at a breakpoint (as
     // for the momentum): m1 |v1| times its rounding.
-    let drive =
-        8.0 * U * ctx.m1 * (sa.v1.abs() * a.xp_dot_terms() + sb.v1.abs() * b.xp_dot_terms());
+    let drive = ctx.m1 * (sa.v1.abs() * a.xp_dot_error() + sb.v1.abs() * b.xp_dot_error());
     let bound = 8.0 * U * (ke_scale + work_scale)
         + drive
         + 2.0 * U * forces * positions
