@@ -277,3 +277,25 @@ fn the_json_comparison_carries_its_tolerances_and_verdict() {
     let (status, c) = compare_json(&reference, &candidate, &[]);
     assert_eq!((status, &c["within"]), (1, &Value::Bool(false)));
 }
+
+/// Steps at rounding level (a stalled drive) differ by 100 % relative:
+/// `--step-atol` lets them agree, by at most that many metres.
+#[test]
+fn steps_within_step_atol_agree_whatever_their_relative_difference() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut tiny: Value = serde_json::from_str(HAND_WRITTEN).unwrap();
+    tiny["cycles"][0]["step"] = 1e-25.into();
+    tiny["steady_step"] = 1e-25.into();
+    let reference = write_json(dir.path(), "a.json", &tiny);
+    tiny["cycles"][0]["step"] = (-1e-25).into();
+    tiny["steady_step"] = (-1e-25).into();
+    let candidate = write_json(dir.path(), "b.json", &tiny);
+    let (status, c) = compare_json(&reference, &candidate, &[]);
+    assert_eq!(status, 1, "{c}");
+    // |-1e-25 - 1e-25| = 2e-25 m: beyond 1e-25, within 3e-25.
+    let (status, _) = compare_json(&reference, &candidate, &["--step-atol", "1e-25"]);
+    assert_eq!(status, 1);
+    let (status, c) = compare_json(&reference, &candidate, &["--step-atol", "3e-25"]);
+    assert_eq!(status, 0, "{c}");
+    assert_eq!(c["tolerances"]["step_atol"], 3e-25);
+}

@@ -137,6 +137,7 @@ pub fn measure(
     let tol = CompareTol {
         event_tol: event_tol(reference),
         step_rtol: 0.0,
+        ..CompareTol::default()
     };
     let c = compare(reference, candidate, &tol);
     let (median, min, max) = spread(&cost.wall_s);

@@ -29,6 +29,11 @@ pub(crate) struct CompareArgs {
     #[arg(long, value_name = "R", default_value_t = CompareTol::default().step_rtol,
           allow_negative_numbers = true)]
     pub step_rtol: f64,
+    /// Steps that differ by at most this many metres agree, whatever their
+    /// relative difference (for steps at rounding level).
+    #[arg(long, value_name = "M", default_value_t = CompareTol::default().step_atol,
+          allow_negative_numbers = true)]
+    pub step_atol: f64,
     /// Print the comparison as JSON instead of the summary.
     #[arg(long)]
     pub json: bool,
@@ -93,6 +98,7 @@ fn tolerances(args: &CompareArgs) -> anyhow::Result<CompareTol> {
     for (flag, v) in [
         ("--event-tol", args.event_tol),
         ("--step-rtol", args.step_rtol),
+        ("--step-atol", args.step_atol),
     ] {
         // `-0` is 0, and printed as such.
         if !(v.is_finite() && v >= 0.0) {
@@ -102,6 +108,7 @@ fn tolerances(args: &CompareArgs) -> anyhow::Result<CompareTol> {
     Ok(CompareTol {
         event_tol: args.event_tol.abs(),
         step_rtol: args.step_rtol.abs(),
+        step_atol: args.step_atol.abs(),
     })
 }
 
@@ -122,6 +129,11 @@ pub(crate) fn read_report(path: &Path, which: &'static str) -> anyhow::Result<Re
 /// One line per measure: its value, its tolerance, and whether it holds.
 fn summary(c: &Comparison, tol: &CompareTol) -> String {
     let mark = |ok: bool| if ok { "ok" } else { "BEYOND" };
+    let step_tol = if tol.step_atol > 0.0 {
+        format!("{:e} relative or {:e} m", tol.step_rtol, tol.step_atol)
+    } else {
+        format!("{:e}", tol.step_rtol)
+    };
     let mut lines = vec![
         format!("matched events   {}", c.matched.len()),
         format!(
@@ -147,21 +159,21 @@ fn summary(c: &Comparison, tol: &CompareTol) -> String {
             mark(c.reference_cycles == c.candidate_cycles)
         ),
         format!(
-            "max cycle step   {:e} m, {:e} relative{}  (tolerance {:e})  {}",
+            "max cycle step   {:e} m, {:e} relative{}  (tolerance {})  {}",
             c.cycle_step.abs,
             c.cycle_step.rel,
             c.cycle_step
                 .cycle
                 .map_or(String::new(), |i| format!(" at cycle {i}")),
-            tol.step_rtol,
-            mark(c.cycle_step.rel <= tol.step_rtol)
+            step_tol,
+            mark(c.cycle_step.agrees(tol))
         ),
         format!(
-            "steady step      {:e} m, {:e} relative  (tolerance {:e})  {}",
+            "steady step      {:e} m, {:e} relative  (tolerance {})  {}",
             c.steady_step.abs,
             c.steady_step.rel,
-            tol.step_rtol,
-            mark(c.steady_step.rel <= tol.step_rtol)
+            step_tol,
+            mark(c.steady_step.agrees(tol))
         ),
     ];
     let list = |tag: &str, events: &[EventAt]| {

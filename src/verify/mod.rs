@@ -20,6 +20,10 @@ pub struct CompareTol {
     pub event_tol: f64,
     /// Largest relative difference of a cycle's step (and the steady step).
     pub step_rtol: f64,
+    /// Steps that differ by at most this, m, agree whatever their relative
+    /// difference: steps at rounding level (a stalled drive) have none.
+    #[serde(default)]
+    pub step_atol: f64,
 }
 
 impl Default for CompareTol {
@@ -33,6 +37,7 @@ impl Default for CompareTol {
         CompareTol {
             event_tol: 1e-9,
             step_rtol: 1e-9,
+            step_atol: 0.0,
         }
     }
 }
@@ -70,6 +75,12 @@ pub struct StepDiff {
 }
 
 impl StepDiff {
+    /// Whether the steps agree to `tol`: within `step_rtol` relative or
+    /// `step_atol` absolute.
+    pub fn agrees(&self, tol: &CompareTol) -> bool {
+        self.rel <= tol.step_rtol || self.abs <= tol.step_atol
+    }
+
     fn of(reference: f64, candidate: f64, cycle: Option<u64>) -> StepDiff {
         let abs = (candidate - reference).abs();
         let scale = reference.abs().max(candidate.abs());
@@ -93,24 +104,25 @@ pub struct Comparison {
     pub reference_cycles: u64,
     /// Cycles listed by the candidate.
     pub candidate_cycles: u64,
-    /// Largest difference of a cycle's step, over the cycles both list
-    /// (the one with the largest relative difference).
+    /// Largest difference of a cycle's step, over the cycles both list:
+    /// the one furthest beyond the step tolerances compare was given
+    /// (the largest relative difference, where `step_atol` is 0).
     pub cycle_step: StepDiff,
     /// Difference of `steady_step`.
     pub steady_step: StepDiff,
 }
 
 impl Comparison {
-    /// Whether the candidate is the reference's result to `tol`: every
-    /// event matched, as many cycles, every step and the steady step
-    /// within `step_rtol` relative.
+    /// Whether the candidate is the reference's result to `tol` (the
+    /// tolerances [`compare`] was given): every event matched, as many
+    /// cycles, every step and the steady step agreeing ([`StepDiff::agrees`]).
     pub fn within(&self, tol: &CompareTol) -> bool {
         self.missed.is_empty()
             && self.extra.is_empty()
             && self.max_event_dt <= tol.event_tol
             && self.reference_cycles == self.candidate_cycles
-            && self.cycle_step.rel <= tol.step_rtol
-            && self.steady_step.rel <= tol.step_rtol
+            && self.cycle_step.agrees(tol)
+            && self.steady_step.agrees(tol)
     }
 }
 
@@ -185,7 +197,7 @@ pub fn compare(reference: &Report, candidate: &Report, tol: &CompareTol) -> Comp
         .iter()
         .zip(&candidate.cycles)
         .map(|(r, c)| StepDiff::of(r.step, c.step, Some(r.index)))
-        .fold(StepDiff::default(), worse);
+        .fold(StepDiff::default(), |a, b| worse(a, b, tol));
     Comparison {
         matched,
         missed,
@@ -200,8 +212,25 @@ pub fn compare(reference: &Report, candidate: &Report, tol: &CompareTol) -> Comp
 
 /// The larger difference, relative first; the larger absolute kept apart
 /// would name no cycle, so the pair stays that of one cycle. A NaN is worst.
-fn worse(a: StepDiff, b: StepDiff) -> StepDiff {
-    if b.rel > a.rel || b.rel.is_nan() || (b.rel == a.rel && b.abs > a.abs) {
+/// The difference further beyond the step tolerances: by `abs` over the
+/// larger of `step_rtol` times the steps and `step_atol`, then by `rel`.
+fn worse(a: StepDiff, b: StepDiff, tol: &CompareTol) -> StepDiff {
+    let excess = |d: &StepDiff| {
+        let scale = if d.rel > 0.0 { d.abs / d.rel } else { 0.0 };
+        let allowed = (tol.step_rtol * scale).max(tol.step_atol);
+        if d.abs == 0.0 {
+            0.0
+        } else if allowed > 0.0 {
+            d.abs / allowed
+        } else {
+            f64::INFINITY
+        }
+    };
+    let (ea, eb) = (excess(&a), excess(&b));
+    if eb > ea
+        || b.rel.is_nan()
+        || (eb == ea && (b.rel > a.rel || (b.rel == a.rel && b.abs > a.abs)))
+    {
         b
     } else {
         a

@@ -173,6 +173,7 @@ fn event_agreement(
     let tol = CompareTol {
         event_tol: widest,
         step_rtol: f64::INFINITY,
+        ..CompareTol::default()
     };
     let c = compare(exact, adaptive, &tol);
     let mut worst = Worst::default();
