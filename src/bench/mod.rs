@@ -1,6 +1,6 @@
 //! The work-precision suite (issue 14, `stickslip bench`): each scenario
 //! run by every method at each tolerance, each run measured against a
-//! reference with [`compare`](crate::verify::compare) and timed. A row is
+//! reference with [`compare`] and timed. A row is
 //! one run; the peers crate writes the same rows for other solvers, so one
 //! table and one plot hold them all.
 //!

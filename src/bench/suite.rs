@@ -131,7 +131,7 @@ pub fn reference(case: &Case) -> Result<Report, SimError> {
     reference_with_reason(case).map(|r| r.report)
 }
 
-/// [`reference`], with which engine it is and why.
+/// [`reference()`], with which engine it is and why.
 pub fn reference_with_reason(case: &Case) -> Result<Reference, SimError> {
     let mut exact = case.scenario.clone();
     exact.solver.engine = EngineKind::Exact;
