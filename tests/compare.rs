@@ -299,3 +299,32 @@ fn steps_within_step_atol_agree_whatever_their_relative_difference() {
     assert_eq!(status, 0, "{c}");
     assert_eq!(c["tolerances"]["step_atol"], 3e-25);
 }
+
+/// Ten missed events are listed, and how many more there are.
+#[test]
+fn a_long_list_of_missed_events_says_how_many_more() {
+    let dir = tempfile::tempdir().unwrap();
+    let short = run_report(dir.path());
+    let long = dir.path().join("long.json");
+    let out = stickslip(&[
+        "run",
+        "--set",
+        "drive.cycles=20",
+        "--quiet",
+        "--out",
+        long.to_str().unwrap(),
+    ]);
+    assert_eq!(code(&out), 0);
+    // Table 1: 3 events a cycle, so 20 cycles have 45 more than 5.
+    let out = stickslip(&["compare", long.to_str().unwrap(), short.to_str().unwrap()]);
+    assert_eq!(code(&out), 1);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(
+        text.lines()
+            .filter(|l| l.starts_with("  missed t ="))
+            .count(),
+        10,
+        "{text}"
+    );
+    assert!(text.contains("  missed ... and 35 more"), "{text}");
+}

@@ -347,8 +347,14 @@ fn summary(
     }
     for s in fitted {
         let maps = if s.step_maps { "maps" } else { "stages" };
+        // Another implementation is named, as in the plot's legend.
+        let by = if s.implementation == stickslip::bench::IMPLEMENTATION {
+            String::new()
+        } else {
+            format!(" [{}]", s.implementation)
+        };
         lines.push(format!(
-            "order {:>5.2}  error/rtol slope {:>4.2}  {} {} {} {} ({} points)",
+            "order {:>5.2}  error/rtol slope {:>4.2}  {} {} {} {}{by} ({} points)",
             s.order, s.per_rtol, s.scenario, s.method, maps, s.events, s.points
         ));
     }

@@ -176,12 +176,17 @@ fn summary(c: &Comparison, tol: &CompareTol) -> String {
             mark(c.steady_step.agrees(tol))
         ),
     ];
+    const LISTED: usize = 10;
     let list = |tag: &str, events: &[EventAt]| {
-        events
+        let mut lines: Vec<String> = events
             .iter()
-            .take(10)
+            .take(LISTED)
             .map(|e| format!("  {tag} t = {:e} s  {}", e.t, kind_name(e.kind)))
-            .collect::<Vec<_>>()
+            .collect();
+        if events.len() > LISTED {
+            lines.push(format!("  {tag} ... and {} more", events.len() - LISTED));
+        }
+        lines
     };
     lines.extend(list("missed", &c.missed));
     lines.extend(list("extra ", &c.extra));

@@ -520,7 +520,12 @@ impl Acc {
                  between rows, which the rows do not bound",
             ));
         } else if !ctx.free {
-            out.push(Line::skipped(Invariant::Energy, "J", supports));
+            out.push(Line::skipped(
+                Invariant::Energy,
+                "J",
+                "supports: the springs' and dampers' work is an integral of the state \
+                 between rows, which the rows do not bound",
+            ));
         } else {
             out.push(self.energy.line(Invariant::Energy, "J", "pairs"));
         }
