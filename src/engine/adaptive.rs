@@ -526,12 +526,7 @@ where
         let hit = (0..guards.len()).find(|&k| guards[k].is_triggered(values[k], false));
         let ode = leg.ode(model, piece, self.config.step_maps);
         let Some(k) = hit else {
-            if self.observer.is_recording() {
-                // As for a screened step: stages for the observer alone.
-                let before = self.stepper.rhs_evaluations();
-                self.stepper.complete_dense(&ode);
-                self.observer_evaluations += self.stepper.rhs_evaluations() - before;
-            }
+            self.dense_for_observer(&ode);
             return None;
         };
         self.stepper.complete_dense(&ode);
@@ -542,6 +537,17 @@ where
             bracket: (step.t0, step.t1),
             along,
         })
+    }
+
+    /// A step that needs no dense output for its guards: its extra stages
+    /// only where the observer records, kept out of the run's count, so
+    /// that watching changes no figure of the report.
+    fn dense_for_observer<S: OdeSystem<N>>(&mut self, ode: &S) {
+        if self.observer.is_recording() {
+            let before = self.stepper.rhs_evaluations();
+            self.stepper.complete_dense(ode);
+            self.observer_evaluations += self.stepper.rhs_evaluations() - before;
+        }
     }
 
     /// `solver.events = "sampled"`: the step's guards screened on the cheap
@@ -558,19 +564,11 @@ where
         let ode = leg.ode(model, piece, self.config.step_maps);
         // Most steps are far from every guard: a cheap interpolant shows
         // it, and the dense output's extra stages are then never needed.
-        let clear = self.screen(step, mode);
-        if !clear {
-            self.stepper.complete_dense(&ode);
-        } else if self.observer.is_recording() {
-            // Stages for the observer alone: kept out of the run's
-            // count, so that watching changes no figure of the report.
-            let before = self.stepper.rhs_evaluations();
-            self.stepper.complete_dense(&ode);
-            self.observer_evaluations += self.stepper.rhs_evaluations() - before;
-        }
-        if clear {
+        if self.screen(step, mode) {
+            self.dense_for_observer(&ode);
             return None;
         }
+        self.stepper.complete_dense(&ode);
         let floor = self.velocity_floor;
         let along = DenseGuards::new(model, mode, piece, &leg.guards, &*self.stepper, floor);
         let (guard, lo, hi) = self.scan(step, &along)?;
