@@ -238,3 +238,46 @@ fn a_long_period_does_not_make_real_reversals_look_like_chattering() {
     assert!(r.events.len() > 200, "{} events", r.events.len());
     assert_eq!(r.final_mode, Mode::Stick);
 }
+
+/// A slider that stops (slip backward to stick) with its force 6.7e-5 N
+/// inside the forward limit, crosses it 0.15 us later and slips forward
+/// for 0.53 us, all before the stick step's first of four guard samples
+/// (0.87 us in): the samples rise from the start, so no three of them
+/// show the dip. The start's slope shows it. Found by `stickslip check`'s
+/// engines line on a random device (a fresh soak seed, shrunk); the exact
+/// engine's Bernstein isolation is the reference: its event list (131
+/// events), and these two times to 5e-11 s, twice the largest difference
+/// of the other events at the default rtol (2.35e-11 s, `stickslip
+/// compare`; these two differ by 4.4e-12 s and 1.0e-11 s).
+#[test]
+fn a_dip_before_a_modes_first_sample_is_found() {
+    let set = [
+        "model=compliant",
+        "supports.k1=579.0642491643089",
+        "supports.c3=0.1501616517464765",
+        "piezo.damping_form=elastic",
+        "environment.incline=0.053111463994113504",
+        "environment.load=-0.0008619319852844529",
+        "drive.cycles=3",
+    ];
+    let set = set.map(String::from);
+    let adaptive = stickslip::scenario::load(None, &set).unwrap();
+    let mut exact = adaptive.clone();
+    exact.solver.engine = stickslip::scenario::EngineKind::Exact;
+    let [a, e] = [adaptive, exact].map(|s| stickslip::run(&s).unwrap());
+    assert_eq!(a.events.len(), e.events.len());
+    let slip = |r: &stickslip::Report| {
+        let i = r
+            .events
+            .iter()
+            .position(|ev| ev.kind == EventKind::StickToSlip && (ev.t - 2.4845e-3).abs() < 1e-7)
+            .expect("the brief forward slip");
+        (r.events[i].t, r.events[i + 1].t, r.events[i + 1].kind)
+    };
+    let ((a0, a1, ka), (e0, e1, ke)) = (slip(&a), slip(&e));
+    assert_eq!((ka, ke), (EventKind::SlipToStick, EventKind::SlipToStick));
+    assert!(
+        (a0 - e0).abs() < 5e-11 && (a1 - e1).abs() < 5e-11,
+        "{a0} {a1} vs {e0} {e1}"
+    );
+}

@@ -718,6 +718,11 @@ where
                 if let Some(found) = self.sample_hit(step, along, guard, past, sample) {
                     return Some(found);
                 }
+                if history[k][0].0.is_nan()
+                    && let Some(found) = self.start_dip(step, along, guard, history[k][1], sample)
+                {
+                    return Some(found);
+                }
                 history[k] = [history[k][1], sample];
                 margins[k] = 0.0;
             }
@@ -779,6 +784,41 @@ where
             && let Some(bottom) = self.dip_bottom(step.piece, along, guard, from, t, mode_start)
         {
             return Some((guard, from, bottom));
+        }
+        None
+    }
+
+    /// A dip inside a guard's first sample interval (no earlier sample: a
+    /// mode's start) shows in no three samples. Where the guard rises from
+    /// there to its first sample, its slope at the start tells whether it
+    /// fell first, and the dip is searched if so (a slider that stops with
+    /// its force just inside the limit and crosses it 0.15 us later for
+    /// 0.5 us, all before the first of four samples).
+    fn start_dip(
+        &mut self,
+        step: &SampledStep<'_, N>,
+        along: &DenseGuards<'_, M, N>,
+        guard: Guard,
+        (ta, ga): (f64, f64),
+        (tb, gb): (f64, f64),
+    ) -> Option<(Guard, f64, f64)> {
+        // Falling or level into the first sample, or NaN: the next
+        // samples' dip test sees a dip.
+        if gb.partial_cmp(&ga) != Some(std::cmp::Ordering::Greater) {
+            return None;
+        }
+        let delta = END_SLOPE_FRACTION * (tb - ta);
+        self.stats.guard_evaluations += 1;
+        let slope = (along.value(guard, ta + delta) - ga) / delta;
+        if slope >= 0.0 {
+            return None;
+        }
+        // The dip's near side, as the slope at the start projects it back.
+        let before = (ta - (tb - ta), ga - slope * (tb - ta));
+        if dip_may_trigger(before, (ta, ga), (tb, gb))
+            && let Some(bottom) = self.dip_bottom(step.piece, along, guard, ta, tb, step.mode_start)
+        {
+            return Some((guard, ta, bottom));
         }
         None
     }
