@@ -25,6 +25,13 @@ fn failures(c: &CheckReport) -> Vec<String> {
         .collect()
 }
 
+fn line(c: &CheckReport, inv: Invariant) -> &stickslip::verify::check::Line {
+    c.lines
+        .iter()
+        .find(|l| l.invariant == inv)
+        .expect("the line")
+}
+
 fn status(c: &CheckReport, inv: Invariant) -> Status {
     c.line(inv).expect("the invariant has a line").status
 }
@@ -98,21 +105,29 @@ proptest! {
         prop_assert!(c.holds(), "{set:?}: {:#?}", failures(&c));
     }
 
-    /// Devices with supports, an incline and a load: the balances and the
-    /// mirror are skipped, saying why; the rest holds.
+    /// Devices with supports, an incline and a load: the balances are taken
+    /// along the model's flow over whole steps and hold; the mirror is
+    /// skipped, saying why; the rest holds.
     #[test]
     fn random_devices_with_supports_pass(
         compliant in any::<bool>(),
         k1 in 1.0f64..1e3,
         c3 in 1e-3f64..0.5,
+        k3 in prop_oneof![Just(0.0), 1.0f64..1e3],
+        c1 in prop_oneof![Just(0.0), 1e-3f64..0.5],
+        elastic in any::<bool>(),
         incline in 0.01f64..0.3,
         load in -0.005f64..-1e-4,
     ) {
         let model = if compliant { "compliant" } else { "rigid" };
+        let form = if elastic { "elastic" } else { "relative" };
         let set = [
             format!("model={model}"),
             format!("supports.k1={k1}"),
             format!("supports.c3={c3}"),
+            format!("supports.k3={k3}"),
+            format!("supports.c1={c1}"),
+            format!("piezo.damping_form={form}"),
             format!("environment.incline={incline}"),
             format!("environment.load={load}"),
             "drive.cycles=3".to_string(),
@@ -120,14 +135,21 @@ proptest! {
         let s = stickslip::scenario::load(None, &set).expect("a valid scenario");
         let Ok(c) = check(&s) else { return Ok(()) };
         prop_assert!(c.holds(), "{set:?}: {:#?}", failures(&c));
-        prop_assert_eq!(status(&c, Invariant::Momentum), Status::Skipped);
+        for inv in [Invariant::Momentum, Invariant::Energy] {
+            prop_assert_eq!(status(&c, inv), Status::Ok);
+            prop_assert!(line(&c, inv).items > 0, "{inv:?} checked nothing");
+        }
         prop_assert_eq!(status(&c, Invariant::Mirror), Status::Skipped);
     }
 }
 
 /// A 5-cycle Table 1 run and its trajectory.
 fn table1_run() -> (Scenario, stickslip::Report, stickslip::Trajectory) {
-    let s = scenario(None, &["drive.cycles=5"]);
+    run_of(&["drive.cycles=5"])
+}
+
+fn run_of(set: &[&str]) -> (Scenario, stickslip::Report, stickslip::Trajectory) {
+    let s = scenario(None, set);
     let (r, t) = stickslip::run_with_trajectory(&s).unwrap();
     (s, r, t)
 }
@@ -139,6 +161,29 @@ fn interior_row(t: &stickslip::Trajectory, mode: Mode) -> usize {
         .find(|&i| {
             let (a, r, b) = (&t.rows[i - 1], &t.rows[i], &t.rows[i + 1]);
             r.mode == mode && a.mode == mode && b.mode == mode && a.t < r.t && r.t < b.t
+        })
+        .expect("such a row")
+}
+
+/// The index of the fastest (`|v1|`) row of `mode` that ends a whole
+/// step (four equal quarters since the step's start) and starts the next.
+fn step_end_row(t: &stickslip::Trajectory, mode: Mode) -> usize {
+    (4..t.rows.len() - 1)
+        .filter(|&i| {
+            let w = &t.rows[i - 4..=i + 1];
+            let q = w[1].t - w[0].t;
+            w.iter().all(|r| r.mode == mode)
+                && w.windows(2)
+                    .take(4)
+                    .all(|p| (p[1].t - p[0].t - q).abs() < 1e-9 * q)
+                && w[5].t > w[4].t
+        })
+        .max_by(|&a, &b| {
+            t.rows[a]
+                .state
+                .v1
+                .abs()
+                .total_cmp(&t.rows[b].state.v1.abs())
         })
         .expect("such a row")
 }
@@ -196,8 +241,38 @@ fn a_momentum_jump_inside_a_slip_fails_momentum() {
     let (s, r, mut t) = table1_run();
     let i = interior_row(&t, Mode::SlipForward);
     // Both velocities up by 1e-12 m/s: v2 - v1 unchanged, momentum up by M 1e-12.
-    t.rows[i].state.v1 += 1e-12;
-    t.rows[i].state.v2 += 1e-12;
+    t.rows[i].state.v1 += 1e-10;
+    t.rows[i].state.v2 += 1e-10;
+    let c = check_outputs(&s, &r, &t);
+    assert_eq!(status(&c, Invariant::Momentum), Status::Fail, "{c:#?}");
+    assert_eq!(status(&c, Invariant::RigidVelocity), Status::Ok, "{c:#?}");
+}
+
+/// Compliant: `m1`'s speed at a step's end up by 1e-7 m/s moves the
+/// energy by `m1 v1 1e-7` at the step's end and back at the next step's
+/// start: 2 m1 |v1| 1e-7 = 2.3e-10 J at the fastest step end (m1 = 3.14
+/// g, |v1| = 0.37 m/s), against the cycle's `rtol` bound of 2.6e-11 J
+/// (docs/check.md). The row is still a slip (`slip_sign` holds).
+#[test]
+fn a_compliant_energy_error_fails_energy() {
+    let (s, r, mut t) = run_of(&["model=compliant", "drive.cycles=3"]);
+    let i = step_end_row(&t, Mode::SlipForward);
+    t.rows[i].state.v1 += 1e-7;
+    let c = check_outputs(&s, &r, &t);
+    assert_eq!(status(&c, Invariant::Energy), Status::Fail, "{c:#?}");
+    assert_eq!(status(&c, Invariant::SlipSign), Status::Ok, "{c:#?}");
+}
+
+/// Rigid with a support spring and damper: both velocities up by 1e-10
+/// m/s at a step's end (the constraint kept) moves the momentum by `M
+/// 1e-10` there and back at the next step's start, 1.5e-12 N s, against
+/// the cycle's `rtol` bound of 1.5e-13 N s (docs/check.md).
+#[test]
+fn a_momentum_error_with_supports_fails_momentum() {
+    let (s, r, mut t) = run_of(&["supports.k3=500", "supports.c1=0.2", "drive.cycles=3"]);
+    let i = step_end_row(&t, Mode::SlipForward);
+    t.rows[i].state.v1 += 1e-10;
+    t.rows[i].state.v2 += 1e-10;
     let c = check_outputs(&s, &r, &t);
     assert_eq!(status(&c, Invariant::Momentum), Status::Fail, "{c:#?}");
     assert_eq!(status(&c, Invariant::RigidVelocity), Status::Ok, "{c:#?}");
@@ -554,4 +629,28 @@ fn the_momentum_across_a_breakpoint_after_a_long_ramp_holds() {
         "{:#?}",
         failures(&c)
     );
+}
+
+/// A step that ends on the corner after a fast edge: the engine's local
+/// time there is the piece's length, the row's `t1 - t0` differs from it by
+/// the breakpoints' own rounding (up to 7u|t| in all), and `xp'` times that
+/// was 1.1 times over a `rigid_position` bound of 2u|t||xp'| (a fresh soak
+/// seed's case, shrunk).
+#[test]
+fn a_row_on_the_corner_after_a_fast_edge_keeps_the_rigid_constraint() {
+    let s = scenario(
+        None,
+        &[
+            "masses.m1=0.001",
+            "masses.m2=0.001",
+            "drive.amplitude=30.0",
+            "friction.mu_static=0.1",
+            "friction.mu_kinetic=0.1",
+            "drive.frequency=976.4641964278044",
+            "drive.rise_fraction=0.017204286193756087",
+            "drive.cycles=3",
+        ],
+    );
+    let c = check(&s).unwrap();
+    assert!(c.holds(), "{:#?}", failures(&c));
 }

@@ -13,6 +13,7 @@ pub use events_file::{EventFile, EventFormat};
 pub use observables::{CyclesKept, EventsKept, Header, Keep, MethodUsed, Summary, Thinned};
 pub use output::{AtomicFile, write_atomic};
 pub use sink::{ReportBuilder, ReportWriter, Written};
+pub(crate) use trajectory::INTERIOR_POINTS;
 pub use trajectory::{CSV_HEADER, Trajectory, TrajectoryRow, TrajectoryWriter, Window};
 
 use schemars::JsonSchema;

@@ -8,6 +8,7 @@
 //! `run` or by another simulator); [`check`] runs the scenario itself and
 //! adds the checks that need more runs (the other engine, the mirrored drive).
 
+mod balance;
 mod capped;
 mod coverage;
 mod csv;

@@ -46,15 +46,18 @@ impl<'a> Walk<'a> {
 
     /// The pieces a row at `t` may lie on: one, or at a breakpoint the
     /// pieces on both sides (the trajectory holds a row on each side of a
-    /// jump, and a row there may have been evaluated on either). Times must
-    /// come in order; an earlier time gets the current piece.
+    /// jump, and a row there may have been evaluated on either). "At" is
+    /// to within `4u|t|`: a step that ends on a corner writes `t0 + s`,
+    /// which may round an ulp past the breakpoint's own absolute time.
+    /// Times must come in order; an earlier time gets the current piece.
     pub(crate) fn at(&mut self, t: f64) -> (Piece, Option<Piece>) {
-        while t > self.current.t1 {
+        let slack = 4.0 * U * t.abs();
+        while t > self.current.t1 + slack {
             let Some(next) = self.next else { break };
             self.current = next;
             self.next = self.drive.next_piece(&next);
         }
-        if t == self.current.t1 {
+        if (t - self.current.t1).abs() <= slack {
             (self.current, self.next)
         } else {
             (self.current, None)
@@ -214,6 +217,15 @@ pub(crate) fn candidates<M: Checked<N, K>, const N: usize, const K: usize>(
         Some(p) => ([first, physics(model, &p, row)], 2, p),
         None => ([first, first], 1, pieces.0),
     }
+}
+
+/// How far a row's local time `t - t0` may lie from the engine's own `s`:
+/// `t = t0 + s` rounds once (`u|t|`), and at a piece's end the engine
+/// writes `t1` itself while its `s` is the piece's length, where `t0`, `t1`
+/// and the length are each `(period + phase) / f`, two roundings each:
+/// `|fl(t1 - t0) - length| <= 4u|t| + 3u|s| <= 7u|t|`.
+pub(crate) fn local_time_rounding(t: f64) -> f64 {
+    7.0 * U * t.abs()
 }
 
 /// Width to which the adaptive engine locates a crossing at `t` on

@@ -3,7 +3,8 @@
 //! Every bound is a rounding bound, derived in `docs/check.md`; the line
 //! next to each says where its factor comes from.
 
-use super::rows::{Checked, Physics, Walk, candidates, location_width};
+use super::balance::{self, Balance, Mechanics, Pair, Stack, Steps};
+use super::rows::{Physics, Walk, candidates, local_time_rounding, location_width};
 use super::{Invariant, Line, Status, U, Worst};
 use crate::drive::{Drive, Piece};
 use crate::model::{Compliant, HybridModel, Rigid};
@@ -91,6 +92,7 @@ struct Ctx<'a> {
     /// cycles (`run --from --every`) has gaps with events inside, across
     /// which no pair of rows is compared.
     events: Vec<f64>,
+    mech: Mechanics,
 }
 
 impl<'a> Ctx<'a> {
@@ -105,6 +107,7 @@ impl<'a> Ctx<'a> {
             load: s.environment.load,
             free: [sup.k1, sup.c1, sup.k3, sup.c3] == [0.0; 4],
             events: Vec::new(),
+            mech: Mechanics::of(s),
         }
     }
 
@@ -136,6 +139,47 @@ struct Acc {
     slip: Worst,
     momentum: Worst,
     energy: Worst,
+    /// The balances along the model's flow, summed per cycle.
+    momentum_cycles: CycleSum,
+    energy_cycles: CycleSum,
+}
+
+/// A balance's residuals and bounds summed over each cycle: the
+/// controller keeps each step's error within its tolerance only as an
+/// estimate (DOPRI5's estimate is of its embedded 4th-order solution,
+/// DOP853's blends two), so a single step may exceed it; the sum over a
+/// cycle's steps is what `rtol` bounds, as for the engines' agreement.
+#[derive(Default)]
+struct CycleSum {
+    cycle: Option<u64>,
+    residual: f64,
+    bound: f64,
+    at: f64,
+    worst: Worst,
+}
+
+impl CycleSum {
+    fn add(&mut self, cycle: u64, residual: f64, bound: f64, at: f64) {
+        if self.cycle != Some(cycle) {
+            self.flush();
+            self.cycle = Some(cycle);
+        }
+        self.residual += residual;
+        self.bound += bound;
+        self.at = at;
+    }
+
+    fn flush(&mut self) {
+        if self.cycle.take().is_some() {
+            self.worst.add(self.residual, self.bound, self.at);
+        }
+        (self.residual, self.bound) = (0.0, 0.0);
+    }
+
+    fn line(mut self, invariant: Invariant, unit: &'static str) -> Line {
+        self.flush();
+        self.worst.line(invariant, unit, "cycles")
+    }
 }
 
 /// One row and what the library says of it.
@@ -147,16 +191,20 @@ struct Seen {
     phys: [Physics; 2],
     n: usize,
     piece: Piece,
+    /// The piece the row ends: the earlier one at a breakpoint, the one
+    /// the step that led here lay on.
+    on: Piece,
 }
 
 impl Seen {
     /// How far the row's `xp'` may be off: the rounding of its closed
-    /// form, and its rate `xp''` over the 2 u |t| by which the row's local
+    /// form, and its rate `xp''` over the 7 u |t| by which the row's local
     /// time `t - t_piece` is rounded (at the end of a long piece `xp''`
     /// times that dwarfs the terms' rounding).
     fn xp_dot_error(&self) -> f64 {
-        let of =
-            |p: &Physics| 8.0 * U * p.xp_dot_terms + 2.0 * U * p.xp_ddot.abs() * self.row.t.abs();
+        let of = |p: &Physics| {
+            8.0 * U * p.xp_dot_terms + local_time_rounding(self.row.t) * p.xp_ddot.abs()
+        };
         of(&self.phys[0]).max(of(&self.phys[1]))
     }
 
@@ -173,7 +221,7 @@ impl Seen {
     }
 }
 
-fn scan<M: Checked<N, K>, const N: usize, const K: usize>(
+fn scan<M: Stack<N, K>, const N: usize, const K: usize>(
     model: &M,
     ctx: &Ctx<'_>,
     rows: &[TrajectoryRow],
@@ -185,8 +233,10 @@ fn scan<M: Checked<N, K>, const N: usize, const K: usize>(
     let mut held: Option<(f64, u64)> = None;
     let mut last_earlier = 0.0;
     let mut next_event = 0;
+    let mut steps = Steps::default();
     for (i, row) in rows.iter().enumerate() {
-        let (phys, n, piece) = candidates(model, walk.at(row.t), row);
+        let pieces = walk.at(row.t);
+        let (phys, n, piece) = candidates(model, pieces, row);
         // An event strictly between the previous row and this one: a gap.
         while next_event < ctx.events.len()
             && ctx.events[next_event] <= prev.as_ref().map_or(f64::NEG_INFINITY, |a| a.row.t)
@@ -213,6 +263,7 @@ fn scan<M: Checked<N, K>, const N: usize, const K: usize>(
             phys,
             n,
             piece,
+            on: pieces.0,
         };
         if ctx.rigid {
             rigid(&mut acc, &seen);
@@ -233,11 +284,12 @@ fn scan<M: Checked<N, K>, const N: usize, const K: usize>(
                 slip::<K>(&mut acc, ctx, &seen);
             }
         }
-        if let (Some(a), true) = (&prev, ctx.free) {
+        if let Some(a) = &prev {
             momentum(&mut acc, ctx, a, &seen);
-            if ctx.rigid {
-                energy(&mut acc, ctx, model, a, &seen);
-            }
+            energy(&mut acc, ctx, model, a, &seen);
+        }
+        if let Some(start) = steps.push(row, &pieces.0, rows.get(i + 1), prev.is_none()) {
+            flows(&mut acc, ctx, model, &start, &seen);
         }
         prev = Some(seen);
     }
@@ -253,11 +305,12 @@ fn rigid(acc: &mut Acc, seen: &Seen) {
         // x1 and x2 each carry 2 roundings (the frame's shift, x1 = x2 - xp),
         // our two subtractions 1 each, the closed form of xp <= 4 per
         // evaluation (ours and the engine's), and the engine evaluated xp at
-        // its local time, which differs from t - t0 by <= 2 u |t|.
+        // its local time, which differs from t - t0 by <= 7 u |t|
+        // (`local_time_rounding`).
         let bound = 2.0 * U * (s.x1.abs() + s.x2.abs())
             + U * (d.abs() + r.xp.abs())
             + 8.0 * U * p.xp_terms
-            + 2.0 * U * r.t.abs() * p.xp_dot.abs();
+            + local_time_rounding(r.t) * p.xp_dot.abs();
         ((d - r.xp).abs(), bound)
     });
     acc.rigid_x.add(res, bound, r.t);
@@ -267,7 +320,7 @@ fn rigid(acc: &mut Acc, seen: &Seen) {
         let bound = 2.0 * U * (s.v1.abs() + s.v2.abs())
             + U * (w.abs() + p.xp_dot.abs())
             + 8.0 * U * p.xp_dot_terms
-            + 2.0 * U * r.t.abs() * p.xp_ddot.abs();
+            + local_time_rounding(r.t) * p.xp_ddot.abs();
         ((w - p.xp_dot).abs(), bound)
     });
     acc.rigid_v.add(res, bound, r.t);
@@ -306,7 +359,7 @@ fn stick<M: HybridModel<N>, const N: usize, const K: usize>(
         // width; the time's own rounding moves the drive terms; rounding.
         let w = location_width(ctx.drive, &seen.piece, r.t);
         let bound = p.guard_rate.abs() * w
-            + p.guard_drive_rate.abs() * 2.0 * U * r.t.abs()
+            + p.guard_drive_rate.abs() * local_time_rounding(r.t)
             + p.guard_rounding
             + update_rounding::<K>(p, seen.step);
         (excess, bound)
@@ -325,7 +378,7 @@ fn slip<const K: usize>(acc: &mut Acc, ctx: &Ctx<'_>, seen: &Seen) {
         let w = location_width(ctx.drive, &seen.piece, r.t);
         let floor = VELOCITY_FLOOR_ULPS * f64::EPSILON * (r.state.v1.abs() + r.state.v2.abs());
         let bound = p.guard_rate.abs() * w
-            + p.guard_drive_rate.abs() * 2.0 * U * r.t.abs()
+            + p.guard_drive_rate.abs() * local_time_rounding(r.t)
             + floor
             + p.guard_rounding
             + update_rounding::<K>(p, seen.step);
@@ -365,6 +418,9 @@ fn momentum(acc: &mut Acc, ctx: &Ctx<'_>, a: &Seen, b: &Seen) {
     let Some(step) = pair_kind(&a.row, &b.row) else {
         return;
     };
+    if step && !ctx.free {
+        return;
+    }
     let dt = b.row.t - a.row.t;
     let g = if step {
         a.phys[0].momentum_rate.unwrap_or(0.0)
@@ -386,20 +442,84 @@ fn momentum(acc: &mut Acc, ctx: &Ctx<'_>, a: &Seen, b: &Seen) {
     let bound = 8.0 * U * (ctx.momentum_scale(&a.row) + ctx.momentum_scale(&b.row))
         + drive
         + 2.0 * U * g.abs() * (dt.abs() + a.row.t.abs() + b.row.t.abs());
-    acc.momentum.add(res, bound, b.row.t);
+    if ctx.free {
+        acc.momentum.add(res, bound, b.row.t);
+    } else {
+        acc.momentum_cycles.add(b.piece.period, res, bound, b.row.t);
+    }
 }
 
-/// Rigid, without supports: the kinetic energy changes by the work of
-/// friction, load, weight and the stack, whose force follows from `m1`'s
-/// motion, `P = -m1 (a1 + g sin)`, a drive term in each mode, so that its
-/// work `int P xp' dt` is a closed form (`docs/check.md`).
-fn energy<M: HybridModel<N>, const N: usize>(
+/// The energy balance between consecutive rows: rigid without supports
+/// in closed form ([`rigid_energy`]), and at an instant (rigid: the drive's
+/// impulse; compliant: the energy but the stack's is kept). Otherwise the
+/// balance is taken over whole steps ([`flows`]).
+fn energy<M: Stack<N, K>, const N: usize, const K: usize>(
     acc: &mut Acc,
     ctx: &Ctx<'_>,
     model: &M,
     a: &Seen,
     b: &Seen,
 ) {
+    let (ra, rb) = (&a.row, &b.row);
+    let closed = if ctx.rigid && (ctx.free || ra.t == rb.t) {
+        rigid_energy(ctx, model, a, b)
+    } else if ra.t == rb.t && pair_kind(ra, rb) == Some(false) {
+        let c = balance::instant(model, &ctx.mech, (&a.on, ra), (&b.piece, rb));
+        Some((c.residual, c.bound))
+    } else {
+        None
+    };
+    if let Some((res, bound)) = closed {
+        if ctx.rigid && ctx.free {
+            acc.energy.add(res, bound, rb.t);
+        } else {
+            acc.energy_cycles.add(b.piece.period, res, bound, rb.t);
+        }
+    }
+}
+
+/// The balances whose rates depend on the state, over one whole step
+/// from `start` to `end` along the model's flow (`balance::closure`):
+/// momentum in slip with supports, energy but rigid without supports.
+fn flows<M: Stack<N, K>, const N: usize, const K: usize>(
+    acc: &mut Acc,
+    ctx: &Ctx<'_>,
+    model: &M,
+    start: &TrajectoryRow,
+    end: &Seen,
+) {
+    let pair = Pair {
+        mech: &ctx.mech,
+        piece: &end.on,
+        a: start,
+        b: &end.row,
+    };
+    let slip = start.mode != Mode::Stick;
+    let cycle = end.on.period;
+    if !ctx.free
+        && slip
+        && let Some(c) = balance::closure(model, Balance::Momentum, &pair)
+    {
+        acc.momentum_cycles
+            .add(cycle, c.residual, c.bound, end.row.t);
+    }
+    if !(ctx.rigid && ctx.free)
+        && let Some(c) = balance::closure(model, Balance::Energy, &pair)
+    {
+        acc.energy_cycles.add(cycle, c.residual, c.bound, end.row.t);
+    }
+}
+
+/// Rigid, without supports: the kinetic energy changes by the work of
+/// friction, load, weight and the stack, whose force follows from `m1`'s
+/// motion, `P = -m1 (a1 + g sin)`, a drive term in each mode, so that its
+/// work `int P xp' dt` is a closed form (`docs/check.md`).
+fn rigid_energy<M: HybridModel<N>, const N: usize>(
+    ctx: &Ctx<'_>,
+    model: &M,
+    a: &Seen,
+    b: &Seen,
+) -> Option<(f64, f64)> {
     let (ra, rb) = (&a.row, &b.row);
     let (sa, sb) = (&ra.state, &rb.state);
     let dt = rb.t - ra.t;
@@ -418,11 +538,11 @@ fn energy<M: HybridModel<N>, const N: usize>(
         // reversal. An ideal jump of xp (tau = 0) moves the slider at
         // infinite speed, whose friction work the model leaves open.
         if b.row.mode == Mode::Stick || dx1 != 0.0 || dx2 != 0.0 {
-            return;
+            return None;
         }
         [0.5 * mu * d_w2, 0.0, 0.0, 0.0]
     } else if ra.mode != rb.mode {
-        return;
+        return None;
     } else if let Some(dir) = ra.mode.direction() {
         // Slip: a2 = (G + m1 xp'') / M, a1 = a2 - xp'', so
         // P = -m1 G / M + mu xp'' - m1 g sin.
@@ -471,7 +591,7 @@ fn energy<M: HybridModel<N>, const N: usize>(
         + drive
         + 2.0 * U * forces * positions
         + 2.0 * U * g.abs() * (sv(ra) + sv(rb)) * (ra.t.abs() + rb.t.abs());
-    acc.energy.add(res, bound, rb.t);
+    Some((res, bound))
 }
 
 impl Acc {
@@ -505,30 +625,16 @@ impl Acc {
                 .line(Invariant::StickForce, "N", "stick points"),
         );
         out.push(self.slip.line(Invariant::SlipSign, "m/s", "slip points"));
-        let supports = "supports: the momentum's rate depends on the state, and its integral \
-                        between rows is a quadrature the rows do not bound";
-        if ctx.free {
-            out.push(self.momentum.line(Invariant::Momentum, "N s", "pairs"));
+        out.push(if ctx.free {
+            self.momentum.line(Invariant::Momentum, "N s", "pairs")
         } else {
-            out.push(Line::skipped(Invariant::Momentum, "N s", supports));
-        }
-        if !ctx.rigid {
-            out.push(Line::skipped(
-                Invariant::Energy,
-                "J",
-                "compliant model: the stack's work and damping are integrals of the state \
-                 between rows, which the rows do not bound",
-            ));
-        } else if !ctx.free {
-            out.push(Line::skipped(
-                Invariant::Energy,
-                "J",
-                "supports: the springs' and dampers' work is an integral of the state \
-                 between rows, which the rows do not bound",
-            ));
+            self.momentum_cycles.line(Invariant::Momentum, "N s")
+        });
+        out.push(if ctx.rigid && ctx.free {
+            self.energy.line(Invariant::Energy, "J", "pairs")
         } else {
-            out.push(self.energy.line(Invariant::Energy, "J", "pairs"));
-        }
+            self.energy_cycles.line(Invariant::Energy, "J")
+        });
         out
     }
 }
