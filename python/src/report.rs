@@ -1,0 +1,345 @@
+//! `stickslip.run` and its `Report`: the scalar fields as attributes, the
+//! cycles, events and trajectory as columns of NumPy arrays.
+
+use std::path::PathBuf;
+
+use pyo3::exceptions::{PyAttributeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::sync::PyOnceLock;
+use pyo3::types::PyDict;
+
+use stickslip::Trajectory;
+use stickslip::scenario::{EngineKind, ModelKind};
+
+use crate::columns::{columns, f64s, i64s, names};
+use crate::errors::{simulation_error, state_dict};
+use crate::scenario::{Scenario, loads};
+
+/// The report of a run (`stickslip.run`).
+///
+/// Scalars are attributes: `steady_step` (m), `steady_velocity` and
+/// `mean_velocity` (m/s), `settled`, `transient_cycles`, `period` (s),
+/// `model`, `engine`, `method`, `final_mode`, `final_state` (dict),
+/// `stats` (dict), `cycle_count`, `events_per_cycle`.
+///
+/// Tables are Columns (dicts of NumPy arrays, `.to_pandas()`), built on
+/// first access:
+/// - `cycles`: `index` int64, `t_start` (s), `x2_start` (m), `step` (m) float64;
+/// - `events`: `t` (s) float64, `cycle` int64, `t_cycle` (s) float64,
+///   `kind` <U13 (`impulse`, `stick_to_slip`, `slip_to_stick`, `reversal`),
+///   `mode` <U13 (`stick`, `slip_forward`, `slip_backward`, the mode after),
+///   `x1`, `v1`, `x2`, `v2` float64 (the state after);
+/// - `trajectory` (only from `run(..., trajectory=True)`, else None): `t`,
+///   `u`, `V`, `xp`, `x1`, `x2`, `v1`, `v2` float64 and `mode` <U13, the
+///   columns of the CLI's trajectory CSV.
+#[pyclass(module = "stickslip", frozen)]
+pub struct Report {
+    pub(crate) inner: stickslip::Report,
+    pub(crate) trajectory: Option<Trajectory>,
+    cycles: PyOnceLock<Py<PyAny>>,
+    events: PyOnceLock<Py<PyAny>>,
+    traj: PyOnceLock<Py<PyAny>>,
+}
+
+impl Report {
+    pub(crate) fn new(inner: stickslip::Report, trajectory: Option<Trajectory>) -> Self {
+        Self {
+            inner,
+            trajectory,
+            cycles: PyOnceLock::new(),
+            events: PyOnceLock::new(),
+            traj: PyOnceLock::new(),
+        }
+    }
+}
+
+/// Runs `scenario` outside the GIL and returns its Report; with
+/// `trajectory=True` the report holds the dense trajectory too. Raises
+/// SimulationError (with `.time`, `.mode`, `.state`) when the run fails,
+/// ScenarioError when the scenario is refused.
+#[pyfunction]
+#[pyo3(signature = (scenario, trajectory = false))]
+pub fn run(py: Python<'_>, scenario: &Scenario, trajectory: bool) -> PyResult<Report> {
+    let s = &scenario.inner;
+    let result = if trajectory {
+        py.detach(|| stickslip::run_with_trajectory(s).map(|(r, t)| (r, Some(t))))
+    } else {
+        py.detach(|| stickslip::run(s).map(|r| (r, None)))
+    };
+    match result {
+        Ok((r, t)) => Ok(Report::new(r, t)),
+        Err(e) => Err(simulation_error(py, &e)),
+    }
+}
+
+/// A report read from a JSON file (as `stickslip run --out` writes it), e.g.
+/// for `compare` or `check`.
+#[pyfunction]
+pub fn read_report(path: PathBuf) -> PyResult<Report> {
+    let name = path.display().to_string();
+    let text = std::fs::read_to_string(&path)
+        .map_err(|e| PyValueError::new_err(format!("{name}: cannot read it: {e}")))?;
+    let value: serde_json::Value = serde_json::from_str(&text)
+        .map_err(|e| PyValueError::new_err(format!("{name}: not JSON: {e}")))?;
+    let report: stickslip::Report = serde_path_to_error::deserialize(value).map_err(|e| {
+        let at = e.path().to_string();
+        PyValueError::new_err(format!("{name}: not a report: {at}: {}", e.into_inner()))
+    })?;
+    Ok(Report::new(report, None))
+}
+
+fn model_name(m: ModelKind) -> &'static str {
+    match m {
+        ModelKind::Rigid => "rigid",
+        ModelKind::Compliant => "compliant",
+    }
+}
+
+fn engine_name(e: EngineKind) -> &'static str {
+    match e {
+        EngineKind::Adaptive => "adaptive",
+        EngineKind::Exact => "exact",
+    }
+}
+
+#[pymethods]
+impl Report {
+    /// The last cycle's step, m.
+    #[getter]
+    fn steady_step(&self) -> f64 {
+        self.inner.steady_step
+    }
+    /// The last cycle's step over the period, m/s.
+    #[getter]
+    fn steady_velocity(&self) -> f64 {
+        self.inner.steady_velocity
+    }
+    /// The whole run's displacement over its duration, m/s (Eq. 14-15).
+    #[getter]
+    fn mean_velocity(&self) -> f64 {
+        self.inner.mean_velocity
+    }
+    /// Whether the last two steps agree to 1e-6 relative.
+    #[getter]
+    fn settled(&self) -> bool {
+        self.inner.settled
+    }
+    /// Leading cycles whose step differs from the last by more than 1e-6 relative.
+    #[getter]
+    fn transient_cycles(&self) -> u64 {
+        self.inner.transient_cycles
+    }
+    /// The drive period T, s.
+    #[getter]
+    fn period(&self) -> f64 {
+        self.inner.period
+    }
+    /// The model simulated, `"rigid"` or `"compliant"`.
+    #[getter]
+    fn model(&self) -> &'static str {
+        model_name(self.inner.model)
+    }
+    /// The engine used, `"adaptive"` or `"exact"`.
+    #[getter]
+    fn engine(&self) -> &'static str {
+        engine_name(self.inner.engine)
+    }
+    /// The integration method (`"dopri5"`, ..., `"closed_form"`).
+    #[getter]
+    fn method(&self) -> &'static str {
+        self.inner.method.as_str()
+    }
+    /// How guard crossings were looked for (`solver.events`).
+    #[getter]
+    fn event_location(&self) -> &'static str {
+        self.inner.event_location.as_str()
+    }
+    /// The mode at the end of the run.
+    #[getter]
+    fn final_mode(&self) -> &'static str {
+        self.inner.final_mode.as_str()
+    }
+    /// The state at the end of the run: dict x1, v1, x2, v2 (m, m/s).
+    #[getter]
+    fn final_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        state_dict(py, &self.inner.final_state)
+    }
+    /// Counters and wall time: dict steps_accepted, steps_rejected,
+    /// rhs_evaluations, guard_evaluations, isolation_evaluations, events,
+    /// wall_time_s.
+    #[getter]
+    fn stats<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        loads(
+            py,
+            &serde_json::to_string(&self.inner.stats).expect("stats serialise"),
+        )
+    }
+    /// Cycles run.
+    #[getter]
+    fn cycle_count(&self) -> u64 {
+        self.inner.cycle_count()
+    }
+    /// Events (impulses and transitions) per cycle.
+    #[getter]
+    fn events_per_cycle(&self) -> f64 {
+        self.inner.events_per_cycle()
+    }
+
+    /// Per-cycle steps: Columns `index`, `t_start`, `x2_start`, `step`.
+    #[getter]
+    fn cycles<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let c = &self.inner.cycles;
+        let made = self.cycles.get_or_try_init(py, || -> PyResult<Py<PyAny>> {
+            let index = c
+                .iter()
+                .map(|c| i64::try_from(c.index).unwrap_or(i64::MAX))
+                .collect();
+            Ok(columns(
+                py,
+                vec![
+                    ("index", i64s(py, index)),
+                    ("t_start", f64s(py, c.iter().map(|c| c.t_start).collect())),
+                    ("x2_start", f64s(py, c.iter().map(|c| c.x2_start).collect())),
+                    ("step", f64s(py, c.iter().map(|c| c.step).collect())),
+                ],
+            )?
+            .unbind())
+        })?;
+        Ok(made.bind(py).clone())
+    }
+
+    /// The event log: Columns `t`, `cycle`, `t_cycle`, `kind`, `mode`,
+    /// `x1`, `v1`, `x2`, `v2`.
+    #[getter]
+    fn events<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let e = &self.inner.events;
+        let made = self.events.get_or_try_init(py, || -> PyResult<Py<PyAny>> {
+            let kind = e.iter().map(|e| kind_name(e.kind));
+            let cycle = e
+                .iter()
+                .map(|e| i64::try_from(e.cycle).unwrap_or(i64::MAX))
+                .collect();
+            Ok(columns(
+                py,
+                vec![
+                    ("t", f64s(py, e.iter().map(|e| e.t).collect())),
+                    ("cycle", i64s(py, cycle)),
+                    ("t_cycle", f64s(py, e.iter().map(|e| e.t_cycle).collect())),
+                    ("kind", names::<13>(py, kind)),
+                    ("mode", names::<13>(py, e.iter().map(|e| e.mode.as_str()))),
+                    ("x1", f64s(py, e.iter().map(|e| e.x1).collect())),
+                    ("v1", f64s(py, e.iter().map(|e| e.v1).collect())),
+                    ("x2", f64s(py, e.iter().map(|e| e.x2).collect())),
+                    ("v2", f64s(py, e.iter().map(|e| e.v2).collect())),
+                ],
+            )?
+            .unbind())
+        })?;
+        Ok(made.bind(py).clone())
+    }
+
+    /// The dense trajectory (`run(..., trajectory=True)`): Columns `t`,
+    /// `u`, `V`, `xp`, `x1`, `x2`, `v1`, `v2`, `mode`; None without it.
+    #[getter]
+    fn trajectory<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyAny>>> {
+        let Some(tr) = &self.trajectory else {
+            return Ok(None);
+        };
+        let r = &tr.rows;
+        let made = self.traj.get_or_try_init(py, || -> PyResult<Py<PyAny>> {
+            let col = |f: fn(&stickslip::report::TrajectoryRow) -> f64| {
+                f64s(py, r.iter().map(f).collect())
+            };
+            Ok(columns(
+                py,
+                vec![
+                    ("t", col(|r| r.t)),
+                    ("u", col(|r| r.u)),
+                    ("V", col(|r| r.v)),
+                    ("xp", col(|r| r.xp)),
+                    ("x1", col(|r| r.state.x1)),
+                    ("x2", col(|r| r.state.x2)),
+                    ("v1", col(|r| r.state.v1)),
+                    ("v2", col(|r| r.state.v2)),
+                    ("mode", names::<13>(py, r.iter().map(|r| r.mode.as_str()))),
+                ],
+            )?
+            .unbind())
+        })?;
+        Ok(Some(made.bind(py).clone()))
+    }
+
+    /// The tables as pandas DataFrames: dict `cycles`, `events` and, where
+    /// the run kept it, `trajectory` (needs pandas).
+    fn to_pandas<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        d.set_item("cycles", self.cycles(py)?.call_method0("to_pandas")?)?;
+        d.set_item("events", self.events(py)?.call_method0("to_pandas")?)?;
+        if let Some(t) = self.trajectory(py)? {
+            d.set_item("trajectory", t.call_method0("to_pandas")?)?;
+        }
+        Ok(d)
+    }
+
+    /// The report as JSON text, as `stickslip run --out` writes it.
+    fn to_json(&self) -> String {
+        serde_json::to_string_pretty(&self.inner).expect("a report serialises")
+    }
+
+    /// The report as a dict (its JSON).
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        loads(py, &self.to_json())
+    }
+
+    /// Writes the report (JSON) to `path`, and with a trajectory and
+    /// `trajectory_path`, the trajectory CSV as `run --trajectory` writes it.
+    #[pyo3(signature = (path, trajectory_path = None))]
+    fn write(&self, path: PathBuf, trajectory_path: Option<PathBuf>) -> PyResult<()> {
+        std::fs::write(&path, self.to_json() + "\n")?;
+        if let Some(tp) = trajectory_path {
+            let Some(t) = &self.trajectory else {
+                return Err(PyAttributeError::new_err(
+                    "this report has no trajectory: run(scenario, trajectory=True)",
+                ));
+            };
+            std::fs::write(tp, t.to_csv())?;
+        }
+        Ok(())
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Report({} {} {}, {} cycles, steady_step={:e} m, steady_velocity={:e} m/s, \
+             mean_velocity={:e} m/s, {}, {} events{})",
+            self.model(),
+            self.engine(),
+            self.method(),
+            self.cycle_count(),
+            self.inner.steady_step,
+            self.inner.steady_velocity,
+            self.inner.mean_velocity,
+            if self.inner.settled {
+                "settled"
+            } else {
+                "not settled"
+            },
+            self.inner.stats.events,
+            if self.trajectory.is_some() {
+                ", with trajectory"
+            } else {
+                ""
+            },
+        )
+    }
+}
+
+/// The kind as the report spells it.
+pub(crate) fn kind_name(kind: stickslip::vocabulary::EventKind) -> &'static str {
+    use stickslip::vocabulary::EventKind as K;
+    match kind {
+        K::Impulse => "impulse",
+        K::StickToSlip => "stick_to_slip",
+        K::SlipToStick => "slip_to_stick",
+        K::Reversal => "reversal",
+    }
+}
