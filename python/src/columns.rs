@@ -195,6 +195,52 @@ impl Table {
 
 #[pymethods]
 impl Table {
+    /// The rows of a study's CSV text (as `to_csv()` and the CLI write
+    /// it): `Table.from_csv(t.to_csv()) == t`.
+    #[staticmethod]
+    fn from_csv(text: &str) -> PyResult<Self> {
+        let t = stickslip::studies::read_table(text.as_bytes()).map_err(|e| {
+            pyo3::exceptions::PyValueError::new_err(format!("not a study's CSV: {e}"))
+        })?;
+        Ok(Self::new(t.paths, t.rows))
+    }
+
+    /// The rows of `tables` one after the other (tables of the same paths,
+    /// e.g. the parts of a sweep run on a cluster).
+    #[staticmethod]
+    fn concat(tables: Vec<Bound<'_, Table>>) -> PyResult<Self> {
+        let Some(first) = tables.first() else {
+            return Err(pyo3::exceptions::PyValueError::new_err("concat: no tables"));
+        };
+        let paths = first.get().paths.clone();
+        let mut rows = Vec::new();
+        for t in &tables {
+            let t = t.get();
+            if t.paths != paths {
+                return Err(pyo3::exceptions::PyValueError::new_err(format!(
+                    "concat: tables of different paths ({} and {})",
+                    paths.join(", "),
+                    t.paths.join(", ")
+                )));
+            }
+            rows.extend(t.rows.iter().cloned());
+        }
+        Ok(Self::new(paths, rows))
+    }
+
+    /// Pickles as its CSV (which holds every number exactly): a Table
+    /// crosses processes (multiprocessing, Dask).
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, pyo3::types::PyTuple>> {
+        let from_csv = py.get_type::<Table>().getattr("from_csv")?;
+        pyo3::types::PyTuple::new(
+            py,
+            [
+                from_csv,
+                pyo3::types::PyTuple::new(py, [self.to_csv(None)?])?.into_any(),
+            ],
+        )
+    }
+
     /// The columns: a Columns (dict of NumPy arrays), built once.
     #[getter]
     fn columns<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {

@@ -10,7 +10,7 @@ use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyString, PyTuple};
 
 use stickslip::scenario::DriveDirection;
 
-use crate::errors::{scenario_error, scenario_error_with};
+use crate::errors::scenario_error;
 
 /// The prototype of the paper's Fig. 8 and Fig. 9.
 const PROTOTYPE_JSON: &str = include_str!("../../fixtures/prototype.json");
@@ -34,11 +34,14 @@ pub(crate) fn value_text(value: &Bound<'_, PyAny>) -> PyResult<String> {
         return Ok(if value.is_truthy()? { "true" } else { "false" }.to_string());
     }
     if value.is_instance_of::<PyInt>() {
-        return value.str()?.extract::<String>();
+        let x: i128 = value.extract()?;
+        return Ok(x.to_string());
     }
     if value.is_instance_of::<PyFloat>() {
         // repr is the shortest round-trip form, as the CLI's ranges print.
-        return value.repr()?.extract::<String>();
+        // (of the plain float: a NumPy float64's repr is `np.float64(...)`)
+        let x: f64 = value.extract()?;
+        return PyFloat::new(py, x).repr()?.extract::<String>();
     }
     if value.is_none() {
         return Ok("null".to_string());
@@ -279,10 +282,7 @@ pub(crate) fn direction_name(d: DriveDirection) -> &'static str {
 
 /// The directions argument of the studies: None (the scenario's), a str
 /// (`"forward"`, `"backward"`, `"forward,backward"`) or a list of them.
-pub(crate) fn directions_arg(
-    py: Python<'_>,
-    arg: Option<&Bound<'_, PyAny>>,
-) -> PyResult<Vec<DriveDirection>> {
+pub(crate) fn directions_arg(arg: Option<&Bound<'_, PyAny>>) -> PyResult<Vec<DriveDirection>> {
     let Some(arg) = arg else {
         return Ok(Vec::new());
     };
@@ -302,11 +302,9 @@ pub(crate) fn directions_arg(
             "forward" => DriveDirection::Forward,
             "backward" => DriveDirection::Backward,
             _ => {
-                return Err(scenario_error_with(
-                    py,
-                    format!("directions: `{item}` is no direction (forward, backward)"),
-                    Some("drive.direction".into()),
-                ));
+                return Err(pyo3::exceptions::PyValueError::new_err(format!(
+                    "directions: `{item}` is no direction (forward, backward)"
+                )));
             }
         };
         if out.contains(&d) {

@@ -84,7 +84,7 @@ pub fn sweep(
     jobs: Option<usize>,
 ) -> PyResult<Table> {
     let base = &scenario.inner;
-    let mut dirs = directions_arg(py, directions)?;
+    let mut dirs = directions_arg(directions)?;
     if dirs.is_empty() {
         dirs.push(base.drive.direction);
     }
@@ -147,7 +147,7 @@ pub fn thrust<'py>(
     let opts = ThrustOptions {
         tol,
         points,
-        directions: directions_arg(py, directions)?,
+        directions: directions_arg(directions)?,
         cycles: cycles_of(settle, max_cycles),
         to,
     };
@@ -240,7 +240,7 @@ pub fn response<'py>(
     let opts = ResponseOptions {
         frequencies,
         amplitudes,
-        directions: directions_arg(py, directions)?,
+        directions: directions_arg(directions)?,
         cycles: cycles_of(settle, max_cycles),
     };
     opts.cycles.check().map_err(|e| study_error(py, &e))?;
