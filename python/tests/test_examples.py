@@ -1,0 +1,61 @@
+"""The examples run: the notebook's figures, and the Dask sweep's rows
+equal `sweep`'s (on a LocalCluster, where Dask is installed)."""
+
+from __future__ import annotations
+
+import importlib.util
+import pickle
+import subprocess
+import sys
+
+import pytest
+
+import stickslip
+from conftest import ROOT
+
+EXAMPLES = ROOT / "examples"
+
+
+def load(name):
+    spec = importlib.util.spec_from_file_location(name, EXAMPLES / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_notebook_draws_fig4_and_fig8(tmp_path):
+    pytest.importorskip("matplotlib", reason="matplotlib is not installed")
+    env = {"MPLBACKEND": "Agg"}
+    import os
+
+    p = subprocess.run([sys.executable, str(EXAMPLES / "notebook.py"), str(tmp_path)],
+                       capture_output=True, text=True, env={**os.environ, **env})
+    assert p.returncode == 0, p.stderr
+    for name in ("fig4.png", "fig8.png"):
+        assert (tmp_path / name).stat().st_size > 10_000
+
+
+def test_tables_and_scenarios_cross_processes():
+    s = stickslip.Scenario.table1().set("drive.cycles", 3)
+    t = stickslip.sweep(s, {"masses.m1": [1e-3, 2e-3], "model": ["rigid", "compliant"]})
+    back = pickle.loads(pickle.dumps(t))
+    assert back == t and back.to_csv() == t.to_csv()
+    assert stickslip.Table.concat([t, t]).to_csv().count("\n") == 9
+    with pytest.raises(ValueError, match="different paths"):
+        stickslip.Table.concat([t, stickslip.sweep(s, {"masses.m2": [1e-3]})])
+
+
+def test_a_sweep_over_a_dask_local_cluster_is_sweeps():
+    pytest.importorskip("dask", reason="dask is not installed")
+    distributed = pytest.importorskip("distributed", reason="dask.distributed is not installed")
+    example = load("dask_sweep")
+    scenario = stickslip.Scenario.prototype().set("drive.cycles", 5)
+    params = {"masses.m1": [2e-3, 4e-3, 8e-3], "drive.amplitude": [60.0, 90.0]}
+    directions = ["forward", "backward"]
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        with distributed.Client(cluster) as client:
+            rows = example.dask_sweep(client, scenario, params, directions)
+    expected = stickslip.sweep(scenario, params, directions=directions)
+    assert rows == expected and len(rows) == 12
+    assert rows.to_csv() == expected.to_csv()
