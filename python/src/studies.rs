@@ -70,9 +70,15 @@ fn jobs_of(jobs: Option<usize>) -> PyResult<Option<NonZeroUsize>> {
     }
 }
 
-/// `stickslip sweep`: the scenario over a grid, one row per point and
-/// direction, in grid order (the first path outermost, directions
-/// innermost), the rows of the CLI's CSV.
+/// `stickslip sweep`: `scenario` over the grid `params`, a dict {dotted
+/// path: values}, the values a list or the CLI's VALUES text (`"a,b,c"`,
+/// `"start:stop:count"`, `"start:stop:count:log"`). Several paths span
+/// every combination, the first outermost (or, with `zip=True`, pair value
+/// by value). Each point runs in `directions` (None: the scenario's;
+/// `"forward,backward"` or a list), on `jobs` threads (None: one per core),
+/// outside the GIL. Returns a Table: the rows of the CLI's CSV, in its
+/// order; a point that fails is a row with its error. Raises
+/// ScenarioError when the first point is refused, ValueError on a bad grid.
 #[pyfunction]
 #[pyo3(signature = (scenario, params = None, *, directions = None, zip = false, jobs = None))]
 pub fn sweep(
