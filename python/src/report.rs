@@ -307,6 +307,44 @@ impl Report {
         Ok(())
     }
 
+    /// A Report from its JSON text (`to_json()`, `run --out`) and, where
+    /// given, its trajectory's CSV text (as `run --trajectory` writes it).
+    #[staticmethod]
+    #[pyo3(signature = (text, trajectory = None))]
+    fn from_json(text: &str, trajectory: Option<&str>) -> PyResult<Self> {
+        let value: serde_json::Value = serde_json::from_str(text)
+            .map_err(|e| PyValueError::new_err(format!("not JSON: {e}")))?;
+        let report: stickslip::Report = serde_path_to_error::deserialize(value).map_err(|e| {
+            let at = e.path().to_string();
+            PyValueError::new_err(format!("not a report: {at}: {}", e.into_inner()))
+        })?;
+        let trajectory = trajectory
+            .map(|t| {
+                stickslip::verify::check::read_trajectory(t)
+                    .map_err(|e| PyValueError::new_err(format!("not a trajectory: {e}")))
+            })
+            .transpose()?;
+        Ok(Report::new(report, trajectory))
+    }
+
+    /// Pickles as its JSON and trajectory CSV, which hold every number
+    /// exactly: a Report crosses processes (multiprocessing, Dask).
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, pyo3::types::PyTuple>> {
+        let from_json = py.get_type::<Report>().getattr("from_json")?;
+        let traj = self.trajectory.as_ref().map(Trajectory::to_csv);
+        let args = (self.to_json(), traj).into_pyobject(py)?;
+        pyo3::types::PyTuple::new(py, [from_json, args.into_any()])
+    }
+
+    fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
+        other.cast::<Report>().is_ok_and(|o| {
+            let o = o.get();
+            o.inner == self.inner
+                && o.trajectory.as_ref().map(|t| &t.rows)
+                    == self.trajectory.as_ref().map(|t| &t.rows)
+        })
+    }
+
     fn __repr__(&self) -> String {
         format!(
             "Report({} {} {}, {} cycles, steady_step={:e} m, steady_velocity={:e} m/s, \

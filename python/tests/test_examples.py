@@ -45,6 +45,16 @@ def test_tables_and_scenarios_cross_processes():
         stickslip.Table.concat([t, stickslip.sweep(s, {"masses.m2": [1e-3]})])
 
 
+def test_reports_cross_processes():
+    s = stickslip.Scenario.table1().update({"model": "compliant", "drive.cycles": 3})
+    r = stickslip.run(s, trajectory=True)
+    back = pickle.loads(pickle.dumps(r))
+    assert back == r and back.trajectory["x2"].tobytes() == r.trajectory["x2"].tobytes()
+    plain = stickslip.run(s)
+    assert pickle.loads(pickle.dumps(plain)).trajectory is None
+    assert stickslip.Report.from_json(plain.to_json()).steady_step == plain.steady_step
+
+
 def test_a_sweep_over_a_dask_local_cluster_is_sweeps():
     pytest.importorskip("dask", reason="dask is not installed")
     distributed = pytest.importorskip("distributed", reason="dask.distributed is not installed")

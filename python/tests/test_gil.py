@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 import threading
 import time
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 
 import pytest
 
@@ -29,9 +29,7 @@ def cores() -> int:
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
 
-@pytest.mark.skipif(cores() < 2, reason="two threads in parallel need two cores")
-def test_two_threads_take_about_the_time_of_one_run():
-    t1 = one()
+def two_threads() -> float:
     threads = [threading.Thread(target=stickslip.run, args=(SCENARIO,)) for _ in range(2)]
 
     def both():
@@ -40,24 +38,61 @@ def test_two_threads_take_about_the_time_of_one_run():
         for t in threads:
             t.join()
 
-    t2 = wall(both)
-    for _ in range(2):  # a busy machine may slow one attempt: the best of three
+    return wall(both)
+
+
+def parallel(measure, attempts: int = 5):
+    """`measure()` against one run, until two runs take less than 1.6 runs'
+    time (serialised by the GIL they would take 2 x): a busy machine may
+    slow an attempt, never a serialised pair below 2 x."""
+    seen = []
+    for _ in range(attempts):
+        t1, t2 = one(), measure()
+        seen.append((round(t2, 3), round(t1, 3)))
         if t2 < 1.6 * t1:
-            break
-        threads = [threading.Thread(target=stickslip.run, args=(SCENARIO,)) for _ in range(2)]
-        t2 = min(t2, wall(both))
-    # Serialised by the GIL they would take 2 x t1.
-    assert t2 < 1.6 * t1, f"two threads {t2:.3f} s, one run {t1:.3f} s"
+            return
+    # Two processes share no GIL: if they cannot run two at once either,
+    # the machine has no two free cores now (another job), and the test
+    # can tell nothing.
+    with ProcessPoolExecutor(2) as pool:
+        list(pool.map(stickslip.run, [SCENARIO, SCENARIO]))  # start the workers
+        procs = min(
+            wall(lambda: list(pool.map(stickslip.run, [SCENARIO, SCENARIO]))) for _ in range(2)
+        )
+    if procs >= 1.6 * one():
+        pytest.skip(f"no two free cores: two processes took {procs:.3f} s, one run {one():.3f} s")
+    pytest.fail(f"two runs in parallel, one run (s): {seen}; two processes {procs:.3f} s")
+
+
+@pytest.mark.skipif(cores() < 2, reason="two threads in parallel need two cores")
+def test_two_threads_take_about_the_time_of_one_run():
+    parallel(two_threads)
 
 
 @pytest.mark.skipif(cores() < 2, reason="two threads in parallel need two cores")
 def test_a_thread_pool_runs_in_parallel():
-    t1 = one()
     with ThreadPoolExecutor(2) as pool:
-        t2 = min(
-            wall(lambda: list(pool.map(stickslip.run, [SCENARIO, SCENARIO]))) for _ in range(2)
-        )
-    assert t2 < 1.6 * t1, f"pool of two {t2:.3f} s, one run {t1:.3f} s"
+        parallel(lambda: wall(lambda: list(pool.map(stickslip.run, [SCENARIO, SCENARIO]))))
+
+
+def test_two_runs_overlap_in_time():
+    # Whatever the load and the cores: a run holding the GIL would keep
+    # the other thread from even entering `run` until it returned.
+    spans = [None, None]
+
+    def timed(i):
+        t = time.perf_counter()
+        stickslip.run(SCENARIO)
+        spans[i] = (t, time.perf_counter())
+
+    threads = [threading.Thread(target=timed, args=(i,)) for i in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    (a0, a1), (b0, b1) = spans
+    overlap = min(a1, b1) - max(a0, b0)
+    assert overlap > 0.5 * min(a1 - a0, b1 - b0), spans
 
 
 def test_python_runs_while_a_simulation_does():
