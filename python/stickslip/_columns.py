@@ -45,7 +45,7 @@ class Columns(dict):
         kind, direction) as categoricals. Needs pandas
         (``pip install pandas``)."""
         try:
-            import pandas as pd
+            import pandas as pd  # type: ignore[import-untyped]
         except ImportError as e:  # pragma: no cover - depends on the install
             raise ImportError(
                 "to_pandas() needs pandas, which is not installed: pip install pandas"

@@ -143,3 +143,17 @@ def test_to_pandas_without_pandas_says_so(monkeypatch):
     monkeypatch.setitem(sys.modules, "pandas", None)
     with pytest.raises(ImportError, match="pip install pandas"):
         r.cycles.to_pandas()
+
+
+def test_study_run_and_search_errors():
+    s = Scenario.table1().set("drive.cycles", 3)
+    with pytest.raises(stickslip.StudyError, match="slips with no drive"):
+        stickslip.response(s.set("environment.incline", 1.0), threshold=True)
+    with pytest.raises(SimulationError) as e:
+        stickslip.thrust(s.set("solver.max_steps", 20))
+    # The failed point is named, and where its run stopped is kept.
+    assert str(e.value).startswith("environment.load = 0.0: too many steps")
+    assert e.value.kind == "too_many_steps" and e.value.time > 0 and e.value.mode
+    with pytest.raises(SimulationError, match="too many steps") as e:
+        stickslip.check(s.set("solver.max_steps", 20))
+    assert e.value.state is not None
