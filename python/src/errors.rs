@@ -41,6 +41,8 @@ create_exception!(
 pub(crate) fn field_of(e: &stickslip::ScenarioError) -> Option<String> {
     use stickslip::ScenarioError as E;
     match e {
+        // The library calls the root `the top level`: no one field.
+        E::Field { field, .. } if field == "the top level" => None,
         E::Field { field, .. } | E::Invalid { field, .. } => Some(field.clone()),
         E::Override { path, .. } => Some(path.clone()),
         E::In { error, .. } => field_of(error),

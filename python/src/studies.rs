@@ -17,19 +17,17 @@ use crate::errors::{grid_error, scenario_error_with, study_error};
 use crate::scenario::{Scenario, direction_name, directions_arg, value_text};
 
 /// The value texts of one swept path: a str in the CLI's VALUES syntax
-/// (`"1e-3:4e-3:5"`, `"rigid,compliant"`), or a sequence of values.
+/// (`"1e-3:4e-3:5"`, `"rigid,compliant"`), a sequence of values, or one value.
 fn param_values(path: &str, values: &Bound<'_, PyAny>) -> PyResult<Vec<String>> {
     if let Ok(s) = values.cast::<PyString>() {
         let text: String = s.extract()?;
         let text = text.as_str();
         return parse_values(text).map_err(|why| PyValueError::new_err(format!("{path}: {why}")));
     }
-    let iter = values.try_iter().map_err(|_| {
-        PyTypeError::new_err(format!(
-            "{path}: the values are a list (or any sequence) or a str in the CLI's syntax \
-             (\"a,b,c\", \"start:stop:count\", \"start:stop:count:log\")"
-        ))
-    })?;
+    let Ok(iter) = values.try_iter() else {
+        // One value (a number, a bool): a one-point axis.
+        return Ok(vec![value_text(values)?]);
+    };
     iter.map(|v| value_text(&v?)).collect()
 }
 

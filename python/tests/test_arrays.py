@@ -80,6 +80,8 @@ def test_table_columns():
     assert t["direction"].tolist()[:2] == ["forward", "backward"]
     assert t["model"].tolist()[:4] == ["rigid"] * 4
     assert t.keys() == list(t.columns)
+    one = stickslip.sweep(s, {"masses.m1": 2e-3})  # one value, one point
+    assert len(one) == 1 and one["masses.m1"][0] == 2e-3
     with pytest.raises(KeyError, match="no such column"):
         t["velocity"]
 

@@ -27,6 +27,8 @@ def test_scenario_errors_name_the_field():
     assert "drive.cycles" in str(e)
     raises_on("masses.m3", Scenario.from_dict, {"model": "rigid", "masses": {"m3": 1}})
     raises_on("model", Scenario.from_dict, {"model": "floppy"})
+    e = raises_on(None, Scenario.from_dict, {"masses": {"m1": 1e-3}})
+    assert "missing field `model`" in str(e)
     raises_on("drive.frequency", Scenario.table1().set, "drive.frequency", 0)
     raises_on("drive.shape", Scenario.table1().set, "drive.shape", "square")
     raises_on("masses.mass", Scenario.table1().set, "masses.mass", 1)

@@ -15,6 +15,12 @@ import stickslip
 SCENARIO = stickslip.Scenario.table1().update({"model": "compliant", "drive.cycles": 3000})
 
 
+def steady_step(scenario) -> float:
+    """A run in a worker process, returning little (a Report of 3000
+    compliant cycles pickles to 47 MB)."""
+    return stickslip.run(scenario).steady_step
+
+
 def wall(fn) -> float:
     t = time.perf_counter()
     fn()
@@ -55,9 +61,9 @@ def parallel(measure, attempts: int = 5):
     # the machine has no two free cores now (another job), and the test
     # can tell nothing.
     with ProcessPoolExecutor(2) as pool:
-        list(pool.map(stickslip.run, [SCENARIO, SCENARIO]))  # start the workers
+        list(pool.map(steady_step, [SCENARIO, SCENARIO]))  # start the workers
         procs = min(
-            wall(lambda: list(pool.map(stickslip.run, [SCENARIO, SCENARIO]))) for _ in range(2)
+            wall(lambda: list(pool.map(steady_step, [SCENARIO, SCENARIO]))) for _ in range(2)
         )
     if procs >= 1.6 * one():
         pytest.skip(f"no two free cores: two processes took {procs:.3f} s, one run {one():.3f} s")
