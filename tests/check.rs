@@ -654,3 +654,26 @@ fn a_row_on_the_corner_after_a_fast_edge_keeps_the_rigid_constraint() {
     let c = check(&s).unwrap();
     assert!(c.holds(), "{:#?}", failures(&c));
 }
+
+/// Rows that are not a step's ends and quarter points (another
+/// simulator's, or times nudged by 0, 1 or 2 1e-9 of their gap, in turn)
+/// have no whole steps:
+/// the balances along the flow say so, skipped, where they claimed 10
+/// cycles checked with a residual of 0 (a new user's trial).
+#[test]
+fn rows_without_whole_steps_skip_the_balances_along_the_flow() {
+    let (s, r, mut t) = run_of(&["model=compliant", "supports.k1=500", "supports.c3=0.2"]);
+    let before = check_outputs(&s, &r, &t);
+    assert_eq!(status(&before, Invariant::Energy), Status::Ok);
+    for i in 0..t.rows.len() - 1 {
+        let (now, next) = (t.rows[i].t, t.rows[i + 1].t);
+        if next > now && (i == 0 || t.rows[i - 1].t < now) {
+            t.rows[i].t = now + (i % 3) as f64 * 1e-9 * (next - now);
+        }
+    }
+    let c = check_outputs(&s, &r, &t);
+    for inv in [Invariant::Momentum, Invariant::Energy] {
+        assert_eq!(status(&c, inv), Status::Skipped, "{inv:?}: {c:#?}");
+        assert!(line(&c, inv).note.contains("no whole steps"), "{c:#?}");
+    }
+}

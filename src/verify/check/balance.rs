@@ -9,8 +9,8 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use super::U;
 use super::rows::Checked;
+use super::{Invariant, Line, U, Worst};
 use crate::drive::{Kinematics, Piece};
 use crate::model::{Compliant, HybridModel, Rigid, drive_terms};
 use crate::report::TrajectoryRow;
@@ -631,6 +631,70 @@ impl Steps {
     fn begin(&mut self, row: &TrajectoryRow) {
         self.start = Some(*row);
         self.count = 0;
+    }
+}
+
+/// A balance along the flow: its whole steps' residuals and bounds summed
+/// over each cycle, and its instants one by one. The controller keeps
+/// each step's error within its tolerance only as an estimate (DOPRI5's is
+/// of its embedded 4th-order solution, DOP853's blends two), so a single
+/// step may exceed it; the sum over a cycle's steps is what `rtol`
+/// bounds, as for the engines' agreement. An instant's bound is rounding.
+#[derive(Default)]
+pub(super) struct CycleSum {
+    cycle: Option<u64>,
+    residual: f64,
+    bound: f64,
+    /// The cycle's step with the largest residual over its bound, and that ratio.
+    at: f64,
+    ratio: f64,
+    steps: u64,
+    worst: Worst,
+}
+
+impl CycleSum {
+    pub(super) fn add_step(&mut self, cycle: u64, residual: f64, bound: f64, at: f64) {
+        if self.cycle != Some(cycle) {
+            self.flush();
+            self.cycle = Some(cycle);
+        }
+        self.steps += 1;
+        self.residual += residual;
+        self.bound += bound;
+        let ratio = if residual == 0.0 {
+            0.0
+        } else {
+            residual / bound
+        };
+        if ratio >= self.ratio {
+            (self.at, self.ratio) = (at, ratio);
+        }
+    }
+
+    pub(super) fn add_instant(&mut self, residual: f64, bound: f64, at: f64) {
+        self.worst.add(residual, bound, at);
+    }
+
+    fn flush(&mut self) {
+        if self.cycle.take().is_some() {
+            self.worst.add(self.residual, self.bound, self.at);
+        }
+        (self.residual, self.bound, self.ratio) = (0.0, 0.0, 0.0);
+    }
+
+    /// The line: skipped when no whole step was found (rows not written as
+    /// a step's ends and quarter points) and no instant failed.
+    pub(super) fn line(mut self, invariant: Invariant, unit: &'static str) -> Line {
+        self.flush();
+        if self.steps == 0 && self.worst.failed == 0 {
+            return Line::skipped(
+                invariant,
+                unit,
+                "no whole steps among the rows (a step's start, its three quarter points \
+                 and its end, as `run` writes them): the balance along the flow compares them",
+            );
+        }
+        self.worst.line(invariant, unit, "cycles and instants")
     }
 }
 

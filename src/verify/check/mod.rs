@@ -141,7 +141,7 @@ pub(crate) struct Worst {
     at: Option<f64>,
     ratio: f64,
     items: u64,
-    failed: u64,
+    pub(crate) failed: u64,
 }
 
 impl Worst {

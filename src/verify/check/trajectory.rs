@@ -3,7 +3,7 @@
 //! Every bound is a rounding bound, derived in `docs/check.md`; the line
 //! next to each says where its factor comes from.
 
-use super::balance::{self, Balance, Mechanics, Pair, Stack, Steps};
+use super::balance::{self, Balance, CycleSum, Mechanics, Pair, Stack, Steps};
 use super::rows::{Physics, Walk, candidates, local_time_rounding, location_width};
 use super::{Invariant, Line, Status, U, Worst};
 use crate::drive::{Drive, Piece};
@@ -142,44 +142,6 @@ struct Acc {
     /// The balances along the model's flow, summed per cycle.
     momentum_cycles: CycleSum,
     energy_cycles: CycleSum,
-}
-
-/// A balance's residuals and bounds summed over each cycle: the
-/// controller keeps each step's error within its tolerance only as an
-/// estimate (DOPRI5's estimate is of its embedded 4th-order solution,
-/// DOP853's blends two), so a single step may exceed it; the sum over a
-/// cycle's steps is what `rtol` bounds, as for the engines' agreement.
-#[derive(Default)]
-struct CycleSum {
-    cycle: Option<u64>,
-    residual: f64,
-    bound: f64,
-    at: f64,
-    worst: Worst,
-}
-
-impl CycleSum {
-    fn add(&mut self, cycle: u64, residual: f64, bound: f64, at: f64) {
-        if self.cycle != Some(cycle) {
-            self.flush();
-            self.cycle = Some(cycle);
-        }
-        self.residual += residual;
-        self.bound += bound;
-        self.at = at;
-    }
-
-    fn flush(&mut self) {
-        if self.cycle.take().is_some() {
-            self.worst.add(self.residual, self.bound, self.at);
-        }
-        (self.residual, self.bound) = (0.0, 0.0);
-    }
-
-    fn line(mut self, invariant: Invariant, unit: &'static str) -> Line {
-        self.flush();
-        self.worst.line(invariant, unit, "cycles")
-    }
 }
 
 /// One row and what the library says of it.
@@ -445,7 +407,7 @@ fn momentum(acc: &mut Acc, ctx: &Ctx<'_>, a: &Seen, b: &Seen) {
     if ctx.free {
         acc.momentum.add(res, bound, b.row.t);
     } else {
-        acc.momentum_cycles.add(b.piece.period, res, bound, b.row.t);
+        acc.momentum_cycles.add_instant(res, bound, b.row.t);
     }
 }
 
@@ -473,7 +435,7 @@ fn energy<M: Stack<N, K>, const N: usize, const K: usize>(
         if ctx.rigid && ctx.free {
             acc.energy.add(res, bound, rb.t);
         } else {
-            acc.energy_cycles.add(b.piece.period, res, bound, rb.t);
+            acc.energy_cycles.add_instant(res, bound, rb.t);
         }
     }
 }
@@ -501,12 +463,13 @@ fn flows<M: Stack<N, K>, const N: usize, const K: usize>(
         && let Some(c) = balance::closure(model, Balance::Momentum, &pair)
     {
         acc.momentum_cycles
-            .add(cycle, c.residual, c.bound, end.row.t);
+            .add_step(cycle, c.residual, c.bound, end.row.t);
     }
     if !(ctx.rigid && ctx.free)
         && let Some(c) = balance::closure(model, Balance::Energy, &pair)
     {
-        acc.energy_cycles.add(cycle, c.residual, c.bound, end.row.t);
+        acc.energy_cycles
+            .add_step(cycle, c.residual, c.bound, end.row.t);
     }
 }
 
