@@ -677,3 +677,23 @@ fn rows_without_whole_steps_skip_the_balances_along_the_flow() {
         assert!(line(&c, inv).note.contains("no whole steps"), "{c:#?}");
     }
 }
+
+/// Where not even the first cycle fits in the row cap (the exact engine's
+/// compliant Table 1 at 0.1 Hz writes 25 million rows a cycle), the
+/// refusal says so; it advised `--set drive.cycles=0`, itself refused (a
+/// new user's trial, from Python).
+#[test]
+fn a_first_cycle_beyond_the_cap_is_refused_without_advising_zero_cycles() {
+    let s = scenario(
+        None,
+        &[
+            "model=compliant",
+            "solver.engine=exact",
+            "drive.frequency=0.1",
+            "drive.cycles=1",
+        ],
+    );
+    let msg = check(&s).expect_err("beyond the cap").to_string();
+    assert!(msg.contains("inside the first cycle"), "{msg}");
+    assert!(!msg.contains("drive.cycles=0"), "{msg}");
+}

@@ -23,17 +23,29 @@ pub enum CheckError {
     #[error(transparent)]
     Run(#[from] SimError),
     /// The trajectory outgrew [`MAX_ROWS`].
-    #[error(
-        "check holds the run's dense trajectory and stops at {MAX_ROWS} rows, \
-         reached at t = {t} s (cycle {cycle}): check fewer cycles, \
-         e.g. --set drive.cycles={cycle}"
-    )]
+    #[error("{}", too_long(*t, *cycle))]
     TooLong {
         /// Time at which the cap was reached, s.
         t: f64,
         /// The cycle it was reached in (cycles before it fit).
         cycle: u64,
     },
+}
+
+/// What to change when the cap is reached: fewer cycles, or, where not
+/// even the first cycle fits, a device whose trajectory is less dense.
+fn too_long(t: f64, cycle: u64) -> String {
+    let start = format!(
+        "check holds the run's dense trajectory and stops at {MAX_ROWS} rows, reached at t = {t} s"
+    );
+    if cycle == 0 {
+        format!(
+            "{start}, inside the first cycle: this device's trajectory is too dense to check \
+             whole (a shorter period, `drive.frequency` up, writes fewer rows a cycle)"
+        )
+    } else {
+        format!("{start} (cycle {cycle}): check fewer cycles, e.g. --set drive.cycles={cycle}")
+    }
 }
 
 /// A [`Trajectory`] that stops recording at [`MAX_ROWS`].
