@@ -281,3 +281,62 @@ fn a_dip_before_a_modes_first_sample_is_found() {
         "{a0} {a1} vs {e0} {e1}"
     );
 }
+
+/// Slips from rest with `mu_static = mu_kinetic` on supports (so positions
+/// are absolute): the switch's rounding of the stack force (`kp` times the
+/// ulp of `x2`, thousands of ulps of the slip's slope scale) made the exact
+/// engine's slips end 4e-16 s after they began and start again, two or
+/// three times, before the real slip (12 and 26 events that the adaptive
+/// engine has not; found by a new user's `stickslip check`). Each slip from
+/// rest is one event, as in the adaptive runs at `rtol = 1e-13`.
+#[test]
+fn a_slip_from_rest_on_supports_does_not_end_as_it_begins() {
+    let cases: [&[&str]; 2] = [
+        &[
+            "supports.k3=1",
+            "environment.load=0.01",
+            "piezo.damping_form=elastic",
+            "drive.amplitude=60",
+        ],
+        &[
+            "supports.c1=1",
+            "supports.c3=0.05",
+            "environment.load=-0.004",
+            "solver.method=tsit5",
+            "masses.m1=0.01",
+            "drive.amplitude=30",
+        ],
+    ];
+    let common = [
+        "model=compliant",
+        "supports.k1=500",
+        "environment.incline=0.6",
+        "solver.rtol=1e-13",
+        "drive.rise_fraction=0.5",
+        "drive.frequency=100",
+        "drive.direction=backward",
+        "drive.cycles=10",
+    ];
+    for case in cases {
+        let set: Vec<String> = common.iter().chain(case).map(|s| s.to_string()).collect();
+        let adaptive = stickslip::scenario::load(None, &set).unwrap();
+        let mut exact = adaptive.clone();
+        exact.solver.engine = stickslip::scenario::EngineKind::Exact;
+        let [a, e] = [adaptive, exact].map(|s| stickslip::run(&s).unwrap());
+        for w in e.events.windows(2) {
+            assert!(
+                w[1].t - w[0].t > 1e-12,
+                "{case:?}: {:?} at {} then {:?} at {}",
+                w[0].kind,
+                w[0].t,
+                w[1].kind,
+                w[1].t
+            );
+        }
+        let kinds = |r: &stickslip::Report| r.events.iter().map(|ev| ev.kind).collect::<Vec<_>>();
+        assert_eq!(kinds(&a), kinds(&e), "{case:?}");
+        for (x, y) in a.events.iter().zip(&e.events) {
+            assert!((x.t - y.t).abs() < 1e-12, "{case:?}: {} vs {}", x.t, y.t);
+        }
+    }
+}

@@ -209,6 +209,17 @@ impl<const K: usize> GuardLine<K> {
         q[0] = (0..K).fold(0.0, |acc, j| acc + self.rows[(0, j)] * z0[j]);
     }
 
+    /// At a slip's start: whether its velocity guard's polynomial `p` (from
+    /// `z0`, over `len`) is rounding in every coefficient, as
+    /// [`GuardLine::drop_rounding`] judges it: the coordinates then carry
+    /// the slider's velocity as a difference of terms whose rounding hides
+    /// all of its motion over the sub-step.
+    pub fn all_rounding(&self, p: &[f64; TAYLOR_TERMS], z0: &SVector<f64, K>, len: f64) -> bool {
+        let mut q = *p;
+        self.drop_rounding(&mut q, z0, len, false);
+        q.iter().all(|&x| x == 0.0)
+    }
+
     /// At a mode start: the leading coefficients of `p` (from `z0`, over
     /// `len`) that are pure rounding, set to zero.
     ///
@@ -219,19 +230,24 @@ impl<const K: usize> GuardLine<K> {
     /// coordinates and drive terms, measured up to ~20 ulps where
     /// `mu_static = mu_kinetic` makes `g'` vanish), so it is taken as zero
     /// up to [`FROM_REST_ULPS`]; beyond that it would be no rounding, and is
-    /// left to show.
-    /// At a slip's start: whether its velocity guard's polynomial `p` (from
-    /// `z0`, over `len`) is rounding in every coefficient, as
-    /// [`GuardLine::drop_rounding`] judges it: the coordinates then carry
-    /// the slider's velocity as a difference of terms whose rounding hides
-    /// all of its motion over the sub-step.
-    pub fn all_rounding(&self, p: &[f64; TAYLOR_TERMS], z0: &SVector<f64, K>, len: f64) -> bool {
-        let mut q = *p;
-        self.drop_rounding(&mut q, z0, len);
-        q.iter().all(|&x| x == 0.0)
-    }
-
-    fn drop_rounding(&self, p: &mut [f64; TAYLOR_TERMS], z0: &SVector<f64, K>, len: f64) {
+    /// left to show, unless `from_rest`: the slip starts with `v2 = 0`
+    /// exactly and the transition rule chose it there, on this piece
+    /// (`Stretch::from_rest`), so the slope is positive but for the
+    /// rounding of the force's two evaluations (the rule's and these
+    /// rows'), and any negative `q1` is that rounding, whatever its size.
+    /// No finite multiple of `q1`'s scale bounds that rounding: with
+    /// supports the positions are absolute, and `d = x2 - x1` rounded at
+    /// the ulp of `x2` moves the stack force by `kp ulp(x2)`, against a
+    /// scale of `kp |d|` (seen: 6.5e3 ulps, slips ending 4e-16 s after they
+    /// began; `|x2| / |d|` grows with the slider's travel). Only `q1`:
+    /// a negative `q2` after it is the force falling back, and real.
+    fn drop_rounding(
+        &self,
+        p: &mut [f64; TAYLOR_TERMS],
+        z0: &SVector<f64, K>,
+        len: f64,
+        from_rest: bool,
+    ) {
         let magnitude = z0.abs();
         let mut lk = 1.0;
         let slip = matches!(self.guard, Guard::VelocityZero(_));
@@ -243,7 +259,8 @@ impl<const K: usize> GuardLine<K> {
             } else {
                 SIGNIFICANT_ULPS
             };
-            if pk.abs() > ulps * f64::EPSILON * sk * lk {
+            let rest_rounding = from_rest && slip && k == 1 && *pk < 0.0;
+            if !rest_rounding && pk.abs() > ulps * f64::EPSILON * sk * lk {
                 return;
             }
             *pk = 0.0;
@@ -484,6 +501,9 @@ pub struct Span<'a, const K: usize> {
     pub len: f64,
     /// Whether `a` is a mode start.
     pub exempt: bool,
+    /// Whether `a` is a slip's start with the slider at rest (`v2 = 0`):
+    /// the guard cannot leave it backwards ([`GuardLine::drop_rounding`]).
+    pub from_rest: bool,
     /// A bracket's width.
     pub tol: f64,
 }
@@ -503,6 +523,7 @@ pub fn first_crossing<const K: usize>(
         len,
         exempt,
         tol,
+        from_rest,
     } = *span;
     *evaluations += 1;
     if exempt {
@@ -514,7 +535,7 @@ pub fn first_crossing<const K: usize>(
         {
             p[0] = 0.0;
         }
-        line.drop_rounding(p, a.z, len);
+        line.drop_rounding(p, a.z, len, from_rest);
         if leaves_clear(p) {
             return Found::Clear;
         }

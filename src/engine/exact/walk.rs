@@ -14,6 +14,7 @@ use super::linear::{Augmented, TAYLOR_TERMS};
 use super::{Exact, ModePiece, TRAJECTORY_POINTS, add_pulse, memo, quiet, tolerance};
 use crate::drive::Piece;
 use crate::engine::locate::Bracket;
+use crate::engine::transitions::mode_at_rest;
 use crate::engine::{Engine, Observer, PieceEnd};
 use crate::error::SimError;
 use crate::model::{Guard, LinearModel};
@@ -35,6 +36,9 @@ pub(super) struct Stretch<'p, const K: usize> {
     pub origin: f64,
     /// The engine's floor, which raises a slip's velocity guard.
     pub velocity_floor: f64,
+    /// Whether the mode is a slip that starts with `v2 = 0` exactly, chosen
+    /// there by the transition rule (so `s F > Fs >= Fk`, to rounding).
+    pub from_rest: bool,
 }
 
 impl<'p, const K: usize> Stretch<'p, K> {
@@ -68,6 +72,16 @@ impl<'p, const K: usize> Stretch<'p, K> {
             mode_start,
             origin,
             velocity_floor: engine.velocity_floor,
+            // Inside a piece the slip from rest was chosen where it starts
+            // (a static limit crossed, or the stick test at a touch). At a
+            // piece's start the stick test is asked again (as the entry to
+            // the piece asked it, bit for bit): a slip entered at the last
+            // piece's end is carried over a corner without it, and the
+            // force can jump there (`m1 xp''` with `tau > 0`, the elastic
+            // `cp xp'` with `tau = 0`), so its slope may truly be negative.
+            from_rest: mode.direction().is_some()
+                && state.v2 == 0.0
+                && (s > 0.0 || mode_at_rest(engine.model, piece, s, state) == mode),
         })
     }
 
@@ -427,6 +441,7 @@ where
         len,
         exempt: s == stretch.mode_start,
         tol: tolerance(engine, cached, piece, s1),
+        from_rest: s == stretch.mode_start && stretch.from_rest,
     };
     if let Some((guard, bracket)) = first_of(engine, stretch, &span, &mut polys)? {
         let at_end = dur - bracket.hi <= engine.event_tolerance(piece, dur);

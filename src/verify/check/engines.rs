@@ -15,7 +15,7 @@ use crate::drive::Drive;
 use crate::model::{Compliant, Rigid};
 use crate::report::{Report, Trajectory, TrajectoryRow};
 use crate::scenario::{DriveDirection, EngineKind, EventLocation, ModelKind, Scenario, Shape};
-use crate::verify::{CompareTol, compare};
+use crate::verify::{CompareTol, compare, unambiguous_event_tol};
 use crate::vocabulary::{EventKind, Mode};
 
 /// A cycle's error budget.
@@ -170,8 +170,13 @@ fn event_agreement(
         .copied()
         .filter(|b| b.is_finite())
         .fold(0.0, f64::max);
+    // Matched within the widest bound, but never so wide that one missed
+    // event shifts the pairing of those after it: an event with a guard
+    // rate near 0 has a bound of seconds (seen: 12 missed, the rest paired
+    // 5.6e-3 s apart). Either run's event gaps may be the clean ones.
+    let unambiguous = unambiguous_event_tol(exact).max(unambiguous_event_tol(adaptive));
     let tol = CompareTol {
-        event_tol: widest,
+        event_tol: widest.min(unambiguous),
         step_rtol: f64::INFINITY,
         ..CompareTol::default()
     };
