@@ -8,7 +8,10 @@ use pyo3::types::PyDict;
 
 use stickslip::SimError;
 use stickslip::studies::{GridError, StudyError as LibStudyError};
+use stickslip::verify::check::{CheckError, MAX_ROWS};
 use stickslip::vocabulary::{Mode, PhysState};
+
+use crate::report::{Report, fewer_cycles};
 
 create_exception!(
     stickslip,
@@ -28,6 +31,23 @@ create_exception!(
      outside an engine's domain. `.time` (s), `.mode` (str) and `.state` \
      (dict x1, v1, x2, v2) say where it stopped, None when the error is not \
      at a point of the run (a refusal before it); `.kind` names the error."
+);
+create_exception!(
+    stickslip,
+    TrajectoryTooLong,
+    SimulationError,
+    "A run or check that holds the dense trajectory in memory and outgrew \
+     its row cap: `run(scenario, trajectory=True, max_rows=...)` (default \
+     2,000,000 rows, some 160 MB) or `check(scenario)` (always 2,000,000, \
+     the library's `MAX_ROWS`). `.max_rows` is the cap; `.time` (s) the \
+     time of the first row past it and `.cycle` the cycle it falls in \
+     (0-based: the whole cycles that fit); `.estimated_rows` the whole \
+     run's rows at the rate so far (None from `check`); `.report` the run's \
+     Report without the trajectory (None from `check`); `.kind` is \
+     `trajectory_too_long`, `.mode` and `.state` None. Run fewer cycles, \
+     run with `trajectory=False`, raise `max_rows=`, or stream the \
+     trajectory to disk with the CLI: `stickslip run --trajectory FILE` \
+     with `--from/--to/--every` to keep a window of cycles."
 );
 create_exception!(
     stickslip,
@@ -175,5 +195,73 @@ pub(crate) fn grid_error(py: Python<'_>, e: &GridError) -> PyErr {
             scenario_error_with(py, text, Some(field.to_string()))
         }
         _ => PyValueError::new_err(text),
+    }
+}
+
+/// A `TrajectoryTooLong` with `message`: the cap `max_rows` outgrown at
+/// `t` s in `cycle`; `estimated` the whole run's rows, `report` the run's.
+pub(crate) fn too_long(
+    py: Python<'_>,
+    message: String,
+    max_rows: usize,
+    (t, cycle): (f64, u64),
+    estimated: Option<u64>,
+    report: Option<Py<Report>>,
+) -> PyErr {
+    let err = TrajectoryTooLong::new_err(message);
+    let value = err.value(py);
+    let set = || -> PyResult<()> {
+        value.setattr("kind", "trajectory_too_long")?;
+        value.setattr("time", t)?;
+        value.setattr("mode", py.None())?;
+        value.setattr("state", py.None())?;
+        value.setattr("max_rows", max_rows)?;
+        value.setattr("cycle", cycle)?;
+        value.setattr("estimated_rows", estimated)?;
+        value.setattr("report", report)?;
+        Ok(())
+    };
+    match set() {
+        Ok(()) => err,
+        Err(other) => other,
+    }
+}
+
+/// Why `check` could not check: its run failed (a SimulationError), its
+/// trajectory outgrew the cap (TrajectoryTooLong), or what a later library
+/// adds (a SimulationError of kind `check`, with no point: not the bare
+/// RuntimeError it was).
+pub(crate) fn check_error(py: Python<'_>, scenario: &stickslip::Scenario, e: CheckError) -> PyErr {
+    match e {
+        CheckError::Run(e) => simulation_error(py, &e),
+        CheckError::TooLong { t, cycle } => {
+            let (_, advice) = fewer_cycles(t, scenario.period(), scenario.drive.cycles, ".set");
+            let message = format!(
+                "check holds the run's dense trajectory and stops at {MAX_ROWS} rows \
+                 (the library's MAX_ROWS), reached at t = {t} s, {advice}. Or \
+                 run(scenario, trajectory=False) for the cycles and events without the \
+                 invariants, or stream the trajectory to disk with the CLI (stickslip run \
+                 SCENARIO --trajectory FILE --from/--to/--every) and check a window of it"
+            );
+            too_long(py, message, MAX_ROWS, (t, cycle), None, None)
+        }
+        other => point_less(py, other.to_string(), "check"),
+    }
+}
+
+/// A `SimulationError` of `kind` at no point of a run.
+fn point_less(py: Python<'_>, message: String, kind: &str) -> PyErr {
+    let err = SimulationError::new_err(message);
+    let value = err.value(py);
+    let set = || -> PyResult<()> {
+        value.setattr("kind", kind)?;
+        value.setattr("time", py.None())?;
+        value.setattr("mode", py.None())?;
+        value.setattr("state", py.None())?;
+        Ok(())
+    };
+    match set() {
+        Ok(()) => err,
+        Err(other) => other,
     }
 }

@@ -19,6 +19,10 @@ fn _stickslip(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
     m.add("ScenarioError", py.get_type::<errors::ScenarioError>())?;
     m.add("SimulationError", py.get_type::<errors::SimulationError>())?;
+    m.add(
+        "TrajectoryTooLong",
+        py.get_type::<errors::TrajectoryTooLong>(),
+    )?;
     m.add("StudyError", py.get_type::<errors::StudyError>())?;
     m.add_class::<scenario::Scenario>()?;
     m.add_class::<report::Report>()?;

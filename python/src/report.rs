@@ -8,11 +8,14 @@ use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 use pyo3::types::PyDict;
 
-use stickslip::Trajectory;
+use stickslip::internals::drive::Piece;
 use stickslip::scenario::{EngineKind, ModelKind};
+use stickslip::verify::check::MAX_ROWS;
+use stickslip::vocabulary::{Mode, PhysState};
+use stickslip::{Observer, Trajectory};
 
 use crate::columns::{columns, f64s, i64s, names};
-use crate::errors::{simulation_error, state_dict};
+use crate::errors::{simulation_error, state_dict, too_long};
 use crate::scenario::{Scenario, loads};
 
 /// The report of a run (`stickslip.run`).
@@ -53,23 +56,148 @@ impl Report {
     }
 }
 
-/// Runs `scenario` outside the GIL and returns its Report; with
-/// `trajectory=True` the report holds the dense trajectory too. Raises
-/// SimulationError (with `.time`, `.mode`, `.state`) when the run fails,
-/// ScenarioError when the scenario is refused.
-#[pyfunction]
-#[pyo3(signature = (scenario, trajectory = false))]
-pub fn run(py: Python<'_>, scenario: &Scenario, trajectory: bool) -> PyResult<Report> {
-    let s = &scenario.inner;
-    let result = if trajectory {
-        py.detach(|| stickslip::run_with_trajectory(s).map(|(r, t)| (r, Some(t))))
-    } else {
-        py.detach(|| stickslip::run(s).map(|r| (r, None)))
-    };
-    match result {
-        Ok((r, t)) => Ok(Report::new(r, t)),
-        Err(e) => Err(simulation_error(py, &e)),
+/// The dense trajectory, held up to `max_rows` rows: at the first row
+/// past them it stops recording (the run goes on unobserved, as fast as
+/// without a trajectory) and says when. The library's own capped observer
+/// (`check`'s) is crate-private; this is the same few lines over its
+/// public `Trajectory`.
+struct CappedTrajectory {
+    trajectory: Trajectory,
+    max_rows: usize,
+    /// The time of the first row past the cap, once there is one.
+    full_at: Option<f64>,
+}
+
+impl CappedTrajectory {
+    /// Past the cap: note when, and free the rows (none are returned).
+    fn check_room(&mut self) {
+        if let Some(row) = self.trajectory.rows.get(self.max_rows) {
+            self.full_at = Some(row.t);
+            self.trajectory.rows = Vec::new();
+        }
     }
+}
+
+impl Observer for CappedTrajectory {
+    fn record(&mut self, t: f64, piece: &Piece, mode: Mode, x: &PhysState) {
+        if self.full_at.is_none() {
+            self.trajectory.record(t, piece, mode, x);
+            self.check_room();
+        }
+    }
+
+    fn is_recording(&self) -> bool {
+        self.full_at.is_none()
+    }
+
+    fn step(
+        &mut self,
+        piece: &Piece,
+        mode: Mode,
+        t0: f64,
+        t1: f64,
+        dense: &dyn Fn(f64) -> PhysState,
+    ) {
+        if self.full_at.is_none() {
+            self.trajectory.step(piece, mode, t0, t1, dense);
+            self.check_room();
+        }
+    }
+}
+
+/// `max_rows` checked: None is the library's `MAX_ROWS`.
+fn max_rows_of(max_rows: Option<i64>) -> PyResult<usize> {
+    match max_rows {
+        None => Ok(MAX_ROWS),
+        Some(n) if n >= 1 => Ok(usize::try_from(n).unwrap_or(usize::MAX)),
+        Some(n) => Err(PyValueError::new_err(format!(
+            "max_rows = {n}: the most trajectory rows to hold, an int >= 1 \
+             (None: {MAX_ROWS})"
+        ))),
+    }
+}
+
+/// What to change where a trajectory of `cycles` cycles of `period` s
+/// outgrew its cap at `t` s: fewer cycles where whole ones fit (`set` the
+/// call that sets them), else a less dense trajectory.
+pub(crate) fn fewer_cycles(t: f64, period: f64, cycles: u64, set: &str) -> (u64, String) {
+    let cycle = ((t / period).floor() as u64).min(cycles.saturating_sub(1));
+    let advice = if cycle >= 1 {
+        format!(
+            "in cycle {} of {cycles}: the first {cycle} fit, {set}(\"drive.cycles\", {cycle})",
+            cycle + 1
+        )
+    } else {
+        format!(
+            "inside the first cycle (of {cycles}): not one cycle fits, this device's \
+             trajectory is too dense (a shorter period, drive.frequency up, writes fewer \
+             rows a cycle)"
+        )
+    };
+    (cycle, advice)
+}
+
+/// Runs `scenario` outside the GIL and returns its Report; with
+/// `trajectory=True` the report holds the dense trajectory too, up to
+/// `max_rows` rows (keyword only; default 2,000,000, some 160 MB at 80
+/// bytes a row: the library's `stickslip::verify::check::MAX_ROWS`, which
+/// Table 1 is far below), past which it raises TrajectoryTooLong (a
+/// SimulationError) saying where and what to change, its `.report` the
+/// run's report without the trajectory. `max_rows` is ignored without a
+/// trajectory. Raises SimulationError (with `.time`, `.mode`, `.state`)
+/// when the run fails, ScenarioError when the scenario is refused.
+#[pyfunction]
+#[pyo3(signature = (scenario, trajectory = false, *, max_rows = None))]
+pub fn run(
+    py: Python<'_>,
+    scenario: &Scenario,
+    trajectory: bool,
+    max_rows: Option<i64>,
+) -> PyResult<Report> {
+    let s = &scenario.inner;
+    let max_rows = max_rows_of(max_rows)?;
+    if !trajectory {
+        return match py.detach(|| stickslip::run(s)) {
+            Ok(r) => Ok(Report::new(r, None)),
+            Err(e) => Err(simulation_error(py, &e)),
+        };
+    }
+    let mut capped = CappedTrajectory {
+        trajectory: Trajectory::default(),
+        max_rows,
+        full_at: None,
+    };
+    let report = py
+        .detach(|| stickslip::run_observed(s, &mut capped))
+        .map_err(|e| simulation_error(py, &e))?;
+    let Some(t) = capped.full_at else {
+        return Ok(Report::new(report, Some(capped.trajectory)));
+    };
+    let cycles = s.drive.cycles;
+    let (cycle, advice) = fewer_cycles(t, s.period(), cycles, ".set");
+    let duration = s.period() * cycles as f64;
+    let estimated = (t > 0.0).then(|| (max_rows as f64 * duration / t).round() as u64);
+    let about = estimated.map_or(String::new(), |n| {
+        format!(" (at the rate so far, about {n} rows for the whole run)")
+    });
+    let message = format!(
+        "run(trajectory=True) holds the dense trajectory in memory and stopped at \
+         max_rows = {max_rows} rows, reached at t = {t} s of the run's {duration} s{about}, {advice}. \
+         Or run with trajectory=False (cycles and events only; this error's .report), \
+         raise max_rows= where the memory is there (about 80 bytes a row), \
+         or stream the trajectory to disk with the CLI: \
+         stickslip run SCENARIO --trajectory FILE, with --from/--to/--every \
+         to keep a window of cycles"
+    );
+    let kept = Py::new(py, Report::new(report, None))?;
+    Err(too_long(
+        py,
+        message,
+        max_rows,
+        (t, cycle),
+        estimated,
+        Some(kept),
+    ))
 }
 
 /// A report read from a JSON file (as `stickslip run --out` writes it), e.g.

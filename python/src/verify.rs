@@ -3,13 +3,12 @@
 
 use std::path::PathBuf;
 
-use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
+use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 
-use stickslip::verify::check::CheckError;
 use stickslip::verify::{CompareTol, check_complete, unambiguous_event_tol};
 
-use crate::errors::simulation_error;
+use crate::errors::check_error;
 use crate::report::{Report, read_report};
 use crate::scenario::{Scenario, loads};
 
@@ -86,7 +85,9 @@ pub fn compare<'py>(
 /// `stickslip check --json`: the invariants on a run of `scenario` (run
 /// here, outside the GIL), or on a given report and trajectory (a Report
 /// run with `trajectory=True`, or the files `run --out` and
-/// `--trajectory` wrote). A dict with `holds` and `lines`.
+/// `--trajectory` wrote). A dict with `holds` and `lines`. Raises
+/// SimulationError when the run fails, TrajectoryTooLong (one) when its
+/// trajectory outgrows the 2,000,000 rows `check` holds.
 #[pyfunction]
 #[pyo3(signature = (scenario, report = None, trajectory = None))]
 pub fn check<'py>(
@@ -104,10 +105,7 @@ pub fn check<'py>(
                 ));
             }
             py.detach(|| stickslip::verify::check::check(s))
-                .map_err(|e| match e {
-                    CheckError::Run(e) => simulation_error(py, &e),
-                    other => PyRuntimeError::new_err(other.to_string()),
-                })?
+                .map_err(|e| check_error(py, s, e))?
         }
         Some(arg) => {
             let r = report_arg(arg, "report")?;

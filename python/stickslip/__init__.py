@@ -17,7 +17,9 @@ The Rust library behind the ``stickslip`` command line, one call away::
 - :func:`compare`, :func:`check` -- the CLI's verification.
 - :class:`ScenarioError` (a ``ValueError`` naming the field),
   :class:`SimulationError` (``.time``, ``.mode``, ``.state``),
-  :class:`StudyError`.
+  :class:`TrajectoryTooLong` (a SimulationError: ``run(...,
+  trajectory=True)`` holds at most ``max_rows`` rows, default 2,000,000,
+  some 160 MB), :class:`StudyError`.
 
 Every simulation runs with the GIL released: threads (``threading``,
 ``concurrent.futures.ThreadPoolExecutor``) run in parallel.
@@ -38,6 +40,7 @@ from ._stickslip import (
     SimulationError,
     StudyError,
     Table,
+    TrajectoryTooLong,
     read_report,
     run,
     sweep,
@@ -52,6 +55,7 @@ __all__ = [
     "Table",
     "ScenarioError",
     "SimulationError",
+    "TrajectoryTooLong",
     "StudyError",
     "run",
     "read_report",
@@ -294,6 +298,8 @@ def check(
     ``report``, on a run of ``scenario`` (with the engines' agreement and the
     mirrored drive); with it, on that report and its trajectory (a Report
     from ``run(..., trajectory=True)``, or the files of ``run --out`` and
-    ``--trajectory``). Raises SimulationError when the run fails."""
+    ``--trajectory``). Raises SimulationError when the run fails, and
+    TrajectoryTooLong (a SimulationError) when the trajectory it holds would
+    pass 2,000,000 rows (some 160 MB): check fewer cycles."""
     data = _stickslip.check(scenario, report, trajectory)
     return Check(holds=data["holds"], lines=data["lines"])

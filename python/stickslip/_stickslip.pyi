@@ -24,6 +24,16 @@ class SimulationError(RuntimeError):
     mode: Optional[str]
     state: Optional[Dict[str, float]]
 
+class TrajectoryTooLong(SimulationError):
+    """A dense trajectory that outgrew its row cap (`run`'s `max_rows`,
+    `check`'s 2,000,000); the run's report, where it finished, is `.report`."""
+
+    time: float
+    max_rows: int
+    cycle: int
+    estimated_rows: Optional[int]
+    report: Optional[Report]
+
 class StudyError(RuntimeError):
     """A searching study that found no answer."""
 
@@ -126,7 +136,9 @@ class Table:
     def __getitem__(self, name: str) -> Any: ...
     def __len__(self) -> int: ...
 
-def run(scenario: Scenario, trajectory: bool = False) -> Report: ...
+def run(
+    scenario: Scenario, trajectory: bool = False, *, max_rows: Optional[int] = None
+) -> Report: ...
 def read_report(path: _Path) -> Report: ...
 def sweep(
     scenario: Scenario,
