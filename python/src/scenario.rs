@@ -6,11 +6,11 @@ use std::path::PathBuf;
 
 use pyo3::exceptions::{PyKeyError, PyTypeError};
 use pyo3::prelude::*;
-use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyString, PyTuple};
+use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 
 use stickslip::scenario::DriveDirection;
 
-use crate::errors::scenario_error;
+use crate::errors::{scenario_error, scenario_error_with};
 
 /// The prototype of the paper's Fig. 8 and Fig. 9.
 const PROTOTYPE_JSON: &str = include_str!("../../fixtures/prototype.json");
@@ -24,8 +24,9 @@ pub struct Scenario {
 }
 
 /// `value` as the text `--set PATH=VALUE` would read: a str as given (read
-/// as JSON where it parses, else as a string), anything else as JSON.
-pub(crate) fn value_text(value: &Bound<'_, PyAny>) -> PyResult<String> {
+/// as JSON where it parses, else as a string), anything else as JSON. A
+/// NaN or infinity (JSON has neither) is a ScenarioError naming `path`.
+pub(crate) fn value_text(path: &str, value: &Bound<'_, PyAny>) -> PyResult<String> {
     let py = value.py();
     if let Ok(s) = value.cast::<PyString>() {
         return s.extract::<String>();
@@ -41,6 +42,9 @@ pub(crate) fn value_text(value: &Bound<'_, PyAny>) -> PyResult<String> {
         // repr is the shortest round-trip form, as the CLI's ranges print.
         // (of the plain float: a NumPy float64's repr is `np.float64(...)`)
         let x: f64 = value.extract()?;
+        if !x.is_finite() {
+            return Err(not_finite(py, path, x));
+        }
         return PyFloat::new(py, x).repr()?.extract::<String>();
     }
     if value.is_none() {
@@ -51,8 +55,9 @@ pub(crate) fn value_text(value: &Bound<'_, PyAny>) -> PyResult<String> {
     if let Ok(item) = value.call_method0("item")
         && !item.is(value)
     {
-        return value_text(&item);
+        return value_text(path, &item);
     }
+    refuse_non_finite(value, path)?;
     let json = py.import("json")?;
     match json.call_method1("dumps", (value,)) {
         Ok(text) => Ok(text.extract::<String>()?),
@@ -63,8 +68,66 @@ pub(crate) fn value_text(value: &Bound<'_, PyAny>) -> PyResult<String> {
     }
 }
 
-/// A Python object as JSON text (`json.dumps`).
+/// The ScenarioError of a NaN or infinity `x` at `path`.
+fn not_finite(py: Python<'_>, path: &str, x: f64) -> PyErr {
+    let shown = if x.is_nan() {
+        "NaN"
+    } else if x > 0.0 {
+        "inf"
+    } else {
+        "-inf"
+    };
+    scenario_error_with(
+        py,
+        format!(
+            "{path}: {shown} is not a finite number (a scenario's numbers are JSON's, \
+             which has no NaN or infinity)"
+        ),
+        Some(path.to_string()),
+    )
+}
+
+/// A ScenarioError naming the first NaN or infinity in `obj` (dicts, lists
+/// and tuples searched through, NumPy scalars read as numbers), `path` the
+/// dotted path of `obj` ("" at the top); Ok where there is none.
+fn refuse_non_finite(obj: &Bound<'_, PyAny>, path: &str) -> PyResult<()> {
+    let py = obj.py();
+    let at = |key: &str| {
+        if path.is_empty() {
+            key.to_string()
+        } else {
+            format!("{path}.{key}")
+        }
+    };
+    if let Ok(d) = obj.cast::<PyDict>() {
+        for (k, v) in d.iter() {
+            let key = k.str()?.to_string();
+            refuse_non_finite(&v, &at(&key))?;
+        }
+    } else if obj.is_instance_of::<PyList>() || obj.is_instance_of::<PyTuple>() {
+        for (i, v) in obj.try_iter()?.enumerate() {
+            refuse_non_finite(&v?, &format!("{path}[{i}]"))?;
+        }
+    } else if obj.is_instance_of::<PyFloat>() {
+        let x: f64 = obj.extract()?;
+        if !x.is_finite() {
+            return Err(not_finite(py, path, x));
+        }
+    } else if !(obj.is_instance_of::<PyString>() || obj.is_instance_of::<PyInt>() || obj.is_none())
+        && let Ok(item) = obj.call_method0("item")
+        && item.is_instance_of::<PyFloat>()
+    {
+        // A NumPy scalar (np.float32 is no float).
+        refuse_non_finite(&item, path)?;
+    }
+    Ok(())
+}
+
+/// A Python object as JSON text (`json.dumps`); a NaN or infinity in it is
+/// a ScenarioError naming its field (JSON has neither: `json.dumps` wrote
+/// `NaN`, which the library read as malformed JSON naming no field).
 fn dumps(obj: &Bound<'_, PyAny>) -> PyResult<String> {
+    refuse_non_finite(obj, "")?;
     let json = obj.py().import("json")?;
     json.call_method1("dumps", (obj,))?.extract()
 }
@@ -154,7 +217,7 @@ impl Scenario {
     /// numbers, bools, None, lists and dicts are taken as their JSON.
     /// Raises ScenarioError naming the field.
     fn set(&self, py: Python<'_>, path: &str, value: &Bound<'_, PyAny>) -> PyResult<Self> {
-        let text = value_text(value)?;
+        let text = value_text(path, value)?;
         stickslip::studies::vary(&self.inner, &[(path, &text)])
             .map(Self::of)
             .map_err(|e| scenario_error(py, &e))
@@ -165,7 +228,9 @@ impl Scenario {
     fn update(&self, py: Python<'_>, values: &Bound<'_, PyDict>) -> PyResult<Self> {
         let mut texts = Vec::with_capacity(values.len());
         for (k, v) in values.iter() {
-            texts.push((k.extract::<String>()?, value_text(&v)?));
+            let path = k.extract::<String>()?;
+            let text = value_text(&path, &v)?;
+            texts.push((path, text));
         }
         let pairs: Vec<(&str, &str)> = texts
             .iter()

@@ -26,9 +26,9 @@ fn param_values(path: &str, values: &Bound<'_, PyAny>) -> PyResult<Vec<String>> 
     }
     let Ok(iter) = values.try_iter() else {
         // One value (a number, a bool): a one-point axis.
-        return Ok(vec![value_text(values)?]);
+        return Ok(vec![value_text(path, values)?]);
     };
-    iter.map(|v| value_text(&v?)).collect()
+    iter.map(|v| value_text(path, &v?)).collect()
 }
 
 /// The swept parameters of a dict `{path: values}`, in its order.

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 
+import numpy as np
 import pytest
 
 import stickslip
@@ -159,3 +160,30 @@ def test_study_run_and_search_errors():
     with pytest.raises(SimulationError, match="too many steps") as e:
         stickslip.check(s.set("solver.max_steps", 20))
     assert e.value.state is not None
+
+
+NON_FINITE = (float("nan"), float("inf"), -float("inf"), np.float64("nan"), np.float32("inf"))
+
+
+@pytest.mark.parametrize("v", NON_FINITE, ids=repr)
+def test_non_finite_values_are_refused_naming_the_field(v):
+    # JSON has no NaN or infinity: a set() of one read as the string "nan"
+    # ("invalid type: string"), a dict's as malformed JSON naming no field.
+    s = Scenario.table1()
+    assert "finite" in str(raises_on("masses.m1", s.set, "masses.m1", v))
+    e = raises_on("drive.amplitude", s.update, {"drive.cycles": 3, "drive.amplitude": v})
+    assert "finite" in str(e)
+    d = s.to_dict()
+    d["masses"]["m1"] = v
+    assert "finite" in str(raises_on("masses.m1", Scenario, d))
+    assert "finite" in str(raises_on("masses.m1", Scenario.from_dict, d))
+    raises_on("masses.m1", stickslip.sweep, s.set("drive.cycles", 2), {"masses.m1": [1e-3, v]})
+
+
+def test_finite_numbers_still_set():
+    s = Scenario.table1()
+    assert s.set("masses.m1", np.float32(0.5))["masses.m1"] == 0.5
+    d = s.to_dict()
+    d["masses"]["m1"] = np.float64(2e-3)
+    assert Scenario(d)["masses.m1"] == 2e-3
+
