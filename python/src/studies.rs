@@ -5,7 +5,7 @@ use std::num::NonZeroUsize;
 
 use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList, PyString};
+use pyo3::types::{PyBool, PyDict, PyList, PyString};
 
 use stickslip::studies::{
     Combine, Cycles, Grid, Param, ResponseOptions, Stall, Threshold, ThresholdOptions,
@@ -58,13 +58,30 @@ fn params_of(params: Option<&Bound<'_, PyDict>>) -> PyResult<Vec<Param>> {
     Ok(out)
 }
 
-/// `jobs` as the CLI's `--jobs`: None is one thread per core.
-fn jobs_of(jobs: Option<usize>) -> PyResult<Option<NonZeroUsize>> {
-    match jobs {
-        None => Ok(None),
-        Some(n) => NonZeroUsize::new(n)
-            .map(Some)
-            .ok_or_else(|| PyValueError::new_err("jobs must be >= 1 (None: one per core)")),
+/// `jobs` as the CLI's `--jobs`: None is one thread per core, else an int
+/// (a Python or NumPy int, not a bool) of at least 1; anything else is a
+/// ValueError saying so (0 was one, a negative an OverflowError, 1.5 a
+/// TypeError, True one thread).
+fn jobs_of(jobs: Option<&Bound<'_, PyAny>>) -> PyResult<Option<NonZeroUsize>> {
+    let Some(jobs) = jobs.filter(|j| !j.is_none()) else {
+        return Ok(None);
+    };
+    let bad = || -> PyResult<PyErr> {
+        Ok(PyValueError::new_err(format!(
+            "jobs = {}: the threads to run on, an int >= 1 (None: one per core)",
+            jobs.repr()?
+        )))
+    };
+    if jobs.is_instance_of::<PyBool>() {
+        return Err(bad()?);
+    }
+    // Ints and NumPy ints (`__index__`), not floats or strs.
+    let Ok(n) = jobs.call_method0("__index__") else {
+        return Err(bad()?);
+    };
+    match n.extract::<usize>().ok().and_then(NonZeroUsize::new) {
+        Some(n) => Ok(Some(n)),
+        None => Err(bad()?),
     }
 }
 
@@ -73,9 +90,9 @@ fn jobs_of(jobs: Option<usize>) -> PyResult<Option<NonZeroUsize>> {
 /// `"start:stop:count"`, `"start:stop:count:log"`). Several paths span
 /// every combination, the first outermost (or, with `zip=True`, pair value
 /// by value). Each point runs in `directions` (None: the scenario's;
-/// `"forward,backward"` or a list), on `jobs` threads (None: one per core),
-/// outside the GIL. Returns a Table: the rows of the CLI's CSV, in its
-/// order; a point that fails is a row with its error. Raises
+/// `"forward,backward"` or a list), on `jobs` threads (an int >= 1; None:
+/// one per core), outside the GIL. Returns a Table: the rows of the CLI's
+/// CSV, in its order; a point that fails is a row with its error. Raises
 /// ScenarioError when the first point is refused, ValueError on a bad grid.
 #[pyfunction]
 #[pyo3(signature = (scenario, params = None, *, directions = None, zip = false, jobs = None))]
@@ -85,8 +102,9 @@ pub fn sweep(
     params: Option<&Bound<'_, PyDict>>,
     directions: Option<&Bound<'_, PyAny>>,
     zip: bool,
-    jobs: Option<usize>,
+    jobs: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<Table> {
+    let jobs = jobs_of(jobs)?;
     let base = &scenario.inner;
     let mut dirs = directions_arg(directions)?;
     if dirs.is_empty() {
@@ -95,9 +113,7 @@ pub fn sweep(
     let combine = if zip { Combine::Zip } else { Combine::Grid };
     let grid = Grid::new(params_of(params)?, combine, dirs).map_err(|e| grid_error(py, &e))?;
     grid.check(base).map_err(|e| grid_error(py, &e))?;
-    let options = stickslip::studies::SweepOptions {
-        jobs: jobs_of(jobs)?,
-    };
+    let options = stickslip::studies::SweepOptions { jobs };
     let rows = py
         .detach(|| stickslip::studies::sweep(base, &grid, &options))
         .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;

@@ -187,3 +187,16 @@ def test_finite_numbers_still_set():
     d["masses"]["m1"] = np.float64(2e-3)
     assert Scenario(d)["masses.m1"] == 2e-3
 
+
+@pytest.mark.parametrize("jobs", [0, -1, -8, 1.5, 2.0, "2", True, [2]], ids=repr)
+def test_bad_jobs_are_value_errors(jobs):
+    s = Scenario.table1().set("drive.cycles", 2)
+    with pytest.raises(ValueError, match=r"^jobs = .*: the threads to run on, an int >= 1"):
+        stickslip.sweep(s, {"masses.m1": [1e-3]}, jobs=jobs)
+
+
+def test_good_jobs_run():
+    s = Scenario.table1().set("drive.cycles", 2)
+    t = stickslip.sweep(s, {"masses.m1": [1e-3, 2e-3]})
+    for jobs in (1, 3, np.int64(2), None):
+        assert stickslip.sweep(s, {"masses.m1": [1e-3, 2e-3]}, jobs=jobs) == t
