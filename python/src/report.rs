@@ -464,10 +464,12 @@ impl Report {
         pyo3::types::PyTuple::new(py, [from_json, args.into_any()])
     }
 
+    /// Equal reports: the same run's, wall time apart (`stats.wall_time_s`,
+    /// the one field that varies between runs), with the same trajectory.
     fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
         other.cast::<Report>().is_ok_and(|o| {
             let o = o.get();
-            o.inner == self.inner
+            same_run(&o.inner, &self.inner)
                 && o.trajectory.as_ref().map(|t| &t.rows)
                     == self.trajectory.as_ref().map(|t| &t.rows)
         })
@@ -508,4 +510,49 @@ pub(crate) fn kind_name(kind: stickslip::vocabulary::EventKind) -> &'static str 
         K::SlipToStick => "slip_to_stick",
         K::Reversal => "reversal",
     }
+}
+
+/// Whether `a` and `b` are the same run's reports: every field equal but
+/// the wall time. (Every field is named: one added to the report fails to
+/// build here until it is compared.)
+fn same_run(a: &stickslip::Report, b: &stickslip::Report) -> bool {
+    let stickslip::Report {
+        model,
+        engine,
+        method,
+        event_location,
+        period,
+        cycles,
+        mean_velocity,
+        steady_velocity,
+        steady_step,
+        settled,
+        transient_cycles,
+        events,
+        final_mode,
+        final_state,
+        stats,
+        thinned,
+    } = a;
+    use stickslip::internals::engine::Stats;
+    let untimed = |s: &Stats| Stats {
+        wall_time_s: 0.0,
+        ..*s
+    };
+    *model == b.model
+        && *engine == b.engine
+        && *method == b.method
+        && *event_location == b.event_location
+        && *period == b.period
+        && *cycles == b.cycles
+        && *mean_velocity == b.mean_velocity
+        && *steady_velocity == b.steady_velocity
+        && *steady_step == b.steady_step
+        && *settled == b.settled
+        && *transient_cycles == b.transient_cycles
+        && *events == b.events
+        && *final_mode == b.final_mode
+        && *final_state == b.final_state
+        && untimed(stats) == untimed(&b.stats)
+        && *thinned == b.thinned
 }

@@ -114,7 +114,8 @@ class Report:
     def write(self, path: _Path, trajectory_path: Optional[_Path] = None) -> None: ...
     @staticmethod
     def from_json(text: str, trajectory: Optional[str] = None) -> Report: ...
-    def __eq__(self, other: object) -> bool: ...
+    def __eq__(self, other: object) -> bool:
+        """The same run's report (wall time apart) and trajectory."""
 
 class Table:
     """The rows of a study, as the CLI's CSV holds them."""

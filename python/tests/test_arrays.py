@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import json
 import pickle
 
 import numpy as np
@@ -102,3 +103,25 @@ def test_scenario_round_trips():
     p = Scenario.prototype()
     assert p["masses.m1"] == 4.18e-3 and p["drive.amplitude"] == 90.0
     assert "rigid" in repr(s) and "12 cycles" in repr(s)
+
+
+def test_reports_of_one_scenario_are_equal():
+    # wall_time_s is the one field that varies between runs: not compared.
+    s = Scenario.table1().set("drive.cycles", 3)
+    a = stickslip.run(s)
+    b = stickslip.run(s)
+    assert a == b and not (a != b)
+    d = json.loads(a.to_json())
+    d["stats"]["wall_time_s"] = a.stats["wall_time_s"] + 1.0
+    later = stickslip.Report.from_json(json.dumps(d))
+    assert later == a and later.stats["wall_time_s"] != a.stats["wall_time_s"]
+    d["stats"]["events"] += 1
+    assert stickslip.Report.from_json(json.dumps(d)) != a
+    d = json.loads(a.to_json())
+    d["steady_step"] = a.steady_step * (1 + 1e-15)
+    assert stickslip.Report.from_json(json.dumps(d)) != a
+    c = Scenario.table1().update({"model": "compliant", "drive.cycles": 3})
+    assert stickslip.run(c, trajectory=True) == stickslip.run(c, trajectory=True)
+    assert stickslip.run(c, trajectory=True) != stickslip.run(c)
+    assert a != stickslip.run(s.set("drive.cycles", 4)) and a != "a report"
+
