@@ -14,22 +14,39 @@ use crate::scenario::direction_name;
 /// `stickslip._columns.Columns`, imported once.
 static COLUMNS: PyOnceLock<Py<PyAny>> = PyOnceLock::new();
 
-/// A `Columns` (an ordered dict of arrays with `.to_pandas()`) of `items`.
-pub(crate) fn columns<'py>(
-    py: Python<'py>,
-    items: Vec<(&str, Bound<'py, PyAny>)>,
-) -> PyResult<Bound<'py, PyAny>> {
+/// `stickslip._columns.Columns`, the class.
+fn columns_class(py: Python<'_>) -> PyResult<&Bound<'_, PyAny>> {
     let class = COLUMNS.get_or_try_init(py, || -> PyResult<Py<PyAny>> {
         Ok(py
             .import("stickslip._columns")?
             .getattr("Columns")?
             .unbind())
     })?;
+    Ok(class.bind(py))
+}
+
+/// A `Columns` (an ordered dict of arrays with `.to_pandas()`) of `items`,
+/// each array made read-only: the arrays are built once and kept (see
+/// [`fresh`]), so a write to one would show in every later access.
+pub(crate) fn columns<'py>(
+    py: Python<'py>,
+    items: Vec<(&str, Bound<'py, PyAny>)>,
+) -> PyResult<Bound<'py, PyAny>> {
     let dict = PyDict::new(py);
+    let read_only = PyDict::new(py);
+    read_only.set_item("write", false)?;
     for (k, v) in items {
+        v.call_method("setflags", (), Some(&read_only))?;
         dict.set_item(k, v)?;
     }
-    class.bind(py).call1((dict,))
+    columns_class(py)?.call1((dict,))
+}
+
+/// A new `Columns` holding the (read-only) arrays of the kept `cached`
+/// one: a caller's changes to the dict (a column set, popped or deleted)
+/// stay in its own, as the arrays' contents cannot change.
+pub(crate) fn fresh<'py>(py: Python<'py>, cached: &Py<PyAny>) -> PyResult<Bound<'py, PyAny>> {
+    columns_class(py)?.call1((cached.bind(py),))
 }
 
 /// A float64 column.
@@ -121,7 +138,7 @@ fn value_column<'py>(py: Python<'py>, v: &[&str]) -> PyResult<Bound<'py, PyAny>>
 /// The rows of a study (`sweep`, `thrust`, `response`): the rows of the
 /// CSV the CLI writes, one per point and direction, in the CLI's order.
 ///
-/// `table.columns` is a Columns (a dict of NumPy arrays, in the CSV's
+/// `table.columns` is a Columns (a dict of read-only NumPy arrays, in the CSV's
 /// column order): one per varied path (int64 where every value is an
 /// integer, float64 where they are numbers, bool, else str), then
 /// `direction` (<U8), `steady_step`, `steady_velocity`, `mean_velocity`
@@ -191,6 +208,12 @@ impl Table {
         items.push(("error", texts(py, &errors)?));
         columns(py, items)
     }
+
+    /// The columns, built on first use and kept.
+    fn kept(&self, py: Python<'_>) -> PyResult<&Py<PyAny>> {
+        self.cache
+            .get_or_try_init(py, || self.build(py).map(Bound::unbind))
+    }
 }
 
 #[pymethods]
@@ -241,13 +264,11 @@ impl Table {
         )
     }
 
-    /// The columns: a Columns (dict of NumPy arrays), built once.
+    /// The columns: a new Columns (dict) on each access, of read-only
+    /// NumPy arrays built once.
     #[getter]
     fn columns<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let c = self
-            .cache
-            .get_or_try_init(py, || self.build(py).map(Bound::unbind))?;
-        Ok(c.bind(py).clone())
+        fresh(py, self.kept(py)?)
     }
 
     /// The varied paths, in column order.
@@ -288,9 +309,9 @@ impl Table {
         self.columns(py)?.call_method0("to_pandas")
     }
 
-    /// The column `name` (a NumPy array).
+    /// The column `name` (a read-only NumPy array).
     fn __getitem__<'py>(&self, py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyAny>> {
-        let c = self.columns(py)?;
+        let c = self.kept(py)?.bind(py);
         c.get_item(name).map_err(|_| {
             let keys: Vec<String> = c
                 .call_method0("keys")

@@ -14,7 +14,7 @@ use stickslip::verify::check::MAX_ROWS;
 use stickslip::vocabulary::{Mode, PhysState};
 use stickslip::{Observer, Trajectory};
 
-use crate::columns::{columns, f64s, i64s, names};
+use crate::columns::{columns, f64s, fresh, i64s, names};
 use crate::errors::{simulation_error, state_dict, too_long};
 use crate::scenario::{Scenario, loads};
 
@@ -25,8 +25,9 @@ use crate::scenario::{Scenario, loads};
 /// `model`, `engine`, `method`, `final_mode`, `final_state` (dict),
 /// `stats` (dict), `cycle_count`, `events_per_cycle`.
 ///
-/// Tables are Columns (dicts of NumPy arrays, `.to_pandas()`), built on
-/// first access:
+/// Tables are Columns (dicts of read-only NumPy arrays, `.to_pandas()`;
+/// the arrays built on first access, a new dict on each; `np.array(col)`
+/// is a writable copy):
 /// - `cycles`: `index` int64, `t_start` (s), `x2_start` (m), `step` (m) float64;
 /// - `events`: `t` (s) float64, `cycle` int64, `t_cycle` (s) float64,
 ///   `kind` <U13 (`impulse`, `stick_to_slip`, `slip_to_stick`, `reversal`),
@@ -333,7 +334,7 @@ impl Report {
             )?
             .unbind())
         })?;
-        Ok(made.bind(py).clone())
+        fresh(py, made)
     }
 
     /// The event log: Columns `t`, `cycle`, `t_cycle`, `kind`, `mode`,
@@ -363,7 +364,7 @@ impl Report {
             )?
             .unbind())
         })?;
-        Ok(made.bind(py).clone())
+        fresh(py, made)
     }
 
     /// The dense trajectory (`run(..., trajectory=True)`): Columns `t`,
@@ -394,7 +395,7 @@ impl Report {
             )?
             .unbind())
         })?;
-        Ok(Some(made.bind(py).clone()))
+        fresh(py, made).map(Some)
     }
 
     /// The tables as pandas DataFrames: dict `cycles`, `events` and, where

@@ -15,6 +15,9 @@ _CATEGORICAL = ("mode", "kind", "direction")
 class Columns(dict):
     """An ordered dict of column name -> 1-D NumPy array, all one length.
 
+    The arrays of a report's or a study's tables are read-only (built once,
+    shared by every access): ``np.array(c["x2"])`` is a writable copy.
+
     Plot a column directly (``plt.plot(c["t"], c["x2"])``), mask rows with a
     boolean array (``c.where(c["mode"] == "stick")``), or get a DataFrame
     with :meth:`to_pandas`.
@@ -42,7 +45,7 @@ class Columns(dict):
 
     def to_pandas(self):
         """The columns as a ``pandas.DataFrame``; the name columns (mode,
-        kind, direction) as categoricals. Needs pandas
+        kind, direction) as categoricals; a copy, writable. Needs pandas
         (``pip install pandas``)."""
         try:
             import pandas as pd  # type: ignore[import-untyped]
@@ -50,7 +53,9 @@ class Columns(dict):
             raise ImportError(
                 "to_pandas() needs pandas, which is not installed: pip install pandas"
             ) from e
-        frame = pd.DataFrame({k: v for k, v in self.items()}, copy=False)
+        # A copy: the frame is the caller's to change, the columns are
+        # read-only and shared by every access to the table.
+        frame = pd.DataFrame({k: v for k, v in self.items()}, copy=True)
         for name in _CATEGORICAL:
             if name in frame.columns:
                 frame[name] = frame[name].astype("category")

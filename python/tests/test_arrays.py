@@ -49,7 +49,7 @@ def test_report_columns():
     assert np.all(stick["v2"] == 0.0)
     assert r.final_mode in MODES and set(r.final_state) == {"x1", "v1", "x2", "v2"}
     assert stickslip.run(s).trajectory is None
-    assert r.cycles is r.cycles  # built once
+    assert r.cycles["step"] is r.cycles["step"]  # built once
 
 
 def test_pandas_frames():
@@ -103,6 +103,57 @@ def test_scenario_round_trips():
     p = Scenario.prototype()
     assert p["masses.m1"] == 4.18e-3 and p["drive.amplitude"] == 90.0
     assert "rigid" in repr(s) and "12 cycles" in repr(s)
+
+
+def every_table(r, t):
+    return {"cycles": r.cycles, "events": r.events, "trajectory": r.trajectory,
+            "sweep": t.columns}
+
+
+def test_columns_are_read_only():
+    s = Scenario.table1().update({"model": "compliant", "drive.cycles": 3})
+    r = stickslip.run(s, trajectory=True)
+    t = stickslip.sweep(s, {"masses.m1": [1e-3, 2e-3]})
+    for table, cols in every_table(r, t).items():
+        for name, a in cols.items():
+            assert len(a) > 0 and not a.flags.writeable, (table, name)
+            with pytest.raises(ValueError, match="read-only"):
+                a[0] = a[-1]
+    with pytest.raises(ValueError, match="read-only"):
+        t["steady_step"][:] = 0.0
+    with pytest.raises(ValueError, match="read-only"):
+        r.cycles["step"] *= 2
+    # What is taken from them is the user's: copies, masks, frames.
+    step = np.array(r.cycles["step"])
+    step[0] = 1.0
+    assert r.cycles["step"][0] != 1.0
+    stick = r.trajectory.where(r.trajectory["mode"] == "stick")
+    stick["x2"][:] = 0.0
+
+
+def test_columns_are_not_shared_between_calls():
+    r = stickslip.run(Scenario.table1().set("drive.cycles", 3))
+    first = r.cycles
+    steps = first["step"].copy()
+    first["step"] = np.zeros(3)
+    del first["index"]
+    again = r.cycles
+    assert again is not first and list(again) == ["index", "t_start", "x2_start", "step"]
+    assert np.array_equal(again["step"], steps)
+    t = stickslip.sweep(Scenario.table1().set("drive.cycles", 2), {"masses.m1": [1e-3]})
+    t.columns.pop("steady_step")
+    assert "steady_step" in t.columns and t["steady_step"][0] == t.columns["steady_step"][0]
+
+
+def test_frames_of_read_only_columns_are_writable():
+    pytest.importorskip("pandas")
+    r = stickslip.run(Scenario.table1().set("drive.cycles", 3))
+    steps = r.cycles["step"].copy()
+    df = r.to_pandas()["cycles"]
+    df.loc[0, "step"] = 1.0
+    df["step"] *= 2
+    assert df["step"][0] == 2.0
+    assert np.array_equal(r.cycles["step"], steps)
 
 
 def test_reports_of_one_scenario_are_equal():
