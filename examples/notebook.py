@@ -9,6 +9,7 @@ out = sys.argv[1] if len(sys.argv) > 1 else "."
 
 # Fig. 4: Table 1, three cycles: displacement and velocity of PZT, inertial mass, slider.
 t = stickslip.run(stickslip.Scenario.table1().set("drive.cycles", 3), trajectory=True).trajectory
+assert t is not None  # a Report's trajectory is Optional: None without trajectory=True
 fig, (x, v) = plt.subplots(2, sharex=True)
 for c in ("xp", "x1", "x2"): x.plot(t["t"] * 1e3, t[c] * 1e6, label=c)
 for c in ("v1", "v2"): v.plot(t["t"] * 1e3, t[c], label=c)

@@ -16,6 +16,20 @@ use crate::errors::{scenario_error, scenario_error_with};
 const PROTOTYPE_JSON: &str = include_str!("../../fixtures/prototype.json");
 
 /// A scenario (immutable): the device, the drive and the solver.
+///
+/// Scenario(source=None), where `source` is
+/// - a dict with the scenario file's structure (`{"model": "compliant",
+///   "drive": {"cycles": 20}}`; sections left out take the defaults,
+///   `model` is required), as `Scenario.from_dict`;
+/// - a path to a scenario JSON file, a str or an os.PathLike (e.g. a
+///   pathlib.Path), as `Scenario.from_file`;
+/// - None (or nothing): the paper's Table 1 scenario, as `Scenario.table1()`.
+///
+/// Anything else is a TypeError; a scenario the library refuses (a missing,
+/// unknown or mistyped field, a value out of range, a NaN) a ScenarioError
+/// naming the field. Change it with `.set("drive.cycles", 20)` or
+/// `.update({...})`, which return a new Scenario; read a field with
+/// `s["drive.cycles"]`; `Scenario.prototype()` is the paper's Fig. 8 device.
 #[pyclass(module = "stickslip", frozen, eq)]
 #[derive(Debug, Clone, PartialEq)]
 pub struct Scenario {

@@ -38,7 +38,11 @@ class StudyError(RuntimeError):
     """A searching study that found no answer."""
 
 class Scenario:
-    """A scenario (immutable): the device, the drive and the solver."""
+    """A scenario (immutable): the device, the drive and the solver.
+
+    Scenario(source=None): `source` a dict with the scenario file's
+    structure, a path (str or os.PathLike) to a scenario JSON file, or None
+    for the paper's Table 1 scenario."""
 
     def __init__(self, source: Union[None, Mapping[str, Any], _Path] = None) -> None: ...
     @staticmethod

@@ -5,6 +5,7 @@ from __future__ import annotations
 import copy
 import json
 import pickle
+import pydoc
 
 import numpy as np
 import pytest
@@ -176,3 +177,9 @@ def test_reports_of_one_scenario_are_equal():
     assert stickslip.run(c, trajectory=True) != stickslip.run(c)
     assert a != stickslip.run(s.set("drive.cycles", 4)) and a != "a report"
 
+
+def test_help_of_scenario_says_what_source_takes():
+    doc = Scenario.__doc__ or ""
+    for said in ("source", "dict", "os.PathLike", "None", "table1", "ScenarioError"):
+        assert said in doc, said
+    assert "os.PathLike" in pydoc.render_doc(Scenario, renderer=pydoc.plaintext)

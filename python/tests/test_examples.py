@@ -69,3 +69,31 @@ def test_a_sweep_over_a_dask_local_cluster_is_sweeps():
     expected = stickslip.sweep(scenario, params, directions=directions)
     assert rows == expected and len(rows) == 12
     assert rows.to_csv() == expected.to_csv()
+
+
+TYPED_USE = '''
+import stickslip
+s: stickslip.Scenario = stickslip.Scenario({"model": "rigid"})
+try:
+    r = stickslip.run(s, trajectory=True, max_rows=1000)
+except stickslip.TrajectoryTooLong as e:
+    rows: int = e.max_rows
+    cycle: int = e.cycle
+    estimated: int | None = e.estimated_rows
+    at: float | None = e.time
+    kept: stickslip.Report | None = e.report
+t = stickslip.sweep(s, {"masses.m1": [1e-3]}, jobs=2)
+'''
+
+
+def test_the_notebook_and_the_api_type_check(tmp_path):
+    # The notebook indexed `Report.trajectory`, an Optional: mypy refused it.
+    pytest.importorskip("matplotlib", reason="matplotlib is not installed")
+    mypy = pytest.importorskip("mypy.api", reason="mypy is not installed")
+    use = tmp_path / "typed_use.py"
+    use.write_text(TYPED_USE)
+    out, err, status = mypy.run(
+        ["--cache-dir", str(tmp_path / "cache"), "--python-version", "3.10",
+         str(EXAMPLES / "notebook.py"), str(use)]
+    )
+    assert status == 0, out + err
