@@ -24,11 +24,25 @@ class SimulationError(RuntimeError):
     mode: Optional[str]
     state: Optional[Dict[str, float]]
 
+class TrajectoryTooLong(SimulationError):
+    """A dense trajectory that outgrew its row cap (`run`'s `max_rows`,
+    `check`'s 2,000,000); the run's report, where it finished, is `.report`."""
+
+    time: float
+    max_rows: int
+    cycle: int
+    estimated_rows: Optional[int]
+    report: Optional[Report]
+
 class StudyError(RuntimeError):
     """A searching study that found no answer."""
 
 class Scenario:
-    """A scenario (immutable): the device, the drive and the solver."""
+    """A scenario (immutable): the device, the drive and the solver.
+
+    Scenario(source=None): `source` a dict with the scenario file's
+    structure, a path (str or os.PathLike) to a scenario JSON file, or None
+    for the paper's Table 1 scenario."""
 
     def __init__(self, source: Union[None, Mapping[str, Any], _Path] = None) -> None: ...
     @staticmethod
@@ -104,7 +118,8 @@ class Report:
     def write(self, path: _Path, trajectory_path: Optional[_Path] = None) -> None: ...
     @staticmethod
     def from_json(text: str, trajectory: Optional[str] = None) -> Report: ...
-    def __eq__(self, other: object) -> bool: ...
+    def __eq__(self, other: object) -> bool:
+        """The same run's report (wall time apart) and trajectory."""
 
 class Table:
     """The rows of a study, as the CLI's CSV holds them."""
@@ -126,7 +141,9 @@ class Table:
     def __getitem__(self, name: str) -> Any: ...
     def __len__(self) -> int: ...
 
-def run(scenario: Scenario, trajectory: bool = False) -> Report: ...
+def run(
+    scenario: Scenario, trajectory: bool = False, *, max_rows: Optional[int] = None
+) -> Report: ...
 def read_report(path: _Path) -> Report: ...
 def sweep(
     scenario: Scenario,

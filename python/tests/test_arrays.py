@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import copy
+import json
 import pickle
+import pydoc
 
 import numpy as np
 import pytest
@@ -48,7 +50,7 @@ def test_report_columns():
     assert np.all(stick["v2"] == 0.0)
     assert r.final_mode in MODES and set(r.final_state) == {"x1", "v1", "x2", "v2"}
     assert stickslip.run(s).trajectory is None
-    assert r.cycles is r.cycles  # built once
+    assert r.cycles["step"] is r.cycles["step"]  # built once
 
 
 def test_pandas_frames():
@@ -102,3 +104,82 @@ def test_scenario_round_trips():
     p = Scenario.prototype()
     assert p["masses.m1"] == 4.18e-3 and p["drive.amplitude"] == 90.0
     assert "rigid" in repr(s) and "12 cycles" in repr(s)
+
+
+def every_table(r, t):
+    return {"cycles": r.cycles, "events": r.events, "trajectory": r.trajectory,
+            "sweep": t.columns}
+
+
+def test_columns_are_read_only():
+    s = Scenario.table1().update({"model": "compliant", "drive.cycles": 3})
+    r = stickslip.run(s, trajectory=True)
+    t = stickslip.sweep(s, {"masses.m1": [1e-3, 2e-3]})
+    for table, cols in every_table(r, t).items():
+        for name, a in cols.items():
+            assert len(a) > 0 and not a.flags.writeable, (table, name)
+            with pytest.raises(ValueError, match="read-only"):
+                a[0] = a[-1]
+    with pytest.raises(ValueError, match="read-only"):
+        t["steady_step"][:] = 0.0
+    with pytest.raises(ValueError, match="read-only"):
+        r.cycles["step"] *= 2
+    # What is taken from them is the user's: copies, masks, frames.
+    step = np.array(r.cycles["step"])
+    step[0] = 1.0
+    assert r.cycles["step"][0] != 1.0
+    stick = r.trajectory.where(r.trajectory["mode"] == "stick")
+    stick["x2"][:] = 0.0
+
+
+def test_columns_are_not_shared_between_calls():
+    r = stickslip.run(Scenario.table1().set("drive.cycles", 3))
+    first = r.cycles
+    steps = first["step"].copy()
+    first["step"] = np.zeros(3)
+    del first["index"]
+    again = r.cycles
+    assert again is not first and list(again) == ["index", "t_start", "x2_start", "step"]
+    assert np.array_equal(again["step"], steps)
+    t = stickslip.sweep(Scenario.table1().set("drive.cycles", 2), {"masses.m1": [1e-3]})
+    t.columns.pop("steady_step")
+    assert "steady_step" in t.columns and t["steady_step"][0] == t.columns["steady_step"][0]
+
+
+def test_frames_of_read_only_columns_are_writable():
+    pytest.importorskip("pandas")
+    r = stickslip.run(Scenario.table1().set("drive.cycles", 3))
+    steps = r.cycles["step"].copy()
+    df = r.to_pandas()["cycles"]
+    df.loc[0, "step"] = 1.0
+    df["step"] *= 2
+    assert df["step"][0] == 2.0
+    assert np.array_equal(r.cycles["step"], steps)
+
+
+def test_reports_of_one_scenario_are_equal():
+    # wall_time_s is the one field that varies between runs: not compared.
+    s = Scenario.table1().set("drive.cycles", 3)
+    a = stickslip.run(s)
+    b = stickslip.run(s)
+    assert a == b and not (a != b)
+    d = json.loads(a.to_json())
+    d["stats"]["wall_time_s"] = a.stats["wall_time_s"] + 1.0
+    later = stickslip.Report.from_json(json.dumps(d))
+    assert later == a and later.stats["wall_time_s"] != a.stats["wall_time_s"]
+    d["stats"]["events"] += 1
+    assert stickslip.Report.from_json(json.dumps(d)) != a
+    d = json.loads(a.to_json())
+    d["steady_step"] = a.steady_step * (1 + 1e-15)
+    assert stickslip.Report.from_json(json.dumps(d)) != a
+    c = Scenario.table1().update({"model": "compliant", "drive.cycles": 3})
+    assert stickslip.run(c, trajectory=True) == stickslip.run(c, trajectory=True)
+    assert stickslip.run(c, trajectory=True) != stickslip.run(c)
+    assert a != stickslip.run(s.set("drive.cycles", 4)) and a != "a report"
+
+
+def test_help_of_scenario_says_what_source_takes():
+    doc = Scenario.__doc__ or ""
+    for said in ("source", "dict", "os.PathLike", "None", "table1", "ScenarioError"):
+        assert said in doc, said
+    assert "os.PathLike" in pydoc.render_doc(Scenario, renderer=pydoc.plaintext)
