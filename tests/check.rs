@@ -654,3 +654,82 @@ fn a_row_on_the_corner_after_a_fast_edge_keeps_the_rigid_constraint() {
     let c = check(&s).unwrap();
     assert!(c.holds(), "{:#?}", failures(&c));
 }
+
+/// A compliant slip with supports that ends in its first exact sub-step,
+/// right after an ideal jump: `v2` falls from 2.3e-3 m/s to zero in one
+/// step, and the exact engine's Taylor propagator and guard polynomial round
+/// relative to the step's start, not to the row's small values. The last
+/// row's `v2` was 2.76e-17 m/s of the wrong sign, 4.6 times over a bound
+/// without that term.
+#[test]
+fn an_exact_slip_ending_in_its_first_sub_step_keeps_its_sign() {
+    let s = scenario(
+        None,
+        &[
+            "piezo.resistance=0",
+            "supports.k1=1e4",
+            "supports.c3=1",
+            "model=compliant",
+            "solver.engine=exact",
+        ],
+    );
+    let c = check(&s).unwrap();
+    let l = line(&c, Invariant::SlipSign);
+    assert_eq!(l.status, Status::Ok, "{:#?}", failures(&c));
+    assert!(l.residual > 0.0, "the case still reaches past zero: {l:?}");
+}
+
+/// A rigid slip with supports that spans 16 cycles at `rtol = 1e-13`: the
+/// adaptive run's error at its end is every step's since the slip began,
+/// not only its last cycle's (1.7e-13 s against a one-cycle bound of
+/// 1.05e-13 s).
+#[test]
+fn a_slip_over_many_cycles_carries_its_errors_into_the_event_times() {
+    let s = scenario(
+        None,
+        &[
+            "supports.k1=1",
+            "supports.k3=1",
+            "supports.c1=0.001",
+            "environment.incline=-1.0",
+            "environment.load=0.002",
+            "solver.method=dop853",
+            "solver.rtol=1e-13",
+            "drive.rise_fraction=0.5",
+            "drive.frequency=100",
+            "drive.cycles=50",
+            "masses.m1=0.001",
+            "drive.amplitude=60",
+        ],
+    );
+    let c = check(&s).unwrap();
+    let l = line(&c, Invariant::EnginesEvents);
+    assert_eq!(l.status, Status::Ok, "{:#?}", failures(&c));
+    assert!(l.residual > 0.0, "the engines still differ: {l:?}");
+}
+
+/// An ideal jump under the Kelvin-Voigt damper (`damping_form = elastic`,
+/// `resistance = 0`) is an impulse `cp * delta(xp)` that pushes the masses
+/// apart (MODEL.md §5): the masses' energy changes there by its work, each
+/// mass's momentum change times its mean velocity. The balance held the
+/// state continuous at an instant and failed by the kinetic energy the
+/// impulse gives (3.0e-5 J on Table 1's compliant device), with both engines.
+#[test]
+fn the_energy_across_an_elastic_ideal_jump_counts_the_impulses_work() {
+    for engine in ["adaptive", "exact"] {
+        let s = scenario(
+            None,
+            &[
+                "model=compliant",
+                "piezo.damping_form=elastic",
+                "piezo.resistance=0",
+                "drive.cycles=3",
+                &format!("solver.engine={engine}"),
+            ],
+        );
+        let c = check(&s).unwrap();
+        let l = line(&c, Invariant::Energy);
+        assert_eq!(l.status, Status::Ok, "{engine}: {:#?}", failures(&c));
+        assert!(l.items >= 3, "{engine}: every cycle is balanced: {l:?}");
+    }
+}

@@ -11,7 +11,7 @@ use nalgebra::{SMatrix, SVector};
 
 use super::U;
 use super::rows::Checked;
-use crate::drive::{Kinematics, Piece};
+use crate::drive::{Jump, Kinematics, Piece};
 use crate::model::{Compliant, HybridModel, Rigid, drive_terms};
 use crate::report::TrajectoryRow;
 use crate::scenario::Scenario;
@@ -546,15 +546,18 @@ fn horner<const K: usize>(series: &[SVector<f64, K>; TAYLOR], theta: f64) -> SVe
     z
 }
 
-/// At an instant (two rows at one time, the state continuous: a
-/// compliant model's event or drive breakpoint) the energy but the stack's
-/// is kept: an ideal jump of `xp` (`tau = 0`) changes the stack's own
-/// energy only. Rounding bound, as for a pair's quantities.
+/// At an instant (two rows at one time: a compliant model's event or
+/// drive breakpoint) the energy but the stack's is kept, less the work of
+/// the drive's impulse (`jump`, none off a breakpoint): an ideal jump of
+/// `xp` (`tau = 0`) changes the stack's own energy, and under the
+/// Kelvin-Voigt damper also pushes the masses apart. Rounding bound, as
+/// for a pair's quantities.
 pub(super) fn instant<M: Stack<N, K>, const N: usize, const K: usize>(
     model: &M,
     mech: &Mechanics,
     (pa, a): (&Piece, &TrajectoryRow),
     (pb, b): (&Piece, &TrajectoryRow),
+    jump: &Jump,
 ) -> Closure {
     let q = |piece: &Piece, row: &TrajectoryRow| {
         let rq = row_quantity(model, Balance::Energy, mech, piece, row);
@@ -570,10 +573,33 @@ pub(super) fn instant<M: Stack<N, K>, const N: usize, const K: usize>(
     };
     let (va, ta, ra) = q(pa, a);
     let (vb, tb, rb) = q(pb, b);
+    let (work, tw) = impulse_work(model, mech, (&a.state, &b.state), jump);
     Closure {
-        residual: (vb - va).abs(),
-        bound: 8.0 * U * (ta + tb) + ra + rb,
+        residual: (vb - va - work).abs(),
+        bound: 8.0 * U * (ta + tb + tw) + ra + rb,
     }
+}
+
+/// The work of the drive's impulse at `jump` on the masses, going from
+/// `a` to `b`, with the magnitude of its terms: each mass's momentum
+/// change (the model's, `HybridModel::apply_jump`) times its mean
+/// velocity, as for any impulsive force. The drive's and the damper's
+/// powers are deltas there; their difference is this work.
+fn impulse_work<M: HybridModel<N>, const N: usize>(
+    model: &M,
+    mech: &Mechanics,
+    (a, b): (&PhysState, &PhysState),
+    jump: &Jump,
+) -> (f64, f64) {
+    let Some(after) = model.apply_jump(a, jump) else {
+        return (0.0, 0.0);
+    };
+    let w1 = mech.m1 * (after.v1 - a.v1) * 0.5 * (a.v1 + b.v1);
+    let w2 = mech.m2 * (after.v2 - a.v2) * 0.5 * (a.v2 + b.v2);
+    // The differences round by u of the velocities they are taken of.
+    let t1 = mech.m1 * (after.v1.abs() + a.v1.abs()) * 0.5 * (a.v1.abs() + b.v1.abs());
+    let t2 = mech.m2 * (after.v2.abs() + a.v2.abs()) * 0.5 * (a.v2.abs() + b.v2.abs());
+    (w1 + w2, t1 + t2)
 }
 
 /// Finds the whole steps among a trajectory's rows: a step's start, its

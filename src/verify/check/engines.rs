@@ -123,7 +123,17 @@ fn event_bounds_of<M: Checked<N, K>, const N: usize, const K: usize>(
         .unwrap_or(Mode::Stick);
     let mut before = start;
     let mut out = Vec::with_capacity(exact.events.len());
+    // A step's error is not forgotten at a cycle's end: a slip that spans
+    // cycles carries every step's since its start. Only the rigid stick
+    // sets the velocities exactly (`v2 = 0`, `v1 = -xp'`), and positions
+    // enter no guard without support springs: there the errors restart at
+    // each stick; otherwise they are summed from the run's start.
+    let sup = &scenario.supports;
+    let resets = scenario.model == ModelKind::Rigid && sup.k1 == 0.0 && sup.k3 == 0.0;
+    let mut carried = Carried::default();
     for e in &exact.events {
+        let cycle = e.cycle as usize;
+        carried.through(budget, cycle, drive.period());
         let (first, second) = walk.at(e.t);
         let piece = second.unwrap_or(first);
         let widths = 2.0 * location_width(&drive, &piece, e.t) + 2.0 * U * e.t.abs();
@@ -144,17 +154,46 @@ fn event_bounds_of<M: Checked<N, K>, const N: usize, const K: usize>(
                 },
             };
             let p = physics(model, &piece, &row);
-            let b = budget
-                .get(e.cycle as usize)
-                .or(budget.last())
-                .copied()
-                .unwrap_or_default();
-            p.guard_gradient * b.e_x.max(b.e_v) / p.guard_rate.abs() + widths
+            p.guard_gradient * carried.e_x.max(carried.e_v) / p.guard_rate.abs() + widths
         };
         out.push(bound);
+        if resets && e.mode == Mode::Stick {
+            carried = Carried::default();
+            carried.through(budget, cycle, drive.period());
+        }
         before = e.mode;
     }
     out
+}
+
+/// The errors a state carries: the budgets of the cycles since the errors
+/// last restarted, each cycle's velocity error carried on unamplified and
+/// turned into position error over every later cycle's `T`.
+#[derive(Default)]
+struct Carried {
+    /// The next cycle to add.
+    next: usize,
+    e_v: f64,
+    e_x: f64,
+}
+
+impl Carried {
+    /// Adds the cycles up to `cycle` (the last budget for cycles past it).
+    fn through(&mut self, budget: &[Budget], cycle: usize, period: f64) {
+        while self.next <= cycle {
+            let b = budget
+                .get(self.next)
+                .or(budget.last())
+                .copied()
+                .unwrap_or_default();
+            // The cycle's own: its steps' velocity errors, and position errors
+            // (`E_x` less the `T E_v` it adds for its own velocity errors).
+            self.e_v += b.e_v;
+            // Every velocity error so far moves positions over this cycle's `T`.
+            self.e_x += b.e_x - period * b.e_v + period * self.e_v;
+            self.next += 1;
+        }
+    }
 }
 
 /// Every event matched, each within its bound.

@@ -8,6 +8,7 @@ use nalgebra::SVector;
 
 use super::U;
 use crate::drive::{Drive, Piece};
+use crate::engine::exact::linear::TAYLOR_TERMS;
 use crate::model::{Compliant, LinearModel, Rigid, drive_terms};
 use crate::report::TrajectoryRow;
 use crate::vocabulary::{Mode, PhysState};
@@ -100,7 +101,15 @@ pub(crate) struct Physics {
     /// The total momentum's rate in slip (friction, supports, load,
     /// weight), N; `None` in stick.
     pub momentum_rate: Option<f64>,
+    /// `sum_j |c_j| (|A|^n |z|)_j / n!`, `n = 0..SERIES_TERMS`: the guard's
+    /// share of the Taylor terms of `exp(A s) z` (balancing-invariant:
+    /// `|D c| |D^-1 A D|^n |D^-1 z| = |c| |A|^n |z|`).
+    pub series: [f64; SERIES_TERMS],
 }
+
+/// Terms of [`Physics::series`]: twice the exact engine's `TAYLOR_TERMS`,
+/// since it is summed at twice a step (`propagator_rounding`).
+pub(crate) const SERIES_TERMS: usize = 2 * TAYLOR_TERMS;
 
 /// [`Physics`] of `row` on `piece`.
 pub(crate) fn physics<M: Checked<N, K>, const N: usize, const K: usize>(
@@ -144,7 +153,16 @@ pub(crate) fn physics<M: Checked<N, K>, const N: usize, const K: usize>(
     let (xp_terms, xp_dot_terms) = drive_scales(piece, s);
     let scale = model.error_scale(mode);
     let guard_gradient = (0..N).map(|j| c[j].abs() * scale[j]).sum();
+    let abs_a = a.abs();
+    let abs_c = c.abs();
+    let mut power = z.abs();
+    let mut series = [0.0; SERIES_TERMS];
+    for (n, term) in series.iter_mut().enumerate() {
+        *term = abs_c.dot(&power);
+        power = abs_a * power / (n + 1) as f64;
+    }
     Physics {
+        series,
         rate_terms,
         guard_gradient,
         xp_dot: k.xp_dot,
@@ -157,6 +175,35 @@ pub(crate) fn physics<M: Checked<N, K>, const N: usize, const K: usize>(
         guard_rounding: rounding,
         momentum_rate,
     }
+}
+
+/// The exact engine's rounding over a step of at most `h` to a row, in the
+/// guard, from the step's start `z0`, not the row (`engine/exact/`): a
+/// guard that falls from `|z0|` to zero in one sub-step (a slip that ends
+/// in its first) keeps the rounding of `|z0|`, not of the row's values.
+/// Two computations of `T = TAYLOR_TERMS` terms each, term `k` of
+/// magnitude `|c| |B|^k |z0| s^k / k!`:
+/// - the state written at the crossing, `exp(B s) z0 = sum_k (B^k / k!) z0
+///   s^k` (`linear.rs` `advance`): `B^k / k!` by `k - 1` products of `K`
+///   terms and a division each, the product with `z0` `K`, `s^k` `k`, the
+///   sum `T`: `(k (K + 1) + T) u`;
+/// - the guard's polynomial whose root is located (`isolate.rs`): its rows
+///   `c B^k / k!` `k (K + 1)`, the product with `z0` `K`, `l^k` `k + 1`,
+///   Horner's evaluation at `u` in `[0, 1]` `2T`: `(k (K + 2) + K + 1 + 2T) u`.
+///
+/// Together `(k (2K + 3) + K + 1 + 3T) u`. With `|z0| <= exp(|A| h) |z|`
+/// (`z0 = exp(-A s) z`), the sum over `k + j = n` of `C(n, k)` times that
+/// is `2^n (n (2K + 3) / 2 + K + 1 + 3T)`: `u sum_n S_n (2h)^n (n (2K + 3)
+/// / 2 + K + 1 + 3T)`, `S_n` = [`Physics::series`].
+pub(crate) fn propagator_rounding<const K: usize>(p: &Physics, h: f64) -> f64 {
+    let (k, t) = (K as f64, TAYLOR_TERMS as f64);
+    let mut sum = 0.0;
+    let mut power = 1.0;
+    for (n, s) in p.series.iter().enumerate() {
+        sum += s * power * (n as f64 * (2.0 * k + 3.0) / 2.0 + k + 1.0 + 3.0 * t);
+        power *= 2.0 * h;
+    }
+    U * sum
 }
 
 /// `sum_j |c_j| |dy_j|` for the coordinates' change `dy` when each physical

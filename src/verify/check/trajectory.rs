@@ -4,9 +4,11 @@
 //! next to each says where its factor comes from.
 
 use super::balance::{self, Balance, Mechanics, Pair, Stack, Steps};
-use super::rows::{Physics, Walk, candidates, local_time_rounding, location_width};
+use super::rows::{
+    Physics, Walk, candidates, local_time_rounding, location_width, propagator_rounding,
+};
 use super::{Invariant, Line, Status, U, Worst};
-use crate::drive::{Drive, Piece};
+use crate::drive::{Drive, Jump, Piece};
 use crate::model::{Compliant, HybridModel, Rigid};
 use crate::report::{Report, Trajectory, TrajectoryRow};
 use crate::scenario::{ModelKind, Scenario};
@@ -381,7 +383,9 @@ fn slip<const K: usize>(acc: &mut Acc, ctx: &Ctx<'_>, seen: &Seen) {
             + p.guard_drive_rate.abs() * local_time_rounding(r.t)
             + floor
             + p.guard_rounding
-            + update_rounding::<K>(p, seen.step);
+            + update_rounding::<K>(p, seen.step)
+            // The exact engine's propagator and guard polynomial from the step's start.
+            + propagator_rounding::<K>(p, seen.step);
         (wrong, bound)
     });
     acc.slip.add(res, bound, r.t);
@@ -464,7 +468,14 @@ fn energy<M: Stack<N, K>, const N: usize, const K: usize>(
     let closed = if ctx.rigid && (ctx.free || ra.t == rb.t) {
         rigid_energy(ctx, model, a, b)
     } else if ra.t == rb.t && pair_kind(ra, rb) == Some(false) {
-        let c = balance::instant(model, &ctx.mech, (&a.on, ra), (&b.piece, rb));
+        // Rows at a breakpoint lie on both pieces; their generator value
+        // says which side of a jump each was written on.
+        let jump = if a.on == b.piece || ra.u == rb.u {
+            Jump::default()
+        } else {
+            ctx.drive.jump(&a.on, &b.piece)
+        };
+        let c = balance::instant(model, &ctx.mech, (&a.on, ra), (&b.piece, rb), &jump);
         Some((c.residual, c.bound))
     } else {
         None
