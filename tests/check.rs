@@ -733,3 +733,40 @@ fn the_energy_across_an_elastic_ideal_jump_counts_the_impulses_work() {
         assert!(l.items >= 3, "{engine}: every cycle is balanced: {l:?}");
     }
 }
+
+/// The exact engine's stick ends at the root of its guard's polynomial,
+/// rounded relative to the step's start as in a slip
+/// (`propagator_rounding`): on a compliant device with supports and an
+/// ideal drive the first stick's last row was 2.9e-16 N past the limit,
+/// 3.0 times over a bound without that term.
+#[test]
+fn an_exact_stick_ends_within_the_polynomials_rounding_of_the_limit() {
+    let s = scenario(
+        None,
+        &[
+            "model=compliant",
+            "masses.m1=0.0013680258668036576",
+            "masses.m2=0.007052570114790883",
+            "drive.amplitude=78.31952332025043",
+            "drive.frequency=1898.6941077700226",
+            "drive.rise_fraction=0.36249693262251353",
+            "drive.cycles=10",
+            "solver.rtol=1.5931256932862215e-08",
+            "solver.method=dopri5",
+            "friction.mu_static=0.24814074751507798",
+            "friction.mu_kinetic=0.24814074751507798",
+            "supports.c3=0.0013512131267281824",
+            "supports.k3=17.896359126079062",
+            "supports.c1=0.011424795165308872",
+            "piezo.resistance=0",
+            "solver.engine=exact",
+        ],
+    );
+    let c = check(&s).unwrap();
+    let l = line(&c, Invariant::StickForce);
+    assert_eq!(l.status, Status::Ok, "{:#?}", failures(&c));
+    assert!(
+        l.residual > 0.0,
+        "the stick still ends past the limit: {l:?}"
+    );
+}

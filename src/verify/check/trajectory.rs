@@ -363,7 +363,9 @@ fn stick<M: HybridModel<N>, const N: usize, const K: usize>(
         let bound = p.guard_rate.abs() * w
             + p.guard_drive_rate.abs() * local_time_rounding(r.t)
             + p.guard_rounding
-            + update_rounding::<K>(p, seen.step);
+            + update_rounding::<K>(p, seen.step)
+            // The exact engine's propagator and guard polynomial from the step's start.
+            + propagator_rounding::<K>(p, seen.step);
         (excess, bound)
     });
     acc.stick_f.add(res, bound, r.t);
