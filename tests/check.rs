@@ -697,3 +697,119 @@ fn a_first_cycle_beyond_the_cap_is_refused_without_advising_zero_cycles() {
     assert!(msg.contains("inside the first cycle"), "{msg}");
     assert!(!msg.contains("drive.cycles=0"), "{msg}");
 }
+
+/// A compliant slip with supports that ends in its first exact sub-step,
+/// right after an ideal jump: `v2` falls from 2.3e-3 m/s to zero in one
+/// step, and the exact engine's Taylor propagator and guard polynomial round
+/// relative to the step's start, not to the row's small values. The last
+/// row's `v2` was 2.76e-17 m/s of the wrong sign, 4.6 times over a bound
+/// without that term.
+#[test]
+fn an_exact_slip_ending_in_its_first_sub_step_keeps_its_sign() {
+    let s = scenario(
+        None,
+        &[
+            "piezo.resistance=0",
+            "supports.k1=1e4",
+            "supports.c3=1",
+            "model=compliant",
+            "solver.engine=exact",
+        ],
+    );
+    let c = check(&s).unwrap();
+    let l = line(&c, Invariant::SlipSign);
+    assert_eq!(l.status, Status::Ok, "{:#?}", failures(&c));
+    assert!(l.residual > 0.0, "the case still reaches past zero: {l:?}");
+}
+
+/// A rigid slip with supports that spans 16 cycles at `rtol = 1e-13`: the
+/// adaptive run's error at its end is every step's since the slip began,
+/// not only its last cycle's (1.7e-13 s against a one-cycle bound of
+/// 1.05e-13 s).
+#[test]
+fn a_slip_over_many_cycles_carries_its_errors_into_the_event_times() {
+    let s = scenario(
+        None,
+        &[
+            "supports.k1=1",
+            "supports.k3=1",
+            "supports.c1=0.001",
+            "environment.incline=-1.0",
+            "environment.load=0.002",
+            "solver.method=dop853",
+            "solver.rtol=1e-13",
+            "drive.rise_fraction=0.5",
+            "drive.frequency=100",
+            "drive.cycles=50",
+            "masses.m1=0.001",
+            "drive.amplitude=60",
+        ],
+    );
+    let c = check(&s).unwrap();
+    let l = line(&c, Invariant::EnginesEvents);
+    assert_eq!(l.status, Status::Ok, "{:#?}", failures(&c));
+    assert!(l.residual > 0.0, "the engines still differ: {l:?}");
+}
+
+/// An ideal jump under the Kelvin-Voigt damper (`damping_form = elastic`,
+/// `resistance = 0`) is an impulse `cp * delta(xp)` that pushes the masses
+/// apart (MODEL.md §5): the masses' energy changes there by its work, each
+/// mass's momentum change times its mean velocity. The balance held the
+/// state continuous at an instant and failed by the kinetic energy the
+/// impulse gives (3.0e-5 J on Table 1's compliant device), with both engines.
+#[test]
+fn the_energy_across_an_elastic_ideal_jump_counts_the_impulses_work() {
+    for engine in ["adaptive", "exact"] {
+        let s = scenario(
+            None,
+            &[
+                "model=compliant",
+                "piezo.damping_form=elastic",
+                "piezo.resistance=0",
+                "drive.cycles=3",
+                &format!("solver.engine={engine}"),
+            ],
+        );
+        let c = check(&s).unwrap();
+        let l = line(&c, Invariant::Energy);
+        assert_eq!(l.status, Status::Ok, "{engine}: {:#?}", failures(&c));
+        assert!(l.items >= 3, "{engine}: every cycle is balanced: {l:?}");
+    }
+}
+
+/// The exact engine's stick ends at the root of its guard's polynomial,
+/// rounded relative to the step's start as in a slip
+/// (`propagator_rounding`): on a compliant device with supports and an
+/// ideal drive the first stick's last row was 2.9e-16 N past the limit,
+/// 3.0 times over a bound without that term.
+#[test]
+fn an_exact_stick_ends_within_the_polynomials_rounding_of_the_limit() {
+    let s = scenario(
+        None,
+        &[
+            "model=compliant",
+            "masses.m1=0.0013680258668036576",
+            "masses.m2=0.007052570114790883",
+            "drive.amplitude=78.31952332025043",
+            "drive.frequency=1898.6941077700226",
+            "drive.rise_fraction=0.36249693262251353",
+            "drive.cycles=10",
+            "solver.rtol=1.5931256932862215e-08",
+            "solver.method=dopri5",
+            "friction.mu_static=0.24814074751507798",
+            "friction.mu_kinetic=0.24814074751507798",
+            "supports.c3=0.0013512131267281824",
+            "supports.k3=17.896359126079062",
+            "supports.c1=0.011424795165308872",
+            "piezo.resistance=0",
+            "solver.engine=exact",
+        ],
+    );
+    let c = check(&s).unwrap();
+    let l = line(&c, Invariant::StickForce);
+    assert_eq!(l.status, Status::Ok, "{:#?}", failures(&c));
+    assert!(
+        l.residual > 0.0,
+        "the stick still ends past the limit: {l:?}"
+    );
+}
