@@ -733,3 +733,87 @@ fn the_energy_across_an_elastic_ideal_jump_counts_the_impulses_work() {
         assert!(l.items >= 3, "{engine}: every cycle is balanced: {l:?}");
     }
 }
+
+/// A slip's momentum at the quarters of its first step from rest: each row
+/// is the step's start plus the update `h sum b_i(theta) k_i` with every
+/// `k_i = G`, which rounds relative to `h |G|` (Tsit5's interpolant weights
+/// cancel to `theta`), not to the row's small momentum. Without that term
+/// a compliant device's first quarter was 1.85 times over (soak cases,
+/// rigid 1.1 times).
+#[test]
+fn the_momentum_of_a_first_step_from_rest_keeps_its_update_rounding() {
+    for set in [
+        &[
+            "model=compliant",
+            "masses.m1=0.005986122932731052",
+            "masses.m2=0.0014624292246651184",
+            "drive.amplitude=48.64973453244082",
+            "drive.frequency=49.02995568552535",
+            "drive.rise_fraction=0.3356468483295683",
+            "solver.rtol=3.840326315952181e-10",
+            "solver.method=tsit5",
+            "friction.mu_static=0.2968789569046567",
+            "friction.mu_kinetic=0.2968789569046567",
+            "environment.incline=0.296337848598334",
+            "environment.load=0.0024269631819065236",
+            "drive.cycles=2",
+        ][..],
+        &[
+            "model=rigid",
+            "masses.m1=0.011637159910874823",
+            "masses.m2=0.0022139414254016224",
+            "drive.amplitude=145.9984712423112",
+            "drive.frequency=309.52600672213043",
+            "drive.rise_fraction=0.29114788774443706",
+            "solver.rtol=9.124769664514099e-09",
+            "solver.method=tsit5",
+            "friction.mu_static=0.28228356889020084",
+            "friction.mu_kinetic=0.2655192198851497",
+            "environment.incline=-0.34730199785090243",
+            "environment.load=-0.00445741195653312",
+            "drive.cycles=2",
+        ],
+    ] {
+        let c = check(&scenario(None, set)).unwrap();
+        assert_eq!(
+            status(&c, Invariant::Momentum),
+            Status::Ok,
+            "{set:?}: {:#?}",
+            failures(&c)
+        );
+    }
+}
+
+/// The rigid row after a drive impulse is formed from the row before it
+/// (`v1+ = v2+ - (v2- - v1-) - dxp'`), so `v2 - v1` keeps the rounding of
+/// the fast edge's velocities at the start of the slow one: 2.8 times over
+/// (4.5 times over ten cycles) a bound of the row's own values (a soak
+/// case: supports, ideal edges).
+#[test]
+fn the_rigid_velocity_after_an_impulse_keeps_the_rounding_of_the_jump() {
+    let s = scenario(
+        None,
+        &[
+            "model=rigid",
+            "masses.m1=0.00391700184932492",
+            "masses.m2=0.0012722726121760714",
+            "drive.amplitude=113.75259420451445",
+            "drive.frequency=940.5793985265947",
+            "drive.rise_fraction=0.031242822615925488",
+            "solver.rtol=3.5838903791015953e-07",
+            "solver.method=tsit5",
+            "friction.mu_static=0.28079702549513885",
+            "friction.mu_kinetic=0.28079702549513885",
+            "supports.k1=1638.100153215901",
+            "supports.c3=0.012520604162900033",
+            "supports.k3=4.3123854729195195",
+            "environment.incline=0.35582828380398224",
+            "environment.load=0.005179756791191162",
+            "piezo.resistance=0",
+            "drive.cycles=2",
+        ],
+    );
+    let c = check(&s).unwrap();
+    let l = line(&c, Invariant::RigidVelocity);
+    assert_eq!(l.status, Status::Ok, "{:#?}", failures(&c));
+}

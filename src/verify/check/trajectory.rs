@@ -268,7 +268,7 @@ fn scan<M: Stack<N, K>, const N: usize, const K: usize>(
             on: pieces.0,
         };
         if ctx.rigid {
-            rigid(&mut acc, &seen);
+            rigid(&mut acc, ctx, prev.as_ref(), &seen);
         }
         match row.mode {
             Mode::Stick => {
@@ -287,7 +287,7 @@ fn scan<M: Stack<N, K>, const N: usize, const K: usize>(
             }
         }
         if let Some(a) = &prev {
-            momentum(&mut acc, ctx, a, &seen);
+            momentum::<K>(&mut acc, ctx, a, &seen);
             energy(&mut acc, ctx, model, a, &seen);
         }
         if let Some(start) = steps.push(row, &pieces.0, rows.get(i + 1), prev.is_none()) {
@@ -299,7 +299,7 @@ fn scan<M: Stack<N, K>, const N: usize, const K: usize>(
 }
 
 /// `x2 - x1 = xp` (the row's own `xp`) and `v2 - v1 = xp'` (the drive's).
-fn rigid(acc: &mut Acc, seen: &Seen) {
+fn rigid(acc: &mut Acc, ctx: &Ctx<'_>, prev: Option<&Seen>, seen: &Seen) {
     let r = &seen.row;
     let s = &r.state;
     let (res, bound) = seen.best(|p| {
@@ -316,16 +316,55 @@ fn rigid(acc: &mut Acc, seen: &Seen) {
         ((d - r.xp).abs(), bound)
     });
     acc.rigid_x.add(res, bound, r.t);
+    let jumped = prev.and_then(|a| impulse_velocity_rounding(ctx, a, seen));
     let (res, bound) = seen.best(|p| {
         let w = s.v2 - s.v1;
-        // As for positions, with xp' and xp''.
-        let bound = 2.0 * U * (s.v1.abs() + s.v2.abs())
-            + U * (w.abs() + p.xp_dot.abs())
-            + 8.0 * U * p.xp_dot_terms
-            + local_time_rounding(r.t) * p.xp_ddot.abs();
+        // As for positions, with xp' and xp''; after an impulse, what the
+        // jump carried over from the row before it (`impulse_velocity_rounding`).
+        let bound = velocity_bound(r, p) + jumped.unwrap_or(0.0);
         ((w - p.xp_dot).abs(), bound)
     });
     acc.rigid_v.add(res, bound, r.t);
+}
+
+/// The bound of `|(v2 - v1) - xp'|` at a row evaluated on `p`'s piece.
+fn velocity_bound(r: &TrajectoryRow, p: &Physics) -> f64 {
+    let s = &r.state;
+    2.0 * U * (s.v1.abs() + s.v2.abs())
+        + U * ((s.v2 - s.v1).abs() + p.xp_dot.abs())
+        + 8.0 * U * p.xp_dot_terms
+        + local_time_rounding(r.t) * p.xp_ddot.abs()
+}
+
+/// The row after a drive impulse is not formed from `xp'` but from the
+/// row before it (`Rigid::apply_jump`): `v1+ = (v2+ - d) - dxp'` with
+/// `d = v2- - v1-`, so `v2+ - v1+ = d + dxp'` to `u (|d| + |v2+ - d| +
+/// |v1+|)`, `d` is within its own row's bound of `xp'-`, and `dxp'` (the
+/// slopes' or `du / tau`'s difference) rounds by `3u` of its terms: the
+/// rounding of the velocities before the jump, 15 times those after it
+/// at the start of a slow edge, stays in their difference.
+fn impulse_velocity_rounding(ctx: &Ctx<'_>, a: &Seen, b: &Seen) -> Option<f64> {
+    if a.row.t != b.row.t || a.on == b.piece {
+        return None;
+    }
+    let (old, new) = (&a.on, &b.piece);
+    if !ctx.drive.jump(old, new).is_impulse() {
+        return None;
+    }
+    let before = a
+        .phys
+        .iter()
+        .take(a.n)
+        .map(|p| velocity_bound(&a.row, p))
+        .fold(f64::INFINITY, f64::min);
+    let (sa, sb) = (&a.row.state, &b.row.state);
+    let d = sa.v2 - sa.v1;
+    let jump_terms = if ctx.drive.tau() == 0.0 {
+        new.gain.abs() * (new.b.abs() + old.b.abs())
+    } else {
+        new.gain.abs() * (new.a.abs() + old.u_end.abs()) / ctx.drive.tau()
+    };
+    Some(before + U * (d.abs() + (sb.v2 - d).abs() + sb.v1.abs()) + 3.0 * U * jump_terms)
 }
 
 /// In stick: `v2 = 0` exactly (both models hold the slider by setting it),
@@ -418,7 +457,7 @@ fn pair_kind(a: &TrajectoryRow, b: &TrajectoryRow) -> Option<bool> {
 /// -load - M g sin - s Fk` (the model's own right-hand side), so between
 /// two rows of one slip `p_b - p_a = G (t_b - t_a)` exactly; at an instant
 /// (a drive impulse, a reversal) momentum is kept.
-fn momentum(acc: &mut Acc, ctx: &Ctx<'_>, a: &Seen, b: &Seen) {
+fn momentum<const K: usize>(acc: &mut Acc, ctx: &Ctx<'_>, a: &Seen, b: &Seen) {
     let Some(step) = pair_kind(&a.row, &b.row) else {
         return;
     };
@@ -443,8 +482,13 @@ fn momentum(acc: &mut Acc, ctx: &Ctx<'_>, a: &Seen, b: &Seen) {
     } else {
         0.0
     };
+    // Each row's momentum coordinate is its step's start's plus the update
+    // h sum b_i k_i (k_i = G): gamma_K of h |G| each, as `update_rounding`
+    // (a Tsit5 interpolant can exceed it: docs/check.md, `momentum`).
+    let update = 2.0 * K as f64 * U * g.abs() * (a.step + b.step);
     let bound = 8.0 * U * (ctx.momentum_scale(&a.row) + ctx.momentum_scale(&b.row))
         + drive
+        + update
         + 2.0 * U * g.abs() * (dt.abs() + a.row.t.abs() + b.row.t.abs());
     if ctx.free {
         acc.momentum.add(res, bound, b.row.t);
