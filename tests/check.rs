@@ -733,3 +733,87 @@ fn the_energy_across_an_elastic_ideal_jump_counts_the_impulses_work() {
         assert!(l.items >= 3, "{engine}: every cycle is balanced: {l:?}");
     }
 }
+
+/// Rigid, without supports: `x1`, `x2` of a slip row up by 1e-14 m (the
+/// constraint kept, the velocities untouched) move the centre of mass,
+/// whose work `G dx_cm` (G = 0.02 N on Table 1) the balance then misses
+/// by 2.2e-16 J, against the pair's bound of 1.3e-17 J (the first slip's
+/// second row, right after the edge: docs/check.md).
+#[test]
+fn a_position_error_inside_a_rigid_slip_fails_energy() {
+    let (s, r, mut t) = table1_run();
+    let i = interior_row(&t, Mode::SlipForward);
+    t.rows[i].state.x1 += 1e-14;
+    t.rows[i].state.x2 += 1e-14;
+    let c = check_outputs(&s, &r, &t);
+    assert_eq!(status(&c, Invariant::Energy), Status::Fail, "{c:#?}");
+    assert_eq!(status(&c, Invariant::Momentum), Status::Ok, "{c:#?}");
+}
+
+/// A rigid slip's rows inside a step are the dense output of `q = M x_cm`,
+/// whose coefficients round relative to the whole step (`h |p|`, `|G|
+/// h^2`), not to the row: after an impulse at t = 0 (backward, `tau = 0`)
+/// the slip's first step runs far past its reversal at 7.6 us, and Verner
+/// 7's large dense weights left `x_cm` 1.1e-20 m off per quarter, the
+/// energy 9.1e-22 J, 2400 times over a bound of the rows' own rounding
+/// (3.8e-25 J). Both engines agree; the exact engine's rows close the
+/// balance to 1e-27 J.
+#[test]
+fn a_rigid_slip_interpolated_far_inside_its_step_keeps_the_energy() {
+    let s = scenario(
+        None,
+        &[
+            "model=rigid",
+            "masses.m1=0.009092569412275917",
+            "masses.m2=0.001456761043173849",
+            "drive.amplitude=47.57712009414621",
+            "drive.frequency=38.49393532851869",
+            "drive.rise_fraction=0.0",
+            "drive.direction=backward",
+            "drive.cycles=10",
+            "solver.rtol=1.610255646308137e-08",
+            "solver.method=vern7",
+            "friction.mu_static=0.3472284971564858",
+            "friction.mu_kinetic=0.32597628907071974",
+            "environment.incline=0.3832969327353567",
+            "environment.load=0.00924402250361636",
+            "piezo.resistance=0",
+        ],
+    );
+    let c = check(&s).unwrap();
+    let l = line(&c, Invariant::Energy);
+    assert_eq!(l.status, Status::Ok, "{:#?}", failures(&c));
+    assert!(l.residual > 0.0, "the balance is still checked: {l:?}");
+}
+
+/// A rigid device on an incline whose drive ends each cycle in a stick:
+/// the works take `dxp` from the rows' `xp`, their positions were formed
+/// with the engine's `xp` at its local time, 7 u |t| |xp'| apart. In the
+/// 17th cycle (t = 0.26 s) a stick pair failed by 3.0e-22 J against
+/// 2.4e-22 J, with the exact engine as with DOPRI5.
+#[test]
+fn a_late_stick_on_an_incline_keeps_the_energy() {
+    let s = scenario(
+        None,
+        &[
+            "model=rigid",
+            "masses.m1=0.018871126637877926",
+            "masses.m2=0.008986599045017647",
+            "drive.amplitude=104.66173656692457",
+            "drive.frequency=64.50986279455473",
+            "drive.rise_fraction=0.45891363902236193",
+            "drive.direction=forward",
+            "drive.cycles=20",
+            "solver.rtol=9.095960387242962e-13",
+            "solver.method=dopri5",
+            "friction.mu_static=0.6743893572433566",
+            "friction.mu_kinetic=0.45847534989284",
+            "environment.incline=0.11120237881693373",
+            "environment.load=0.008694739343575899",
+        ],
+    );
+    let c = check(&s).unwrap();
+    let l = line(&c, Invariant::Energy);
+    assert_eq!(l.status, Status::Ok, "{:#?}", failures(&c));
+    assert!(l.residual > 0.0, "the balance is still checked: {l:?}");
+}

@@ -259,3 +259,40 @@ pub(crate) fn starting_step<const N: usize>(
     });
     ((100.0 * h).min(h1).min(h_max), f0)
 }
+
+/// How a dense-output row of `method` rounds on a step whose stage
+/// derivatives are `k_i = k0 + g c_i h` (a coordinate whose rate is
+/// linear in time): each of the interpolant's coefficients is a recursive
+/// sum `h sum_i w_i k_i` (or of `k_i - k1`) over a row of the tableau's
+/// `dense`, which rounds by `u` of its partial sums and products
+/// (`u sum_i |sum_(l<=i) w_l k_l| + |w_i k_i|`) and of the stages' own
+/// rounding, however small the coefficient itself; the step's end
+/// (`y1 - y0`) by `S u h |k|`. Returns `(P, Q)`: the coefficients together
+/// round by at most `u h (P |k0| + Q |g| h)`. `verify::check` bounds an
+/// interpolated row's rounding by it.
+pub(crate) fn dense_rounding(method: crate::scenario::Method) -> (f64, f64) {
+    use crate::scenario::Method as M;
+    use erk::Method as _;
+    fn sums<const S: usize>(t: &tableau::Tableau<S>) -> (f64, f64) {
+        let (mut p, mut q) = (S as f64, S as f64);
+        for row in t.dense {
+            let (mut part_p, mut part_q) = (0.0, 0.0);
+            for ((&w, &c), a) in row.iter().zip(&t.c).zip(&t.a) {
+                // The stage `Y_i = y0 + h sum_l a_il k_l` rounds by `u |k0|`
+                // and `S u h |g| sum_l |a_il|`; `k_i - k1` once more.
+                let stage: f64 = a.iter().map(|x| x.abs()).sum::<f64>() * S as f64;
+                part_p += w;
+                part_q += w * c;
+                p += part_p.abs() + 3.0 * w.abs();
+                q += part_q.abs() + 2.0 * (w * c).abs() + stage * w.abs();
+            }
+        }
+        (p, q)
+    }
+    match method {
+        M::Dopri5 | M::Auto => sums(&dopri5::DormandPrince::TABLEAU),
+        M::Tsit5 => sums(&tsit5::Tsitouras::TABLEAU),
+        M::Vern7 => sums(&vern7::Verner7::TABLEAU),
+        M::Dop853 => sums(&dop853::DormandPrince853::TABLEAU),
+    }
+}

@@ -95,6 +95,9 @@ struct Ctx<'a> {
     /// which no pair of rows is compared.
     events: Vec<f64>,
     mech: Mechanics,
+    /// How the method's interpolated rows round, `(P, Q)` of
+    /// `integrators::dense_rounding`.
+    dense: (f64, f64),
 }
 
 impl<'a> Ctx<'a> {
@@ -110,6 +113,7 @@ impl<'a> Ctx<'a> {
             free: [sup.k1, sup.c1, sup.k3, sup.c3] == [0.0; 4],
             events: Vec::new(),
             mech: Mechanics::of(s),
+            dense: crate::integrators::dense_rounding(s.solver.method.resolve(s.model)),
         }
     }
 
@@ -190,6 +194,10 @@ struct Seen {
     /// Bound on the length of the step that produced the row: rows lie at
     /// the quarters of a step, so 4 times the time since the last earlier row.
     step: f64,
+    /// Bound on the length of that step itself: `step`, but where the step
+    /// ends at an event inside it (its end interpolated there) only its
+    /// piece's end bounds it (a step never crosses a breakpoint).
+    h: f64,
     phys: [Physics; 2],
     n: usize,
     piece: Piece,
@@ -207,6 +215,15 @@ impl Seen {
         let of = |p: &Physics| {
             8.0 * U * p.xp_dot_terms + local_time_rounding(self.row.t) * p.xp_ddot.abs()
         };
+        of(&self.phys[0]).max(of(&self.phys[1]))
+    }
+
+    /// How far the row's `xp` (its own column) may be off the `xp` its
+    /// positions were formed with, as on the `rigid_position` line: the
+    /// closed forms' rounding and `xp'` over the local time's 7 u |t|.
+    fn xp_error(&self) -> f64 {
+        let of =
+            |p: &Physics| 8.0 * U * p.xp_terms + local_time_rounding(self.row.t) * p.xp_dot.abs();
         of(&self.phys[0]).max(of(&self.phys[1]))
     }
 
@@ -259,8 +276,15 @@ fn scan<M: Stack<N, K>, const N: usize, const K: usize>(
                 held = None;
             }
         }
+        let step = 4.0 * (row.t - last_earlier);
+        let h = if cut(rows, i, &pieces.0) {
+            step.max(pieces.0.t1 - row.t + step)
+        } else {
+            step
+        };
         let seen = Seen {
-            step: 4.0 * (row.t - last_earlier),
+            step,
+            h,
             row: *row,
             phys,
             n,
@@ -296,6 +320,22 @@ fn scan<M: Stack<N, K>, const N: usize, const K: usize>(
         prev = Some(seen);
     }
     acc
+}
+
+/// Whether the step that wrote row `i` (on piece `on`) ends at an event
+/// inside it: its last row is then followed by one at the same time, not
+/// at the piece's end.
+fn cut(rows: &[TrajectoryRow], i: usize, on: &Piece) -> bool {
+    for j in i..(i + 4).min(rows.len().saturating_sub(1)) {
+        let (r, next) = (&rows[j], &rows[j + 1]);
+        if next.t == r.t {
+            return (r.t - on.t1).abs() > 4.0 * U * r.t.abs();
+        }
+        if next.mode != r.mode {
+            return false;
+        }
+    }
+    false
 }
 
 /// `x2 - x1 = xp` (the row's own `xp`) and `v2 - v1 = xp'` (the drive's).
@@ -598,10 +638,21 @@ fn rigid_energy<M: HybridModel<N>, const N: usize>(
     // The rows' v1 = v2 - xp' with xp' of either piece at a breakpoint (as
     // for the momentum): m1 |v1| times its rounding.
     let drive = ctx.m1 * (sa.v1.abs() * a.xp_dot_error() + sb.v1.abs() * b.xp_dot_error());
+    // In slip a row inside a step is the dense output of q = M x_cm, whose
+    // coefficients h sum w_i p_i round relative to h |p|, not to q: at s =
+    // tau/h, dq <= u tau (P |p0| + Q |G| h) (docs/check.md).
+    let (cp, cq) = ctx.dense;
+    let dense = |s: &Seen| {
+        let p0 = ctx.momentum(&s.row).abs() + g.abs() * s.step;
+        U * s.step * (cp * p0 + cq * g.abs() * s.h)
+    };
     let bound = 8.0 * U * (ke_scale + work_scale)
         + drive
         + 2.0 * U * forces * positions
-        + 2.0 * U * g.abs() * (sv(ra) + sv(rb)) * (ra.t.abs() + rb.t.abs());
+        + 2.0 * U * g.abs() * (sv(ra) + sv(rb)) * (ra.t.abs() + rb.t.abs())
+        + g.abs() / m * (dense(a) + dense(b))
+        // The works take dxp from the rows' xp, their positions the engine's.
+        + ctx.m1 * (g.abs() / m + ctx.g_along.abs()) * (a.xp_error() + b.xp_error());
     Some((res, bound))
 }
 
