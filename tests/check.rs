@@ -981,3 +981,37 @@ fn a_late_stick_on_an_incline_keeps_the_energy() {
     assert_eq!(l.status, Status::Ok, "{:#?}", failures(&c));
     assert!(l.residual > 0.0, "the balance is still checked: {l:?}");
 }
+
+/// The exact engine's guard polynomials span its whole sub-step
+/// (`exact/linear.rs`, at most `1/|B|`), however early a crossing cuts it:
+/// a first stick that ends 2.8e-10 s into a 1.9e-5 s ramp rounds relative
+/// to the ramp's force over the sub-step. Its last row was 6.3e-15 N past
+/// the limit, 20 times over a bound taken over the rows' spacing.
+#[test]
+fn an_exact_stick_cut_short_keeps_the_rounding_of_its_whole_sub_step() {
+    let s = scenario(
+        None,
+        &[
+            "model=compliant",
+            "masses.m1=0.004990325000294521",
+            "masses.m2=0.005476494085059123",
+            "drive.amplitude=75.23074955981286",
+            "drive.frequency=912.3359711760734",
+            "drive.rise_fraction=0.017271813704343872",
+            "drive.cycles=3",
+            "friction.mu_static=0.1411963597061509",
+            "friction.mu_kinetic=0.13041708551017736",
+            "environment.incline=-0.1028624639677983",
+            "environment.load=0.004409282783090487",
+            "piezo.resistance=0",
+            "solver.engine=exact",
+        ],
+    );
+    let c = check(&s).unwrap();
+    let l = line(&c, Invariant::StickForce);
+    assert_eq!(l.status, Status::Ok, "{:#?}", failures(&c));
+    assert!(
+        l.residual > 0.0,
+        "the stick still ends past the limit: {l:?}"
+    );
+}

@@ -99,18 +99,25 @@ fn exp<const K: usize>(m: &SMatrix<f64, K, K>) -> SMatrix<f64, K, K> {
     SMatrix::<f64, K, K>::from_iterator(e.iter().copied())
 }
 
+/// The norm `L = |m|_inf` of a balanced `m` and the sub-step on a piece
+/// of `length`: at most `1/L`, where `exp(m h)` has norm at most `e`.
+pub(crate) fn sub_step_of<const K: usize>(m: &SMatrix<f64, K, K>, length: f64) -> (f64, f64) {
+    let norm = (0..K)
+        .map(|i| m.row(i).iter().map(|v| v.abs()).sum::<f64>())
+        .fold(0.0, f64::max);
+    let h = if norm > 0.0 {
+        (1.0 / norm).min(length)
+    } else {
+        length
+    };
+    (norm, h)
+}
+
 impl<const K: usize> Augmented<K> {
     /// Balances `m` and prepares sub-steps over a piece of length `length`.
     pub fn new(mut m: SMatrix<f64, K, K>, length: f64) -> Self {
         let d = crate::engine::stability::balance(&mut m);
-        let norm = (0..K)
-            .map(|i| m.row(i).iter().map(|v| v.abs()).sum::<f64>())
-            .fold(0.0, f64::max);
-        let h = if norm > 0.0 {
-            (1.0 / norm).min(length)
-        } else {
-            length
-        };
+        let (norm, h) = sub_step_of(&m, length);
         let step = exp(&(m * h));
         let mut power = m;
         let mut scaled_powers = vec![power];

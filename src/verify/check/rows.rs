@@ -8,7 +8,7 @@ use nalgebra::SVector;
 
 use super::U;
 use crate::drive::{Drive, Piece};
-use crate::engine::exact::linear::TAYLOR_TERMS;
+use crate::engine::exact::linear::{TAYLOR_TERMS, sub_step_of};
 use crate::model::{Compliant, LinearModel, Rigid, drive_terms};
 use crate::report::TrajectoryRow;
 use crate::vocabulary::{Mode, PhysState};
@@ -105,6 +105,10 @@ pub(crate) struct Physics {
     /// share of the Taylor terms of `exp(A s) z` (balancing-invariant:
     /// `|D c| |D^-1 A D|^n |D^-1 z| = |c| |A|^n |z|`).
     pub series: [f64; SERIES_TERMS],
+    /// The exact engine's sub-step on the row's mode and piece
+    /// (`exact/linear.rs`): its guard polynomials span it whatever the
+    /// rows' spacing.
+    pub sub_step: f64,
 }
 
 /// Terms of [`Physics::series`]: twice the exact engine's `TAYLOR_TERMS`,
@@ -161,8 +165,12 @@ pub(crate) fn physics<M: Checked<N, K>, const N: usize, const K: usize>(
         *term = abs_c.dot(&power);
         power = abs_a * power / (n + 1) as f64;
     }
+    let mut balanced = a;
+    crate::engine::stability::balance(&mut balanced);
+    let sub_step = sub_step_of(&balanced, piece.duration()).1;
     Physics {
         series,
+        sub_step,
         rate_terms,
         guard_gradient,
         xp_dot: k.xp_dot,

@@ -11,7 +11,7 @@ use super::{Invariant, Line, Status, U, Worst};
 use crate::drive::{Drive, Jump, Piece};
 use crate::model::{Compliant, HybridModel, Rigid};
 use crate::report::{Report, Trajectory, TrajectoryRow};
-use crate::scenario::{ModelKind, Scenario};
+use crate::scenario::{EngineKind, ModelKind, Scenario};
 use crate::vocabulary::{Event, Mode};
 
 /// The adaptive engine's velocity floor, in ulps of `|v1| + |v2|`: a slip
@@ -71,6 +71,7 @@ pub(super) fn lines(scenario: &Scenario, report: &Report, trajectory: &Trajector
     let drive = Drive::new(&scenario.drive, &scenario.piezo);
     let mut ctx = Ctx::of(scenario, &drive);
     ctx.events = report.events.iter().map(|e| e.t).collect();
+    ctx.exact = report.engine == EngineKind::Exact;
     let acc = match scenario.model {
         ModelKind::Rigid => scan(&Rigid::of(scenario), &ctx, &trajectory.rows),
         ModelKind::Compliant => scan(&Compliant::of(scenario), &ctx, &trajectory.rows),
@@ -98,6 +99,8 @@ struct Ctx<'a> {
     /// How the method's interpolated rows round, `(P, Q)` of
     /// `integrators::dense_rounding`.
     dense: (f64, f64),
+    /// The rows are the exact engine's (the report's `engine`).
+    exact: bool,
 }
 
 impl<'a> Ctx<'a> {
@@ -114,6 +117,17 @@ impl<'a> Ctx<'a> {
             events: Vec::new(),
             mech: Mechanics::of(s),
             dense: crate::integrators::dense_rounding(s.solver.method.resolve(s.model)),
+            exact: false,
+        }
+    }
+
+    /// The span of the polynomials that located a row's crossing: the
+    /// exact engine's sub-step, which a crossing cuts short, or the step.
+    fn propagated(&self, p: &Physics, seen: &Seen) -> f64 {
+        if self.exact {
+            seen.step.max(p.sub_step)
+        } else {
+            seen.step
         }
     }
 
@@ -406,7 +420,7 @@ fn stick<M: HybridModel<N>, const N: usize, const K: usize>(
             + p.guard_rounding
             + update_rounding::<K>(p, seen.step)
             // The exact engine's propagator and guard polynomial from the step's start.
-            + propagator_rounding::<K>(p, seen.step);
+            + propagator_rounding::<K>(p, ctx.propagated(p, seen));
         (excess, bound)
     });
     acc.stick_f.add(res, bound, r.t);
@@ -428,7 +442,7 @@ fn slip<const K: usize>(acc: &mut Acc, ctx: &Ctx<'_>, seen: &Seen) {
             + p.guard_rounding
             + update_rounding::<K>(p, seen.step)
             // The exact engine's propagator and guard polynomial from the step's start.
-            + propagator_rounding::<K>(p, seen.step);
+            + propagator_rounding::<K>(p, ctx.propagated(p, seen));
         (wrong, bound)
     });
     acc.slip.add(res, bound, r.t);
