@@ -1015,3 +1015,41 @@ fn an_exact_stick_cut_short_keeps_the_rounding_of_its_whole_sub_step() {
         "the stick still ends past the limit: {l:?}"
     );
 }
+
+/// Events are paired within each one's bound capped by half its gaps to
+/// its neighbours of one kind, not by the run's smallest gap: two
+/// `stick_to_slip` 5.1e-10 s apart at t = 0 cut the tolerance for every
+/// event to 2.6e-10 s, below the engines' 2.7e-10 s on a later reversal
+/// (bound 1.0e-7 s at `rtol = 5.3e-7`), which then counted as 5 missed and
+/// 5 extra.
+#[test]
+fn events_are_paired_within_their_own_gaps_not_the_runs_smallest() {
+    let s = scenario(
+        None,
+        &[
+            "model=compliant",
+            "masses.m1=0.0018339237291195726",
+            "masses.m2=0.002717134919266837",
+            "drive.amplitude=72.3813461702978",
+            "drive.frequency=38.668063264920434",
+            "drive.rise_fraction=0.0",
+            "drive.direction=forward",
+            "drive.cycles=3",
+            "solver.rtol=5.313995994724149e-07",
+            "solver.method=dopri5",
+            "friction.mu_static=0.2340852921079081",
+            "friction.mu_kinetic=0.2340852921079081",
+            "supports.k1=98.30837223664422",
+            "supports.c3=0.38117629647985496",
+            "supports.k3=0",
+            "supports.c1=0.36614552020693325",
+            "environment.incline=0.27015394812460725",
+            "environment.load=0.003858407660970002",
+            "solver.engine=exact",
+        ],
+    );
+    let c = check(&s).unwrap();
+    let l = line(&c, Invariant::EnginesEvents);
+    assert_eq!(l.status, Status::Ok, "{:#?}", failures(&c));
+    assert!(l.items > 80, "every event paired: {l:?}");
+}

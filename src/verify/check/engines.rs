@@ -15,7 +15,7 @@ use crate::drive::Drive;
 use crate::model::{Compliant, Rigid};
 use crate::report::{Report, Trajectory, TrajectoryRow};
 use crate::scenario::{DriveDirection, EngineKind, EventLocation, ModelKind, Scenario, Shape};
-use crate::verify::{CompareTol, compare, unambiguous_event_tol};
+use crate::verify::{CompareTol, compare};
 use crate::vocabulary::{EventKind, Mode};
 
 /// A cycle's error budget.
@@ -196,6 +196,23 @@ impl Carried {
     }
 }
 
+/// Per event of `report`, half its gap to the nearest event of its kind
+/// before or after it, at most a quarter period: within it the greedy
+/// in-order match cannot pair it with a neighbour's counterpart.
+fn local_event_tols(report: &Report) -> Vec<f64> {
+    let events = &report.events;
+    let mut tol = vec![report.period / 4.0; events.len()];
+    let mut last: std::collections::HashMap<EventKind, usize> = Default::default();
+    for (k, e) in events.iter().enumerate() {
+        if let Some(j) = last.insert(e.kind, k) {
+            let half = (e.t - events[j].t) / 2.0;
+            tol[k] = tol[k].min(half);
+            tol[j] = tol[j].min(half);
+        }
+    }
+    tol
+}
+
 /// Every event matched, each within its bound.
 fn event_agreement(
     scenario: &Scenario,
@@ -204,18 +221,21 @@ fn event_agreement(
     budget: &[Budget],
 ) -> Line {
     let bounds = event_bounds(scenario, exact, budget);
-    let widest = bounds
-        .iter()
-        .copied()
-        .filter(|b| b.is_finite())
-        .fold(0.0, f64::max);
     // Matched within the widest bound, but never so wide that one missed
     // event shifts the pairing of those after it: an event with a guard
     // rate near 0 has a bound of seconds (seen: 12 missed, the rest paired
-    // 5.6e-3 s apart). Either run's event gaps may be the clean ones.
-    let unambiguous = unambiguous_event_tol(exact).max(unambiguous_event_tol(adaptive));
+    // 5.6e-3 s apart). Each event's bound is capped by half its gaps to
+    // its neighbours of one kind; a global cap, the smallest gap of the
+    // run, failed runs whose two events 5e-10 s apart at t = 0 cut the
+    // tolerance below the engines' 2.7e-10 s elsewhere.
+    let widest = bounds
+        .iter()
+        .zip(local_event_tols(exact))
+        .map(|(b, cap)| b.min(cap))
+        .filter(|b| b.is_finite())
+        .fold(0.0, f64::max);
     let tol = CompareTol {
-        event_tol: widest.min(unambiguous),
+        event_tol: widest,
         step_rtol: f64::INFINITY,
         ..CompareTol::default()
     };
