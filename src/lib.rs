@@ -52,7 +52,7 @@ mod runner;
 
 pub use engine::{Collect, CycleBoundary, NoTrajectory, Observer, RunEnd, RunOutput, Tee};
 pub use error::SimError;
-pub use report::{Report, Trajectory};
+pub use report::{CappedTrajectory, Report, Trajectory};
 pub use runner::{header, run, run_kept, run_observed, run_streamed, run_with_trajectory};
 pub use scenario::{Scenario, ScenarioError};
 

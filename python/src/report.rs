@@ -8,11 +8,9 @@ use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 use pyo3::types::PyDict;
 
-use stickslip::internals::drive::Piece;
 use stickslip::scenario::{EngineKind, ModelKind};
 use stickslip::verify::check::MAX_ROWS;
-use stickslip::vocabulary::{Mode, PhysState};
-use stickslip::{Observer, Trajectory};
+use stickslip::{CappedTrajectory, Trajectory};
 
 use crate::columns::{columns, f64s, fresh, i64s, names};
 use crate::errors::{simulation_error, state_dict, too_long};
@@ -53,55 +51,6 @@ impl Report {
             cycles: PyOnceLock::new(),
             events: PyOnceLock::new(),
             traj: PyOnceLock::new(),
-        }
-    }
-}
-
-/// The dense trajectory, held up to `max_rows` rows: at the first row
-/// past them it stops recording (the run goes on unobserved, as fast as
-/// without a trajectory) and says when. The library's own capped observer
-/// (`check`'s) is crate-private; this is the same few lines over its
-/// public `Trajectory`.
-struct CappedTrajectory {
-    trajectory: Trajectory,
-    max_rows: usize,
-    /// The time of the first row past the cap, once there is one.
-    full_at: Option<f64>,
-}
-
-impl CappedTrajectory {
-    /// Past the cap: note when, and free the rows (none are returned).
-    fn check_room(&mut self) {
-        if let Some(row) = self.trajectory.rows.get(self.max_rows) {
-            self.full_at = Some(row.t);
-            self.trajectory.rows = Vec::new();
-        }
-    }
-}
-
-impl Observer for CappedTrajectory {
-    fn record(&mut self, t: f64, piece: &Piece, mode: Mode, x: &PhysState) {
-        if self.full_at.is_none() {
-            self.trajectory.record(t, piece, mode, x);
-            self.check_room();
-        }
-    }
-
-    fn is_recording(&self) -> bool {
-        self.full_at.is_none()
-    }
-
-    fn step(
-        &mut self,
-        piece: &Piece,
-        mode: Mode,
-        t0: f64,
-        t1: f64,
-        dense: &dyn Fn(f64) -> PhysState,
-    ) {
-        if self.full_at.is_none() {
-            self.trajectory.step(piece, mode, t0, t1, dense);
-            self.check_room();
         }
     }
 }
@@ -163,16 +112,12 @@ pub fn run(
             Err(e) => Err(simulation_error(py, &e)),
         };
     }
-    let mut capped = CappedTrajectory {
-        trajectory: Trajectory::default(),
-        max_rows,
-        full_at: None,
-    };
+    let mut capped = CappedTrajectory::new(max_rows);
     let report = py
         .detach(|| stickslip::run_observed(s, &mut capped))
         .map_err(|e| simulation_error(py, &e))?;
-    let Some(t) = capped.full_at else {
-        return Ok(Report::new(report, Some(capped.trajectory)));
+    let Some(t) = capped.full_at() else {
+        return Ok(Report::new(report, capped.into_trajectory()));
     };
     let cycles = s.drive.cycles;
     let (cycle, advice) = fewer_cycles(t, s.period(), cycles, ".set");

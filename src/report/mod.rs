@@ -14,7 +14,9 @@ pub use observables::{CyclesKept, EventsKept, Header, Keep, MethodUsed, Summary,
 pub use output::{AtomicFile, write_atomic};
 pub use sink::{ReportBuilder, ReportWriter, Written};
 pub(crate) use trajectory::INTERIOR_POINTS;
-pub use trajectory::{CSV_HEADER, Trajectory, TrajectoryRow, TrajectoryWriter, Window};
+pub use trajectory::{
+    CSV_HEADER, CappedTrajectory, Trajectory, TrajectoryRow, TrajectoryWriter, Window,
+};
 
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};

@@ -102,6 +102,84 @@ impl Trajectory {
     }
 }
 
+/// A [`Trajectory`] held in memory up to `max_rows` rows: past them it
+/// frees what it held and stops recording (the run goes on unobserved, as
+/// fast as without a trajectory), keeping where the cap was reached. For
+/// callers that need the whole dense trajectory at once (`check`, the
+/// Python package) and must not hold gigabytes; a long run streams it
+/// instead ([`TrajectoryWriter`]).
+///
+/// ```
+/// use stickslip::{CappedTrajectory, Scenario};
+///
+/// let mut capped = CappedTrajectory::new(1_000);
+/// stickslip::run_observed(&Scenario::table1(), &mut capped).unwrap();
+/// assert!(capped.full_at().is_some(), "10 cycles write more than 1000 rows");
+/// assert!(capped.into_trajectory().is_none());
+/// ```
+#[derive(Debug)]
+pub struct CappedTrajectory {
+    trajectory: Trajectory,
+    max_rows: usize,
+    full_at: Option<f64>,
+}
+
+impl CappedTrajectory {
+    /// Holds at most `max_rows` rows.
+    pub fn new(max_rows: usize) -> Self {
+        Self {
+            trajectory: Trajectory::default(),
+            max_rows,
+            full_at: None,
+        }
+    }
+
+    /// The time of the first row past the cap, once there is one, s.
+    pub fn full_at(&self) -> Option<f64> {
+        self.full_at
+    }
+
+    /// The whole run's trajectory, or `None` where it outgrew the cap.
+    pub fn into_trajectory(self) -> Option<Trajectory> {
+        self.full_at.is_none().then_some(self.trajectory)
+    }
+
+    /// Past the cap: note when, and free the rows (none are returned).
+    fn check_room(&mut self) {
+        if let Some(row) = self.trajectory.rows.get(self.max_rows) {
+            self.full_at = Some(row.t);
+            self.trajectory.rows = Vec::new();
+        }
+    }
+}
+
+impl Observer for CappedTrajectory {
+    fn record(&mut self, t: f64, piece: &Piece, mode: Mode, x: &PhysState) {
+        if self.full_at.is_none() {
+            self.trajectory.record(t, piece, mode, x);
+            self.check_room();
+        }
+    }
+
+    fn is_recording(&self) -> bool {
+        self.full_at.is_none()
+    }
+
+    fn step(
+        &mut self,
+        piece: &Piece,
+        mode: Mode,
+        t0: f64,
+        t1: f64,
+        dense: &dyn Fn(f64) -> PhysState,
+    ) {
+        if self.full_at.is_none() {
+            self.trajectory.step(piece, mode, t0, t1, dense);
+            self.check_room();
+        }
+    }
+}
+
 /// Which cycles a written trajectory keeps: cycle `i` (`t_i <= t <=
 /// t_{i+1}`) when `from <= i < to` and `i - from` is a multiple of `every`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

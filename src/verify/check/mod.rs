@@ -243,13 +243,13 @@ pub fn check_outputs(scenario: &Scenario, report: &Report, trajectory: &Trajecto
 /// The error is the scenario's own run failing, or its trajectory
 /// outgrowing [`MAX_ROWS`].
 pub fn check(scenario: &Scenario) -> Result<CheckReport, CheckError> {
-    let mut capped = capped::Capped::default();
+    let mut capped = crate::CappedTrajectory::new(MAX_ROWS);
     let report = crate::run_observed(scenario, &mut capped)?;
-    if let Some(t) = capped.full_at {
+    if let Some(t) = capped.full_at() {
         let cycle = (t / scenario.period()).floor() as u64;
         return Err(CheckError::TooLong { t, cycle });
     }
-    let trajectory = capped.trajectory;
+    let trajectory = capped.into_trajectory().unwrap_or_default();
     let mut out = check_outputs(scenario, &report, &trajectory);
     out.lines
         .extend(engines::engines(scenario, &report, &trajectory));
