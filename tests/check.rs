@@ -32,6 +32,15 @@ fn line(c: &CheckReport, inv: Invariant) -> &stickslip::verify::check::Line {
         .expect("the line")
 }
 
+/// The line of `inv` when the default scenario with `set` is checked,
+/// asserting that it holds (`Ok`), with the failures shown where not.
+fn holding(set: &[&str], inv: Invariant) -> stickslip::verify::check::Line {
+    let c = check(&scenario(None, set)).unwrap();
+    let l = line(&c, inv).clone();
+    assert_eq!(l.status, Status::Ok, "{set:?}: {:#?}", failures(&c));
+    l
+}
+
 fn status(c: &CheckReport, inv: Invariant) -> Status {
     c.line(inv).expect("the invariant has a line").status
 }
@@ -706,8 +715,7 @@ fn a_first_cycle_beyond_the_cap_is_refused_without_advising_zero_cycles() {
 /// without that term.
 #[test]
 fn an_exact_slip_ending_in_its_first_sub_step_keeps_its_sign() {
-    let s = scenario(
-        None,
+    let l = holding(
         &[
             "piezo.resistance=0",
             "supports.k1=1e4",
@@ -715,10 +723,8 @@ fn an_exact_slip_ending_in_its_first_sub_step_keeps_its_sign() {
             "model=compliant",
             "solver.engine=exact",
         ],
+        Invariant::SlipSign,
     );
-    let c = check(&s).unwrap();
-    let l = line(&c, Invariant::SlipSign);
-    assert_eq!(l.status, Status::Ok, "{:#?}", failures(&c));
     assert!(l.residual > 0.0, "the case still reaches past zero: {l:?}");
 }
 
@@ -728,8 +734,7 @@ fn an_exact_slip_ending_in_its_first_sub_step_keeps_its_sign() {
 /// 1.05e-13 s).
 #[test]
 fn a_slip_over_many_cycles_carries_its_errors_into_the_event_times() {
-    let s = scenario(
-        None,
+    let l = holding(
         &[
             "supports.k1=1",
             "supports.k3=1",
@@ -744,10 +749,8 @@ fn a_slip_over_many_cycles_carries_its_errors_into_the_event_times() {
             "masses.m1=0.001",
             "drive.amplitude=60",
         ],
+        Invariant::EnginesEvents,
     );
-    let c = check(&s).unwrap();
-    let l = line(&c, Invariant::EnginesEvents);
-    assert_eq!(l.status, Status::Ok, "{:#?}", failures(&c));
     assert!(l.residual > 0.0, "the engines still differ: {l:?}");
 }
 
@@ -784,8 +787,7 @@ fn the_energy_across_an_elastic_ideal_jump_counts_the_impulses_work() {
 /// 3.0 times over a bound without that term.
 #[test]
 fn an_exact_stick_ends_within_the_polynomials_rounding_of_the_limit() {
-    let s = scenario(
-        None,
+    let l = holding(
         &[
             "model=compliant",
             "masses.m1=0.0013680258668036576",
@@ -804,10 +806,8 @@ fn an_exact_stick_ends_within_the_polynomials_rounding_of_the_limit() {
             "piezo.resistance=0",
             "solver.engine=exact",
         ],
+        Invariant::StickForce,
     );
-    let c = check(&s).unwrap();
-    let l = line(&c, Invariant::StickForce);
-    assert_eq!(l.status, Status::Ok, "{:#?}", failures(&c));
     assert!(
         l.residual > 0.0,
         "the stick still ends past the limit: {l:?}"
@@ -871,8 +871,7 @@ fn the_momentum_of_a_first_step_from_rest_keeps_its_update_rounding() {
 /// case: supports, ideal edges).
 #[test]
 fn the_rigid_velocity_after_an_impulse_keeps_the_rounding_of_the_jump() {
-    let s = scenario(
-        None,
+    holding(
         &[
             "model=rigid",
             "masses.m1=0.00391700184932492",
@@ -892,10 +891,8 @@ fn the_rigid_velocity_after_an_impulse_keeps_the_rounding_of_the_jump() {
             "piezo.resistance=0",
             "drive.cycles=2",
         ],
+        Invariant::RigidVelocity,
     );
-    let c = check(&s).unwrap();
-    let l = line(&c, Invariant::RigidVelocity);
-    assert_eq!(l.status, Status::Ok, "{:#?}", failures(&c));
 }
 
 /// Rigid, without supports: `x1`, `x2` of a slip row up by 1e-14 m (the
@@ -924,8 +921,7 @@ fn a_position_error_inside_a_rigid_slip_fails_energy() {
 /// balance to 1e-27 J.
 #[test]
 fn a_rigid_slip_interpolated_far_inside_its_step_keeps_the_energy() {
-    let s = scenario(
-        None,
+    let l = holding(
         &[
             "model=rigid",
             "masses.m1=0.009092569412275917",
@@ -943,10 +939,8 @@ fn a_rigid_slip_interpolated_far_inside_its_step_keeps_the_energy() {
             "environment.load=0.00924402250361636",
             "piezo.resistance=0",
         ],
+        Invariant::Energy,
     );
-    let c = check(&s).unwrap();
-    let l = line(&c, Invariant::Energy);
-    assert_eq!(l.status, Status::Ok, "{:#?}", failures(&c));
     assert!(l.residual > 0.0, "the balance is still checked: {l:?}");
 }
 
@@ -957,8 +951,7 @@ fn a_rigid_slip_interpolated_far_inside_its_step_keeps_the_energy() {
 /// 2.4e-22 J, with the exact engine as with DOPRI5.
 #[test]
 fn a_late_stick_on_an_incline_keeps_the_energy() {
-    let s = scenario(
-        None,
+    let l = holding(
         &[
             "model=rigid",
             "masses.m1=0.018871126637877926",
@@ -975,10 +968,8 @@ fn a_late_stick_on_an_incline_keeps_the_energy() {
             "environment.incline=0.11120237881693373",
             "environment.load=0.008694739343575899",
         ],
+        Invariant::Energy,
     );
-    let c = check(&s).unwrap();
-    let l = line(&c, Invariant::Energy);
-    assert_eq!(l.status, Status::Ok, "{:#?}", failures(&c));
     assert!(l.residual > 0.0, "the balance is still checked: {l:?}");
 }
 
@@ -989,8 +980,7 @@ fn a_late_stick_on_an_incline_keeps_the_energy() {
 /// the limit, 20 times over a bound taken over the rows' spacing.
 #[test]
 fn an_exact_stick_cut_short_keeps_the_rounding_of_its_whole_sub_step() {
-    let s = scenario(
-        None,
+    let l = holding(
         &[
             "model=compliant",
             "masses.m1=0.004990325000294521",
@@ -1006,10 +996,8 @@ fn an_exact_stick_cut_short_keeps_the_rounding_of_its_whole_sub_step() {
             "piezo.resistance=0",
             "solver.engine=exact",
         ],
+        Invariant::StickForce,
     );
-    let c = check(&s).unwrap();
-    let l = line(&c, Invariant::StickForce);
-    assert_eq!(l.status, Status::Ok, "{:#?}", failures(&c));
     assert!(
         l.residual > 0.0,
         "the stick still ends past the limit: {l:?}"
@@ -1024,8 +1012,7 @@ fn an_exact_stick_cut_short_keeps_the_rounding_of_its_whole_sub_step() {
 /// 5 extra.
 #[test]
 fn events_are_paired_within_their_own_gaps_not_the_runs_smallest() {
-    let s = scenario(
-        None,
+    let l = holding(
         &[
             "model=compliant",
             "masses.m1=0.0018339237291195726",
@@ -1047,9 +1034,7 @@ fn events_are_paired_within_their_own_gaps_not_the_runs_smallest() {
             "environment.load=0.003858407660970002",
             "solver.engine=exact",
         ],
+        Invariant::EnginesEvents,
     );
-    let c = check(&s).unwrap();
-    let l = line(&c, Invariant::EnginesEvents);
-    assert_eq!(l.status, Status::Ok, "{:#?}", failures(&c));
     assert!(l.items > 80, "every event paired: {l:?}");
 }
